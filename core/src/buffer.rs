@@ -1,0 +1,302 @@
+//! The instruction buffer `B`: a fixed-capacity ring of `(state, action)` pairs the teacher has
+//! instructed, and uniform sampling of a batch from it without replacement.
+//!
+//! The authors' buffer is unbounded. Here the capacity is the const generic `B` and a runtime
+//! limit `1 <= limit <= B` says how many pairs are kept; when full, a new pair evicts the oldest.
+//! With a limit at least the number of instructions a run gives, nothing is ever evicted and
+//! the buffer behaves exactly like an unbounded one.
+
+use crate::world::Action;
+use core::num::{NonZeroU32, NonZeroUsize};
+use rand_core::Rng;
+
+/// Largest batch the learner samples per instruction (the paper uses 100).
+pub const MAX_BATCH: usize = 256;
+
+/// One instruction: in `state`, the teacher wanted `action`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Instruction {
+    /// Row-major state index.
+    pub state: u16,
+    /// The instructed action.
+    pub action: Action,
+}
+
+/// An invalid buffer limit: it must be in `1..=B`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LimitError;
+
+/// A ring of at most `limit <= B` instructions, oldest first.
+#[derive(Clone, Debug)]
+pub struct InstructionBuffer<const B: usize> {
+    items: [Instruction; B],
+    /// Index of the oldest pair; the ring wraps at `limit`, not at `B`.
+    start: usize,
+    len: usize,
+    limit: NonZeroUsize,
+}
+
+/// What [`InstructionBuffer::push`] did, so that it can be taken back exactly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pushed(Option<Instruction>);
+
+impl<const B: usize> Default for InstructionBuffer<B> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const B: usize> InstructionBuffer<B> {
+    const FILLER: Instruction = Instruction {
+        state: 0,
+        action: Action::Stay,
+    };
+
+    /// An empty buffer whose limit is the full capacity `B`.
+    ///
+    /// `B` must be in `1..=65536` (indices are sampled as `u16`); other sizes fail to compile.
+    pub const fn new() -> Self {
+        const {
+            assert!(
+                B >= 1 && B <= 1 << 16,
+                "buffer capacity must be in 1..=65536"
+            );
+        }
+        InstructionBuffer {
+            items: [Self::FILLER; B],
+            start: 0,
+            len: 0,
+            limit: match NonZeroUsize::new(B) {
+                Some(l) => l,
+                None => NonZeroUsize::MIN,
+            },
+        }
+    }
+
+    /// The capacity `B`.
+    pub const fn capacity(&self) -> usize {
+        B
+    }
+
+    /// The runtime limit: at most this many pairs are kept.
+    pub const fn limit(&self) -> usize {
+        self.limit.get()
+    }
+
+    /// Sets the limit. If fewer pairs than are stored are allowed, the oldest are dropped.
+    pub fn set_limit(&mut self, limit: usize) -> Result<(), LimitError> {
+        let new = NonZeroUsize::new(limit)
+            .filter(|l| l.get() <= B)
+            .ok_or(LimitError)?;
+        // Lay the pairs out oldest-first from index 0 so the ring can wrap at the new limit.
+        if let Some(used) = self.items.get_mut(..self.limit.get()) {
+            used.rotate_left(self.start % self.limit);
+        }
+        self.start = 0;
+        if self.len > new.get() {
+            let drop = self.len - new.get();
+            if let Some(used) = self.items.get_mut(..self.len) {
+                used.rotate_left(drop);
+            }
+            self.len = new.get();
+        }
+        self.limit = new;
+        Ok(())
+    }
+
+    /// Number of stored pairs.
+    pub const fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no pair is stored.
+    pub const fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Removes every pair.
+    pub fn clear(&mut self) {
+        self.start = 0;
+        self.len = 0;
+    }
+
+    /// The `i`-th oldest pair.
+    pub fn get(&self, i: usize) -> Option<Instruction> {
+        if i >= self.len {
+            return None;
+        }
+        self.items.get((self.start + i) % self.limit).copied()
+    }
+
+    /// The pairs, oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = Instruction> + '_ {
+        (0..self.len).filter_map(|i| self.get(i))
+    }
+
+    /// Appends a pair, evicting the oldest if the buffer is at its limit.
+    pub fn push(&mut self, x: Instruction) -> Pushed {
+        if self.len < self.limit.get() {
+            if let Some(slot) = self.items.get_mut((self.start + self.len) % self.limit) {
+                *slot = x;
+            }
+            self.len += 1;
+            Pushed(None)
+        } else {
+            let evicted = self.items.get_mut(self.start).map(|slot| {
+                let old = *slot;
+                *slot = x;
+                old
+            });
+            self.start = (self.start + 1) % self.limit;
+            Pushed(evicted)
+        }
+    }
+
+    /// Takes back the last [`push`](Self::push), restoring any pair it evicted. Only valid
+    /// right after that push.
+    pub fn undo(&mut self, pushed: Pushed) {
+        match pushed.0 {
+            None => self.len = self.len.saturating_sub(1),
+            Some(old) => {
+                self.start = (self.start + self.limit.get() - 1) % self.limit;
+                if let Some(slot) = self.items.get_mut(self.start) {
+                    *slot = old;
+                }
+            }
+        }
+    }
+
+    /// Writes the positions (`0..len`, oldest = 0) of a uniformly random subset of
+    /// `min(k, len, MAX_BATCH)` distinct pairs into `out` and returns how many it wrote.
+    ///
+    /// If the whole buffer fits in the batch, the batch is the buffer in order and no random
+    /// number is drawn; otherwise Floyd's algorithm draws exactly one number per chosen pair.
+    pub fn sample<R: Rng + ?Sized>(
+        &self,
+        k: usize,
+        rng: &mut R,
+        out: &mut [u16; MAX_BATCH],
+    ) -> usize {
+        let n = self.len;
+        let k = k.min(n).min(MAX_BATCH);
+        if k == n {
+            for (i, o) in out.iter_mut().enumerate().take(n) {
+                *o = i as u16;
+            }
+            return n;
+        }
+        let mut count = 0;
+        for j in (n - k)..n {
+            let t = below(rng, j as u32 + 1) as u16;
+            let chosen = out.get(..count).unwrap_or(&[]);
+            let pick = if chosen.contains(&t) { j as u16 } else { t };
+            if let Some(o) = out.get_mut(count) {
+                *o = pick;
+            }
+            count += 1;
+        }
+        count
+    }
+}
+
+/// A uniform integer in `0..n` (Lemire's multiply-and-reject, unbiased).
+pub fn below<R: Rng + ?Sized>(rng: &mut R, n: u32) -> u32 {
+    let Some(n) = NonZeroU32::new(n) else {
+        return 0;
+    };
+    let threshold = n.get().wrapping_neg() % n;
+    loop {
+        let m = u64::from(rng.next_u32()) * u64::from(n.get());
+        if (m as u32) >= threshold {
+            return (m >> 32) as u32;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+    use rand_xorshift::XorShiftRng;
+
+    fn ins(s: u16) -> Instruction {
+        Instruction {
+            state: s,
+            action: Action::Up,
+        }
+    }
+
+    fn states<const B: usize>(b: &InstructionBuffer<B>) -> [u16; 8] {
+        let mut out = [u16::MAX; 8];
+        for (o, x) in out.iter_mut().zip(b.iter()) {
+            *o = x.state;
+        }
+        out
+    }
+
+    #[test]
+    fn ring_evicts_the_oldest_at_the_limit() {
+        let mut b = InstructionBuffer::<8>::new();
+        b.set_limit(3).unwrap();
+        for s in 0..5 {
+            b.push(ins(s));
+        }
+        assert_eq!(b.len(), 3);
+        assert_eq!(&states(&b)[..3], &[2, 3, 4]);
+        let p = b.push(ins(5));
+        assert_eq!(p, Pushed(Some(ins(2))));
+        b.undo(p);
+        assert_eq!(&states(&b)[..3], &[2, 3, 4]);
+        b.set_limit(2).unwrap();
+        assert_eq!(&states(&b)[..2], &[3, 4]);
+        b.set_limit(8).unwrap();
+        b.push(ins(9));
+        assert_eq!(&states(&b)[..3], &[3, 4, 9]);
+        let p = b.push(ins(10));
+        b.undo(p);
+        assert_eq!(b.len(), 3);
+        assert_eq!(b.set_limit(0), Err(LimitError));
+        assert_eq!(b.set_limit(9), Err(LimitError));
+        assert_eq!(b.get(3), None);
+    }
+
+    #[test]
+    fn sampling_is_without_replacement_and_uniform() {
+        let mut b = InstructionBuffer::<64>::new();
+        for s in 0..40 {
+            b.push(ins(s));
+        }
+        let mut rng = XorShiftRng::seed_from_u64(7);
+        let mut out = [0u16; MAX_BATCH];
+        let mut hits = [0u32; 40];
+        for _ in 0..4000 {
+            let k = b.sample(10, &mut rng, &mut out);
+            assert_eq!(k, 10);
+            let mut seen = [false; 40];
+            for &i in &out[..k] {
+                assert!(!seen[i as usize], "repeated index");
+                seen[i as usize] = true;
+                hits[i as usize] += 1;
+            }
+        }
+        // Each index is chosen with probability 1/4: 1000 expected, sd ~27.
+        for h in hits {
+            assert!((850..1150).contains(&h), "{hits:?}");
+        }
+        // A batch at least as large as the buffer is the whole buffer, in order.
+        let k = b.sample(100, &mut rng, &mut out);
+        assert_eq!(k, 40);
+        assert!(out[..40].iter().enumerate().all(|(i, &x)| x as usize == i));
+    }
+
+    #[test]
+    fn below_stays_below() {
+        let mut rng = XorShiftRng::seed_from_u64(1);
+        for n in [1u32, 2, 3, 7, 100, 65536] {
+            for _ in 0..100 {
+                assert!(below(&mut rng, n) < n);
+            }
+        }
+        assert_eq!(below(&mut rng, 0), 0);
+    }
+}

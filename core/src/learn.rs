@@ -1,0 +1,501 @@
+//! The learner: reward weights, hyper-parameters, the instruction buffer and the two updates.
+//!
+//! * **Instruction** `(s, a_f)`: the pair joins the buffer, a batch of `min(batch, |B|)` pairs is
+//!   drawn without replacement, and `steps` gradient-descent steps with rate `alpha` are taken
+//!   on the batch's mean negative log-likelihood `-(1/|b|) sum log pi(a_f|s; w)`, re-solving the
+//!   MDP before each step.
+//! * **Evaluation** `f` of the announced action `a` at `s`: one step
+//!   `w <- w + alpha * clip(f / pi(a|s), -1, 1) * grad log pi(a|s; w)`.
+//!
+//! After every change of the weights the learner re-solves, so [`Learner::policy`] is always the
+//! policy of [`Learner::weights`]. A failed call changes nothing (weights, buffer and random
+//! stream are as before).
+
+use crate::buffer::{InstructionBuffer, LimitError, MAX_BATCH};
+use crate::plan::{Config, ConfigError, PlanError, Planner};
+use crate::world::{Action, Grid, NUM_FEATURES};
+use core::fmt;
+use rand_core::Rng;
+use rand_xorshift::XorShiftRng;
+
+/// Reward weights, one per colour (see [`crate::world::Colour`]).
+pub type Weights = [f32; NUM_FEATURES];
+
+/// The learner's hyper-parameters.
+///
+/// Invariants (checked by [`Hyper::new`]): a valid [`Config`], `alpha` finite and `>= 0`,
+/// `1 <= batch <= MAX_BATCH`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hyper {
+    plan: Config,
+    alpha: f32,
+    steps: u16,
+    batch: u16,
+}
+
+impl Default for Hyper {
+    /// The paper's values: `gamma 0.9`, `beta 10`, `H 50`, `alpha 0.001`, 100 steps per
+    /// instruction, batches of 100.
+    fn default() -> Self {
+        Hyper {
+            plan: Config::default(),
+            alpha: 0.001,
+            steps: 100,
+            batch: 100,
+        }
+    }
+}
+
+impl Hyper {
+    /// Checks and builds hyper-parameters: the solver `plan`, learning rate `alpha`,
+    /// gradient steps per instruction and instruction batch size.
+    pub fn new(plan: Config, alpha: f32, steps: u16, batch: u16) -> Result<Self, HyperError> {
+        if !(alpha.is_finite() && alpha >= 0.0) {
+            return Err(HyperError::Alpha);
+        }
+        if batch == 0 || usize::from(batch) > MAX_BATCH {
+            return Err(HyperError::Batch);
+        }
+        Ok(Hyper {
+            plan,
+            alpha,
+            steps,
+            batch,
+        })
+    }
+
+    /// The same hyper-parameters with another solver configuration.
+    pub const fn with_plan(self, plan: Config) -> Self {
+        Hyper { plan, ..self }
+    }
+
+    /// The solver configuration (gamma, beta, horizon).
+    pub const fn plan(&self) -> &Config {
+        &self.plan
+    }
+
+    /// The learning rate.
+    pub const fn alpha(&self) -> f32 {
+        self.alpha
+    }
+
+    /// Gradient steps per instruction.
+    pub const fn steps(&self) -> u16 {
+        self.steps
+    }
+
+    /// Batch size per instruction.
+    pub const fn batch(&self) -> u16 {
+        self.batch
+    }
+}
+
+/// A hyper-parameter out of range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HyperError {
+    /// The solver configuration is invalid.
+    Plan(ConfigError),
+    /// `alpha` is not finite and non-negative.
+    Alpha,
+    /// The batch size is not in `1..=MAX_BATCH`.
+    Batch,
+}
+
+impl From<ConfigError> for HyperError {
+    fn from(e: ConfigError) -> Self {
+        HyperError::Plan(e)
+    }
+}
+
+impl fmt::Display for HyperError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            HyperError::Plan(e) => e.fmt(f),
+            HyperError::Alpha => f.write_str("alpha must be finite and non-negative"),
+            HyperError::Batch => write!(f, "the batch size must be in 1..={MAX_BATCH}"),
+        }
+    }
+}
+
+impl core::error::Error for HyperError {}
+
+/// Why a learner call failed. The learner is unchanged after every error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LearnError {
+    /// The state is not a cell of the learner's grid.
+    StateOutOfRange,
+    /// The evaluative score is infinite or NaN.
+    NonFiniteScore,
+    /// Weights given are infinite or NaN.
+    NonFiniteWeights,
+    /// The update would have made the weights non-finite or the values overflow.
+    Diverged,
+    /// The buffer limit is not in `1..=capacity`.
+    BufferLimit,
+}
+
+impl fmt::Display for LearnError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            LearnError::StateOutOfRange => "state out of range",
+            LearnError::NonFiniteScore => "the score is not a finite number",
+            LearnError::NonFiniteWeights => "a weight is not a finite number",
+            LearnError::Diverged => "the update diverged (non-finite weights or values)",
+            LearnError::BufferLimit => "the buffer limit must be between 1 and the capacity",
+        })
+    }
+}
+
+impl core::error::Error for LearnError {}
+
+impl From<LimitError> for LearnError {
+    fn from(_: LimitError) -> Self {
+        LearnError::BufferLimit
+    }
+}
+
+impl From<PlanError> for LearnError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::NonFiniteWeights => LearnError::NonFiniteWeights,
+            PlanError::StateOutOfRange => LearnError::StateOutOfRange,
+            PlanError::Overflow | PlanError::NotSolved | PlanError::NoGradients => {
+                LearnError::Diverged
+            }
+        }
+    }
+}
+
+/// The robot's learner on a grid of up to `N` cells with an instruction buffer of capacity `B`,
+/// drawing its batches from its own random stream `R`.
+#[derive(Clone, Debug)]
+pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng> {
+    grid: Grid<N>,
+    hyper: Hyper,
+    weights: Weights,
+    planner: Planner<f32, N>,
+    buffer: InstructionBuffer<B>,
+    rng: R,
+    batch: [u16; MAX_BATCH],
+}
+
+impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
+    /// A learner with all weights 0 on `grid`, its policy solved.
+    pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
+        let mut learner = Learner {
+            grid,
+            hyper,
+            weights: [0.0; NUM_FEATURES],
+            planner: Planner::new(),
+            buffer: InstructionBuffer::new(),
+            rng,
+            batch: [0; MAX_BATCH],
+        };
+        // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
+        // accessors report as an error rather than a panic.
+        let _ = learner.resolve();
+        learner
+    }
+
+    fn resolve(&mut self) -> Result<(), PlanError> {
+        self.planner
+            .solve(&self.grid, &self.weights, self.hyper.plan())
+    }
+
+    /// The grid the learner plans on.
+    pub fn grid(&self) -> &Grid<N> {
+        &self.grid
+    }
+
+    /// Replaces the grid. Buffered instructions refer to the old cells, so the buffer is cleared.
+    pub fn set_grid(&mut self, grid: Grid<N>) -> Result<(), LearnError> {
+        let old = core::mem::replace(&mut self.grid, grid);
+        if let Err(e) = self.resolve() {
+            self.grid = old;
+            let _ = self.resolve();
+            return Err(e.into());
+        }
+        self.buffer.clear();
+        Ok(())
+    }
+
+    /// The hyper-parameters.
+    pub fn hyper(&self) -> &Hyper {
+        &self.hyper
+    }
+
+    /// Replaces the hyper-parameters and re-solves.
+    pub fn set_hyper(&mut self, hyper: Hyper) -> Result<(), LearnError> {
+        let old = core::mem::replace(&mut self.hyper, hyper);
+        if let Err(e) = self.resolve() {
+            self.hyper = old;
+            let _ = self.resolve();
+            return Err(e.into());
+        }
+        Ok(())
+    }
+
+    /// The reward weights.
+    pub fn weights(&self) -> &Weights {
+        &self.weights
+    }
+
+    /// Replaces the weights and re-solves.
+    pub fn set_weights(&mut self, weights: Weights) -> Result<(), LearnError> {
+        let old = core::mem::replace(&mut self.weights, weights);
+        if let Err(e) = self.resolve() {
+            self.weights = old;
+            let _ = self.resolve();
+            return Err(e.into());
+        }
+        Ok(())
+    }
+
+    /// The solved policy of the current weights.
+    pub fn policy(&self) -> &Planner<f32, N> {
+        &self.planner
+    }
+
+    /// The instruction buffer.
+    pub fn buffer(&self) -> &InstructionBuffer<B> {
+        &self.buffer
+    }
+
+    /// Sets how many instructions are kept (`1..=B`); the oldest beyond it are dropped.
+    pub fn set_buffer_limit(&mut self, limit: usize) -> Result<(), LearnError> {
+        Ok(self.buffer.set_limit(limit)?)
+    }
+
+    /// The learner's random stream (used only to sample instruction batches).
+    pub fn rng(&self) -> &R {
+        &self.rng
+    }
+
+    fn check_state(&self, s: usize) -> Result<u16, LearnError> {
+        if s < self.grid.len() {
+            u16::try_from(s).map_err(|_| LearnError::StateOutOfRange)
+        } else {
+            Err(LearnError::StateOutOfRange)
+        }
+    }
+
+    /// The action the learner announces at `s`: the most probable under its policy among those
+    /// that do not bump into the border, ties to the lowest index.
+    pub fn act(&self, s: usize) -> Result<Action, LearnError> {
+        self.check_state(s)?;
+        Ok(self.planner.greedy(&self.grid, s, true)?)
+    }
+
+    /// Learns from the instruction "at `s`, do `a`" (see the module docs).
+    pub fn instruct(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
+        let state = self.check_state(s)?;
+        let saved_rng = self.rng.clone();
+        let saved_weights = self.weights;
+        let pushed = self
+            .buffer
+            .push(crate::buffer::Instruction { state, action: a });
+        let result = self.descend();
+        if result.is_err() {
+            self.buffer.undo(pushed);
+            self.rng = saved_rng;
+            self.weights = saved_weights;
+            let _ = self.resolve();
+        }
+        result
+    }
+
+    fn descend(&mut self) -> Result<(), LearnError> {
+        let k = self.buffer.sample(
+            usize::from(self.hyper.batch()),
+            &mut self.rng,
+            &mut self.batch,
+        );
+        let scale = self.hyper.alpha() / k as f32;
+        for _ in 0..self.hyper.steps() {
+            self.planner
+                .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+            let mut sum = [0.0f32; NUM_FEATURES];
+            for &i in self.batch.iter().take(k) {
+                let Some(x) = self.buffer.get(usize::from(i)) else {
+                    continue;
+                };
+                let g = self.planner.grad_log_pi(usize::from(x.state), x.action)?;
+                for (sk, gk) in sum.iter_mut().zip(g) {
+                    *sk += gk;
+                }
+            }
+            // Descent on -mean log pi is ascent on the mean log-likelihood.
+            for (wk, sk) in self.weights.iter_mut().zip(sum) {
+                *wk += scale * sk;
+            }
+            if !self.weights.iter().all(|w| w.is_finite()) {
+                return Err(LearnError::Diverged);
+            }
+        }
+        self.resolve()?;
+        Ok(())
+    }
+
+    /// Learns from the score `f` the teacher gave the announced action `a` at `s` (see the
+    /// module docs). A score of 0 changes nothing.
+    pub fn evaluate(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
+        self.check_state(s)?;
+        if !f.is_finite() {
+            return Err(LearnError::NonFiniteScore);
+        }
+        if f == 0.0 {
+            return Ok(());
+        }
+        let saved = self.weights;
+        let result = self.ascend(s, a, f);
+        if result.is_err() {
+            self.weights = saved;
+            let _ = self.resolve();
+        }
+        result
+    }
+
+    fn ascend(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
+        self.planner
+            .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+        let p = self.planner.pi(s)?[a.index()];
+        // p can underflow to 0; f / 0 is +-inf and clips to +-1 like any large ratio.
+        let ratio = (f / p).clamp(-1.0, 1.0);
+        let g = self.planner.grad_log_pi(s, a)?;
+        let step = self.hyper.alpha() * ratio;
+        for (wk, gk) in self.weights.iter_mut().zip(g) {
+            *wk += step * gk;
+        }
+        if !self.weights.iter().all(|w| w.is_finite()) {
+            return Err(LearnError::Diverged);
+        }
+        self.resolve()?;
+        Ok(())
+    }
+
+    /// Mean negative log-likelihood `-(1/|B|) sum log pi(a_f|s)` of all buffered instructions
+    /// under the current policy (0 for an empty buffer).
+    pub fn instruction_nll(&self) -> f32 {
+        let mut sum = 0.0f32;
+        let mut n = 0u32;
+        for x in self.buffer.iter() {
+            if let Ok(lp) = self.planner.log_pi(usize::from(x.state)) {
+                sum -= lp[x.action.index()];
+                n += 1;
+            }
+        }
+        if n == 0 { 0.0 } else { sum / n as f32 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+
+    type L = Learner<64, 128>;
+
+    fn learner() -> L {
+        L::new(
+            Grid::builtin(1).unwrap(),
+            Hyper::default(),
+            XorShiftRng::seed_from_u64(3),
+        )
+    }
+
+    #[test]
+    fn hyper_is_checked() {
+        let c = Config::default();
+        assert_eq!(Hyper::new(c, -1.0, 1, 1), Err(HyperError::Alpha));
+        assert_eq!(Hyper::new(c, f32::NAN, 1, 1), Err(HyperError::Alpha));
+        assert_eq!(Hyper::new(c, 0.1, 1, 0), Err(HyperError::Batch));
+        assert_eq!(Hyper::new(c, 0.1, 1, 257), Err(HyperError::Batch));
+        assert!(Hyper::new(c, 0.0, 0, 256).is_ok());
+    }
+
+    #[test]
+    fn instruction_raises_its_likelihood() {
+        let mut l = learner();
+        let s = 15;
+        let before = l.policy().pi(s).unwrap()[Action::Down.index()];
+        l.instruct(s, Action::Down).unwrap();
+        let after = l.policy().pi(s).unwrap()[Action::Down.index()];
+        assert!(after > before, "{before} -> {after}");
+        assert_eq!(l.buffer().len(), 1);
+        assert!(l.instruction_nll() < -before.ln());
+    }
+
+    #[test]
+    fn evaluation_moves_the_policy_with_the_sign_of_the_score() {
+        let mut good = learner();
+        let mut bad = learner();
+        let s = 18;
+        let p0 = good.policy().pi(s).unwrap()[Action::Right.index()];
+        good.evaluate(s, Action::Right, 2.0).unwrap();
+        bad.evaluate(s, Action::Right, -2.0).unwrap();
+        assert!(good.policy().pi(s).unwrap()[1] > p0);
+        assert!(bad.policy().pi(s).unwrap()[1] < p0);
+        let w = *good.weights();
+        good.evaluate(s, Action::Right, 0.0).unwrap();
+        assert_eq!(*good.weights(), w);
+    }
+
+    #[test]
+    fn bad_input_changes_nothing() {
+        let mut l = learner();
+        l.instruct(3, Action::Left).unwrap();
+        let w = *l.weights();
+        let rng = l.rng().clone();
+        assert_eq!(l.instruct(50, Action::Up), Err(LearnError::StateOutOfRange));
+        assert_eq!(
+            l.evaluate(0, Action::Up, f32::NAN),
+            Err(LearnError::NonFiniteScore)
+        );
+        assert_eq!(
+            l.evaluate(0, Action::Up, f32::INFINITY),
+            Err(LearnError::NonFiniteScore)
+        );
+        assert_eq!(l.act(50), Err(LearnError::StateOutOfRange));
+        assert_eq!(
+            l.set_weights([0.0, f32::NAN, 0.0, 0.0, 0.0]),
+            Err(LearnError::NonFiniteWeights)
+        );
+        assert_eq!(l.set_buffer_limit(0), Err(LearnError::BufferLimit));
+        assert_eq!(*l.weights(), w);
+        assert_eq!(l.rng(), &rng);
+        assert_eq!(l.buffer().len(), 1);
+        assert!(l.act(0).is_ok());
+    }
+
+    #[test]
+    fn divergence_is_rolled_back() {
+        let mut l = learner();
+        assert_eq!(
+            l.set_weights([3.0e38, 0.0, 0.0, 0.0, 0.0]),
+            Err(LearnError::Diverged)
+        );
+        assert_eq!(*l.weights(), [0.0; 5]);
+        l.instruct(3, Action::Left).unwrap();
+        // A learning rate so large that the first step sends w_orange near f32::MAX, where the
+        // values overflow.
+        let hyper = Hyper::new(Config::default(), 1.0e38, 10, 100).unwrap();
+        l.set_hyper(hyper).unwrap();
+        let w = *l.weights();
+        let rng = l.rng().clone();
+        assert_eq!(l.instruct(8, Action::Left), Err(LearnError::Diverged));
+        assert_eq!(*l.weights(), w);
+        assert_eq!(l.rng(), &rng);
+        assert_eq!(l.buffer().len(), 1);
+        assert_eq!(l.evaluate(8, Action::Left, 1.0), Err(LearnError::Diverged));
+        assert_eq!(*l.weights(), w);
+        assert!(l.act(5).is_ok());
+    }
+
+    #[test]
+    fn greedy_avoids_the_border() {
+        let l = learner();
+        // Zero weights: all actions tie; at the top-left corner Up and Left bump.
+        assert_eq!(l.act(0).unwrap(), Action::Right);
+        assert_eq!(l.act(15).unwrap(), Action::Up);
+    }
+}
