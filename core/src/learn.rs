@@ -18,6 +18,24 @@ use core::fmt;
 use rand_core::Rng;
 use rand_xorshift::XorShiftRng;
 
+/// The two random streams of a run. Each is an `XorShiftRng` seeded from the run's seed and
+/// the stream's number, so one seed fixes a run bit for bit wherever the learner runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Stream {
+    /// The learner's own stream: it samples instruction batches.
+    Learner = 1,
+    /// Whoever plays the world and the teacher: start cells, mixing, teacher noise.
+    World = 2,
+}
+
+/// The generator of `stream` for a run with seed `seed`:
+/// `XorShiftRng::seed_from_u64(seed ^ (stream * 0x9E37_79B9_7F4A_7C15))`.
+pub fn stream_rng(seed: u64, stream: Stream) -> XorShiftRng {
+    use rand_core::SeedableRng;
+    XorShiftRng::seed_from_u64(seed ^ (stream as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
 /// Reward weights, one per colour (see [`crate::world::Colour`]).
 pub type Weights = [f32; NUM_FEATURES];
 
@@ -401,6 +419,15 @@ mod tests {
             Hyper::default(),
             XorShiftRng::seed_from_u64(3),
         )
+    }
+
+    #[test]
+    fn streams_differ() {
+        let mut a = stream_rng(1, Stream::Learner);
+        let mut b = stream_rng(1, Stream::World);
+        let mut c = stream_rng(1, Stream::Learner);
+        assert_ne!(a.next_u64(), b.next_u64());
+        assert_eq!(stream_rng(1, Stream::Learner).next_u64(), c.next_u64());
     }
 
     #[test]

@@ -14,7 +14,8 @@ pub fn load_world(spec: &str) -> anyhow::Result<HostGrid> {
         return HostGrid::builtin(n)
             .ok_or_else(|| anyhow!("unknown builtin world {spec:?}: use builtin:1, 2 or 3"));
     }
-    let text = std::fs::read_to_string(spec).with_context(|| format!("cannot read world {spec}"))?;
+    let text =
+        std::fs::read_to_string(spec).with_context(|| format!("cannot read world {spec}"))?;
     HostGrid::parse(&text).map_err(|e| anyhow!("{spec}: {e}"))
 }
 
