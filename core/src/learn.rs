@@ -220,6 +220,15 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
             .solve(&self.grid, &self.weights, self.hyper.plan())
     }
 
+    /// Forgets everything learned: weights 0, an empty buffer (its limit kept), and `rng` as
+    /// the new random stream.
+    pub fn reset(&mut self, rng: R) {
+        self.weights = [0.0; NUM_FEATURES];
+        self.buffer.clear();
+        self.rng = rng;
+        let _ = self.resolve();
+    }
+
     /// The grid the learner plans on.
     pub fn grid(&self) -> &Grid<N> {
         &self.grid

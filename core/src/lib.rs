@@ -13,6 +13,7 @@
 //! ```text
 //! world (grid, colours, moves) -> plan (soft value iteration + gradients -> policy)
 //!   -> learn (weights, buffer, the two updates, greedy action) -> metrics
+//! wire (frames, messages) <-> session (the robot's state machine: frames in, frames out)
 //! ```
 //!
 //! ```
@@ -40,4 +41,6 @@ pub mod learn;
 pub mod metrics;
 pub mod plan;
 pub mod real;
+pub mod session;
+pub mod wire;
 pub mod world;

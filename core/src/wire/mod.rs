@@ -1,0 +1,441 @@
+//! The wire protocol between a teaching pendant and a robot over a serial link.
+//!
+//! Every message is one frame: its postcard serialisation, then a CRC-32, COBS-encoded and
+//! ended by `0x00` (see [`frame`]). The pendant sends [`ToRobot`], the robot answers with
+//! [`FromRobot`]. `docs/protocol.md` lists every message with example bytes.
+//!
+//! Limits: a payload is at most [`MAX_PAYLOAD`] bytes, a frame on the wire at most
+//! [`MAX_FRAME`] bytes, and a world sent over the link at most [`MAX_WIRE_CELLS`] cells.
+
+pub mod frame;
+
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+pub use frame::{Decoder, FrameError};
+
+/// The protocol version both ends announce in their handshake.
+pub const VERSION: u16 = 1;
+
+/// Most cells a [`ToRobot::LoadWorld`] carries (16 x 16).
+pub const MAX_WIRE_CELLS: usize = 256;
+
+/// Largest message payload in bytes (a `LoadWorld` of [`MAX_WIRE_CELLS`] cells fits).
+pub const MAX_PAYLOAD: usize = MAX_WIRE_CELLS + 16;
+
+/// Largest frame on the wire, delimiter included.
+pub const MAX_FRAME: usize = frame::encoded_len(MAX_PAYLOAD);
+
+/// Receive buffer size for a [`Decoder`]: payload and CRC.
+pub const MAX_BODY: usize = MAX_PAYLOAD + frame::CRC_LEN;
+
+/// The robot's hyper-parameters as they travel on the wire.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WireHyper {
+    /// Discount factor.
+    pub gamma: f32,
+    /// Inverse temperature.
+    pub beta: f32,
+    /// Value iterations per solve.
+    pub horizon: u16,
+    /// Learning rate.
+    pub alpha: f32,
+    /// Gradient steps per instruction.
+    pub steps: u16,
+    /// Instruction batch size.
+    pub batch: u16,
+    /// Instructions kept in the buffer (at most its capacity).
+    pub buffer_limit: u32,
+    /// Steps after which an episode ends without reaching the goal.
+    pub max_steps: u16,
+}
+
+/// What the teacher says about a proposal.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum WireFeedback {
+    /// No feedback: the robot just takes its step.
+    Nothing,
+    /// "Do this instead": an action index `0..5` (Up, Right, Down, Left, Stay).
+    Instruction(u8),
+    /// An evaluative score of the proposed action.
+    Score(f32),
+}
+
+/// Messages from the pendant to the robot.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ToRobot<'a> {
+    /// Handshake; must come first. The robot answers [`FromRobot::Hello`].
+    Hello {
+        /// The pendant's [`VERSION`].
+        version: u16,
+    },
+    /// Forget everything learned: weights 0, empty buffer, no episode, the learner's random
+    /// stream seeded from `seed` (see [`crate::learn::stream_rng`]). Answer: [`FromRobot::Done`].
+    Reset {
+        /// The run's seed.
+        seed: u64,
+    },
+    /// Replace the world (clears the buffer). `cells` holds `rows * cols` colour digits `0..5`,
+    /// row-major. Answer: [`FromRobot::Done`].
+    LoadWorld {
+        /// Rows.
+        rows: u8,
+        /// Columns.
+        cols: u8,
+        /// Colours, row-major.
+        #[serde(borrow)]
+        cells: &'a [u8],
+    },
+    /// Ask for the hyper-parameters. Answer: [`FromRobot::Hyper`].
+    GetHyper,
+    /// Set the hyper-parameters (between episodes). Answer: [`FromRobot::Done`].
+    SetHyper(WireHyper),
+    /// Start an episode at state `start`. Answer: the first [`FromRobot::Proposal`].
+    StartEpisode {
+        /// Row-major start state.
+        start: u16,
+    },
+    /// Feedback on the proposal with sequence number `seq`. Answer: [`FromRobot::Ack`] and then
+    /// either the next [`FromRobot::Proposal`] or [`FromRobot::EpisodeEnd`]. A repeated
+    /// feedback for the last acknowledged proposal is not applied again: the robot repeats its
+    /// answer.
+    Feedback {
+        /// The proposal's sequence number.
+        seq: u32,
+        /// The feedback.
+        feedback: WireFeedback,
+    },
+    /// Ask for the weights. Answer: [`FromRobot::Weights`].
+    GetWeights,
+}
+
+/// Why the robot refused a message. Nothing changed on the robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum ErrorCode {
+    /// A frame failed its CRC.
+    BadCrc = 1,
+    /// A frame was not valid COBS or shorter than its CRC.
+    BadFrame = 2,
+    /// A frame was longer than [`MAX_FRAME`].
+    Oversize = 3,
+    /// The payload did not deserialise as a message.
+    Malformed = 4,
+    /// The message tag is unknown.
+    UnknownMessage = 5,
+    /// The handshake's protocol version differs from the robot's.
+    VersionMismatch = 6,
+    /// No handshake yet.
+    NoHandshake = 7,
+    /// A state outside the world.
+    StateOutOfRange = 8,
+    /// An action index outside `0..5`.
+    BadAction = 9,
+    /// A score that is infinite or NaN.
+    NonFiniteScore = 10,
+    /// Feedback for a proposal other than the outstanding one (stale or from the future).
+    BadSequence = 11,
+    /// No episode is running.
+    NoEpisode = 12,
+    /// An episode is running (start another or change settings only between episodes).
+    EpisodeRunning = 13,
+    /// Hyper-parameters out of range.
+    BadHyper = 14,
+    /// A world with a bad size, colour or no goal.
+    BadWorld = 15,
+    /// The update diverged and was undone.
+    Diverged = 16,
+}
+
+/// Messages from the robot to the pendant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum FromRobot {
+    /// Handshake answer.
+    Hello {
+        /// The robot's [`VERSION`].
+        version: u16,
+        /// Most cells its grid can hold.
+        max_cells: u16,
+        /// Capacity of its instruction buffer.
+        buffer_capacity: u32,
+        /// Episodes completed since the last reset.
+        episodes: u32,
+        /// Instructions in its buffer.
+        buffered: u32,
+    },
+    /// A command was carried out.
+    Done,
+    /// The hyper-parameters.
+    Hyper(WireHyper),
+    /// The robot is at `state` and plans `action`; it waits for feedback on `seq`.
+    Proposal {
+        /// Sequence number, one more than the previous proposal's.
+        seq: u32,
+        /// Row-major state.
+        state: u16,
+        /// Planned action index `0..5`.
+        action: u8,
+    },
+    /// Feedback `seq` was applied; the weights after it.
+    Ack {
+        /// The feedback's sequence number.
+        seq: u32,
+        /// Weights after the update.
+        weights: [f32; 5],
+    },
+    /// An episode ended (goal reached or step limit), with the metrics of the robot's policy.
+    EpisodeEnd {
+        /// Episodes completed, this one included.
+        episode: u32,
+        /// Steps taken in it.
+        steps: u16,
+        /// Whether it ended on the goal.
+        reached_goal: bool,
+        /// Deterministic goal success of the policy.
+        goal_success: f32,
+        /// Deterministic violations of the policy.
+        violations: f32,
+    },
+    /// The weights.
+    Weights([f32; 5]),
+    /// A message was refused.
+    Error {
+        /// Why.
+        code: ErrorCode,
+        /// The sequence number concerned (the outstanding one for [`ErrorCode::BadSequence`]),
+        /// otherwise 0.
+        seq: u32,
+    },
+}
+
+/// Why a message could not be encoded or decoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WireError {
+    /// Framing failed.
+    Frame(FrameError),
+    /// The payload does not deserialise.
+    Malformed,
+    /// The first byte is not a known message tag.
+    UnknownMessage,
+    /// The message does not fit [`MAX_PAYLOAD`] or the output buffer.
+    TooLarge,
+}
+
+impl From<FrameError> for WireError {
+    fn from(e: FrameError) -> Self {
+        WireError::Frame(e)
+    }
+}
+
+impl WireError {
+    /// The error code the robot answers this error with.
+    pub fn code(self) -> ErrorCode {
+        match self {
+            WireError::Frame(FrameError::Crc) => ErrorCode::BadCrc,
+            WireError::Frame(FrameError::Oversize) => ErrorCode::Oversize,
+            WireError::Frame(_) => ErrorCode::BadFrame,
+            WireError::Malformed | WireError::TooLarge => ErrorCode::Malformed,
+            WireError::UnknownMessage => ErrorCode::UnknownMessage,
+        }
+    }
+}
+
+impl fmt::Display for WireError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WireError::Frame(e) => e.fmt(f),
+            WireError::Malformed => f.write_str("malformed message"),
+            WireError::UnknownMessage => f.write_str("unknown message tag"),
+            WireError::TooLarge => f.write_str("message too large"),
+        }
+    }
+}
+
+impl core::error::Error for WireError {}
+
+/// Number of [`ToRobot`] variants (tags `0..8`).
+const TO_ROBOT_TAGS: u8 = 8;
+/// Number of [`FromRobot`] variants (tags `0..8`).
+const FROM_ROBOT_TAGS: u8 = 8;
+
+/// Serialises `msg` and frames it into `out`; returns the frame's length (delimiter included).
+pub fn encode<T: Serialize>(msg: &T, out: &mut [u8]) -> Result<usize, WireError> {
+    let mut payload = [0u8; MAX_PAYLOAD];
+    let used = postcard::to_slice(msg, &mut payload)
+        .map_err(|_| WireError::TooLarge)?
+        .len();
+    let payload = payload.get(..used).ok_or(WireError::TooLarge)?;
+    frame::encode(payload, out).map_err(|_| WireError::TooLarge)
+}
+
+fn check_tag(payload: &[u8], tags: u8) -> Result<(), WireError> {
+    match payload.first() {
+        Some(&t) if t < tags => Ok(()),
+        Some(_) => Err(WireError::UnknownMessage),
+        None => Err(WireError::Malformed),
+    }
+}
+
+/// Deserialises a pendant message from a frame's payload. Trailing bytes are an error.
+pub fn decode_to_robot(payload: &[u8]) -> Result<ToRobot<'_>, WireError> {
+    check_tag(payload, TO_ROBOT_TAGS)?;
+    match postcard::take_from_bytes(payload) {
+        Ok((msg, [])) => Ok(msg),
+        _ => Err(WireError::Malformed),
+    }
+}
+
+/// Deserialises a robot message from a frame's payload. Trailing bytes are an error.
+pub fn decode_from_robot(payload: &[u8]) -> Result<FromRobot, WireError> {
+    check_tag(payload, FROM_ROBOT_TAGS)?;
+    match postcard::take_from_bytes(payload) {
+        Ok((msg, [])) => Ok(msg),
+        _ => Err(WireError::Malformed),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn round_trip_to(msg: ToRobot<'_>) {
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode(&msg, &mut out).unwrap();
+        let mut d = Decoder::<MAX_BODY>::new();
+        let mut got = None;
+        for &b in &out[..n] {
+            if let Some(r) = d.feed(b) {
+                let payload = r.unwrap();
+                got = Some(decode_to_robot(payload).unwrap() == msg);
+            }
+        }
+        assert_eq!(got, Some(true), "{msg:?}");
+    }
+
+    fn round_trip_from(msg: FromRobot) {
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode(&msg, &mut out).unwrap();
+        let mut d = Decoder::<MAX_BODY>::new();
+        let mut got = None;
+        for &b in &out[..n] {
+            if let Some(r) = d.feed(b) {
+                got = Some(decode_from_robot(r.unwrap()).unwrap());
+            }
+        }
+        assert_eq!(got, Some(msg));
+    }
+
+    pub(crate) fn hyper() -> WireHyper {
+        WireHyper {
+            gamma: 0.9,
+            beta: 10.0,
+            horizon: 50,
+            alpha: 0.001,
+            steps: 100,
+            batch: 100,
+            buffer_limit: 10_000,
+            max_steps: 100,
+        }
+    }
+
+    #[test]
+    fn every_message_round_trips() {
+        let cells = [0u8; MAX_WIRE_CELLS];
+        for msg in [
+            ToRobot::Hello { version: VERSION },
+            ToRobot::Reset { seed: u64::MAX },
+            ToRobot::LoadWorld {
+                rows: 16,
+                cols: 16,
+                cells: &cells,
+            },
+            ToRobot::GetHyper,
+            ToRobot::SetHyper(hyper()),
+            ToRobot::StartEpisode { start: 7 },
+            ToRobot::Feedback {
+                seq: 3,
+                feedback: WireFeedback::Instruction(2),
+            },
+            ToRobot::Feedback {
+                seq: 4,
+                feedback: WireFeedback::Score(-1.5),
+            },
+            ToRobot::Feedback {
+                seq: 5,
+                feedback: WireFeedback::Nothing,
+            },
+            ToRobot::GetWeights,
+        ] {
+            round_trip_to(msg);
+        }
+        for msg in [
+            FromRobot::Hello {
+                version: VERSION,
+                max_cells: 50,
+                buffer_capacity: 2048,
+                episodes: 3,
+                buffered: 9,
+            },
+            FromRobot::Done,
+            FromRobot::Hyper(hyper()),
+            FromRobot::Proposal {
+                seq: 1,
+                state: 49,
+                action: 4,
+            },
+            FromRobot::Ack {
+                seq: 1,
+                weights: [0.5, -1.0, 2.0, f32::MIN_POSITIVE, -0.0],
+            },
+            FromRobot::EpisodeEnd {
+                episode: 1,
+                steps: 100,
+                reached_goal: false,
+                goal_success: 0.25,
+                violations: 1.5,
+            },
+            FromRobot::Weights([1.0; 5]),
+            FromRobot::Error {
+                code: ErrorCode::BadSequence,
+                seq: 9,
+            },
+        ] {
+            round_trip_from(msg);
+        }
+    }
+
+    #[test]
+    fn largest_message_fits() {
+        let cells = [4u8; MAX_WIRE_CELLS];
+        let msg = ToRobot::LoadWorld {
+            rows: 16,
+            cols: 16,
+            cells: &cells,
+        };
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode(&msg, &mut out).unwrap();
+        assert!(n <= MAX_FRAME);
+        let too_many = [4u8; MAX_PAYLOAD];
+        let msg = ToRobot::LoadWorld {
+            rows: 16,
+            cols: 16,
+            cells: &too_many,
+        };
+        assert_eq!(encode(&msg, &mut out), Err(WireError::TooLarge));
+    }
+
+    #[test]
+    fn bad_payloads_are_errors() {
+        assert_eq!(decode_to_robot(&[]), Err(WireError::Malformed));
+        assert_eq!(decode_to_robot(&[8]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[0xFF, 1]), Err(WireError::UnknownMessage));
+        // Hello without its version.
+        assert_eq!(decode_to_robot(&[0]), Err(WireError::Malformed));
+        // GetHyper with a trailing byte.
+        assert_eq!(decode_to_robot(&[3, 0]), Err(WireError::Malformed));
+        assert_eq!(decode_to_robot(&[3]), Ok(ToRobot::GetHyper));
+        // Feedback with an unknown feedback kind.
+        assert_eq!(decode_to_robot(&[6, 1, 3]), Err(WireError::Malformed));
+        assert_eq!(decode_from_robot(&[8]), Err(WireError::UnknownMessage));
+    }
+}
