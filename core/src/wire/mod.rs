@@ -109,42 +109,42 @@ pub enum ToRobot<'a> {
     GetWeights,
 }
 
-/// Why the robot refused a message. Nothing changed on the robot.
+/// Why the robot refused a message. Nothing changed on the robot. On the wire a code is its
+/// index in this list (postcard writes variant indices), `BadCrc` = 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[repr(u8)]
 pub enum ErrorCode {
     /// A frame failed its CRC.
-    BadCrc = 1,
+    BadCrc,
     /// A frame was not valid COBS or shorter than its CRC.
-    BadFrame = 2,
+    BadFrame,
     /// A frame was longer than [`MAX_FRAME`].
-    Oversize = 3,
+    Oversize,
     /// The payload did not deserialise as a message.
-    Malformed = 4,
+    Malformed,
     /// The message tag is unknown.
-    UnknownMessage = 5,
+    UnknownMessage,
     /// The handshake's protocol version differs from the robot's.
-    VersionMismatch = 6,
+    VersionMismatch,
     /// No handshake yet.
-    NoHandshake = 7,
+    NoHandshake,
     /// A state outside the world.
-    StateOutOfRange = 8,
+    StateOutOfRange,
     /// An action index outside `0..5`.
-    BadAction = 9,
+    BadAction,
     /// A score that is infinite or NaN.
-    NonFiniteScore = 10,
+    NonFiniteScore,
     /// Feedback for a proposal other than the outstanding one (stale or from the future).
-    BadSequence = 11,
+    BadSequence,
     /// No episode is running.
-    NoEpisode = 12,
+    NoEpisode,
     /// An episode is running (start another or change settings only between episodes).
-    EpisodeRunning = 13,
+    EpisodeRunning,
     /// Hyper-parameters out of range.
-    BadHyper = 14,
+    BadHyper,
     /// A world with a bad size, colour or no goal.
-    BadWorld = 15,
+    BadWorld,
     /// The update diverged and was undone.
-    Diverged = 16,
+    Diverged,
 }
 
 /// Messages from the robot to the pendant.
