@@ -26,6 +26,26 @@ enum Command {
     Solve(SolveArgs),
     /// The deterministic goal success and violations of the policy of given weights.
     Metrics(SolveArgs),
+    /// Run the robot's learning session on this machine, taught over a link by a pendant.
+    Robot(RobotArgs),
+}
+
+/// Where the robot listens and what it starts with.
+#[derive(Args, Debug)]
+struct RobotArgs {
+    /// The link: stdio, tcp:HOST:PORT, listen:HOST:PORT (port 0: any free port) or a serial
+    /// device path.
+    #[arg(long)]
+    link: String,
+    /// Baud rate for a serial device.
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// The world the robot starts with (the pendant may load another).
+    #[arg(long, default_value = "builtin:1")]
+    world: String,
+    /// Seed of the learner's random stream until the pendant resets it.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 /// A world, reward weights and the solver's parameters.
@@ -69,6 +89,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => overview(),
         Some(Command::Solve(args)) => solve(&args),
         Some(Command::Metrics(args)) => metrics_cmd(&args),
+        Some(Command::Robot(args)) => robot(&args),
     }
 }
 
@@ -181,6 +202,25 @@ pub fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<
         text.push('\n');
     }
     Ok(text)
+}
+
+fn robot(args: &RobotArgs) -> anyhow::Result<()> {
+    let host = load_world(&args.world)?;
+    let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
+    let mut session = Box::new(crate::remote::HostSession::new(
+        grid,
+        tutelage_core::learn::Hyper::default(),
+        args.seed,
+    ));
+    let mut link = crate::link::open(&args.link, args.baud)?;
+    let frames = crate::remote::serve(link.as_mut(), &mut session)?;
+    eprintln!(
+        "link closed after {frames} frames; {} episodes, weights {:?}",
+        session.episodes(),
+        session.learner().weights()
+    );
+    Ok(())
 }
 
 fn overview() -> anyhow::Result<()> {

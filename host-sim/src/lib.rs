@@ -5,6 +5,8 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod link;
+pub mod remote;
 pub mod teacher;
 pub mod world_spec;
 
