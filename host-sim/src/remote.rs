@@ -130,10 +130,10 @@ impl RemoteRobot {
                 Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                 Err(e) => return Err(e).context("link read failed"),
             }
-            if let Some(Ok(payload)) = self.decoder.feed(byte[0]) {
-                if let Ok(msg) = wire::decode_from_robot(payload) {
-                    return Ok(Some(msg));
-                }
+            if let Some(Ok(payload)) = self.decoder.feed(byte[0])
+                && let Ok(msg) = wire::decode_from_robot(payload)
+            {
+                return Ok(Some(msg));
             }
         }
     }
