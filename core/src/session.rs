@@ -5,6 +5,7 @@
 //!
 //! ```text
 //! Hello            -> Hello                      (must come first; versions must match)
+//! Shutdown         -> Done                       (the robot stops serving)
 //! Reset / LoadWorld / SetHyper -> Done           (between episodes)
 //! StartEpisode s   -> Proposal(seq, s, a)        (a = the learner's greedy action at s)
 //! Feedback(seq, f) -> Ack(seq, weights), then Proposal(seq + 1, s', a') or EpisodeEnd
@@ -54,6 +55,7 @@ pub struct Session<const N: usize, const B: usize> {
     seq: u32,
     /// The last applied feedback's number and answers, repeated for a duplicate.
     last: Option<(u32, Replies)>,
+    shut_down: bool,
 }
 
 fn one(msg: FromRobot) -> Replies {
@@ -77,7 +79,13 @@ impl<const N: usize, const B: usize> Session<N, B> {
             episode: None,
             seq: 0,
             last: None,
+            shut_down: false,
         }
+    }
+
+    /// Whether the pendant has ended the session with [`ToRobot::Shutdown`].
+    pub fn is_shut_down(&self) -> bool {
+        self.shut_down
     }
 
     /// The learner.
@@ -114,6 +122,10 @@ impl<const N: usize, const B: usize> Session<N, B> {
             ToRobot::Feedback { seq, feedback } => self.feedback(seq, feedback),
             ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.wire_hyper()))),
             ToRobot::GetWeights => Ok(one(FromRobot::Weights(*self.learner.weights()))),
+            ToRobot::Shutdown => {
+                self.shut_down = true;
+                Ok(one(FromRobot::Done))
+            }
             // Everything below changes what an episode means: only between episodes.
             _ if self.episode.is_some() => Err(ErrorCode::EpisodeRunning),
             ToRobot::Reset { seed } => {
@@ -551,5 +563,8 @@ mod tests {
         assert_eq!(s.learner().weights(), &[0.0; 5]);
         assert_eq!(s.learner().buffer().len(), 0);
         assert_eq!(s.episodes(), 0);
+        assert!(!s.is_shut_down());
+        assert_eq!(s.handle(&ToRobot::Shutdown), one(FromRobot::Done));
+        assert!(s.is_shut_down());
     }
 }

@@ -20,7 +20,8 @@ pub const ROBOT_BUFFER: usize = 16_384;
 /// The session a host robot runs.
 pub type HostSession = Session<ROBOT_CELLS, ROBOT_BUFFER>;
 
-/// Serves `session` over `link` until the link closes: every frame in, its answers out.
+/// Serves `session` over `link` until the link closes or the pendant shuts the session down:
+/// every frame in, its answers out.
 /// Returns the number of frames answered.
 pub fn serve(link: &mut dyn Link, session: &mut HostSession) -> anyhow::Result<u64> {
     link.set_timeout(None)?;
@@ -46,6 +47,9 @@ pub fn serve(link: &mut dyn Link, session: &mut HostSession) -> anyhow::Result<u
                     link.write_all(&out[..len])?;
                 }
                 link.flush()?;
+                if session.is_shut_down() {
+                    return Ok(frames);
+                }
             }
         }
     }
@@ -219,6 +223,11 @@ impl RemoteRobot {
         }
     }
 
+    /// Ends the session: the robot stops serving.
+    pub fn shutdown(&mut self) -> anyhow::Result<()> {
+        self.command(&ToRobot::Shutdown)
+    }
+
     /// Starts an episode at `start`; returns the first proposal.
     pub fn start_episode(&mut self, start: usize) -> anyhow::Result<Next> {
         let start = u16::try_from(start).context("start state too large")?;
@@ -323,8 +332,9 @@ mod tests {
         // Out-of-sequence feedback is a clear error.
         let e = remote.feedback(seq + 5, WireFeedback::Nothing).unwrap_err();
         assert!(e.to_string().contains("BadSequence"), "{e}");
-        drop(remote);
+        remote.shutdown().unwrap();
         let session = robot.join().unwrap();
+        assert!(session.is_shut_down());
         assert_eq!(session.learner().weights(), &w);
     }
 }

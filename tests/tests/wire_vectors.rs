@@ -78,6 +78,7 @@ fn examples() -> Vec<(String, Vec<u8>)> {
             },
         ),
         row("GetWeights", &ToRobot::GetWeights),
+        row("Shutdown", &ToRobot::Shutdown),
         row(
             "Hello (robot)",
             &FromRobot::Hello {

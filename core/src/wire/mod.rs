@@ -107,6 +107,9 @@ pub enum ToRobot<'a> {
     },
     /// Ask for the weights. Answer: [`FromRobot::Weights`].
     GetWeights,
+    /// End the session: the robot answers [`FromRobot::Done`] and stops serving (a firmware
+    /// exits, a host robot returns).
+    Shutdown,
 }
 
 /// Why the robot refused a message. Nothing changed on the robot. On the wire a code is its
@@ -253,8 +256,8 @@ impl fmt::Display for WireError {
 
 impl core::error::Error for WireError {}
 
-/// Number of [`ToRobot`] variants (tags `0..8`).
-const TO_ROBOT_TAGS: u8 = 8;
+/// Number of [`ToRobot`] variants (tags `0..9`).
+const TO_ROBOT_TAGS: u8 = 9;
 /// Number of [`FromRobot`] variants (tags `0..8`).
 const FROM_ROBOT_TAGS: u8 = 8;
 
@@ -365,6 +368,7 @@ mod tests {
                 feedback: WireFeedback::Nothing,
             },
             ToRobot::GetWeights,
+            ToRobot::Shutdown,
         ] {
             round_trip_to(msg);
         }
@@ -427,7 +431,7 @@ mod tests {
     #[test]
     fn bad_payloads_are_errors() {
         assert_eq!(decode_to_robot(&[]), Err(WireError::Malformed));
-        assert_eq!(decode_to_robot(&[8]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[9]), Err(WireError::UnknownMessage));
         assert_eq!(decode_to_robot(&[0xFF, 1]), Err(WireError::UnknownMessage));
         // Hello without its version.
         assert_eq!(decode_to_robot(&[0]), Err(WireError::Malformed));
