@@ -89,15 +89,14 @@ impl<const B: usize> InstructionBuffer<B> {
             .filter(|l| l.get() <= B)
             .ok_or(LimitError)?;
         // Lay the pairs out oldest-first from index 0 so the ring can wrap at the new limit.
-        if let Some(used) = self.items.get_mut(..self.limit.get()) {
-            used.rotate_left(self.start % self.limit);
-        }
+        rotate(
+            self.items.get_mut(..self.limit.get()),
+            self.start % self.limit,
+        );
         self.start = 0;
         if self.len > new.get() {
             let drop = self.len - new.get();
-            if let Some(used) = self.items.get_mut(..self.len) {
-                used.rotate_left(drop);
-            }
+            rotate(self.items.get_mut(..self.len), drop);
             self.len = new.get();
         }
         self.limit = new;
@@ -196,6 +195,16 @@ impl<const B: usize> InstructionBuffer<B> {
             count += 1;
         }
         count
+    }
+}
+
+/// Rotates `slice` left by `mid`; the explicit bound keeps `rotate_left`'s assertion (a panic
+/// path) out of the firmware.
+fn rotate(slice: Option<&mut [Instruction]>, mid: usize) {
+    if let Some(s) = slice
+        && mid <= s.len()
+    {
+        s.rotate_left(mid);
     }
 }
 

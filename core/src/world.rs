@@ -300,7 +300,9 @@ impl<const N: usize> Grid<N> {
             cols: cols as u16,
             cells: [Colour::White; N],
         };
-        grid.cells[..cells].copy_from_slice(colours);
+        for (c, &colour) in grid.cells.iter_mut().zip(colours) {
+            *c = colour;
+        }
         Ok(grid)
     }
 
@@ -429,7 +431,8 @@ impl<const N: usize> Grid<N> {
     /// The colours of the cells, row-major, `len()` of them.
     #[inline]
     pub fn cells(&self) -> &[Colour] {
-        &self.cells[..self.len()]
+        // `len() <= N` always holds; `get` keeps the panic path out of firmware builds.
+        self.cells.get(..self.len()).unwrap_or(&self.cells)
     }
 
     /// The colour of state `s`, or `None` if `s >= len()`.
