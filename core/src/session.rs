@@ -93,6 +93,12 @@ impl<const N: usize, const B: usize> Session<N, B> {
         &self.learner
     }
 
+    /// The learner, mutably: for measurements and for restoring saved state. Changes made here
+    /// bypass the protocol's checks (e.g. they may happen mid-episode).
+    pub fn learner_mut(&mut self) -> &mut Learner<N, B> {
+        &mut self.learner
+    }
+
     /// Episodes completed since the last reset.
     pub fn episodes(&self) -> u32 {
         self.episodes

@@ -4,12 +4,16 @@
 //! All memory is static or on the stack; there is no heap. The panic handler calls a symbol
 //! that does not exist, so with LTO the firmware links only if no panic path remains.
 //!
+//! Started with the command line `bench` (QEMU: `-append bench`), it measures the
+//! instructions of the learner's work instead (see `bench.rs`).
+//!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
 //! fit, 3 if the session could not be placed.
 
 #![no_std]
 #![no_main]
 
+mod bench;
 mod semihost;
 mod stack;
 mod uart;
@@ -43,8 +47,14 @@ fn main() -> ! {
     let Some(robot) = cortex_m::singleton!(: Robot = Robot::new(grid, Hyper::default(), 0)) else {
         semihost::exit(3)
     };
-    semihost::print(b"tutelage firmware: listening on UART0\n");
-    serve(&mut uart, robot);
+    if semihost::command_line_is(b"bench") {
+        if let Some(p) = cortex_m::Peripherals::take() {
+            bench::run(p.SYST, robot.learner_mut());
+        }
+    } else {
+        semihost::print(b"tutelage firmware: listening on UART0\n");
+        serve(&mut uart, robot);
+    }
     let mut line = [0u8; 64];
     let n = semihost::format_number(b"stack peak bytes: ", stack::peak(), &mut line);
     semihost::print(line.get(..n).unwrap_or(&[]));

@@ -2,6 +2,7 @@
 //! Under QEMU they need `-semihosting-config enable=on,target=native`.
 
 const SYS_WRITE0: usize = 0x04;
+const SYS_GET_CMDLINE: usize = 0x15;
 const SYS_EXIT_EXTENDED: usize = 0x20;
 const ADP_STOPPED_APPLICATION_EXIT: usize = 0x20026;
 
@@ -15,6 +16,24 @@ pub fn print(text: &[u8]) {
     unsafe {
         cortex_m_semihosting::syscall(SYS_WRITE0, &buf);
     }
+}
+
+/// Whether the last word of the program's command line is `word`. (QEMU passes the kernel's
+/// file name and then the `-append` text.)
+pub fn command_line_is(word: &[u8]) -> bool {
+    let mut buf = [0u8; 256];
+    let mut block = [buf.as_mut_ptr() as usize, buf.len()];
+    // SAFETY: SYS_GET_CMDLINE writes at most block[1] bytes to block[0] and the length back
+    // into block[1]; both live until the call returns.
+    let failed =
+        unsafe { cortex_m_semihosting::syscall1(SYS_GET_CMDLINE, block.as_mut_ptr() as usize) }
+            != 0;
+    if failed {
+        return false;
+    }
+    let len = block[1].min(buf.len());
+    let line = buf.get(..len).unwrap_or(&[]);
+    line.split(|&b| b == b' ').rev().find(|w| !w.is_empty()) == Some(word)
 }
 
 /// Ends the program; QEMU exits with `code`.
