@@ -229,6 +229,52 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         let _ = self.resolve();
     }
 
+    /// Replaces the whole learning state at once (used to restore a snapshot): grid,
+    /// hyper-parameters, weights, random stream, buffer limit and buffered instructions (oldest
+    /// first; beyond the limit the oldest are dropped).
+    ///
+    /// Everything is checked before anything changes, so an error leaves the learner as it
+    /// was. (The state is written in place: no second copy of the buffer is made.)
+    pub fn restore<I>(
+        &mut self,
+        grid: Grid<N>,
+        hyper: Hyper,
+        weights: Weights,
+        rng: R,
+        limit: usize,
+        instructions: I,
+    ) -> Result<(), LearnError>
+    where
+        I: Iterator<Item = crate::buffer::Instruction> + Clone,
+    {
+        if !weights.iter().all(|w| w.is_finite()) {
+            return Err(LearnError::NonFiniteWeights);
+        }
+        if limit == 0 || limit > B {
+            return Err(LearnError::BufferLimit);
+        }
+        if instructions
+            .clone()
+            .any(|x| usize::from(x.state) >= grid.len())
+        {
+            return Err(LearnError::StateOutOfRange);
+        }
+        let old = (self.grid, self.hyper, self.weights);
+        (self.grid, self.hyper, self.weights) = (grid, hyper, weights);
+        if let Err(e) = self.resolve() {
+            (self.grid, self.hyper, self.weights) = old;
+            let _ = self.resolve();
+            return Err(e.into());
+        }
+        self.rng = rng;
+        self.buffer.clear();
+        let _ = self.buffer.set_limit(limit);
+        for x in instructions {
+            self.buffer.push(x);
+        }
+        Ok(())
+    }
+
     /// The grid the learner plans on.
     pub fn grid(&self) -> &Grid<N> {
         &self.grid

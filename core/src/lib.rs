@@ -42,5 +42,6 @@ pub mod metrics;
 pub mod plan;
 pub mod real;
 pub mod session;
+pub mod snapshot;
 pub mod wire;
 pub mod world;

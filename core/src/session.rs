@@ -161,7 +161,47 @@ impl<const N: usize, const B: usize> Session<N, B> {
         }))
     }
 
-    fn wire_hyper(&self) -> WireHyper {
+    /// Sequence number of the latest proposal (0 before the first).
+    pub fn last_seq(&self) -> u32 {
+        self.seq
+    }
+
+    /// Restores a saved state (see [`crate::snapshot`]): the learner as
+    /// [`Learner::restore`], the episode length and the counters. The session then waits for a
+    /// new handshake, with no episode running. On error nothing changes.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn restore_parts<I>(
+        &mut self,
+        grid: Grid<N>,
+        hyper: Hyper,
+        weights: [f32; 5],
+        rng: rand_xorshift::XorShiftRng,
+        limit: usize,
+        max_steps: u16,
+        episodes: u32,
+        seq: u32,
+        instructions: I,
+    ) -> Result<(), crate::learn::LearnError>
+    where
+        I: Iterator<Item = crate::buffer::Instruction> + Clone,
+    {
+        if max_steps == 0 {
+            return Err(crate::learn::LearnError::BufferLimit);
+        }
+        self.learner
+            .restore(grid, hyper, weights, rng, limit, instructions)?;
+        self.max_steps = max_steps;
+        self.episodes = episodes;
+        self.seq = seq;
+        self.episode = None;
+        self.last = None;
+        self.greeted = false;
+        self.shut_down = false;
+        Ok(())
+    }
+
+    /// The hyper-parameters as they travel on the wire.
+    pub fn wire_hyper(&self) -> WireHyper {
         let h = self.learner.hyper();
         WireHyper {
             gamma: h.plan().gamma(),
