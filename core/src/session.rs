@@ -7,7 +7,8 @@
 //! Hello            -> Hello                      (must come first; versions must match)
 //! Shutdown         -> Done                       (the robot stops serving)
 //! Reset / LoadWorld / SetHyper -> Done           (between episodes)
-//! StartEpisode s   -> Proposal(seq, s, a)        (a = the learner's greedy action at s)
+//! StartEpisode s   -> Proposal(seq, s, a)        (a = the learner's greedy action at s;
+//!                                                 repeated as long as no feedback came)
 //! Feedback(seq, f) -> Ack(seq, weights), then Proposal(seq + 1, s', a') or EpisodeEnd
 //! ```
 //!
@@ -128,6 +129,16 @@ impl<const N: usize, const B: usize> Session<N, B> {
             ToRobot::Feedback { seq, feedback } => self.feedback(seq, feedback),
             ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.wire_hyper()))),
             ToRobot::GetWeights => Ok(one(FromRobot::Weights(*self.learner.weights()))),
+            // A repeated start (its proposal was lost) gets the same proposal again.
+            ToRobot::StartEpisode { start } => match self.episode {
+                Some(ep) if ep.steps == 0 && ep.state == start => Ok(one(FromRobot::Proposal {
+                    seq: self.seq,
+                    state: start,
+                    action: ep.action as u8,
+                })),
+                Some(_) => Err(ErrorCode::EpisodeRunning),
+                None => self.start(start),
+            },
             ToRobot::Shutdown => {
                 self.shut_down = true;
                 Ok(one(FromRobot::Done))
@@ -142,7 +153,6 @@ impl<const N: usize, const B: usize> Session<N, B> {
             }
             ToRobot::LoadWorld { rows, cols, cells } => self.load_world(rows, cols, cells),
             ToRobot::SetHyper(h) => self.set_hyper(&h),
-            ToRobot::StartEpisode { start } => self.start(start),
         };
         result.unwrap_or_else(error)
     }
@@ -387,11 +397,13 @@ mod tests {
         };
         assert_eq!((seq, state), (1, 40));
         assert_eq!(action, s.learner().act(40).unwrap() as u8);
-        // Starting again while running is refused.
+        // Starting elsewhere while running is refused; the same start again repeats the
+        // proposal (its answer may have been lost).
         assert_eq!(
             s.handle(&ToRobot::StartEpisode { start: 0 }),
             err(ErrorCode::EpisodeRunning)
         );
+        assert_eq!(s.handle(&ToRobot::StartEpisode { start: 40 }), r);
         let r = s.handle(&ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Instruction(Action::Up as u8),

@@ -5,6 +5,7 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod faults;
 pub mod link;
 pub mod remote;
 pub mod teacher;

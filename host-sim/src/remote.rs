@@ -161,12 +161,19 @@ impl RemoteRobot {
             while let Some(reply) = self.receive(deadline)? {
                 if let FromRobot::Error { code, seq } = reply {
                     self.errors += 1;
-                    // A retransmitted feedback whose answers were only delayed is refused as
-                    // out of sequence; the answers themselves are already on their way.
-                    if code == ErrorCode::BadSequence && attempt > 0 {
-                        continue;
+                    match code {
+                        // The robot could not read a frame (ours, garbled on the way): send
+                        // again now rather than wait for the timeout.
+                        ErrorCode::BadCrc
+                        | ErrorCode::BadFrame
+                        | ErrorCode::Oversize
+                        | ErrorCode::Malformed
+                        | ErrorCode::UnknownMessage => break,
+                        // A retransmitted feedback whose answers were only delayed is refused
+                        // as out of sequence; the answers themselves are on their way.
+                        ErrorCode::BadSequence if attempt > 0 => continue,
+                        _ => bail!("the robot refused {msg:?}: {code:?} (seq {seq})"),
                     }
-                    bail!("the robot refused {msg:?}: {code:?} (seq {seq})");
                 }
                 match done(&reply, &got) {
                     Some(true) => {
@@ -223,9 +230,13 @@ impl RemoteRobot {
         }
     }
 
-    /// Ends the session: the robot stops serving.
+    /// Ends the session: the robot stops serving. A link that closes before the answer
+    /// arrives (the robot stopped after an answer that was lost) counts as done.
     pub fn shutdown(&mut self) -> anyhow::Result<()> {
-        self.command(&ToRobot::Shutdown)
+        match self.command(&ToRobot::Shutdown) {
+            Err(e) if e.to_string().contains("closed the link") => Ok(()),
+            other => other,
+        }
     }
 
     /// Starts an episode at `start`; returns the first proposal.
@@ -336,5 +347,69 @@ mod tests {
         let session = robot.join().unwrap();
         assert!(session.is_shut_down());
         assert_eq!(session.learner().weights(), &w);
+    }
+
+    /// Teaches two episodes through `remote`; returns the weights after every feedback.
+    fn lesson(remote: &mut RemoteRobot) -> Vec<[u32; 5]> {
+        remote.hello().unwrap();
+        remote.reset(11).unwrap();
+        remote
+            .set_hyper(WireHyper {
+                gamma: 0.9,
+                beta: 10.0,
+                horizon: 50,
+                alpha: 0.001,
+                steps: 100,
+                batch: 100,
+                buffer_limit: 10_000,
+                max_steps: 20,
+            })
+            .unwrap();
+        let mut trace = Vec::new();
+        for (episode, start) in [40usize, 41].into_iter().enumerate() {
+            let mut next = remote.start_episode(start).unwrap();
+            let mut i = 0u32;
+            while let Next::Proposal { seq, .. } = next {
+                let fb = match (i + episode as u32) % 3 {
+                    0 => WireFeedback::Instruction((i % 4) as u8),
+                    1 => WireFeedback::Score(1.0),
+                    _ => WireFeedback::Nothing,
+                };
+                let (w, n) = remote.feedback(seq, fb).unwrap();
+                trace.push(w.map(f32::to_bits));
+                next = n;
+                i += 1;
+                if i == 12 {
+                    break;
+                }
+            }
+            // Run the episode out without feedback.
+            while let Next::Proposal { seq, .. } = next {
+                next = remote.feedback(seq, WireFeedback::Nothing).unwrap().1;
+            }
+        }
+        remote.shutdown().unwrap();
+        trace
+    }
+
+    #[test]
+    fn a_faulty_link_teaches_the_same_bits() {
+        use crate::faults::{Faults, FaultyLink};
+        let (mut clean, robot) = pair();
+        let want = lesson(&mut clean);
+        robot.join().unwrap();
+
+        // The pendant's link drops, corrupts and duplicates 5% of the frames each, both ways.
+        let (remote, robot) = pair();
+        let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=1".parse().unwrap();
+        let mut remote = RemoteRobot::new(
+            Box::new(FaultyLink::new(remote.link, faults)),
+            Duration::from_millis(200),
+            50,
+        );
+        let got = lesson(&mut remote);
+        assert_eq!(got, want);
+        assert!(remote.retransmissions > 0, "the faults did something");
+        robot.join().unwrap();
     }
 }

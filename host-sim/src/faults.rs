@@ -1,0 +1,307 @@
+//! A fault-injecting link, in the spirit of smoltcp's `FaultInjector`: seeded, frame-aware
+//! drops, duplicates, corruption and delays in both directions.
+//!
+//! `--link-faults drop=0.05,corrupt=0.05,dup=0.05,delay=0.02,seed=7` wraps a link so that each
+//! frame (the bytes up to and including a `0x00`) passing either way is, independently:
+//! dropped with probability `drop`; else one random byte of it is XOR-ed with a random
+//! non-zero value with probability `corrupt`; sent twice with probability `dup`; and held for
+//! `delay-ms` (default 300) before it is sent with probability `delay`. Bytes that are not yet a
+//! whole frame pass through with the frame they end up in.
+
+use crate::link::Link;
+use anyhow::{Context, bail};
+use rand_core::{Rng, SeedableRng};
+use rand_xorshift::XorShiftRng;
+use std::collections::VecDeque;
+use std::io::{self, Read, Write};
+use std::time::Duration;
+
+/// Fault rates of a [`FaultyLink`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Faults {
+    /// Probability that a frame is dropped.
+    pub drop: f64,
+    /// Probability that a frame has one byte corrupted.
+    pub corrupt: f64,
+    /// Probability that a frame is sent twice.
+    pub dup: f64,
+    /// Probability that a frame is delayed.
+    pub delay: f64,
+    /// How long a delayed frame is held.
+    pub delay_time: Duration,
+    /// Seed of the faults' own random stream.
+    pub seed: u64,
+}
+
+impl Default for Faults {
+    fn default() -> Self {
+        Faults {
+            drop: 0.0,
+            corrupt: 0.0,
+            dup: 0.0,
+            delay: 0.0,
+            delay_time: Duration::from_millis(300),
+            seed: 0,
+        }
+    }
+}
+
+impl std::str::FromStr for Faults {
+    type Err = anyhow::Error;
+
+    /// Parses `drop=P,corrupt=P,dup=P,delay=P,delay-ms=MS,seed=S` (any subset, any order).
+    fn from_str(text: &str) -> anyhow::Result<Self> {
+        let mut f = Faults::default();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (key, value) = part
+                .split_once('=')
+                .with_context(|| format!("link fault {part:?} is not KEY=VALUE"))?;
+            let prob = || -> anyhow::Result<f64> {
+                let p: f64 = value
+                    .parse()
+                    .ok()
+                    .with_context(|| format!("{key}={value}: not a number"))?;
+                if !(0.0..=1.0).contains(&p) {
+                    bail!("{key}={value}: a probability must be in [0, 1]");
+                }
+                Ok(p)
+            };
+            match key {
+                "drop" => f.drop = prob()?,
+                "corrupt" => f.corrupt = prob()?,
+                "dup" => f.dup = prob()?,
+                "delay" => f.delay = prob()?,
+                "delay-ms" => {
+                    f.delay_time = Duration::from_millis(
+                        value
+                            .parse()
+                            .with_context(|| format!("delay-ms={value}: not a whole number"))?,
+                    )
+                }
+                "seed" => {
+                    f.seed = value
+                        .parse()
+                        .with_context(|| format!("seed={value}: not a whole number"))?
+                }
+                _ => bail!(
+                    "unknown link fault {key:?}: use drop, corrupt, dup, delay, delay-ms, seed"
+                ),
+            }
+        }
+        Ok(f)
+    }
+}
+
+/// Counts of what a [`FaultyLink`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FaultCounts {
+    /// Frames seen.
+    pub frames: u64,
+    /// Frames dropped.
+    pub dropped: u64,
+    /// Frames corrupted.
+    pub corrupted: u64,
+    /// Frames duplicated.
+    pub duplicated: u64,
+    /// Frames delayed.
+    pub delayed: u64,
+}
+
+/// One direction's frame assembler and fault decisions.
+struct Direction {
+    pending: Vec<u8>,
+}
+
+impl Direction {
+    /// Appends `bytes`; returns the whole frames completed, with faults applied.
+    fn push(
+        &mut self,
+        bytes: &[u8],
+        faults: &Faults,
+        rng: &mut XorShiftRng,
+        counts: &mut FaultCounts,
+        out: &mut Vec<u8>,
+        delay: &mut bool,
+    ) {
+        for &b in bytes {
+            self.pending.push(b);
+            if b != 0 {
+                continue;
+            }
+            let mut frame = std::mem::take(&mut self.pending);
+            counts.frames += 1;
+            if chance(rng, faults.drop) {
+                counts.dropped += 1;
+                continue;
+            }
+            if chance(rng, faults.corrupt) && frame.len() > 1 {
+                let i = tutelage_core::buffer::below(rng, frame.len() as u32 - 1) as usize;
+                frame[i] ^= (rng.next_u32() % 255 + 1) as u8;
+                counts.corrupted += 1;
+            }
+            if chance(rng, faults.delay) {
+                counts.delayed += 1;
+                *delay = true;
+            }
+            out.extend_from_slice(&frame);
+            if chance(rng, faults.dup) {
+                counts.duplicated += 1;
+                out.extend_from_slice(&frame);
+            }
+        }
+    }
+}
+
+fn chance(rng: &mut XorShiftRng, p: f64) -> bool {
+    p > 0.0 && ((rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) < p
+}
+
+/// A link with faults injected into both directions.
+pub struct FaultyLink {
+    inner: Box<dyn Link>,
+    faults: Faults,
+    rng: XorShiftRng,
+    outgoing: Direction,
+    incoming: Direction,
+    ready: VecDeque<u8>,
+    /// What the faults did so far.
+    pub counts: FaultCounts,
+}
+
+impl FaultyLink {
+    /// Wraps `inner`.
+    pub fn new(inner: Box<dyn Link>, faults: Faults) -> Self {
+        FaultyLink {
+            inner,
+            rng: XorShiftRng::seed_from_u64(faults.seed),
+            faults,
+            outgoing: Direction {
+                pending: Vec::new(),
+            },
+            incoming: Direction {
+                pending: Vec::new(),
+            },
+            ready: VecDeque::new(),
+            counts: FaultCounts::default(),
+        }
+    }
+}
+
+impl Read for FaultyLink {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        while self.ready.is_empty() {
+            let mut raw = [0u8; 512];
+            let n = self.inner.read(&mut raw)?;
+            if n == 0 {
+                return Ok(0);
+            }
+            let mut out = Vec::new();
+            let mut delay = false;
+            self.incoming.push(
+                &raw[..n],
+                &self.faults,
+                &mut self.rng,
+                &mut self.counts,
+                &mut out,
+                &mut delay,
+            );
+            if delay {
+                std::thread::sleep(self.faults.delay_time);
+            }
+            self.ready.extend(out);
+        }
+        let n = buf.len().min(self.ready.len());
+        for (b, r) in buf.iter_mut().zip(self.ready.drain(..n)) {
+            *b = r;
+        }
+        Ok(n)
+    }
+}
+
+impl Write for FaultyLink {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let mut out = Vec::new();
+        let mut delay = false;
+        self.outgoing.push(
+            buf,
+            &self.faults,
+            &mut self.rng,
+            &mut self.counts,
+            &mut out,
+            &mut delay,
+        );
+        if delay {
+            std::thread::sleep(self.faults.delay_time);
+        }
+        self.inner.write_all(&out)?;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl Link for FaultyLink {
+    fn set_timeout(&mut self, timeout: Option<Duration>) -> io::Result<()> {
+        self.inner.set_timeout(timeout)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_with_clear_errors() {
+        let f: Faults = "drop=0.05,corrupt=0.1,dup=0.2,delay=0.01,delay-ms=50,seed=3"
+            .parse()
+            .unwrap();
+        assert_eq!(
+            (f.drop, f.corrupt, f.dup, f.delay, f.seed),
+            (0.05, 0.1, 0.2, 0.01, 3)
+        );
+        assert_eq!(f.delay_time, Duration::from_millis(50));
+        for (bad, want) in [
+            ("drop", "KEY=VALUE"),
+            ("drop=2", "[0, 1]"),
+            ("drop=x", "not a number"),
+            ("lose=0.1", "unknown link fault"),
+        ] {
+            let e = bad.parse::<Faults>().unwrap_err().to_string();
+            assert!(e.contains(want), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn frames_are_faulted_at_the_given_rates() {
+        let faults = Faults {
+            drop: 0.1,
+            corrupt: 0.1,
+            dup: 0.1,
+            seed: 1,
+            ..Faults::default()
+        };
+        let mut rng = XorShiftRng::seed_from_u64(faults.seed);
+        let mut counts = FaultCounts::default();
+        let mut dir = Direction {
+            pending: Vec::new(),
+        };
+        let mut out = Vec::new();
+        let mut delay = false;
+        let frame = [5u8, 1, 2, 3, 4, 0];
+        for _ in 0..10_000 {
+            dir.push(&frame, &faults, &mut rng, &mut counts, &mut out, &mut delay);
+        }
+        assert_eq!(counts.frames, 10_000);
+        for n in [counts.dropped, counts.duplicated] {
+            assert!((800..1200).contains(&n), "{counts:?}");
+        }
+        // Corruption is decided only for frames that were not dropped.
+        assert!((700..1100).contains(&counts.corrupted), "{counts:?}");
+        // A corrupted byte may itself become a delimiter, so there may be more.
+        let delivered = 10_000 - counts.dropped + counts.duplicated;
+        let zeros = out.iter().filter(|&&b| b == 0).count() as u64;
+        assert!(zeros >= delivered && zeros <= delivered + counts.corrupted);
+    }
+}
