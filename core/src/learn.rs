@@ -184,6 +184,24 @@ impl From<PlanError> for LearnError {
     }
 }
 
+/// Mean negative log-likelihood `-(1/n) sum log pi(a|s)` of `instructions` under the policy
+/// last solved by `planner`, summed in the order given (0 if there are none). Pairs whose state
+/// the planner does not know are skipped.
+pub fn mean_nll<const N: usize>(
+    planner: &Planner<f32, N>,
+    instructions: impl Iterator<Item = crate::buffer::Instruction>,
+) -> f32 {
+    let mut sum = 0.0f32;
+    let mut n = 0u32;
+    for x in instructions {
+        if let Ok(lp) = planner.log_pi(usize::from(x.state)) {
+            sum -= lp[x.action.index()];
+            n += 1;
+        }
+    }
+    if n == 0 { 0.0 } else { sum / n as f32 }
+}
+
 /// The robot's learner on a grid of up to `N` cells with an instruction buffer of capacity `B`,
 /// drawing its batches from its own random stream `R`.
 #[derive(Clone, Debug)]
@@ -447,17 +465,9 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     }
 
     /// Mean negative log-likelihood `-(1/|B|) sum log pi(a_f|s)` of all buffered instructions
-    /// under the current policy (0 for an empty buffer).
+    /// under the current policy (0 for an empty buffer); see [`mean_nll`].
     pub fn instruction_nll(&self) -> f32 {
-        let mut sum = 0.0f32;
-        let mut n = 0u32;
-        for x in self.buffer.iter() {
-            if let Ok(lp) = self.planner.log_pi(usize::from(x.state)) {
-                sum -= lp[x.action.index()];
-                n += 1;
-            }
-        }
-        if n == 0 { 0.0 } else { sum / n as f32 }
+        mean_nll(&self.planner, self.buffer.iter())
     }
 }
 
