@@ -146,9 +146,10 @@ enum Solved {
 
 /// The soft value iteration solver and its result, for grids of up to `N` cells.
 ///
-/// All buffers are fixed arrays inside the planner (about `(2 + 2*5 + 5) * N` scalars), so a
-/// planner can live in a `static` or on the stack of a microcontroller. The result of the last
-/// solve stays readable until the next one.
+/// All buffers are fixed arrays inside the planner (about `35 * N` scalars: values, five
+/// tangent planes, the policy and per-iteration scratch, see the module docs), so a planner can
+/// live in a `static` or on the stack of a microcontroller. The result of the last solve stays
+/// readable until the next one.
 #[derive(Clone, Debug)]
 pub struct Planner<T: Real, const N: usize> {
     rows: u16,
@@ -158,10 +159,27 @@ pub struct Planner<T: Real, const N: usize> {
     solved: Solved,
     /// `V_h` and `V_{h-1}` alternate between the two halves.
     v: [[T; N]; 2],
-    /// Tangents `dV/dw`, alternating like `v`.
-    dv: [[[T; NUM_FEATURES]; N]; 2],
-    /// `pi_H`.
-    pi: [[T; NUM_ACTIONS]; N],
+    /// Tangents `dV/dw`, one plane per feature, alternating like `v`.
+    dv: [[[T; N]; NUM_FEATURES]; 2],
+    /// `pi_H`, one plane per action.
+    pi: [[T; N]; NUM_ACTIONS],
+    /// `R(s) = w[colour(s)]`.
+    reward: [T; N],
+    /// `colour(s)` as a number, so the tangent loops compare lanes of the same width.
+    feature: [T; N],
+    /// Horizontal edge differences `V(s+1) - V(s)` at flat index `s + 1` (0 at row ends and at
+    /// both ends), then the same for a tangent plane. Length `n + 1`.
+    dh: [[T; N]; 2],
+    /// Vertical edge differences `V(s+cols) - V(s)` at flat index `s + cols` (0 on the ghost
+    /// rows `0..cols` and `n..n+cols`), then the same for a tangent plane. Length `n + cols`.
+    dvert: [[T; N]; 2],
+    /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge.
+    eh: [[[T; N]; 2]; 2],
+    /// `(e^{beta dvert}, e^{-beta dvert})` per vertical edge.
+    ev: [[[T; N]; 2]; 2],
+    /// Tangent weights of an iteration: `gamma w_a` for Up, Right, Down, Left and
+    /// `gamma sum_a w_a` (see the module docs).
+    weight: [[T; N]; NUM_ACTIONS],
 }
 
 impl<T: Real, const N: usize> Default for Planner<T, N> {
@@ -183,6 +201,33 @@ fn at<X: Copy + Default>(a: &[X], i: usize) -> X {
     a.get(i).copied().unwrap_or_default()
 }
 
+/// `a[start..start + len]`, or an empty slice if that is out of range (never, for the ranges
+/// the solver asks for: the loops then simply do nothing rather than panic).
+#[inline(always)]
+fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
+    start
+        .checked_add(len)
+        .and_then(|end| a.get(start..end))
+        .unwrap_or(&[])
+}
+
+/// Mutable [`win`].
+#[inline(always)]
+fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
+    match start.checked_add(len) {
+        Some(end) if end <= a.len() => a.get_mut(start..end).unwrap_or(&mut []),
+        _ => &mut [],
+    }
+}
+
+/// Sets `a[i] = x` if `i` is in range.
+#[inline(always)]
+fn put<X>(a: &mut [X], i: usize, x: X) {
+    if let Some(slot) = a.get_mut(i) {
+        *slot = x;
+    }
+}
+
 impl<T: Real, const N: usize> Planner<T, N> {
     /// A planner with nothing solved.
     pub const fn new() -> Self {
@@ -193,8 +238,15 @@ impl<T: Real, const N: usize> Planner<T, N> {
             horizon: 0,
             solved: Solved::Nothing,
             v: [[T::ZERO; N]; 2],
-            dv: [[[T::ZERO; NUM_FEATURES]; N]; 2],
-            pi: [[T::ZERO; NUM_ACTIONS]; N],
+            dv: [[[T::ZERO; N]; NUM_FEATURES]; 2],
+            pi: [[T::ZERO; N]; NUM_ACTIONS],
+            reward: [T::ZERO; N],
+            feature: [T::ZERO; N],
+            dh: [[T::ZERO; N]; 2],
+            dvert: [[T::ZERO; N]; 2],
+            eh: [[[T::ONE; N]; 2]; 2],
+            ev: [[[T::ONE; N]; 2]; 2],
+            weight: [[T::ZERO; N]; NUM_ACTIONS],
         }
     }
 
@@ -241,55 +293,131 @@ impl<T: Real, const N: usize> Planner<T, N> {
         self.beta = beta;
         let cells = grid.cells();
         let n = cells.len().min(N);
+        let (rows, cols) = (grid.rows(), grid.cols());
+
+        let Planner {
+            v,
+            dv,
+            pi,
+            reward,
+            feature,
+            dh,
+            dvert,
+            eh,
+            ev,
+            weight,
+            ..
+        } = self;
+        let dh = dh.as_flattened_mut();
+        let dvert = dvert.as_flattened_mut();
+        let [eh_p, eh_m] = eh;
+        let [ev_p, ev_m] = ev;
+        let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+        let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
 
         for (s, colour) in cells.iter().enumerate().take(n) {
-            let k = colour.index();
-            self.v[0][s] = at(w, k);
-            if gradients {
-                let mut e = [T::ZERO; NUM_FEATURES];
-                if let Some(x) = e.get_mut(k) {
-                    *x = T::ONE;
+            let r = at(w, colour.index());
+            put(reward, s, r);
+            put(feature, s, T::from_f32(colour.index() as f32));
+            put(&mut v[0], s, r);
+        }
+        if gradients {
+            for (k, plane) in dv[0].iter_mut().enumerate() {
+                for (d, colour) in plane.iter_mut().zip(cells) {
+                    *d = if colour.index() == k { T::ONE } else { T::ZERO };
                 }
-                self.dv[0][s] = e;
             }
         }
+        // Ghost edges (borders): difference 0, exponentials exactly 1. The loops below only
+        // write inside them, except the row ends, which they reset every time.
+        for i in [0, n] {
+            put(dh, i, T::ZERO);
+            put(eh_p, i, T::ONE);
+            put(eh_m, i, T::ONE);
+        }
+        for i in (0..cols).chain(n..n + cols) {
+            put(dvert, i, T::ZERO);
+            put(ev_p, i, T::ONE);
+            put(ev_m, i, T::ONE);
+        }
 
-        let (rows, cols) = (grid.rows(), grid.cols());
         for h in 1..=usize::from(self.horizon) {
             let src = (h - 1) & 1;
-            let (v_prev, v) = split(&mut self.v, src);
-            let (dv_prev, dv) = split(&mut self.dv, src);
-            for (s, colour) in cells.iter().enumerate().take(n) {
-                let next = neighbours(rows, cols, s);
-                let mut q = [T::ZERO; NUM_ACTIONS];
-                for (qa, &t) in q.iter_mut().zip(next.iter()) {
-                    *qa = at(v_prev, t);
+            let (v_prev, v_next) = split(v, src);
+            let v_prev = win(v_prev, 0, n);
+
+            edge_differences(v_prev, dh, dvert, rows, cols);
+            // Every cell's five exponentials are built from the shared edge exponentials, two
+            // pairs per cell instead of five calls. That needs every |beta * difference| within
+            // the pair's domain; if one is not, this iteration takes the plain per-cell path.
+            let tail = n.saturating_sub(1);
+            let wide_h = edge_exps(
+                win(dh, 1, tail),
+                win_mut(eh_p, 1, tail),
+                win_mut(eh_m, 1, tail),
+                beta,
+            );
+            let tail = n.saturating_sub(cols);
+            let wide_v = edge_exps(
+                win(dvert, cols, tail),
+                win_mut(ev_p, cols, tail),
+                win_mut(ev_m, cols, tail),
+                beta,
+            );
+            // Per cell, the differences to the four neighbours (Up, Right, Down, Left) are
+            // -dvert[s], dh[s + 1], dvert[s + cols], -dh[s]; the border entries are 0.
+            let edges = Edges {
+                up: win(dvert, 0, n),
+                right: win(dh, 1, n),
+                down: win(dvert, cols, n),
+                left: win(dh, 0, n),
+            };
+            if wide_h || wide_v {
+                policy_plain(pi, &edges, beta, n);
+            } else {
+                let exps = Edges {
+                    up: win(ev_m, 0, n),
+                    right: win(eh_p, 1, n),
+                    down: win(ev_p, cols, n),
+                    left: win(eh_m, 0, n),
+                };
+                policy_from_edges(pi, &exps, n);
+            }
+            values(
+                win_mut(v_next, 0, n),
+                v_prev,
+                win(reward, 0, n),
+                pi,
+                &edges,
+                gamma,
+            );
+
+            if gradients {
+                tangent_weights(weight, pi, &edges, gamma, beta, n);
+                // dV_h(s) = e_colour(s) + gamma sum_a w_a dV(next(s,a))
+                //         = e_colour(s) + gamma (sum_a w_a) dV(s)
+                //           + gamma sum_a w_a (dV(next(s,a)) - dV(s)),
+                // with the tangent differences laid out as edges like V's (0 across the border).
+                let (dv_prev, dv_next) = split(dv, src);
+                for (k, (prev, next)) in dv_prev.iter().zip(dv_next.iter_mut()).enumerate() {
+                    let prev = win(prev, 0, n);
+                    edge_differences(prev, dh, dvert, rows, cols);
+                    let diffs = Edges {
+                        up: win(dvert, 0, n),
+                        right: win(dh, 1, n),
+                        down: win(dvert, cols, n),
+                        left: win(dh, 0, n),
+                    };
+                    let kf = T::from_f32(k as f32);
+                    tangent_plane(
+                        win_mut(next, 0, n),
+                        prev,
+                        win(feature, 0, n),
+                        kf,
+                        weight,
+                        &diffs,
+                    );
                 }
-                let p = softmax(beta, &q);
-                let mut q_bar = T::ZERO;
-                for (pa, qa) in p.iter().zip(q.iter()) {
-                    q_bar += *pa * *qa;
-                }
-                let k = colour.index();
-                v[s] = at(w, k) + gamma * q_bar;
-                if gradients {
-                    let mut d = [T::ZERO; NUM_FEATURES];
-                    for a in 0..NUM_ACTIONS {
-                        let weight = p[a] * (T::ONE + beta * (q[a] - q_bar));
-                        let dq = at(dv_prev, next[a]);
-                        for (dk, dqk) in d.iter_mut().zip(dq.iter()) {
-                            *dk += weight * *dqk;
-                        }
-                    }
-                    for dk in d.iter_mut() {
-                        *dk *= gamma;
-                    }
-                    if let Some(x) = d.get_mut(k) {
-                        *x += T::ONE;
-                    }
-                    dv[s] = d;
-                }
-                self.pi[s] = p;
             }
         }
 
@@ -342,7 +470,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// `pi(.|s)`: five probabilities that sum to 1 (up to rounding).
     pub fn pi(&self, s: usize) -> Result<[T; NUM_ACTIONS], PlanError> {
         self.check(s)?;
-        Ok(at(&self.pi, s))
+        Ok(self.pi.map(|plane| at(&plane, s)))
     }
 
     /// `Q(s, .) = V_{H-1}(next(s, .))`.
@@ -388,18 +516,16 @@ impl<T: Real, const N: usize> Planner<T, N> {
             return Err(PlanError::NoGradients);
         }
         let prev = &self.dv[(usize::from(self.horizon) - 1) & 1];
-        let p = at(&self.pi, s);
+        let p = self.pi(s)?;
         let next = self.neighbours(s);
-        let mut mean = [T::ZERO; NUM_FEATURES];
-        for (pb, t) in p.iter().zip(next) {
-            for (m, d) in mean.iter_mut().zip(at(prev, t)) {
-                *m += *pb * d;
-            }
-        }
-        let own = at(prev, at(&next, a.index()));
+        let own = at(&next, a.index());
         let mut g = [T::ZERO; NUM_FEATURES];
-        for ((gk, dk), mk) in g.iter_mut().zip(own).zip(mean) {
-            *gk = self.beta * (dk - mk);
+        for (gk, plane) in g.iter_mut().zip(prev) {
+            let mut mean = T::ZERO;
+            for (pb, &t) in p.iter().zip(next.iter()) {
+                mean += *pb * at(plane, t);
+            }
+            *gk = self.beta * (at(plane, own) - mean);
         }
         Ok(g)
     }
@@ -433,6 +559,237 @@ fn neighbours(rows: usize, cols: usize, s: usize) -> [usize; NUM_ACTIONS] {
         *o = crate::world::step(rows, cols, s, a);
     }
     out
+}
+
+/// Writes the edge differences of the field `x` (the first `rows * cols` cells): `dh[s + 1] =
+/// x[s + 1] - x[s]` within rows and 0 at the row ends, `dvert[s + cols] = x[s + cols] - x[s]`.
+/// The ghost entries (`dh[0]`, `dh[n]`, `dvert[..cols]`, `dvert[n..]`) are left as they are.
+#[inline(always)]
+fn edge_differences<T: Real>(x: &[T], dh: &mut [T], dvert: &mut [T], rows: usize, cols: usize) {
+    let n = x.len();
+    let tail = n.saturating_sub(1);
+    difference(win_mut(dh, 1, tail), win(x, 0, tail), win(x, 1, tail));
+    // The flat difference at a row's end pairs it with the next row's start: not an edge.
+    for r in 1..rows {
+        put(dh, r * cols, T::ZERO);
+    }
+    let tail = n.saturating_sub(cols);
+    difference(
+        win_mut(dvert, cols, tail),
+        win(x, 0, tail),
+        win(x, cols, tail),
+    );
+}
+
+// The kernels below check once that every slice is at least as long as the first, so the
+// compiler can drop the bounds checks of their indexed loops (no panic path is left) and
+// vectorise them. The planner always passes slices of equal length; a mismatch would make a
+// kernel do nothing rather than panic.
+
+/// `out[i] = b[i] - a[i]`.
+#[inline(always)]
+fn difference<T: Real>(out: &mut [T], a: &[T], b: &[T]) {
+    let n = out.len();
+    if a.len() < n || b.len() < n {
+        return;
+    }
+    for i in 0..n {
+        out[i] = b[i] - a[i];
+    }
+}
+
+/// `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})` with the argument clamped to
+/// `[-EXP_PAIR_MAX, EXP_PAIR_MAX]`. Returns whether any argument had to be clamped (or was NaN):
+/// then the values are not those of the policy and the caller must not use them.
+#[inline(always)]
+fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> bool {
+    let n = d.len();
+    if plus.len() < n || minus.len() < n {
+        return true;
+    }
+    let limit = T::EXP_PAIR_MAX;
+    let mut outside = 0u32;
+    for i in 0..n {
+        let x = beta * d[i];
+        // Counting (rather than or-ing a flag) keeps the loop a plain vectorisable reduction;
+        // NaN fails the test and counts as outside.
+        outside += u32::from(!(x <= limit && x >= -limit));
+        let x = if x > limit { limit } else { x };
+        let x = if x < -limit { -limit } else { x };
+        let (p, m) = x.exp_pair();
+        plus[i] = p;
+        minus[i] = m;
+    }
+    outside != 0
+}
+
+/// Per-cell quantities of the four moves (Up, Right, Down, Left), each a slice of `n`.
+struct Edges<'a, T> {
+    up: &'a [T],
+    right: &'a [T],
+    down: &'a [T],
+    left: &'a [T],
+}
+
+impl<T> Edges<'_, T> {
+    fn fits(&self, n: usize) -> bool {
+        self.up.len() >= n && self.right.len() >= n && self.down.len() >= n && self.left.len() >= n
+    }
+}
+
+/// The five policy planes as slices of `n`, or `None` if `n > N`.
+#[inline(always)]
+fn planes_mut<T, const N: usize>(p: &mut [[T; N]; 5], n: usize) -> Option<[&mut [T]; 5]> {
+    let [a, b, c, d, e] = p;
+    Some([
+        a.get_mut(..n)?,
+        b.get_mut(..n)?,
+        c.get_mut(..n)?,
+        d.get_mut(..n)?,
+        e.get_mut(..n)?,
+    ])
+}
+
+/// Read-only [`planes_mut`].
+#[inline(always)]
+fn planes<T, const N: usize>(p: &[[T; N]; 5], n: usize) -> Option<[&[T]; 5]> {
+    let [a, b, c, d, e] = p;
+    Some([
+        a.get(..n)?,
+        b.get(..n)?,
+        c.get(..n)?,
+        d.get(..n)?,
+        e.get(..n)?,
+    ])
+}
+
+/// `pi(.|s)` from the exponentials `r_a = e^{beta (V(next(s,a)) - V(s))}` of the four moves
+/// (Stay's is 1): `pi_a = r_a / (1 + sum r)`.
+#[inline(always)]
+fn policy_from_edges<T: Real, const N: usize>(pi: &mut [[T; N]; 5], r: &Edges<'_, T>, n: usize) {
+    let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
+        return;
+    };
+    if !r.fits(n) {
+        return;
+    }
+    for i in 0..n {
+        // The sum is >= 1 (the Stay term) and finite (each term <= e^EXP_PAIR_MAX).
+        let inv = T::ONE / (((r.up[i] + r.right[i]) + (r.down[i] + r.left[i])) + T::ONE);
+        pu[i] = r.up[i] * inv;
+        pr[i] = r.right[i] * inv;
+        pd[i] = r.down[i] * inv;
+        pl[i] = r.left[i] * inv;
+        ps[i] = inv;
+    }
+}
+
+/// `pi(.|s)` the plain way, a softmax of the five Q shifted by their maximum: used when some
+/// neighbour differences are too wide for [`policy_from_edges`].
+fn policy_plain<T: Real, const N: usize>(
+    pi: &mut [[T; N]; 5],
+    d: &Edges<'_, T>,
+    beta: T,
+    n: usize,
+) {
+    let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
+        return;
+    };
+    if !d.fits(n) {
+        return;
+    }
+    for i in 0..n {
+        // Q_a - V(s): the up and left entries are stored as the neighbour's edge, negated.
+        let q = [-d.up[i], d.right[i], d.down[i], -d.left[i], T::ZERO];
+        [pu[i], pr[i], pd[i], pl[i], ps[i]] = softmax(beta, &q);
+    }
+}
+
+/// `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)` with `d_a = V(next(s,a)) - V(s)` (Stay's
+/// `d` is 0): the same as `R + gamma sum_a pi_a Q_a` since `pi` sums to 1, with the rounding
+/// of the small differences rather than of the values.
+#[inline(always)]
+fn values<T: Real, const N: usize>(
+    out: &mut [T],
+    v: &[T],
+    reward: &[T],
+    pi: &[[T; N]; 5],
+    d: &Edges<'_, T>,
+    gamma: T,
+) {
+    let n = out.len();
+    let Some([pu, pr, pd, pl, _]) = planes(pi, n) else {
+        return;
+    };
+    if v.len() < n || reward.len() < n || !d.fits(n) {
+        return;
+    }
+    for i in 0..n {
+        let dbar = (pr[i] * d.right[i] - pu[i] * d.up[i]) + (pd[i] * d.down[i] - pl[i] * d.left[i]);
+        out[i] = reward[i] + gamma * (v[i] + dbar);
+    }
+}
+
+/// The tangent weights `gamma w_a`, `w_a = pi_a (1 + beta (d_a - dbar))`, of the four moves,
+/// and `gamma sum_a w_a` (Stay included) in the fifth plane.
+#[inline(always)]
+fn tangent_weights<T: Real, const N: usize>(
+    weight: &mut [[T; N]; 5],
+    pi: &[[T; N]; 5],
+    d: &Edges<'_, T>,
+    gamma: T,
+    beta: T,
+    n: usize,
+) {
+    let Some([wu, wr, wd, wl, wa]) = planes_mut(weight, n) else {
+        return;
+    };
+    let Some([pu, pr, pd, pl, ps]) = planes(pi, n) else {
+        return;
+    };
+    if !d.fits(n) {
+        return;
+    }
+    for i in 0..n {
+        let (du, dr, dd, dl) = (-d.up[i], d.right[i], d.down[i], -d.left[i]);
+        let dbar = (pr[i] * dr + pu[i] * du) + (pd[i] * dd + pl[i] * dl);
+        let u = pu[i] * (T::ONE + beta * (du - dbar));
+        let r = pr[i] * (T::ONE + beta * (dr - dbar));
+        let dn = pd[i] * (T::ONE + beta * (dd - dbar));
+        let l = pl[i] * (T::ONE + beta * (dl - dbar));
+        let st = ps[i] * (T::ONE - beta * dbar);
+        wu[i] = gamma * u;
+        wr[i] = gamma * r;
+        wd[i] = gamma * dn;
+        wl[i] = gamma * l;
+        wa[i] = gamma * (((u + r) + (dn + l)) + st);
+    }
+}
+
+/// One tangent plane `k`: `out = e_k + (gamma sum_a w_a) p + sum_moves gamma w_a g_a`, where
+/// `g` are the plane's edge differences (signed like `V`'s).
+#[inline(always)]
+fn tangent_plane<T: Real, const N: usize>(
+    out: &mut [T],
+    p: &[T],
+    feature: &[T],
+    k: T,
+    weight: &[[T; N]; 5],
+    g: &Edges<'_, T>,
+) {
+    let n = out.len();
+    let Some([wu, wr, wd, wl, wa]) = planes(weight, n) else {
+        return;
+    };
+    if p.len() < n || feature.len() < n || !g.fits(n) {
+        return;
+    }
+    for i in 0..n {
+        let e = if feature[i] == k { T::ONE } else { T::ZERO };
+        let moves =
+            (wr[i] * g.right[i] - wu[i] * g.up[i]) + (wd[i] * g.down[i] - wl[i] * g.left[i]);
+        out[i] = e + (wa[i] * p[i] + moves);
+    }
 }
 
 #[inline(always)]

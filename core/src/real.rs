@@ -1,8 +1,16 @@
 //! The scalar type of the planner: `f32` on the robot, `f64` for reference checks on the host.
 //!
-//! Only IEEE-754 basic operations and the software `exp`/`ln` of `libm` (or, with the
-//! `fast-math` feature, micromath's approximations for `f32`) are used, and Rust never fuses
-//! `a * b + c` on its own, so a computation gives the same bits on every target.
+//! Only IEEE-754 basic operations, bit manipulation through `to_bits`/`from_bits`, and the
+//! software `exp`/`ln` of `libm` (or, with the `fast-math` feature, micromath's approximations
+//! for `f32`) are used, and Rust never fuses `a * b + c` on its own, so a computation gives the
+//! same bits on every target.
+//!
+//! [`Real::exp_pair`] is the planner's hot exponential. For `f32` it is written here from basic
+//! operations only (no table, no branch), so that the compiler can inline and vectorise it and
+//! so that it is bit-identical on x86_64 and on a Cortex-M FPU; it is within 1 ulp of the exact
+//! value of both `e^x` and `e^-x` for `|x| <= EXP_PAIR_MAX` (the `exp_pair_*` tests check this
+//! against `f64`; an exhaustive sweep of every `f32` in that range measured at most 1 ulp). For
+//! `f64` it is `libm::exp` of `x` and `-x`. The `fast-math` feature does not change it.
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -45,6 +53,45 @@ pub trait Real:
     fn ln(self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
+    /// The bound of [`Real::exp_pair`]'s domain: `e^EXP_PAIR_MAX`, five times over, and
+    /// `e^-EXP_PAIR_MAX` are finite normal numbers (64 for `f32`, 600 for `f64`).
+    const EXP_PAIR_MAX: Self;
+    /// `(e^self, e^-self)` for `|self| <= EXP_PAIR_MAX`, each within 1 ulp (f32) or as exact as
+    /// `libm::exp` (f64). Outside that domain the result is unspecified but never a panic; the
+    /// planner clamps its arguments first.
+    fn exp_pair(self) -> (Self, Self);
+}
+
+/// `(e^x, e^-x)` from basic operations, for `|x| <= 87`.
+///
+/// `x = k ln 2 + r` with `k = round(x log2 e)` (by the 1.5 * 2^23 shifter, round to nearest
+/// even) and `r = (x - k ln2_hi) - k ln2_lo` (Cody and Waite: `ln2_hi` has 15 significant bits,
+/// so `k ln2_hi` is exact for `|k| <= 2^9`), `|r| <= 0.35`. Then `e^r = E + O` and
+/// `e^-r = E - O` with the even and odd parts of the Taylor series, `E = 1 + r^2/2 + r^4/24 +
+/// r^6/720` and `O = r + r^3/6 + r^5/120 + r^7/5040` (truncation error below `|r|^8/8! < 6e-9`,
+/// a tenth of an ulp), so both results share the range reduction and the polynomial. Scaling by
+/// `2^k` and `2^-k`, built from their exponent bits, is exact while `|k| <= 126`.
+#[inline(always)]
+fn exp_pair_f32(x: f32) -> (f32, f32) {
+    const SHIFTER: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer.
+    const LOG2_E: f32 = core::f32::consts::LOG2_E;
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7200); // 0.693145751953125
+    const LN2_LO: f32 = f32::from_bits(0x35bf_be8e); // 1.42860677e-6
+    let t = x * LOG2_E + SHIFTER;
+    let kf = t - SHIFTER;
+    // The low bits of t hold k + 2^22 (t is in [2^23, 2^24)), so this is k exactly.
+    let k = (t.to_bits() as i32).wrapping_sub(SHIFTER.to_bits() as i32);
+    let r = (x - kf * LN2_HI) - kf * LN2_LO;
+    let r2 = r * r;
+    // E - 1 and O - r: adding the large terms 1 and r last keeps the rounding error near 0.5 ulp.
+    let even = r2 * (0.5 + r2 * (1.0 / 24.0 + r2 * (1.0 / 720.0)));
+    let odd = r * (r2 * (1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (1.0 / 5040.0))));
+    let up = f32::from_bits((127i32.wrapping_add(k) as u32) << 23);
+    let down = f32::from_bits((127i32.wrapping_sub(k) as u32) << 23);
+    (
+        (1.0 + (r + (even + odd))) * up,
+        (1.0 + ((even - odd) - r)) * down,
+    )
 }
 
 impl Real for f32 {
@@ -88,6 +135,11 @@ impl Real for f32 {
     fn is_finite(self) -> bool {
         f32::is_finite(self)
     }
+    const EXP_PAIR_MAX: Self = 64.0;
+    #[inline(always)]
+    fn exp_pair(self) -> (Self, Self) {
+        exp_pair_f32(self)
+    }
 }
 
 impl Real for f64 {
@@ -116,5 +168,65 @@ impl Real for f64 {
     #[inline]
     fn is_finite(self) -> bool {
         f64::is_finite(self)
+    }
+    const EXP_PAIR_MAX: Self = 600.0;
+    #[inline]
+    fn exp_pair(self) -> (Self, Self) {
+        (libm::exp(self), libm::exp(-self))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place between an f32 and the exact (f64) value.
+    fn ulps(got: f32, want: f64) -> f64 {
+        let w = want as f32;
+        let ulp = f32::from_bits(w.to_bits() + 1) - w;
+        ((f64::from(got) - want) / f64::from(ulp)).abs()
+    }
+
+    fn check(x: f32) -> f64 {
+        let (p, m) = x.exp_pair();
+        let xd = f64::from(x);
+        ulps(p, libm::exp(xd)).max(ulps(m, libm::exp(-xd)))
+    }
+
+    #[test]
+    fn exp_pair_f32_is_within_one_ulp() {
+        let max = f32::EXP_PAIR_MAX;
+        let mut worst = 0.0f64;
+        // Every 1009th f32 of [0, EXP_PAIR_MAX] (about a million), and both signs.
+        let top = max.to_bits();
+        let mut bits = 0u32;
+        while bits <= top {
+            let x = f32::from_bits(bits);
+            worst = worst.max(check(x)).max(check(-x));
+            bits += 1009;
+        }
+        assert!(worst <= 1.0, "worst error {worst} ulp");
+        assert_eq!(0.0f32.exp_pair(), (1.0, 1.0));
+        assert_eq!((-0.0f32).exp_pair(), (1.0, 1.0));
+    }
+
+    /// Every f32 of `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` (2.2 billion; a few minutes):
+    /// `cargo test -p tutelage-core --release --lib exp_pair_f32_exhaustive -- --ignored`.
+    #[test]
+    #[ignore]
+    fn exp_pair_f32_exhaustive() {
+        let top = f32::EXP_PAIR_MAX.to_bits();
+        let worst = (0..=top)
+            .map(|b| {
+                let x = f32::from_bits(b);
+                check(x).max(check(-x))
+            })
+            .fold(0.0f64, f64::max);
+        assert!(worst <= 1.0, "worst error {worst} ulp");
+    }
+
+    #[test]
+    fn exp_pair_f64_is_libm() {
+        assert_eq!(1.5f64.exp_pair(), (libm::exp(1.5), libm::exp(-1.5)));
     }
 }

@@ -1,0 +1,48 @@
+//! A fixed workload for instruction-count profiling (`valgrind --tool=callgrind`), see
+//! docs/performance.md: world 1, gamma 0.9, beta 10, H 50, near-true weights.
+//!
+//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct] [REPEATS]`
+
+use rand_core::SeedableRng;
+use rand_xorshift::XorShiftRng;
+use tutelage_core::learn::{Hyper, Learner};
+use tutelage_core::plan::{Config, Planner};
+use tutelage_core::world::{Action, Grid};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let what = args.next().unwrap_or_else(|| "grad".into());
+    let repeats: usize = args.next().map_or(100, |r| r.parse().expect("REPEATS"));
+    let grid = Grid::<50>::builtin(1).expect("world 1");
+    let config = Config::default();
+    let w = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+    let mut planner = Planner::<f32, 50>::new();
+    let mut check = 0.0f32;
+    match what.as_str() {
+        "solve" => {
+            for _ in 0..repeats {
+                planner.solve(&grid, &w, &config).expect("solve");
+                check += planner.v(0).expect("v");
+            }
+        }
+        "grad" => {
+            for _ in 0..repeats {
+                planner
+                    .solve_with_gradients(&grid, &w, &config)
+                    .expect("solve");
+                check += planner.grad_log_pi(0, Action::Up).expect("grad")[0];
+            }
+        }
+        "instruct" => {
+            let mut l: Learner<50, 1024> =
+                Learner::new(grid, Hyper::default(), XorShiftRng::seed_from_u64(1));
+            for i in 0..repeats {
+                l.instruct((i * 37) % 50, Action::ALL[i % 5])
+                    .expect("instruct");
+            }
+            check = l.weights()[0];
+        }
+        other => panic!("unknown workload {other}"),
+    }
+    println!("{what} x {repeats}: {check}");
+}
