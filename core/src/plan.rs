@@ -23,6 +23,33 @@
 //! (from `d pi_a = beta pi_a (dQ_a - sum_b pi_b dQ_b)`). Unlike the authors' reference code, the
 //! dependence of `V_0` on `w` is kept, so the gradient is that of the policy computed here and
 //! agrees with finite differences of it. Only the current and previous `V` and `dV` are stored.
+//!
+//! # How it is computed
+//!
+//! The moves are deterministic, so everything a cell needs is the difference to each neighbour,
+//! `d_a(s) = V(next(s,a)) - V(s)` (0 for Stay and for a move clipped at the border), and such a
+//! difference belongs to a grid *edge*: the edge between `s` and its right neighbour gives
+//! `d_Right(s) = -d_Left(s+1)`. So per iteration:
+//!
+//! 1. The edge differences are computed once, laid out flat with zeros on the border edges
+//!    (horizontal edge `s -> s+1` at index `s + 1`, vertical `s -> s+cols` at `s + cols`).
+//! 2. Each edge's `e^{beta d}` and `e^{-beta d}` come from one [`Real::exp_pair`] (one range
+//!    reduction and one polynomial for both): about two pairs per cell instead of five `exp`.
+//! 3. `pi_a(s) = r_a / (1 + sum_b r_b)` with `r_a = e^{beta d_a(s)}` (Stay's is 1). This
+//!    shifts the softmax by `V(s)` instead of the row maximum; it is the same function, finite
+//!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
+//!    computes `pi` the plain way (shifted by the maximum, five `exp` per cell) instead, so the
+//!    solver stays exact and finite for any finite weights, only slower.
+//! 4. `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)`, and the tangents, one plane per feature,
+//!    `dV_h = e_colour + gamma (sum_a w_a) dV(s) + gamma sum_a w_a (dV(next(s,a)) - dV(s))` with
+//!    `w_a = pi_a (1 + beta (d_a - sum_b pi_b d_b))`: the formula above rewritten so that the
+//!    rounding falls on small differences; the tangent differences use the edge layout too.
+//!
+//! Every step is a loop over the flat cells without branches, which the compiler vectorises on
+//! the host; the operations are the same on every target (no fused multiply-add, no
+//! target-specific path), so host and microcontroller give identical bits. `core/tests/accuracy.rs`
+//! checks the result against a straightforward `f64` solver: it is at least as accurate as the
+//! straightforward algorithm run in `f32`.
 
 use crate::real::Real;
 use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
