@@ -608,20 +608,20 @@ fn edge_differences<T: Real>(x: &[T], dh: &mut [T], dvert: &mut [T], rows: usize
     );
 }
 
-// The kernels below check once that every slice is at least as long as the first, so the
-// compiler can drop the bounds checks of their indexed loops (no panic path is left) and
-// vectorise them. The planner always passes slices of equal length; a mismatch would make a
+// The kernels below first cut every slice to exactly the length of the first (with `get`, so
+// failing gives `None`, not a panic); then the compiler can prove every index of their loops in
+// range, drops the bounds checks (no panic path is left, also on thumbv7em) and vectorises them. The planner always passes slices of equal length; a mismatch would make a
 // kernel do nothing rather than panic.
 
 /// `out[i] = b[i] - a[i]`.
 #[inline(always)]
 fn difference<T: Real>(out: &mut [T], a: &[T], b: &[T]) {
     let n = out.len();
-    if a.len() < n || b.len() < n {
+    let (Some(a), Some(b)) = (a.get(..n), b.get(..n)) else {
         return;
-    }
-    for i in 0..n {
-        out[i] = b[i] - a[i];
+    };
+    for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
+        *o = *b - *a;
     }
 }
 
@@ -631,9 +631,9 @@ fn difference<T: Real>(out: &mut [T], a: &[T], b: &[T]) {
 #[inline(always)]
 fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> bool {
     let n = d.len();
-    if plus.len() < n || minus.len() < n {
+    let (Some(plus), Some(minus)) = (plus.get_mut(..n), minus.get_mut(..n)) else {
         return true;
-    }
+    };
     let limit = T::EXP_PAIR_MAX;
     let mut outside = 0u32;
     for i in 0..n {
@@ -658,9 +658,16 @@ struct Edges<'a, T> {
     left: &'a [T],
 }
 
-impl<T> Edges<'_, T> {
-    fn fits(&self, n: usize) -> bool {
-        self.up.len() >= n && self.right.len() >= n && self.down.len() >= n && self.left.len() >= n
+impl<'a, T> Edges<'a, T> {
+    /// The same four slices cut to exactly `n` (so that indices below `n` are provably in
+    /// range), or `None` if one is shorter.
+    fn exact(&self, n: usize) -> Option<Edges<'a, T>> {
+        Some(Edges {
+            up: self.up.get(..n)?,
+            right: self.right.get(..n)?,
+            down: self.down.get(..n)?,
+            left: self.left.get(..n)?,
+        })
     }
 }
 
@@ -697,9 +704,9 @@ fn policy_from_edges<T: Real, const N: usize>(pi: &mut [[T; N]; 5], r: &Edges<'_
     let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
         return;
     };
-    if !r.fits(n) {
+    let Some(r) = r.exact(n) else {
         return;
-    }
+    };
     for i in 0..n {
         // The sum is >= 1 (the Stay term) and finite (each term <= e^EXP_PAIR_MAX).
         let inv = T::ONE / (((r.up[i] + r.right[i]) + (r.down[i] + r.left[i])) + T::ONE);
@@ -722,9 +729,9 @@ fn policy_plain<T: Real, const N: usize>(
     let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
         return;
     };
-    if !d.fits(n) {
+    let Some(d) = d.exact(n) else {
         return;
-    }
+    };
     for i in 0..n {
         // Q_a - V(s): the up and left entries are stored as the neighbour's edge, negated.
         let q = [-d.up[i], d.right[i], d.down[i], -d.left[i], T::ZERO];
@@ -748,9 +755,9 @@ fn values<T: Real, const N: usize>(
     let Some([pu, pr, pd, pl, _]) = planes(pi, n) else {
         return;
     };
-    if v.len() < n || reward.len() < n || !d.fits(n) {
+    let (Some(v), Some(reward), Some(d)) = (v.get(..n), reward.get(..n), d.exact(n)) else {
         return;
-    }
+    };
     for i in 0..n {
         let dbar = (pr[i] * d.right[i] - pu[i] * d.up[i]) + (pd[i] * d.down[i] - pl[i] * d.left[i]);
         out[i] = reward[i] + gamma * (v[i] + dbar);
@@ -774,9 +781,9 @@ fn tangent_weights<T: Real, const N: usize>(
     let Some([pu, pr, pd, pl, ps]) = planes(pi, n) else {
         return;
     };
-    if !d.fits(n) {
+    let Some(d) = d.exact(n) else {
         return;
-    }
+    };
     for i in 0..n {
         let (du, dr, dd, dl) = (-d.up[i], d.right[i], d.down[i], -d.left[i]);
         let dbar = (pr[i] * dr + pu[i] * du) + (pd[i] * dd + pl[i] * dl);
@@ -808,9 +815,9 @@ fn tangent_plane<T: Real, const N: usize>(
     let Some([wu, wr, wd, wl, wa]) = planes(weight, n) else {
         return;
     };
-    if p.len() < n || feature.len() < n || !g.fits(n) {
+    let (Some(p), Some(feature), Some(g)) = (p.get(..n), feature.get(..n), g.exact(n)) else {
         return;
-    }
+    };
     for i in 0..n {
         let e = if feature[i] == k { T::ONE } else { T::ZERO };
         let moves =

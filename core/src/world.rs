@@ -429,7 +429,8 @@ impl<const N: usize> Grid<N> {
     /// The colours of the cells, row-major, `len()` of them.
     #[inline]
     pub fn cells(&self) -> &[Colour] {
-        &self.cells[..self.len()]
+        // len() <= N is an invariant of every constructor; `get` keeps a panic path out anyway.
+        self.cells.get(..self.len()).unwrap_or(&[])
     }
 
     /// The colour of state `s`, or `None` if `s >= len()`.
