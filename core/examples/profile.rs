@@ -1,7 +1,7 @@
 //! A fixed workload for instruction-count profiling (`valgrind --tool=callgrind`), see
 //! docs/performance.md: world 1, gamma 0.9, beta 10, H 50, near-true weights.
 //!
-//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct] [REPEATS]`
+//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct|evaluate] [REPEATS]`
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
@@ -39,6 +39,16 @@ fn main() {
             for i in 0..repeats {
                 l.instruct((i * 37) % 50, Action::ALL[i % 5])
                     .expect("instruct");
+            }
+            check = l.weights()[0];
+        }
+        "evaluate" => {
+            let mut l: Learner<50, 1024> =
+                Learner::new(grid, Hyper::default(), XorShiftRng::seed_from_u64(1));
+            for i in 0..repeats {
+                let f = if i % 2 == 0 { 1.0 } else { -1.0 };
+                l.evaluate((i * 37) % 50, Action::ALL[i % 5], f)
+                    .expect("evaluate");
             }
             check = l.weights()[0];
         }
