@@ -5,6 +5,9 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod epic;
+pub mod experiment;
+pub mod run;
 pub mod teacher;
 pub mod world_spec;
 

@@ -1,19 +1,429 @@
-//! The simulated teacher: it knows the true world and reward, never the learner's weights.
+//! The simulated (and the human) teacher: it knows the true world and reward, never the
+//! learner's weights.
+//!
+//! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
+//! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures) and
+//! [`human`] (a person at the terminal, with a log and its replay).
+//!
+//! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
+//! per run, never per step) plus noise:
+//!
+//! * **Noise** `P` (`--teacher-noise`): with probability `P` the teacher answers a uniformly
+//!   random feedback of the same kind instead: a uniformly random action for `action`, a
+//!   uniformly random integer in `-2..=2` for the ranked strategies, and for the raw
+//!   advantages the teacher's own raw answer for a uniformly random action at the same state
+//!   (the same scale as its real answers).
+//! * **Random draws** (all from the world-and-teacher stream, never the learner's), in this
+//!   order on every step the teacher is asked: a mixture draws one `next_u64` to pick the
+//!   strategy; then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
+//!   answer then draws one `below(5)` ([`tutelage_core::buffer::below`]). A plain strategy
+//!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
+pub mod advantage;
+pub mod human;
+pub mod mix;
+pub mod path_cost;
+
+use crate::{CELLS, HostGrid};
+use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_rows};
+use mix::Mixture;
+use path_cost::PathCosts;
+use rand_core::Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+use tutelage_core::buffer::below;
 use tutelage_core::learn::Weights;
+use tutelage_core::plan::Planner;
+use tutelage_core::world::{Action, NUM_ACTIONS};
 
 /// The ground-truth reward `w* = normalise(g - g[0] - 0.01)` with
 /// `g = [0.5631, -0.4677, -0.4628, -0.7351, 1.1025]` (unit L2 norm), computed in f64.
-pub fn true_weights() -> Weights {
+pub fn true_weights_f64() -> [f64; 5] {
     let g = [0.5631f64, -0.4677, -0.4628, -0.7351, 1.1025];
     let shifted = g.map(|x| x - g[0] - 0.01);
     let norm = shifted.iter().map(|x| x * x).sum::<f64>().sqrt();
-    shifted.map(|x| (x / norm) as f32)
+    shifted.map(|x| x / norm)
+}
+
+/// [`true_weights_f64`] rounded to f32.
+pub fn true_weights() -> Weights {
+    true_weights_f64().map(|x| x as f32)
+}
+
+/// One piece of feedback on the agent's announced action.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Feedback {
+    /// "At this state, do this action instead": joins the instruction buffer.
+    Instruction {
+        /// The instructed action.
+        action: ActionName,
+    },
+    /// An evaluative score of the announced action (any finite real).
+    Score {
+        /// The score.
+        value: f32,
+    },
+    /// No feedback: the agent just moves.
+    None,
+}
+
+impl Feedback {
+    /// An instruction of `a`.
+    pub fn instruct(a: Action) -> Self {
+        Feedback::Instruction {
+            action: ActionName(a),
+        }
+    }
+
+    /// A score `f`.
+    pub fn score(f: f32) -> Self {
+        Feedback::Score { value: f }
+    }
+}
+
+/// An [`Action`] that serialises as its lower-case name (`up`, `right`, `down`, `left`, `stay`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ActionName(pub Action);
+
+/// The lower-case name of an action.
+pub fn action_name(a: Action) -> &'static str {
+    match a {
+        Action::Up => "up",
+        Action::Right => "right",
+        Action::Down => "down",
+        Action::Left => "left",
+        Action::Stay => "stay",
+    }
+}
+
+impl Serialize for ActionName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(action_name(self.0))
+    }
+}
+
+impl<'de> Deserialize<'de> for ActionName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Action::ALL
+            .into_iter()
+            .find(|a| action_name(*a) == name)
+            .map(ActionName)
+            .ok_or_else(|| serde::de::Error::custom(format!("unknown action {name:?}")))
+    }
+}
+
+/// A simulated teaching strategy of SPEC.md.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Strategy {
+    /// `action`: instructs the cheapest action by path cost.
+    Action,
+    /// `path-cost`: myopic ranked path cost (the reference's "r1_evaluative").
+    PathCost,
+    /// `advantage`: myopic raw advantage of the true reward.
+    Advantage,
+    /// `ranked-advantage`: myopic ranked advantage.
+    RankedAdvantage,
+    /// `policy-advantage`: forward-looking raw advantage of the agent's current policy.
+    PolicyAdvantage,
+    /// `policy-ranked-advantage`: forward-looking ranked advantage.
+    PolicyRankedAdvantage,
+}
+
+/// What kind of answer a strategy gives, which decides what its noise looks like.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// An action instruction.
+    Instruction,
+    /// An integer score in `-2..=2`.
+    Ranked,
+    /// A real-valued advantage.
+    Raw,
+}
+
+impl Strategy {
+    /// Every strategy, in the order of SPEC.md.
+    pub const ALL: [Strategy; 6] = [
+        Strategy::Action,
+        Strategy::PathCost,
+        Strategy::Advantage,
+        Strategy::RankedAdvantage,
+        Strategy::PolicyAdvantage,
+        Strategy::PolicyRankedAdvantage,
+    ];
+
+    /// The command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Strategy::Action => "action",
+            Strategy::PathCost => "path-cost",
+            Strategy::Advantage => "advantage",
+            Strategy::RankedAdvantage => "ranked-advantage",
+            Strategy::PolicyAdvantage => "policy-advantage",
+            Strategy::PolicyRankedAdvantage => "policy-ranked-advantage",
+        }
+    }
+
+    /// The kind of its answers.
+    pub const fn kind(self) -> Kind {
+        match self {
+            Strategy::Action => Kind::Instruction,
+            Strategy::PathCost | Strategy::RankedAdvantage | Strategy::PolicyRankedAdvantage => {
+                Kind::Ranked
+            }
+            Strategy::Advantage | Strategy::PolicyAdvantage => Kind::Raw,
+        }
+    }
+
+    /// Whether it reads the learner's current policy.
+    pub const fn needs_policy(self) -> bool {
+        matches!(
+            self,
+            Strategy::PolicyAdvantage | Strategy::PolicyRankedAdvantage
+        )
+    }
+}
+
+impl fmt::Display for Strategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Strategy {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        if text == "human" {
+            return Err("the human teacher cannot be mixed with simulated ones".into());
+        }
+        Strategy::ALL
+            .into_iter()
+            .find(|s| s.name() == text)
+            .ok_or_else(|| {
+                format!(
+                    "unknown teacher strategy {text:?}: use one of {}",
+                    Strategy::ALL.map(|s| s.name()).join(", ")
+                )
+            })
+    }
+}
+
+/// A teacher named on the command line or in a sweep's config.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TeacherSpec {
+    /// One simulated strategy.
+    Single(Strategy),
+    /// A random mixture of simulated strategies, chosen anew on every step.
+    Mix(Mixture),
+    /// A person at the terminal (see [`human`]).
+    Human,
+}
+
+impl TeacherSpec {
+    /// Whether any strategy in it reads the learner's policy.
+    pub fn needs_policy(&self) -> bool {
+        match self {
+            TeacherSpec::Single(s) => s.needs_policy(),
+            TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
+            TeacherSpec::Human => false,
+        }
+    }
+}
+
+impl FromStr for TeacherSpec {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let text = text.trim();
+        if text == "human" {
+            return Ok(TeacherSpec::Human);
+        }
+        if let Some(body) = text.strip_prefix("mix:") {
+            return Ok(TeacherSpec::Mix(Mixture::parse(body)?));
+        }
+        text.parse::<Strategy>()
+            .map(TeacherSpec::Single)
+            .map_err(|e| {
+                if text.contains('=') || text.contains(',') {
+                    format!("{e} (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)")
+                } else {
+                    format!("{e}, human, or mix:A=P,B=Q")
+                }
+            })
+    }
+}
+
+impl fmt::Display for TeacherSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TeacherSpec::Single(s) => s.fmt(f),
+            TeacherSpec::Mix(m) => m.fmt(f),
+            TeacherSpec::Human => f.write_str("human"),
+        }
+    }
+}
+
+/// What the teacher sees on one step.
+pub struct View<'a> {
+    /// The world.
+    pub grid: &'a HostGrid,
+    /// The agent's state.
+    pub state: usize,
+    /// The action the agent announced.
+    pub announced: Action,
+    /// The learner's current policy (read only by policy-dependent teachers).
+    pub policy: &'a Planner<f32, CELLS>,
+    /// Episode number, from 0.
+    pub episode: usize,
+    /// Step within the episode, from 0.
+    pub step: usize,
+}
+
+/// A teacher's reply.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reply {
+    /// Feedback on the announced action.
+    Give(Feedback),
+    /// The teacher ends the session (the human's `q`).
+    Quit,
+}
+
+/// Anything that teaches: simulated strategies, a person, a replayed log.
+pub trait Teach {
+    /// The teacher's reply on one step. `rng` is the world-and-teacher stream.
+    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> anyhow::Result<Reply>;
+}
+
+/// A uniform number in `[0, 1)` from one `next_u64`.
+pub fn unit(rng: &mut dyn Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Per-world tables of the policy-independent strategies, computed once.
+#[derive(Clone, Debug)]
+pub struct Tables {
+    /// Path costs and the `action` / `path-cost` answers.
+    pub path: PathCosts,
+    /// The myopic advantages of the true reward.
+    pub myopic: Myopic,
+    /// `R*(s)` per state.
+    pub r_star: Vec<f64>,
+}
+
+impl Tables {
+    /// Computes the tables of `grid` for the true reward.
+    pub fn new(grid: &HostGrid) -> anyhow::Result<Self> {
+        let w = true_weights_f64();
+        Ok(Tables {
+            path: PathCosts::new(grid),
+            myopic: Myopic::new(grid, &w)?,
+            r_star: grid.cells().iter().map(|c| w[c.index()]).collect(),
+        })
+    }
+}
+
+/// A simulated teacher: a strategy or mixture, noise, and the compatibility switch.
+pub struct SimTeacher {
+    spec: TeacherSpec,
+    tables: Tables,
+    noise: f64,
+    compat: bool,
+}
+
+impl SimTeacher {
+    /// A simulated teacher for `grid`. `noise` must be in `[0, 1]`; the human spec is refused.
+    pub fn new(
+        grid: &HostGrid,
+        spec: TeacherSpec,
+        noise: f64,
+        compat: bool,
+    ) -> anyhow::Result<Self> {
+        if spec == TeacherSpec::Human {
+            anyhow::bail!("the human teacher is not simulated");
+        }
+        check_noise(noise)?;
+        Ok(SimTeacher {
+            spec,
+            tables: Tables::new(grid)?,
+            noise,
+            compat,
+        })
+    }
+
+    /// The tables it answers from.
+    pub fn tables(&self) -> &Tables {
+        &self.tables
+    }
+
+    /// The noiseless answer of `strategy` for `view`, and the answer it would give about
+    /// another action `other` at the same state (used by raw-score noise).
+    fn answer(
+        &self,
+        strategy: Strategy,
+        view: &View<'_>,
+        about: Action,
+    ) -> anyhow::Result<Feedback> {
+        let s = view.state;
+        let a = about.index();
+        let looked = lookup_state(view.grid, s, self.compat);
+        Ok(match strategy {
+            Strategy::Action => Feedback::instruct(self.tables.path.best_action(s)),
+            Strategy::PathCost => Feedback::score(f32::from(self.tables.path.ranked(s)[a])),
+            Strategy::Advantage => Feedback::score(self.tables.myopic.advantage(looked)[a] as f32),
+            Strategy::RankedAdvantage => {
+                Feedback::score(f32::from(self.tables.myopic.ranked(looked)[a]))
+            }
+            Strategy::PolicyAdvantage | Strategy::PolicyRankedAdvantage => {
+                let pi = policy_rows(view.grid, view.policy)?;
+                let adv = policy_advantages(view.grid, &self.tables.r_star, &pi);
+                let row = adv.get(looked).copied().unwrap_or([0.0; NUM_ACTIONS]);
+                if strategy == Strategy::PolicyAdvantage {
+                    Feedback::score(row[a] as f32)
+                } else {
+                    Feedback::score(f32::from(policy_ranked(&row)[a]))
+                }
+            }
+        })
+    }
+}
+
+/// Checks a noise probability.
+pub fn check_noise(noise: f64) -> anyhow::Result<()> {
+    if !(0.0..=1.0).contains(&noise) {
+        anyhow::bail!("--teacher-noise must be a probability in [0, 1], got {noise}");
+    }
+    Ok(())
+}
+
+impl Teach for SimTeacher {
+    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> anyhow::Result<Reply> {
+        let strategy = match &self.spec {
+            TeacherSpec::Single(s) => *s,
+            TeacherSpec::Mix(m) => m.pick(unit(rng)),
+            TeacherSpec::Human => anyhow::bail!("the human teacher is not simulated"),
+        };
+        let noisy = self.noise > 0.0 && unit(rng) < self.noise;
+        let feedback = if noisy {
+            let k = below(rng, NUM_ACTIONS as u32) as usize;
+            match strategy.kind() {
+                Kind::Instruction => Feedback::instruct(Action::ALL[k]),
+                Kind::Ranked => Feedback::score(k as f32 - 2.0),
+                Kind::Raw => self.answer(strategy, view, Action::ALL[k])?,
+            }
+        } else {
+            self.answer(strategy, view, view.announced)?
+        };
+        Ok(Reply::Give(feedback))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand_core::SeedableRng;
+    use rand_xorshift::XorShiftRng;
+    use tutelage_core::plan::Config;
 
     #[test]
     fn true_weights_match_spec() {
@@ -23,5 +433,170 @@ mod tests {
         }
         let norm: f32 = true_weights().iter().map(|x| x * x).sum();
         assert!((norm - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn greedy_true_policy_matches_the_spec() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let mut p: Box<Planner<f64, CELLS>> = Box::default();
+        p.solve(&grid, &true_weights_f64(), &Config::default())
+            .unwrap();
+        let mut text = String::new();
+        for s in 0..grid.len() {
+            text.push(p.greedy(&grid, s, false).unwrap().arrow());
+            if s % 10 == 9 {
+                text.push('\n');
+            }
+        }
+        assert_eq!(
+            text,
+            "vv>>>vv>>^\n>vv>>>>>>^\n>>>>>>>>^^\n>^^^^^^^^^\n^^<<^^^>^^\n"
+        );
+        let m = tutelage_core::metrics::evaluate(&grid, &p).unwrap();
+        assert_eq!(m.goal_success, 1.0);
+        assert!((m.violations - 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn teacher_names_parse() {
+        for s in Strategy::ALL {
+            assert_eq!(s.name().parse::<TeacherSpec>(), Ok(TeacherSpec::Single(s)));
+        }
+        assert_eq!("human".parse::<TeacherSpec>(), Ok(TeacherSpec::Human));
+        let e = "walk".parse::<TeacherSpec>().unwrap_err();
+        assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
+        let e = "action=0.7,path-cost=0.3"
+            .parse::<TeacherSpec>()
+            .unwrap_err();
+        assert!(e.contains("starts with mix:"), "{e}");
+        let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
+        assert_eq!(spec.to_string(), "mix:action=0.7,path-cost=0.3");
+    }
+
+    fn view<'a>(
+        grid: &'a HostGrid,
+        policy: &'a Planner<f32, CELLS>,
+        s: usize,
+        a: Action,
+    ) -> View<'a> {
+        View {
+            grid,
+            state: s,
+            announced: a,
+            policy,
+            episode: 0,
+            step: 0,
+        }
+    }
+
+    fn zero_policy(grid: &HostGrid) -> Box<Planner<f32, CELLS>> {
+        let mut p: Box<Planner<f32, CELLS>> = Box::default();
+        p.solve(grid, &[0.0; 5], &Config::default()).unwrap();
+        p
+    }
+
+    #[test]
+    fn simulated_answers_and_draws() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy = zero_policy(&grid);
+        let mut rng = XorShiftRng::seed_from_u64(5);
+        let untouched = rng.clone();
+        let mut t =
+            SimTeacher::new(&grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
+        // Row 0, cell (0,1): [1, -2, 2, -1, -2].
+        let r = t
+            .reply(&view(&grid, &policy, 1, Action::Down), &mut rng)
+            .unwrap();
+        assert_eq!(r, Reply::Give(Feedback::score(2.0)));
+        // A plain strategy without noise draws nothing.
+        assert_eq!(rng, untouched);
+        let mut t =
+            SimTeacher::new(&grid, TeacherSpec::Single(Strategy::Action), 0.0, false).unwrap();
+        let r = t
+            .reply(&view(&grid, &policy, 0, Action::Up), &mut rng)
+            .unwrap();
+        assert_eq!(r, Reply::Give(Feedback::instruct(Action::Right)));
+    }
+
+    #[test]
+    fn noise_is_uniform_and_of_the_same_kind() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy = zero_policy(&grid);
+        let mut rng = XorShiftRng::seed_from_u64(9);
+        let mut t =
+            SimTeacher::new(&grid, TeacherSpec::Single(Strategy::PathCost), 1.0, false).unwrap();
+        let mut counts = [0u32; 5];
+        for _ in 0..5000 {
+            let Reply::Give(Feedback::Score { value }) = t
+                .reply(&view(&grid, &policy, 1, Action::Down), &mut rng)
+                .unwrap()
+            else {
+                panic!("a ranked teacher's noise is a score");
+            };
+            counts[(value + 2.0) as usize] += 1;
+        }
+        assert!(
+            counts.iter().all(|&c| (850..1150).contains(&c)),
+            "{counts:?}"
+        );
+        let mut t =
+            SimTeacher::new(&grid, TeacherSpec::Single(Strategy::Action), 0.5, false).unwrap();
+        let mut right = 0;
+        for _ in 0..4000 {
+            match t
+                .reply(&view(&grid, &policy, 0, Action::Up), &mut rng)
+                .unwrap()
+            {
+                Reply::Give(Feedback::Instruction { action }) => {
+                    right += u32::from(action.0 == Action::Right)
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        // Half the answers are Right, the other half uniform (1/5 Right): 60%.
+        assert!((2250..2550).contains(&right), "{right}");
+        assert!(SimTeacher::new(&grid, TeacherSpec::Single(Strategy::Action), 1.5, false).is_err());
+    }
+
+    #[test]
+    fn policy_teachers_read_the_policy_and_compat_moves_the_cell() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy = zero_policy(&grid);
+        let mut rng = XorShiftRng::seed_from_u64(1);
+        let mut t = SimTeacher::new(
+            &grid,
+            TeacherSpec::Single(Strategy::PolicyRankedAdvantage),
+            0.0,
+            false,
+        )
+        .unwrap();
+        // Stay always gets -2.
+        let r = t
+            .reply(&view(&grid, &policy, 23, Action::Stay), &mut rng)
+            .unwrap();
+        assert_eq!(r, Reply::Give(Feedback::score(-2.0)));
+        // With compat, the answer about (2, 3) is the answer about state 13.
+        let mut compat = SimTeacher::new(
+            &grid,
+            TeacherSpec::Single(Strategy::RankedAdvantage),
+            0.0,
+            true,
+        )
+        .unwrap();
+        let mut plain = SimTeacher::new(
+            &grid,
+            TeacherSpec::Single(Strategy::RankedAdvantage),
+            0.0,
+            false,
+        )
+        .unwrap();
+        for a in Action::ALL {
+            assert_eq!(
+                compat
+                    .reply(&view(&grid, &policy, 23, a), &mut rng)
+                    .unwrap(),
+                plain.reply(&view(&grid, &policy, 13, a), &mut rng).unwrap()
+            );
+        }
     }
 }

@@ -1,0 +1,134 @@
+//! The paper's experiments: sweeps of runs in parallel, their CSV rows, the summary, the
+//! plots, and sharding for batch schedulers.
+//!
+//! * [`sweep`]: what runs (Figure 1's panels or a TOML file of curves);
+//! * [`shard`]: which runs this process does (`--shard K/N`), the per-run CSV and the
+//!   manifest, and `merge` of shard outputs;
+//! * [`summary`]: per-curve, per-episode mean and std over seeds (`summary.json`);
+//! * [`plot`]: SVG plots like the paper's Figure 1;
+//! * [`report`]: the final-episode table next to the paper's claims.
+//!
+//! Every run is independent and seeded, runs go to a rayon pool in any order, and results are
+//! put back in run order, so the output does not depend on the number of threads or shards.
+
+pub mod plot;
+pub mod report;
+pub mod shard;
+pub mod summary;
+pub mod sweep;
+
+use crate::run::{self, EpisodeRecord};
+use crate::teacher::SimTeacher;
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use shard::Shard;
+use std::path::Path;
+use sweep::Sweep;
+
+/// The episodes of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// Index of the curve in the sweep.
+    pub curve: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// Its episodes, in order.
+    pub episodes: Vec<EpisodeRecord>,
+}
+
+/// Runs one curve for one seed.
+pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> anyhow::Result<RunResult> {
+    let c = &sweep.curves[curve];
+    let opts = c.options(seed, sweep.episodes)?;
+    let mut teacher =
+        SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)?;
+    let out = run::run(&opts, &mut teacher, |_| {})
+        .with_context(|| format!("curve {:?}, seed {seed}", c.label))?;
+    Ok(RunResult {
+        curve,
+        seed,
+        episodes: out.episodes,
+    })
+}
+
+/// Options of a sweep's execution that never change its results.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Exec {
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Runs this shard's runs of `sweep` in parallel; results in run order.
+pub fn run_sweep(sweep: &Sweep, shard: Shard, exec: Exec) -> anyhow::Result<Vec<RunResult>> {
+    sweep.check()?;
+    let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
+    let bar = if exec.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(
+            Some(mine.len() as u64),
+            ProgressDrawTarget::stderr_with_hz(2),
+        );
+        b.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{wide_bar}] {pos}/{len} runs, ETA {eta_precise}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let work = || {
+        mine.par_iter()
+            .map(|&i| {
+                let (curve, seed) = sweep.run_at(i);
+                let r = run_one(sweep, curve, seed);
+                bar.inc(1);
+                r
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    };
+    let results = if exec.threads == 0 {
+        work()
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(exec.threads)
+            .build()?
+            .install(work)
+    };
+    bar.finish_and_clear();
+    results
+}
+
+/// Runs a sweep (or one shard of it) into `out`: always `manifest.json` and `runs.csv`; for a
+/// whole sweep also `summary.json` and the plots. Returns the summary for a whole sweep.
+pub fn experiment(
+    sweep: &Sweep,
+    shard: Shard,
+    exec: Exec,
+    out: &Path,
+) -> anyhow::Result<Option<Vec<summary::CurveSummary>>> {
+    let results = run_sweep(sweep, shard, exec)?;
+    shard::write_shard(out, sweep, shard, &results)?;
+    if shard.is_whole() {
+        Ok(Some(finish(out, sweep, &results)?))
+    } else {
+        Ok(None)
+    }
+}
+
+/// Writes `summary.json` and the plots of complete results.
+pub fn finish(
+    out: &Path,
+    sweep: &Sweep,
+    results: &[RunResult],
+) -> anyhow::Result<Vec<summary::CurveSummary>> {
+    let curves = summary::summarise(sweep, results)?;
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&curves)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    plot::plot_all(out, &curves)?;
+    Ok(curves)
+}

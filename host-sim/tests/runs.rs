@@ -1,0 +1,175 @@
+//! Runs, sweeps, shards and merges end to end (small sizes).
+
+use host_sim::HostGrid;
+use host_sim::experiment::shard::{Shard, merge};
+use host_sim::experiment::sweep::{Curve, Sweep};
+use host_sim::experiment::{Exec, experiment, run_sweep};
+use host_sim::run::{RunOptions, run};
+use host_sim::teacher::{SimTeacher, Strategy, TeacherSpec};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tutelage-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn small_sweep() -> Sweep {
+    let mut noisy = Curve::new("x", "noisy ranked", "ranked-advantage", 0.5);
+    noisy.noise = 0.2;
+    let mut tall = Curve::new("y", "3x4 mix", "mix:action=0.2,path-cost=0.8", 0.9);
+    let world = std::env::temp_dir().join(format!("tutelage-3x4-{}.txt", std::process::id()));
+    std::fs::write(&world, "0000\n0100\n0004\n").unwrap();
+    tall.world = world.display().to_string();
+    Sweep {
+        seeds: 3,
+        episodes: 3,
+        curves: vec![
+            Curve::new("x", "path-cost", "path-cost", 0.9),
+            noisy,
+            Curve::new("x", "policy", "policy-ranked-advantage", 0.99),
+            tall,
+        ],
+    }
+}
+
+#[test]
+fn a_run_is_fixed_by_its_seed() {
+    let grid = HostGrid::builtin(1).unwrap();
+    let mut o = RunOptions::paper(grid);
+    o.episodes = 4;
+    let spec: TeacherSpec = "mix:action=0.3,path-cost=0.7".parse().unwrap();
+    let go = |o: &RunOptions| {
+        let mut t = SimTeacher::new(&o.grid, spec.clone(), 0.1, false).unwrap();
+        run(o, &mut t, |_| {}).unwrap()
+    };
+    let a = go(&o);
+    assert_eq!(a, go(&o));
+    assert_eq!(a.episodes.len(), 4);
+    for e in &a.episodes {
+        assert!(e.steps >= 1 && e.steps <= 100);
+        assert_eq!(e.reached_goal, e.steps < 100 || e.reached_goal);
+        assert!(e.instructions + e.scores <= e.asked);
+        assert!((0.0..=1.0).contains(&e.epic));
+    }
+    o.seed = 1;
+    assert_ne!(a, go(&o));
+}
+
+#[test]
+fn path_cost_teacher_reaches_the_reference_anchor() {
+    // SPEC.md: panel B, gamma 0.9 -> goal success 1.00, violations 0.60 at episode 100 for
+    // every seed of the reference. Checked here on one seed, 100 episodes (fast: scores only).
+    let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
+    o.seed = 3;
+    let mut t =
+        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
+    let out = run(&o, &mut t, |_| {}).unwrap();
+    let last = out.episodes.last().unwrap();
+    assert_eq!(last.goal_success, 1.0);
+    assert!((last.violations - 0.6).abs() < 1e-6, "{}", last.violations);
+    assert_eq!(last.instructions, 0);
+}
+
+#[test]
+fn request_feedback_and_prepopulate() {
+    let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
+    o.episodes = 30;
+    o.request_feedback = true;
+    let mut t =
+        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
+    let out = run(&o, &mut t, |_| {}).unwrap();
+    let steps: usize = out.episodes.iter().map(|e| e.steps).sum();
+    let asked: usize = out.episodes.iter().map(|e| e.asked).sum();
+    assert!(asked <= steps);
+    // The path-cost teacher gets goal success to 1 but violations stay above 0.02, so the
+    // learner keeps asking: the heuristic only saves effort once both are good.
+    for e in &out.episodes {
+        if e.goal_success < 1.0 || e.violations > 0.02 {
+            continue;
+        }
+        assert_eq!(e.asked, 0);
+    }
+    let mut o = RunOptions::paper(HostGrid::parse("0000\n0100\n0004").unwrap());
+    o.episodes = 1;
+    o.prepopulate = true;
+    o.steps = 5;
+    let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
+    assert_eq!(out.prepopulated, 12);
+    assert!(out.episodes[0].nll > 0.0);
+}
+
+fn t_for(o: &RunOptions) -> SimTeacher {
+    SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap()
+}
+
+#[test]
+fn sweeps_do_not_depend_on_threads() {
+    let s = small_sweep();
+    let quiet = |threads| Exec {
+        threads,
+        quiet: true,
+    };
+    let one = run_sweep(&s, Shard::WHOLE, quiet(1)).unwrap();
+    let two = run_sweep(&s, Shard::WHOLE, quiet(2)).unwrap();
+    assert_eq!(one, two);
+    assert_eq!(one.len(), 12);
+    assert!(one.iter().all(|r| r.episodes.len() == 3));
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_result() {
+    let s = small_sweep();
+    let exec = Exec {
+        threads: 2,
+        quiet: true,
+    };
+    let whole = tmp("whole");
+    experiment(&s, Shard::WHOLE, exec, &whole).unwrap().unwrap();
+    let parts: Vec<PathBuf> = (1..=3)
+        .map(|k| {
+            let d = tmp(&format!("shard{k}"));
+            assert!(
+                experiment(&s, Shard { k, n: 3 }, exec, &d)
+                    .unwrap()
+                    .is_none()
+            );
+            d
+        })
+        .collect();
+    let merged = tmp("merged");
+    let refs: Vec<&std::path::Path> = parts.iter().map(PathBuf::as_path).collect();
+    merge(&refs, &merged).unwrap();
+    for f in [
+        "summary.json",
+        "runs.csv",
+        "manifest.json",
+        "panel-x.svg",
+        "panel-y.svg",
+    ] {
+        let a = std::fs::read(whole.join(f)).unwrap();
+        let b = std::fs::read(merged.join(f)).unwrap();
+        assert!(a == b, "{f} differs");
+    }
+    // The summary has the shape.
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(whole.join("summary.json")).unwrap()).unwrap();
+    let c = &v.as_array().unwrap()[0];
+    for k in ["panel", "label", "teacher", "gamma", "seeds", "episodes"] {
+        assert!(c.get(k).is_some(), "{k}");
+    }
+    assert_eq!(c["goal_success"]["mean"].as_array().unwrap().len(), 3);
+    assert_eq!(c["violations"]["std"].as_array().unwrap().len(), 3);
+    // A missing or repeated shard is refused.
+    let e = merge(&refs[..2], &tmp("m2")).unwrap_err().to_string();
+    assert!(e.contains("shards missing: 3/3"), "{e}");
+    let e = merge(&[refs[0], refs[0]], &tmp("m3"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("given twice"), "{e}");
+    // The plot has a legend and axis labels.
+    let svg = std::fs::read_to_string(whole.join("panel-x.svg")).unwrap();
+    for text in ["noisy ranked", "episode", "goal success", "violations"] {
+        assert!(svg.contains(text), "{text}");
+    }
+}
