@@ -5,9 +5,12 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod epic;
+pub mod experiment;
 pub mod faults;
 pub mod link;
 pub mod remote;
+pub mod run;
 pub mod teacher;
 pub mod world_spec;
 
