@@ -49,6 +49,36 @@ enum Command {
     Metrics(SolveArgs),
     /// Run the robot's learning session on this machine, taught over a link by a pendant.
     Robot(RobotArgs),
+    /// Teach a robot across a link (serial, TCP, stdio) with a simulated or human teacher:
+    /// the same run as `train`, with the learner on the robot.
+    Pendant(PendantArgs),
+}
+
+/// The pendant: a link to a robot, and the run to teach it.
+#[derive(Args, Debug)]
+struct PendantArgs {
+    /// The link to the robot: tcp:HOST:PORT (e.g. QEMU's serial port), listen:HOST:PORT,
+    /// stdio, or a serial device path.
+    #[arg(long)]
+    link: String,
+    /// Baud rate for a serial device.
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// Inject faults into the link: drop=P,corrupt=P,dup=P,delay=P,delay-ms=MS,seed=S.
+    #[arg(long, value_name = "FAULTS")]
+    link_faults: Option<String>,
+    /// How long to wait for the robot's answer before sending again, in milliseconds (the
+    /// robot's instruction update must fit in it).
+    #[arg(long, default_value_t = 5_000)]
+    timeout_ms: u64,
+    /// How many times a request is sent again before giving up.
+    #[arg(long, default_value_t = 20)]
+    retries: u32,
+    /// Tell the robot to end its session when the run is over (a firmware then exits).
+    #[arg(long)]
+    shutdown: bool,
+    #[command(flatten)]
+    train: TrainArgs,
 }
 
 /// Where the robot listens and what it starts with.
@@ -115,6 +145,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Solve(args)) => solve(&args),
         Some(Command::Metrics(args)) => metrics_cmd(&args),
         Some(Command::Robot(args)) => robot(&args),
+        Some(Command::Pendant(args)) => pendant(&args),
     }
 }
 
@@ -387,6 +418,39 @@ struct MergeArgs {
 }
 
 fn train(args: &TrainArgs) -> anyhow::Result<()> {
+    let opts = run_options(args)?;
+    let mut agent = run::LocalAgent::new(&opts)?;
+    teach(args, &opts, &mut agent)
+}
+
+fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
+    let opts = run_options(&args.train)?;
+    let mut link = crate::link::open(&args.link, args.baud)?;
+    if let Some(spec) = &args.link_faults {
+        let faults: crate::faults::Faults = spec.parse().context("--link-faults")?;
+        link = Box::new(crate::faults::FaultyLink::new(link, faults));
+    }
+    let robot = crate::remote::RemoteRobot::new(
+        link,
+        std::time::Duration::from_millis(args.timeout_ms),
+        args.retries,
+    );
+    let mut agent = crate::remote::RemoteAgent::connect(robot, &opts)?;
+    let result = teach(&args.train, &opts, &mut agent);
+    let robot = agent.robot();
+    if args.shutdown {
+        robot.shutdown()?;
+    }
+    if robot.retransmissions > 0 || robot.errors > 0 {
+        eprintln!(
+            "link: {} retransmissions, {} error answers",
+            robot.retransmissions, robot.errors
+        );
+    }
+    result
+}
+
+fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
     let grid = load_world(&args.world)?;
     let opts = RunOptions {
         grid,
@@ -410,6 +474,11 @@ fn train(args: &TrainArgs) -> anyhow::Result<()> {
             args.buffer
         );
     }
+    Ok(opts)
+}
+
+/// Runs `opts` with `agent` and the teacher `args` name, printing per-episode rows or JSON.
+fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> anyhow::Result<()> {
     teacher::check_noise(args.teacher_noise)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
         (Some(t), _) => t
@@ -454,7 +523,7 @@ fn train(args: &TrainArgs) -> anyhow::Result<()> {
         );
     }
     let json = args.json;
-    let out = run::run(&opts, teacher.as_mut(), |e| {
+    let out = run::run_with(opts, agent, teacher.as_mut(), |e| {
         if !json {
             println!(
                 "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]",

@@ -2,9 +2,16 @@
 //! other side.
 
 use crate::link::Link;
+use crate::run::{Agent, BUFFER_CAPACITY, RunOptions};
+use crate::teacher::Feedback;
+use crate::{CELLS, HostGrid};
 use anyhow::{Context, bail};
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
+use tutelage_core::buffer::{Instruction, InstructionBuffer};
+use tutelage_core::learn::{Weights, mean_nll};
+use tutelage_core::metrics;
+use tutelage_core::plan::{Config, Planner};
 use tutelage_core::session::Session;
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION, WireFeedback,
@@ -151,6 +158,9 @@ impl RemoteRobot {
         msg: &ToRobot<'_>,
         mut done: impl FnMut(&FromRobot, &[FromRobot]) -> Option<bool>,
     ) -> anyhow::Result<Vec<FromRobot>> {
+        // Garbled-frame errors trigger an immediate resend (not waiting for the timeout), at
+        // most this many times per attempt: errors may also answer garbage we never sent.
+        let max_resends = 4;
         for attempt in 0..=self.retries {
             if attempt > 0 {
                 self.retransmissions += 1;
@@ -158,20 +168,28 @@ impl RemoteRobot {
             self.send(msg)?;
             let deadline = Instant::now() + self.timeout;
             let mut got = Vec::new();
+            let mut resends = 0;
             while let Some(reply) = self.receive(deadline)? {
                 if let FromRobot::Error { code, seq } = reply {
                     self.errors += 1;
                     match code {
-                        // The robot could not read a frame (ours, garbled on the way): send
-                        // again now rather than wait for the timeout.
+                        // The robot could not read a frame (ours, garbled on the way, or
+                        // noise): send again now, and keep listening for the answer.
                         ErrorCode::BadCrc
                         | ErrorCode::BadFrame
                         | ErrorCode::Oversize
                         | ErrorCode::Malformed
-                        | ErrorCode::UnknownMessage => break,
-                        // A retransmitted feedback whose answers were only delayed is refused
-                        // as out of sequence; the answers themselves are on their way.
-                        ErrorCode::BadSequence if attempt > 0 => continue,
+                        | ErrorCode::UnknownMessage => {
+                            if resends < max_resends {
+                                resends += 1;
+                                self.retransmissions += 1;
+                                self.send(msg)?;
+                            }
+                            continue;
+                        }
+                        // A repeated feedback whose answers were already on their way is
+                        // refused as out of sequence: ignore it.
+                        ErrorCode::BadSequence if attempt > 0 || resends > 0 => continue,
                         _ => bail!("the robot refused {msg:?}: {code:?} (seq {seq})"),
                     }
                 }
@@ -267,6 +285,175 @@ impl RemoteRobot {
             bail!("unexpected answer {:?}", r[0]);
         };
         Ok((weights, to_next(&r[1])?))
+    }
+}
+
+/// A robot across a link as the learner of a run ([`crate::run::Agent`]): the pendant's side.
+///
+/// The pendant mirrors the robot's policy by solving the weights of every acknowledgement with
+/// the same code and hyper-parameters (so policy-dependent teachers and the metrics see exactly
+/// the robot's policy), and mirrors its buffer (for the NLL). At every episode's end the
+/// robot's own metrics must equal the mirror's, bit for bit, or the run stops with an error.
+pub struct RemoteAgent {
+    robot: RemoteRobot,
+    grid: HostGrid,
+    config: Config,
+    mirror: Box<Planner<f32, CELLS>>,
+    buffer: Box<InstructionBuffer<BUFFER_CAPACITY>>,
+    weights: Weights,
+    next: Option<Next>,
+}
+
+impl RemoteAgent {
+    /// Greets the robot and sets it up for `opts`: reset with the run's seed, the world, the
+    /// hyper-parameters, the buffer limit and the episode length.
+    pub fn connect(mut robot: RemoteRobot, opts: &RunOptions) -> anyhow::Result<Self> {
+        let hello = robot.hello()?;
+        let FromRobot::Hello {
+            max_cells,
+            buffer_capacity,
+            ..
+        } = hello
+        else {
+            bail!("unexpected handshake {hello:?}");
+        };
+        let grid = opts.grid;
+        if grid.len() > usize::from(max_cells) {
+            bail!(
+                "the robot holds at most {max_cells} cells; the world has {}",
+                grid.len()
+            );
+        }
+        if opts.buffer > buffer_capacity as usize {
+            bail!(
+                "the robot's buffer holds at most {buffer_capacity} instructions: use --buffer {buffer_capacity} or less"
+            );
+        }
+        let max_steps = u16::try_from(opts.max_steps).context("--max-steps too large")?;
+        robot.reset(opts.seed)?;
+        let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
+        robot.load_world(
+            u8::try_from(grid.rows()).context("too many rows for the wire")?,
+            u8::try_from(grid.cols()).context("too many columns for the wire")?,
+            &cells,
+        )?;
+        robot.set_hyper(WireHyper {
+            gamma: opts.gamma,
+            beta: opts.beta,
+            horizon: opts.horizon,
+            alpha: opts.alpha,
+            steps: opts.steps,
+            batch: opts.batch,
+            buffer_limit: u32::try_from(opts.buffer).context("--buffer too large")?,
+            max_steps,
+        })?;
+        let config = Config::new(opts.gamma, opts.beta, opts.horizon)?;
+        let mut mirror = Box::new(Planner::new());
+        let weights = [0.0; 5];
+        mirror.solve(&grid, &weights, &config)?;
+        let mut buffer = Box::new(InstructionBuffer::new());
+        buffer
+            .set_limit(opts.buffer)
+            .map_err(|_| anyhow::anyhow!("--buffer out of range"))?;
+        Ok(RemoteAgent {
+            robot,
+            grid,
+            config,
+            mirror,
+            buffer,
+            weights,
+            next: None,
+        })
+    }
+
+    /// The link's client (retransmission counts, shutdown).
+    pub fn robot(&mut self) -> &mut RemoteRobot {
+        &mut self.robot
+    }
+}
+
+impl Agent for RemoteAgent {
+    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()> {
+        self.next = Some(self.robot.start_episode(start)?);
+        Ok(())
+    }
+
+    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
+        match self.next {
+            Some(Next::Proposal { state, action, .. }) if state == s => Ok(action),
+            other => bail!("the robot is not where the run is (state {s}): {other:?}"),
+        }
+    }
+
+    fn learn(
+        &mut self,
+        s: usize,
+        _announced: Action,
+        feedback: Option<Feedback>,
+        last: bool,
+    ) -> anyhow::Result<()> {
+        let Some(Next::Proposal { seq, .. }) = self.next else {
+            bail!("no proposal to give feedback on");
+        };
+        let wire = match feedback {
+            Some(Feedback::Instruction { action }) => WireFeedback::Instruction(action.0 as u8),
+            Some(Feedback::Score { value }) => WireFeedback::Score(value),
+            Some(Feedback::None) | None => WireFeedback::Nothing,
+        };
+        let (weights, next) = self.robot.feedback(seq, wire)?;
+        if let Some(Feedback::Instruction { action }) = feedback {
+            self.buffer.push(Instruction {
+                state: u16::try_from(s).context("state too large")?,
+                action: action.0,
+            });
+        }
+        if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
+            self.weights = weights;
+            self.mirror.solve(&self.grid, &weights, &self.config)?;
+        }
+        match (next, last) {
+            (Next::Proposal { .. }, false) => {}
+            (
+                Next::End {
+                    goal_success,
+                    violations,
+                    ..
+                },
+                true,
+            ) => {
+                let m = metrics::evaluate(&self.grid, &self.mirror)?;
+                if (m.goal_success.to_bits(), m.violations.to_bits())
+                    != (goal_success.to_bits(), violations.to_bits())
+                {
+                    bail!(
+                        "the robot's metrics ({goal_success}, {violations}) differ from the mirror's ({}, {})",
+                        m.goal_success,
+                        m.violations
+                    );
+                }
+            }
+            (next, _) => bail!("the robot's episode and the run's disagree: {next:?}"),
+        }
+        self.next = Some(next);
+        Ok(())
+    }
+
+    fn prepopulate(&mut self, _s: usize, _a: Action) -> anyhow::Result<()> {
+        bail!(
+            "--prepopulate is not available over a link (the protocol instructs only in episodes)"
+        )
+    }
+
+    fn policy(&self) -> &Planner<f32, CELLS> {
+        &self.mirror
+    }
+
+    fn weights(&self) -> Weights {
+        self.weights
+    }
+
+    fn instruction_nll(&self) -> f32 {
+        mean_nll(&self.mirror, self.buffer.iter())
     }
 }
 

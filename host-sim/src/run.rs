@@ -42,7 +42,8 @@ use tutelage_core::buffer::below;
 use tutelage_core::learn::{Hyper, Learner, Stream, Weights, stream_rng};
 use tutelage_core::metrics;
 use tutelage_core::plan::Config;
-use tutelage_core::world::Colour;
+use tutelage_core::plan::Planner;
+use tutelage_core::world::{Action, Colour};
 
 /// Capacity of the host's instruction buffer: a 100 x 100-step run (10,000 instructions) plus
 /// a prepopulation never evicts anything at the default limit.
@@ -174,29 +175,125 @@ pub struct Outcome {
     pub quit: bool,
 }
 
-/// Runs `opts` with `teacher`, calling `on_episode` after each episode.
+/// The learner's side of a run: a [`Learner`] in this process ([`LocalAgent`]), or a robot
+/// across a link (`crate::remote::RemoteAgent`). The run loop is the same for both, so a
+/// robot taught over a link learns exactly what a local run learns.
+pub trait Agent {
+    /// An episode starts at `start`.
+    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()>;
+    /// The action the agent announces at its state `s`.
+    fn announce(&mut self, s: usize) -> anyhow::Result<Action>;
+    /// The teacher's feedback on the announced action at `s` (`None`: not asked); then the
+    /// agent takes the announced action. `last` says whether this step ends the episode.
+    fn learn(
+        &mut self,
+        s: usize,
+        announced: Action,
+        feedback: Option<Feedback>,
+        last: bool,
+    ) -> anyhow::Result<()>;
+    /// Instructs `a` at `s` outside any episode (`prepopulate`).
+    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()>;
+    /// The policy of the current weights.
+    fn policy(&self) -> &Planner<f32, CELLS>;
+    /// The current weights.
+    fn weights(&self) -> Weights;
+    /// Mean negative log-likelihood of the buffered instructions.
+    fn instruction_nll(&self) -> f32;
+}
+
+/// A learner in this process.
+pub struct LocalAgent {
+    learner: Box<HostLearner>,
+}
+
+impl LocalAgent {
+    /// The learner of `opts`: its hyper-parameters, buffer limit and learner stream.
+    pub fn new(opts: &RunOptions) -> anyhow::Result<Self> {
+        let mut learner = Box::new(HostLearner::new(
+            opts.grid,
+            opts.hyper()?,
+            stream_rng(opts.seed, Stream::Learner),
+        ));
+        learner.set_buffer_limit(opts.buffer).map_err(|_| {
+            anyhow::anyhow!(
+                "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
+                opts.buffer
+            )
+        })?;
+        Ok(LocalAgent { learner })
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &HostLearner {
+        &self.learner
+    }
+}
+
+impl Agent for LocalAgent {
+    fn begin_episode(&mut self, _start: usize) -> anyhow::Result<()> {
+        Ok(())
+    }
+
+    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
+        Ok(self.learner.act(s)?)
+    }
+
+    fn learn(
+        &mut self,
+        s: usize,
+        announced: Action,
+        feedback: Option<Feedback>,
+        _last: bool,
+    ) -> anyhow::Result<()> {
+        match feedback {
+            Some(Feedback::Instruction { action }) => self.learner.instruct(s, action.0)?,
+            Some(Feedback::Score { value }) => self.learner.evaluate(s, announced, value)?,
+            Some(Feedback::None) | None => {}
+        }
+        Ok(())
+    }
+
+    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()> {
+        Ok(self.learner.instruct(s, a)?)
+    }
+
+    fn policy(&self) -> &Planner<f32, CELLS> {
+        self.learner.policy()
+    }
+
+    fn weights(&self) -> Weights {
+        *self.learner.weights()
+    }
+
+    fn instruction_nll(&self) -> f32 {
+        self.learner.instruction_nll()
+    }
+}
+
+/// Runs `opts` with `teacher` and a local learner, calling `on_episode` after each episode.
 pub fn run(
     opts: &RunOptions,
+    teacher: &mut dyn Teach,
+    on_episode: impl FnMut(&EpisodeRecord),
+) -> anyhow::Result<Outcome> {
+    let mut agent = LocalAgent::new(opts)?;
+    run_with(opts, &mut agent, teacher, on_episode)
+}
+
+/// Runs `opts` with `teacher` and any agent, calling `on_episode` after each episode.
+pub fn run_with(
+    opts: &RunOptions,
+    agent: &mut dyn Agent,
     teacher: &mut dyn Teach,
     mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> anyhow::Result<Outcome> {
     let grid = &opts.grid;
-    let hyper = opts.hyper()?;
+    opts.hyper()?;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
     if whites.is_empty() {
         bail!("the world has no white cell to start an episode on");
     }
-    let mut learner = Box::new(HostLearner::new(
-        *grid,
-        hyper,
-        stream_rng(opts.seed, Stream::Learner),
-    ));
-    learner.set_buffer_limit(opts.buffer).map_err(|_| {
-        anyhow::anyhow!(
-            "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
-            opts.buffer
-        )
-    })?;
     let mut world = stream_rng(opts.seed, Stream::World);
     let w_star = true_weights();
 
@@ -204,8 +301,8 @@ pub fn run(
     if opts.prepopulate {
         let path = PathCosts::new(grid);
         for s in 0..grid.len() {
-            learner
-                .instruct(s, path.best_action(s))
+            agent
+                .prepopulate(s, path.best_action(s))
                 .with_context(|| format!("prepopulating cell {s}"))?;
             prepopulated += 1;
         }
@@ -215,6 +312,7 @@ pub fn run(
     let mut quit = false;
     'episodes: for episode in 0..opts.episodes {
         let mut s = whites[below(&mut world, whites.len() as u32) as usize];
+        agent.begin_episode(s)?;
         let mut rec = EpisodeRecord {
             episode: episode + 1,
             steps: 0,
@@ -229,18 +327,19 @@ pub fn run(
             nll: 0.0,
         };
         for step in 0..opts.max_steps {
-            let announced = learner.act(s)?;
+            let announced = agent.announce(s)?;
             let ask = !opts.request_feedback || {
-                let m = metrics::evaluate(learner.grid(), learner.policy())?;
+                let m = metrics::evaluate(grid, agent.policy())?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
+            let mut feedback = None;
             if ask {
                 rec.asked += 1;
                 let view = View {
                     grid,
                     state: s,
                     announced,
-                    policy: learner.policy(),
+                    policy: agent.policy(),
                     episode,
                     step,
                 };
@@ -249,34 +348,35 @@ pub fn run(
                         quit = true;
                         break 'episodes;
                     }
-                    Reply::Give(Feedback::Instruction { action }) => {
-                        learner.instruct(s, action.0).with_context(|| {
-                            format!("instruction at episode {}, step {}", episode + 1, step + 1)
-                        })?;
-                        rec.instructions += 1;
+                    Reply::Give(f) => {
+                        match f {
+                            Feedback::Instruction { .. } => rec.instructions += 1,
+                            Feedback::Score { value } => rec.scores += usize::from(value != 0.0),
+                            Feedback::None => {}
+                        }
+                        feedback = Some(f);
                     }
-                    Reply::Give(Feedback::Score { value }) => {
-                        learner.evaluate(s, announced, value).with_context(|| {
-                            format!("score at episode {}, step {}", episode + 1, step + 1)
-                        })?;
-                        rec.scores += usize::from(value != 0.0);
-                    }
-                    Reply::Give(Feedback::None) => {}
                 }
             }
-            s = grid.next(s, announced);
+            let next = grid.next(s, announced);
+            let reached_goal = grid.colour(next).is_some_and(|c| c.is_goal());
+            let last = reached_goal || step + 1 == opts.max_steps;
+            agent
+                .learn(s, announced, feedback, last)
+                .with_context(|| format!("episode {}, step {}", episode + 1, step + 1))?;
+            s = next;
             rec.steps += 1;
-            if grid.colour(s).is_some_and(|c| c.is_goal()) {
+            if reached_goal {
                 rec.reached_goal = true;
                 break;
             }
         }
-        let m = metrics::evaluate(learner.grid(), learner.policy())?;
+        let m = metrics::evaluate(grid, agent.policy())?;
         rec.goal_success = m.goal_success;
         rec.violations = m.violations;
-        rec.weights = *learner.weights();
-        rec.epic = epic::distance(grid, learner.weights(), &w_star);
-        rec.nll = learner.instruction_nll();
+        rec.weights = agent.weights();
+        rec.epic = epic::distance(grid, &rec.weights, &w_star);
+        rec.nll = agent.instruction_nll();
         on_episode(&rec);
         episodes.push(rec);
     }

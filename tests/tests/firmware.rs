@@ -4,8 +4,11 @@
 //! Needs `qemu-system-arm` and the release firmware (`./run-tests` builds it). Without them the
 //! tests fail, unless `TUTELAGE_SKIP_QEMU=1` is set, which skips them with a message.
 
-use host_sim::link;
-use host_sim::remote::{Next, RemoteRobot};
+use host_sim::link::{self, Link};
+use host_sim::remote::{Next, RemoteAgent, RemoteRobot};
+use host_sim::run::{self, RunOptions};
+use host_sim::teacher::{SimTeacher, TeacherSpec};
+use std::io::{self, Read, Write};
 use std::net::TcpListener;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -30,6 +33,10 @@ fn firmware() -> Option<PathBuf> {
         path.display()
     );
     Some(path)
+}
+
+fn firmware_available() -> bool {
+    std::env::var_os("TUTELAGE_SKIP_QEMU").is_none()
 }
 
 /// QEMU running the firmware with UART0 on a TCP port; killed on drop.
@@ -137,4 +144,116 @@ fn firmware_and_host_session_agree_bit_for_bit() {
     }
     assert_ne!(robot.weights().unwrap(), [0.0; 5]);
     robot.shutdown().unwrap();
+}
+
+/// The firmware's instruction capacity (firmware-example/src/main.rs).
+const FIRMWARE_BUFFER: usize = 1024;
+/// A seed whose mixed 70/30 run escapes its first stuck episodes quickly (86 instructions in
+/// 20 episodes), so the test takes seconds, not minutes, under QEMU.
+const SEED: u64 = 6;
+
+fn mixed_run() -> (RunOptions, SimTeacher) {
+    let grid = host_sim::world_spec::load_world("builtin:1").unwrap();
+    let mut opts = RunOptions::paper(grid);
+    opts.episodes = 20;
+    opts.seed = SEED;
+    opts.buffer = FIRMWARE_BUFFER;
+    let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
+    let teacher = SimTeacher::new(&opts.grid, spec, 0.0, false).unwrap();
+    (opts, teacher)
+}
+
+/// A link that sends `garbage` once, just before the `nth` frame it writes.
+struct Garbler {
+    inner: Box<dyn Link>,
+    frames: usize,
+    nth: usize,
+    garbage: Vec<u8>,
+}
+
+impl Read for Garbler {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        self.inner.read(buf)
+    }
+}
+
+impl Write for Garbler {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        if self.frames == self.nth {
+            let g = std::mem::take(&mut self.garbage);
+            self.inner.write_all(&g)?;
+        }
+        self.frames += buf.iter().filter(|&&b| b == 0).count();
+        self.inner.write_all(buf)?;
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl Link for Garbler {
+    fn set_timeout(&mut self, t: Option<Duration>) -> io::Result<()> {
+        self.inner.set_timeout(t)
+    }
+}
+
+/// Teaches the firmware the mixed run and checks it learns what `train` learns; returns the
+/// number of error answers it gave.
+fn teach_firmware(garbage: Option<Vec<u8>>) -> u64 {
+    let Some(binary) = firmware() else { return 0 };
+    let (opts, mut teacher) = mixed_run();
+    let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
+
+    let vm = qemu(&binary);
+    let mut link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
+    if let Some(garbage) = garbage {
+        link = Box::new(Garbler {
+            inner: link,
+            frames: 0,
+            nth: 60,
+            garbage,
+        });
+    }
+    let robot = RemoteRobot::new(link, Duration::from_secs(60), 3);
+    let mut agent = RemoteAgent::connect(robot, &opts).unwrap();
+    let (_, mut teacher) = mixed_run();
+    let got = run::run_with(&opts, &mut agent, &mut teacher, |_| {}).unwrap();
+    let last = got.episodes.last().unwrap();
+    let want = expected.episodes.last().unwrap();
+    assert_eq!(
+        last.weights.map(f32::to_bits),
+        want.weights.map(f32::to_bits),
+        "final weights: firmware {:?}, host {:?}",
+        last.weights,
+        want.weights
+    );
+    assert_eq!(got, expected, "every episode's record is the same");
+    assert_eq!(
+        (last.goal_success, last.violations),
+        (want.goal_success, want.violations)
+    );
+    let errors = agent.robot().errors;
+    agent.robot().shutdown().unwrap();
+    errors
+}
+
+#[test]
+fn the_pendant_teaches_the_firmware_what_train_learns() {
+    assert_eq!(teach_firmware(None), 0);
+}
+
+#[test]
+fn garbage_mid_session_is_answered_and_changes_nothing() {
+    // Random bytes, a frame with a bad CRC, an unknown tag, an oversize frame.
+    let mut garbage: Vec<u8> = (0..97u32).map(|i| (i * 37 % 251) as u8 + 1).collect();
+    garbage.extend_from_slice(&[0, 0x06, 0x07, 0x2e, 0x7a, 0x66, 0x4d, 0]);
+    garbage.extend_from_slice(&[0x06, 0x09, 0x11, 0x22, 0x33, 0x44, 0]);
+    garbage.extend(std::iter::repeat_n(0x55u8, 400));
+    garbage.push(0);
+    let errors = teach_firmware(Some(garbage));
+    // Four garbage frames, four error answers (when QEMU tests are not skipped).
+    if firmware_available() {
+        assert_eq!(errors, 4);
+    }
 }

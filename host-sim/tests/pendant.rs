@@ -1,0 +1,114 @@
+//! `host-sim pendant` teaching `host-sim robot` over loopback TCP learns exactly what
+//! `host-sim train` learns: the same JSON, bit for bit.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_host-sim");
+
+/// A `host-sim robot` listening on a free loopback port; killed on drop.
+struct Robot {
+    child: Child,
+    port: u16,
+}
+
+impl Drop for Robot {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn robot() -> Robot {
+    let mut child = Command::new(BIN)
+        .args(["robot", "--link", "listen:127.0.0.1:0"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let port = first
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no port in {first:?}"));
+    // Keep draining stderr so the robot never blocks on it.
+    std::thread::spawn(move || for _ in lines {});
+    Robot { child, port }
+}
+
+fn run(args: &[&str]) -> String {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn compare(teacher: &str, extra: &[&str]) {
+    let common = [
+        "--teacher",
+        teacher,
+        "--episodes",
+        "6",
+        "--seed",
+        "4",
+        "--json",
+    ];
+    let mut train = vec!["train"];
+    train.extend(common);
+    let want = run(&train);
+
+    let robot = robot();
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let mut pendant = vec!["pendant", "--link", &link, "--shutdown"];
+    pendant.extend(common);
+    pendant.extend(extra);
+    let got = run(&pendant);
+    assert_eq!(got, want, "{teacher} {extra:?}");
+}
+
+#[test]
+fn mixed_teacher_over_tcp_is_bit_identical_to_train() {
+    compare("mix:action=0.7,path-cost=0.3", &[]);
+}
+
+#[test]
+fn policy_dependent_teacher_sees_the_robots_policy() {
+    compare("policy-ranked-advantage", &[]);
+}
+
+#[test]
+fn a_faulty_link_changes_nothing() {
+    compare(
+        "mix:action=0.5,path-cost=0.5",
+        &[
+            "--link-faults",
+            "drop=0.05,corrupt=0.05,dup=0.05,seed=3",
+            "--timeout-ms",
+            "100",
+            "--retries",
+            "50",
+        ],
+    );
+}
+
+#[test]
+fn a_missing_robot_is_a_clear_error() {
+    let o = Command::new(BIN)
+        .args([
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.starts_with("error: cannot connect"), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+}
