@@ -36,6 +36,67 @@ pub fn stream_rng(seed: u64, stream: Stream) -> XorShiftRng {
     XorShiftRng::seed_from_u64(seed ^ (stream as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
+/// The generator of `stream_rng(seed, stream)`, seeded on its first draw.
+///
+/// [`StreamRng::new`] is `const`, so a learner can be built in a `static` at compile time
+/// (firmware then needs no start-up copy of it on its stack); the numbers it draws are exactly
+/// those of [`stream_rng`]`(seed, stream)`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StreamRng {
+    seed: u64,
+    stream: Stream,
+    rng: Option<XorShiftRng>,
+}
+
+impl StreamRng {
+    /// The stream `stream` of seed `seed`, not yet seeded.
+    pub const fn new(seed: u64, stream: Stream) -> Self {
+        StreamRng {
+            seed,
+            stream,
+            rng: None,
+        }
+    }
+
+    /// Continues from a generator's state (as saved in a snapshot).
+    pub fn from_state(rng: XorShiftRng) -> Self {
+        StreamRng {
+            seed: 0,
+            stream: Stream::Learner,
+            rng: Some(rng),
+        }
+    }
+
+    /// The generator's state: what it will draw next.
+    pub fn state(&self) -> XorShiftRng {
+        self.rng
+            .clone()
+            .unwrap_or_else(|| stream_rng(self.seed, self.stream))
+    }
+
+    fn get(&mut self) -> &mut XorShiftRng {
+        let (seed, stream) = (self.seed, self.stream);
+        self.rng.get_or_insert_with(|| stream_rng(seed, stream))
+    }
+}
+
+impl rand_core::TryRng for StreamRng {
+    type Error = core::convert::Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok(self.get().next_u32())
+    }
+
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        Ok(self.get().next_u64())
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        self.get().fill_bytes(dst);
+        Ok(())
+    }
+}
+
 /// Reward weights, one per colour (see [`crate::world::Colour`]).
 pub type Weights = [f32; NUM_FEATURES];
 
@@ -52,19 +113,22 @@ pub struct Hyper {
 }
 
 impl Default for Hyper {
-    /// The paper's values: `gamma 0.9`, `beta 10`, `H 50`, `alpha 0.001`, 100 steps per
-    /// instruction, batches of 100.
+    /// [`Hyper::PAPER`].
     fn default() -> Self {
-        Hyper {
-            plan: Config::default(),
-            alpha: 0.001,
-            steps: 100,
-            batch: 100,
-        }
+        Hyper::PAPER
     }
 }
 
 impl Hyper {
+    /// The paper's values: `gamma 0.9`, `beta 10`, `H 50`, `alpha 0.001`, 100 steps per
+    /// instruction, batches of 100.
+    pub const PAPER: Hyper = Hyper {
+        plan: Config::PAPER,
+        alpha: 0.001,
+        steps: 100,
+        batch: 100,
+    };
+
     /// Checks and builds hyper-parameters: the solver `plan`, learning rate `alpha`,
     /// gradient steps per instruction and instruction batch size.
     pub fn new(plan: Config, alpha: f32, steps: u16, batch: u16) -> Result<Self, HyperError> {
@@ -231,6 +295,21 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         // accessors report as an error rather than a panic.
         let _ = learner.resolve();
         learner
+    }
+
+    /// A learner with all weights 0 on `grid`, built without running code, so that it can
+    /// initialise a `static`. Its policy is not solved yet: [`Learner::act`] and the metrics
+    /// fail until a call that re-solves ([`Learner::reset`], [`Learner::set_grid`], ...).
+    pub const fn new_unsolved(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
+        Learner {
+            grid,
+            hyper,
+            weights: [0.0; NUM_FEATURES],
+            planner: Planner::new(),
+            buffer: InstructionBuffer::new(),
+            rng,
+            batch: [0; MAX_BATCH],
+        }
     }
 
     fn resolve(&mut self) -> Result<(), PlanError> {
@@ -484,6 +563,20 @@ mod tests {
             Hyper::default(),
             XorShiftRng::seed_from_u64(3),
         )
+    }
+
+    #[test]
+    fn stream_rng_draws_like_the_stream() {
+        let mut lazy = StreamRng::new(5, Stream::Learner);
+        let mut eager = stream_rng(5, Stream::Learner);
+        assert_eq!(lazy.state(), eager);
+        for _ in 0..10 {
+            assert_eq!(lazy.next_u32(), eager.next_u32());
+        }
+        assert_eq!(lazy.next_u64(), eager.next_u64());
+        assert_eq!(lazy.state(), eager);
+        let mut resumed = StreamRng::from_state(eager.clone());
+        assert_eq!(resumed.next_u32(), eager.next_u32());
     }
 
     #[test]

@@ -67,17 +67,20 @@ pub struct Config {
 }
 
 impl Default for Config {
-    /// The paper's values: `gamma = 0.9`, `beta = 10`, `H = 50`.
+    /// [`Config::PAPER`].
     fn default() -> Self {
-        Config {
-            gamma: 0.9,
-            beta: 10.0,
-            horizon: 50,
-        }
+        Config::PAPER
     }
 }
 
 impl Config {
+    /// The paper's values: `gamma = 0.9`, `beta = 10`, `H = 50`.
+    pub const PAPER: Config = Config {
+        gamma: 0.9,
+        beta: 10.0,
+        horizon: 50,
+    };
+
     /// Checks and builds a configuration.
     pub fn new(gamma: f32, beta: f32, horizon: u16) -> Result<Self, ConfigError> {
         if !(0.0..=1.0).contains(&gamma) {

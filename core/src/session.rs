@@ -21,7 +21,7 @@
 //! applied once; a repeat of the last applied feedback is answered with the same replies again
 //! (so a pendant may retransmit when an answer is lost) and any other number is refused.
 
-use crate::learn::{Hyper, Learner, Stream, stream_rng};
+use crate::learn::{Hyper, Learner, Stream, StreamRng};
 use crate::metrics;
 use crate::plan::Config;
 use crate::wire::{
@@ -47,7 +47,7 @@ struct Episode {
 /// instructions.
 #[derive(Clone, Debug)]
 pub struct Session<const N: usize, const B: usize> {
-    learner: Learner<N, B>,
+    learner: Learner<N, B, StreamRng>,
     greeted: bool,
     max_steps: u16,
     episodes: u32,
@@ -72,8 +72,22 @@ fn error(code: ErrorCode) -> Replies {
 impl<const N: usize, const B: usize> Session<N, B> {
     /// A session on `grid` with hyper-parameters `hyper`, as after `Reset { seed }`.
     pub fn new(grid: Grid<N>, hyper: Hyper, seed: u64) -> Self {
+        let mut session = Self::new_unsolved(hyper, seed);
+        // Zero weights always solve; should it fail, `load` reports it on the next world.
+        let _ = session.learner.set_grid(grid);
+        session
+    }
+
+    /// A session built without running code, so that it can initialise a `static` (no copy
+    /// of it is ever made on the stack). Its world is a single goal cell until [`Session::load`]
+    /// gives it a real one; until then it proposes nothing.
+    pub const fn new_unsolved(hyper: Hyper, seed: u64) -> Self {
         Session {
-            learner: Learner::new(grid, hyper, stream_rng(seed, Stream::Learner)),
+            learner: Learner::new_unsolved(
+                Grid::goal_only(),
+                hyper,
+                StreamRng::new(seed, Stream::Learner),
+            ),
             greeted: false,
             max_steps: DEFAULT_MAX_STEPS,
             episodes: 0,
@@ -84,19 +98,28 @@ impl<const N: usize, const B: usize> Session<N, B> {
         }
     }
 
+    /// Loads `grid` (between episodes), as a pendant's `LoadWorld` does: the buffer is
+    /// cleared and the policy solved.
+    pub fn load(&mut self, grid: Grid<N>) -> Result<(), ErrorCode> {
+        if self.episode.is_some() {
+            return Err(ErrorCode::EpisodeRunning);
+        }
+        self.learner.set_grid(grid).map_err(|_| ErrorCode::Diverged)
+    }
+
     /// Whether the pendant has ended the session with [`ToRobot::Shutdown`].
     pub fn is_shut_down(&self) -> bool {
         self.shut_down
     }
 
     /// The learner.
-    pub fn learner(&self) -> &Learner<N, B> {
+    pub fn learner(&self) -> &Learner<N, B, StreamRng> {
         &self.learner
     }
 
     /// The learner, mutably: for measurements and for restoring saved state. Changes made here
     /// bypass the protocol's checks (e.g. they may happen mid-episode).
-    pub fn learner_mut(&mut self) -> &mut Learner<N, B> {
+    pub fn learner_mut(&mut self) -> &mut Learner<N, B, StreamRng> {
         &mut self.learner
     }
 
@@ -146,7 +169,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             // Everything below changes what an episode means: only between episodes.
             _ if self.episode.is_some() => Err(ErrorCode::EpisodeRunning),
             ToRobot::Reset { seed } => {
-                self.learner.reset(stream_rng(seed, Stream::Learner));
+                self.learner.reset(StreamRng::new(seed, Stream::Learner));
                 self.episodes = 0;
                 self.last = None;
                 Ok(one(FromRobot::Done))
@@ -198,8 +221,14 @@ impl<const N: usize, const B: usize> Session<N, B> {
         if max_steps == 0 {
             return Err(crate::learn::LearnError::BufferLimit);
         }
-        self.learner
-            .restore(grid, hyper, weights, rng, limit, instructions)?;
+        self.learner.restore(
+            grid,
+            hyper,
+            weights,
+            StreamRng::from_state(rng),
+            limit,
+            instructions,
+        )?;
         self.max_steps = max_steps;
         self.episodes = episodes;
         self.seq = seq;

@@ -137,7 +137,7 @@ pub fn encode<const N: usize, const B: usize>(
         format: FORMAT,
         hyper: session.wire_hyper(),
         weights: *learner.weights(),
-        rng: learner.rng().clone(),
+        rng: learner.rng().state(),
         episodes: session.episodes(),
         seq: session.last_seq(),
         rows: grid.rows() as u16,

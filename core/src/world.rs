@@ -306,6 +306,19 @@ impl<const N: usize> Grid<N> {
         Ok(grid)
     }
 
+    /// A grid of a single goal cell: a placeholder that `const` code can build (e.g. to
+    /// initialise a `static` learner before the real world is loaded).
+    pub const fn goal_only() -> Self {
+        const {
+            assert!(N >= 1, "a grid holds at least one cell");
+        }
+        Grid {
+            rows: 1,
+            cols: 1,
+            cells: [Colour::Green; N],
+        }
+    }
+
     /// Parses a grid from text: one row per line, one digit `0`-`4` per cell (see [`Colour`]).
     ///
     /// Leading and trailing blank lines and trailing whitespace on a line are ignored, as is a

@@ -10,7 +10,7 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::exception;
-use tutelage_core::learn::{Hyper, Learner, Stream, stream_rng};
+use tutelage_core::learn::{Hyper, Learner, Stream, StreamRng};
 use tutelage_core::plan::Planner;
 use tutelage_core::world::{Action, Grid};
 
@@ -49,7 +49,7 @@ fn report(label: &[u8], ticks: u64) {
 
 /// Measures one gradient solve, one instruction update and one evaluative update on world 1
 /// with the paper's hyper-parameters, and prints the instruction counts.
-pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFFER }>) {
+pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFFER }, StreamRng>) {
     syst.set_clock_source(SystClkSource::Core);
     syst.set_reload(RELOAD);
     syst.clear_current();
@@ -60,8 +60,8 @@ pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFF
         return;
     };
     let weights = [0.1, -0.5, -0.4, -0.6, 0.9];
-    let planner = cortex_m::singleton!(: Planner<f32, { crate::CELLS }> = Planner::new());
-    let Some(planner) = planner else { return };
+    // On the stack, so that the serving firmware carries no second planner in RAM.
+    let mut planner = Planner::<f32, { crate::CELLS }>::new();
 
     let t0 = now();
     let _ = planner.solve(&grid, &weights, Hyper::default().plan());
@@ -71,7 +71,7 @@ pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFF
     report(b"solve_instructions: ", t1 - t0);
     report(b"solve_grad_instructions: ", t2 - t1);
 
-    learner.reset(stream_rng(0, Stream::Learner));
+    learner.reset(StreamRng::new(0, Stream::Learner));
     let t3 = now();
     let _ = learner.instruct(40, Action::Up);
     let t4 = now();

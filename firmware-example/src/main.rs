@@ -8,7 +8,7 @@
 //! instructions of the learner's work instead (see `bench.rs`).
 //!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
-//! fit, 3 if the session could not be placed.
+//! fit, 3 if it could not be loaded.
 
 #![no_std]
 #![no_main]
@@ -36,17 +36,22 @@ pub type Robot = Session<CELLS, BUFFER>;
 
 const UART0: usize = 0x4000_4000;
 
+/// The robot, built at compile time: no copy of it is ever made on the stack.
+static mut ROBOT: Robot = Robot::new_unsolved(Hyper::PAPER, 0);
+
 #[entry]
 fn main() -> ! {
     stack::paint();
     // SAFETY: UART0 of the mps2-an386 board, used by nothing else.
     let mut uart = unsafe { CmsdkUart::new(UART0, 16) };
+    // SAFETY: the only reference to ROBOT, taken once; no interrupt handler touches it.
+    let robot = unsafe { &mut *core::ptr::addr_of_mut!(ROBOT) };
     let Some(grid) = Grid::<CELLS>::builtin(1) else {
         semihost::exit(2)
     };
-    let Some(robot) = cortex_m::singleton!(: Robot = Robot::new(grid, Hyper::default(), 0)) else {
+    if robot.load(grid).is_err() {
         semihost::exit(3)
-    };
+    }
     if semihost::command_line_is(b"bench") {
         if let Some(p) = cortex_m::Peripherals::take() {
             bench::run(p.SYST, robot.learner_mut());
