@@ -49,6 +49,7 @@ fn report(label: &[u8], ticks: u64) {
 
 /// Measures one gradient solve, one instruction update and one evaluative update on world 1
 /// with the paper's hyper-parameters, and prints the instruction counts.
+#[inline(never)] // keeps its planner out of the serving firmware's stack frame
 pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFFER }, StreamRng>) {
     syst.set_clock_source(SystClkSource::Core);
     syst.set_reload(RELOAD);

@@ -61,27 +61,69 @@ fn free_port() -> u16 {
         .port()
 }
 
-fn qemu(binary: &PathBuf) -> Qemu {
-    let port = free_port();
-    let child = Command::new("qemu-system-arm")
-        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
+fn qemu_command(binary: &PathBuf) -> Command {
+    let mut c = Command::new("qemu-system-arm");
+    c.args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
         .args([
             "-monitor",
             "none",
             "-semihosting-config",
             "enable=on,target=native",
         ])
-        .arg("-serial")
-        .arg(format!("tcp:127.0.0.1:{port},server=on,wait=on"))
         .arg("-kernel")
         .arg(binary)
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
+        .stdout(Stdio::null())
+        // QEMU writes the firmware's semihosting console to its standard error.
+        .stderr(Stdio::piped());
+    c
+}
+
+fn qemu(binary: &PathBuf) -> Qemu {
+    let port = free_port();
+    let child = qemu_command(binary)
+        .arg("-serial")
+        .arg(format!("tcp:127.0.0.1:{port},server=on,wait=on"))
         .spawn()
         .expect("qemu-system-arm runs (apt-get install qemu-system-arm)");
     Qemu { child, port }
 }
+
+impl Qemu {
+    /// Waits for the firmware to exit; returns its exit code and what it printed.
+    fn finish(mut self) -> (Option<i32>, String) {
+        let status = self.child.wait().unwrap();
+        let mut out = String::new();
+        if let Some(mut s) = self.child.stderr.take() {
+            s.read_to_string(&mut out).unwrap();
+        }
+        (status.code(), out)
+    }
+}
+
+/// `label N` from the firmware's output.
+fn printed(out: &str, label: &str) -> u64 {
+    out.lines()
+        .find_map(|l| l.strip_prefix(label)?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {label:?} in the firmware's output:\n{out}"))
+}
+
+/// Checks `actual` against memory-budget.md's `key`, within `tolerance` (a fraction).
+fn budget(key: &str, actual: u64, tolerance: f64) {
+    let doc = memory_budget::measured();
+    let Some(&stated) = doc.get(key) else {
+        panic!("memory-budget.md lacks `{key} = {actual}`");
+    };
+    let off = (actual as f64 - stated as f64).abs() / stated.max(1) as f64;
+    assert!(
+        off <= tolerance,
+        "memory-budget.md says {key} = {stated}, measured {actual}: update it"
+    );
+}
+
+#[path = "memory_budget.rs"]
+#[allow(dead_code)]
+mod memory_budget;
 
 #[test]
 fn firmware_and_host_session_agree_bit_for_bit() {
@@ -235,7 +277,54 @@ fn teach_firmware(garbage: Option<Vec<u8>>) -> u64 {
     );
     let errors = agent.robot().errors;
     agent.robot().shutdown().unwrap();
+    drop(agent);
+    let (code, out) = vm.finish();
+    assert_eq!(code, Some(0), "the firmware exits 0 after Shutdown:\n{out}");
+    // A whole teaching run (instructions, scores, episode ends): the serving stack's peak.
+    budget(
+        "firmware.stack_peak",
+        printed(&out, "stack peak bytes:"),
+        0.10,
+    );
     errors
+}
+
+#[test]
+fn firmware_sections_and_work_match_the_budget() {
+    let Some(binary) = firmware() else { return };
+    let size = Command::new("arm-none-eabi-size")
+        .arg("-A")
+        .arg(&binary)
+        .output()
+        .expect("arm-none-eabi-size runs (apt-get install binutils-arm-none-eabi)");
+    let table = String::from_utf8(size.stdout).unwrap();
+    let section = |name: &str| -> u64 {
+        table
+            .lines()
+            .find_map(|l| {
+                let mut f = l.split_whitespace();
+                (f.next() == Some(name)).then(|| f.next()?.parse().ok())?
+            })
+            .unwrap_or(0)
+    };
+    budget("firmware.text", section(".text"), 0.05);
+    budget("firmware.data", section(".data"), 0.02);
+    budget("firmware.bss", section(".bss"), 0.50);
+
+    let out = qemu_command(&binary)
+        .args(["-icount", "shift=0", "-serial", "null", "-append", "bench"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let out = String::from_utf8(out.stderr).unwrap();
+    for (label, key) in [
+        ("solve_instructions:", "m4.solve"),
+        ("solve_grad_instructions:", "m4.solve_grad"),
+        ("instruction_update_instructions:", "m4.instruction_update"),
+        ("evaluative_update_instructions:", "m4.evaluative_update"),
+    ] {
+        budget(key, printed(&out, label), 0.02);
+    }
 }
 
 #[test]
