@@ -356,13 +356,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         {
             return Err(LearnError::StateOutOfRange);
         }
-        let old = (self.grid, self.hyper, self.weights);
-        (self.grid, self.hyper, self.weights) = (grid, hyper, weights);
-        if let Err(e) = self.resolve() {
-            (self.grid, self.hyper, self.weights) = old;
-            let _ = self.resolve();
-            return Err(e.into());
-        }
+        self.replace_solved(grid, hyper, weights)?;
         self.rng = rng;
         self.buffer.clear();
         let _ = self.buffer.set_limit(limit);
@@ -379,13 +373,26 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     /// Replaces the grid. Buffered instructions refer to the old cells, so the buffer is cleared.
     pub fn set_grid(&mut self, grid: Grid<N>) -> Result<(), LearnError> {
-        let old = core::mem::replace(&mut self.grid, grid);
+        self.replace_solved(grid, self.hyper, self.weights)?;
+        self.buffer.clear();
+        Ok(())
+    }
+
+    /// Replaces what the policy is solved from and re-solves; if that fails, the old values
+    /// (and their policy) are put back.
+    fn replace_solved(
+        &mut self,
+        grid: Grid<N>,
+        hyper: Hyper,
+        weights: Weights,
+    ) -> Result<(), LearnError> {
+        let old = (self.grid, self.hyper, self.weights);
+        (self.grid, self.hyper, self.weights) = (grid, hyper, weights);
         if let Err(e) = self.resolve() {
-            self.grid = old;
+            (self.grid, self.hyper, self.weights) = old;
             let _ = self.resolve();
             return Err(e.into());
         }
-        self.buffer.clear();
         Ok(())
     }
 
@@ -396,13 +403,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     /// Replaces the hyper-parameters and re-solves.
     pub fn set_hyper(&mut self, hyper: Hyper) -> Result<(), LearnError> {
-        let old = core::mem::replace(&mut self.hyper, hyper);
-        if let Err(e) = self.resolve() {
-            self.hyper = old;
-            let _ = self.resolve();
-            return Err(e.into());
-        }
-        Ok(())
+        self.replace_solved(self.grid, hyper, self.weights)
     }
 
     /// The reward weights.
@@ -412,13 +413,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     /// Replaces the weights and re-solves.
     pub fn set_weights(&mut self, weights: Weights) -> Result<(), LearnError> {
-        let old = core::mem::replace(&mut self.weights, weights);
-        if let Err(e) = self.resolve() {
-            self.weights = old;
-            let _ = self.resolve();
-            return Err(e.into());
-        }
-        Ok(())
+        self.replace_solved(self.grid, self.hyper, weights)
     }
 
     /// The solved policy of the current weights.

@@ -241,17 +241,8 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     /// The hyper-parameters as they travel on the wire.
     pub fn wire_hyper(&self) -> WireHyper {
-        let h = self.learner.hyper();
-        WireHyper {
-            gamma: h.plan().gamma(),
-            beta: h.plan().beta(),
-            horizon: h.plan().horizon(),
-            alpha: h.alpha(),
-            steps: h.steps(),
-            batch: h.batch(),
-            buffer_limit: u32::try_from(self.learner.buffer().limit()).unwrap_or(u32::MAX),
-            max_steps: self.max_steps,
-        }
+        let limit = u32::try_from(self.learner.buffer().limit()).unwrap_or(u32::MAX);
+        WireHyper::new(self.learner.hyper(), limit, self.max_steps)
     }
 
     fn set_hyper(&mut self, w: &WireHyper) -> Result<Replies, ErrorCode> {

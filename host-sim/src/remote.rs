@@ -541,16 +541,7 @@ mod tests {
         remote.hello().unwrap();
         remote.reset(11).unwrap();
         remote
-            .set_hyper(WireHyper {
-                gamma: 0.9,
-                beta: 10.0,
-                horizon: 50,
-                alpha: 0.001,
-                steps: 100,
-                batch: 100,
-                buffer_limit: 10_000,
-                max_steps: 20,
-            })
+            .set_hyper(WireHyper::new(&Hyper::PAPER, 10_000, 20))
             .unwrap();
         let mut trace = Vec::new();
         for (episode, start) in [40usize, 41].into_iter().enumerate() {

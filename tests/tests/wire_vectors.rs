@@ -18,16 +18,7 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 fn hyper() -> WireHyper {
-    WireHyper {
-        gamma: 0.9,
-        beta: 10.0,
-        horizon: 50,
-        alpha: 0.001,
-        steps: 100,
-        batch: 100,
-        buffer_limit: 10_000,
-        max_steps: 100,
-    }
+    WireHyper::new(&tutelage_core::learn::Hyper::PAPER, 10_000, 100)
 }
 
 fn row<T: serde::Serialize>(name: &str, msg: &T) -> (String, Vec<u8>) {

@@ -50,6 +50,22 @@ pub struct WireHyper {
     pub max_steps: u16,
 }
 
+impl WireHyper {
+    /// The learner's hyper-parameters with a buffer limit and an episode length.
+    pub fn new(hyper: &crate::learn::Hyper, buffer_limit: u32, max_steps: u16) -> Self {
+        WireHyper {
+            gamma: hyper.plan().gamma(),
+            beta: hyper.plan().beta(),
+            horizon: hyper.plan().horizon(),
+            alpha: hyper.alpha(),
+            steps: hyper.steps(),
+            batch: hyper.batch(),
+            buffer_limit,
+            max_steps,
+        }
+    }
+}
+
 /// What the teacher says about a proposal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum WireFeedback {
@@ -328,17 +344,8 @@ mod tests {
         assert_eq!(got, Some(msg));
     }
 
-    pub(crate) fn hyper() -> WireHyper {
-        WireHyper {
-            gamma: 0.9,
-            beta: 10.0,
-            horizon: 50,
-            alpha: 0.001,
-            steps: 100,
-            batch: 100,
-            buffer_limit: 10_000,
-            max_steps: 100,
-        }
+    fn hyper() -> WireHyper {
+        WireHyper::new(&crate::learn::Hyper::PAPER, 10_000, 100)
     }
 
     #[test]
