@@ -186,27 +186,29 @@ pub struct Planner<T: Real, const N: usize> {
     solved: Solved,
     /// `V_h` and `V_{h-1}` alternate between the two halves.
     v: [[T; N]; 2],
-    /// Tangents `dV/dw`, one plane per feature, alternating like `v`.
-    dv: [[[T; N]; NUM_FEATURES]; 2],
+    /// Tangents `dV/dw`, alternating like `v`: in each half, feature `k`'s plane is slot
+    /// `k + 1`; slots 0 and 6 (and the unused ends of the planes) are padding, so that the
+    /// neighbours `s - cols`, `s - 1`, `s + 1`, `s + cols` of every cell can be read as plain
+    /// shifted slices without a bounds branch. The padding is zeroed at the start of every
+    /// gradient solve, so everything read is finite; reads across a border are multiplied by a
+    /// zero weight (see `mask`).
+    tangent: [[[T; N]; 7]; 2],
     /// `pi_H`, one plane per action.
     pi: [[T; N]; NUM_ACTIONS],
-    /// `R(s) = w[colour(s)]`.
-    reward: [T; N],
-    /// `colour(s)` as a number, so the tangent loops compare lanes of the same width.
-    feature: [T; N],
+    /// Per-cell constants of a solve, one record per cell so that a pass reads them from one
+    /// address: `gamma` or 0 for Up, Right, Down, Left (0 where the move bumps), `R(s) =
+    /// w[colour(s)]`, then `e_colour(s)` (1 for feature `colour(s)`, 0 for the others).
+    cell: [[T; CELL_RECORD]; N],
     /// Horizontal edge differences `V(s+1) - V(s)` at flat index `s + 1` (0 at row ends and at
-    /// both ends), then the same for a tangent plane. Length `n + 1`.
+    /// both ends). Length `n + 1`.
     dh: [[T; N]; 2],
     /// Vertical edge differences `V(s+cols) - V(s)` at flat index `s + cols` (0 on the ghost
-    /// rows `0..cols` and `n..n+cols`), then the same for a tangent plane. Length `n + cols`.
+    /// rows `0..cols` and `n..n+cols`). Length `n + cols`.
     dvert: [[T; N]; 2],
     /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge.
     eh: [[[T; N]; 2]; 2],
     /// `(e^{beta dvert}, e^{-beta dvert})` per vertical edge.
     ev: [[[T; N]; 2]; 2],
-    /// Tangent weights of an iteration: `gamma w_a` for Up, Right, Down, Left and
-    /// `gamma sum_a w_a` (see the module docs).
-    weight: [[T; N]; NUM_ACTIONS],
 }
 
 impl<T: Real, const N: usize> Default for Planner<T, N> {
@@ -214,6 +216,13 @@ impl<T: Real, const N: usize> Default for Planner<T, N> {
         Self::new()
     }
 }
+
+/// Length of a per-cell record of constants (see `Planner::cell`).
+const CELL_RECORD: usize = 10;
+/// Where `R(s)` is in a cell record.
+const RECORD_REWARD: usize = 4;
+/// Where `e_colour(s)` starts in a cell record.
+const RECORD_ONEHOT: usize = 5;
 
 /// Splits a two-slot buffer into (read `src`, write the other).
 #[inline]
@@ -265,15 +274,13 @@ impl<T: Real, const N: usize> Planner<T, N> {
             horizon: 0,
             solved: Solved::Nothing,
             v: [[T::ZERO; N]; 2],
-            dv: [[[T::ZERO; N]; NUM_FEATURES]; 2],
+            tangent: [[[T::ZERO; N]; 7]; 2],
             pi: [[T::ZERO; N]; NUM_ACTIONS],
-            reward: [T::ZERO; N],
-            feature: [T::ZERO; N],
+            cell: [[T::ZERO; CELL_RECORD]; N],
             dh: [[T::ZERO; N]; 2],
             dvert: [[T::ZERO; N]; 2],
             eh: [[[T::ONE; N]; 2]; 2],
             ev: [[[T::ONE; N]; 2]; 2],
-            weight: [[T::ZERO; N]; NUM_ACTIONS],
         }
     }
 
@@ -324,127 +331,137 @@ impl<T: Real, const N: usize> Planner<T, N> {
 
         let Planner {
             v,
-            dv,
+            tangent,
             pi,
-            reward,
-            feature,
+            cell,
             dh,
             dvert,
             eh,
             ev,
-            weight,
             ..
         } = self;
-        let dh = dh.as_flattened_mut();
-        let dvert = dvert.as_flattened_mut();
-        let [eh_p, eh_m] = eh;
-        let [ev_p, ev_m] = ev;
-        let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
-        let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
 
-        for (s, colour) in cells.iter().enumerate().take(n) {
+        for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
             let r = at(w, colour.index());
-            put(reward, s, r);
-            put(feature, s, T::from_f32(colour.index() as f32));
+            let c = s % cols.max(1);
+            let inside = |x: bool| if x { gamma } else { T::ZERO };
+            *record = [
+                inside(s >= cols),
+                inside(c + 1 < cols),
+                inside(s + cols < n),
+                inside(c > 0),
+                r,
+                T::ZERO,
+                T::ZERO,
+                T::ZERO,
+                T::ZERO,
+                T::ZERO,
+            ];
+            put(record, RECORD_ONEHOT + colour.index(), T::ONE);
             put(&mut v[0], s, r);
         }
         if gradients {
-            for (k, plane) in dv[0].iter_mut().enumerate() {
-                for (d, colour) in plane.iter_mut().zip(cells) {
-                    *d = if colour.index() == k { T::ONE } else { T::ZERO };
+            for half in tangent.iter_mut() {
+                for slot in half.iter_mut() {
+                    *slot = [T::ZERO; N];
+                }
+            }
+            let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
+            for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
+                for (t, record) in t.iter_mut().zip(cell.iter()) {
+                    *t = at(record, RECORD_ONEHOT + k);
                 }
             }
         }
         // Ghost edges (borders): difference 0, exponentials exactly 1. The loops below only
         // write inside them, except the row ends, which they reset every time.
-        for i in [0, n] {
-            put(dh, i, T::ZERO);
-            put(eh_p, i, T::ONE);
-            put(eh_m, i, T::ONE);
-        }
-        for i in (0..cols).chain(n..n + cols) {
-            put(dvert, i, T::ZERO);
-            put(ev_p, i, T::ONE);
-            put(ev_m, i, T::ONE);
+        {
+            let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+            let [eh_p, eh_m] = &mut *eh;
+            let [ev_p, ev_m] = &mut *ev;
+            let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+            let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+            for i in [0, n] {
+                put(dh, i, T::ZERO);
+                put(eh_p, i, T::ONE);
+                put(eh_m, i, T::ONE);
+            }
+            for i in (0..cols).chain(n..n + cols) {
+                put(dvert, i, T::ZERO);
+                put(ev_p, i, T::ONE);
+                put(ev_m, i, T::ONE);
+            }
         }
 
-        for h in 1..=usize::from(self.horizon) {
+        let horizon = usize::from(self.horizon);
+        for h in 1..=horizon {
             let src = (h - 1) & 1;
             let (v_prev, v_next) = split(v, src);
-            let v_prev = win(v_prev, 0, n);
-
-            edge_differences(v_prev, dh, dvert, rows, cols);
-            // Every cell's five exponentials are built from the shared edge exponentials, two
-            // pairs per cell instead of five calls. That needs every |beta * difference| within
-            // the pair's domain; if one is not, this iteration takes the plain per-cell path.
-            let tail = n.saturating_sub(1);
-            let wide_h = edge_exps(
-                win(dh, 1, tail),
-                win_mut(eh_p, 1, tail),
-                win_mut(eh_m, 1, tail),
-                beta,
-            );
-            let tail = n.saturating_sub(cols);
-            let wide_v = edge_exps(
-                win(dvert, cols, tail),
-                win_mut(ev_p, cols, tail),
-                win_mut(ev_m, cols, tail),
-                beta,
-            );
+            let (wide_h, wide_v) = {
+                let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+                let [eh_p, eh_m] = &mut *eh;
+                let [ev_p, ev_m] = &mut *ev;
+                let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+                let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+                edge_differences(win(v_prev, 0, n), dh, dvert, rows, cols);
+                // Every cell's five exponentials are built from the shared edge exponentials, two
+                // pairs per cell instead of five calls. That needs every |beta * difference| within
+                // the pair's domain; if one is not, this iteration takes the plain per-cell path.
+                let tail = n.saturating_sub(1);
+                let wide_h = edge_exps(
+                    win(dh, 1, tail),
+                    win_mut(eh_p, 1, tail),
+                    win_mut(eh_m, 1, tail),
+                    beta,
+                );
+                let tail = n.saturating_sub(cols);
+                let wide_v = edge_exps(
+                    win(dvert, cols, tail),
+                    win_mut(ev_p, cols, tail),
+                    win_mut(ev_m, cols, tail),
+                    beta,
+                );
+                (wide_h, wide_v)
+            };
             // Per cell, the differences to the four neighbours (Up, Right, Down, Left) are
             // -dvert[s], dh[s + 1], dvert[s + cols], -dh[s]; the border entries are 0.
-            let edges = Edges {
-                up: win(dvert, 0, n),
-                right: win(dh, 1, n),
-                down: win(dvert, cols, n),
-                left: win(dh, 0, n),
-            };
-            if wide_h || wide_v {
-                policy_plain(pi, &edges, beta, n);
-            } else {
-                let exps = Edges {
-                    up: win(ev_m, 0, n),
-                    right: win(eh_p, 1, n),
-                    down: win(ev_p, cols, n),
-                    left: win(eh_m, 0, n),
-                };
-                policy_from_edges(pi, &exps, n);
-            }
-            values(
-                win_mut(v_next, 0, n),
-                v_prev,
-                win(reward, 0, n),
-                pi,
-                &edges,
+            // The tangents of the last iteration, dV_H, are never read (the gradient of
+            // log pi_H needs dV_{H-1}), and pi is only kept from the last iteration.
+            let last = h == horizon;
+            let (t_prev, t_next) = split(tangent, src);
+            let mut pass = Pass {
+                n,
+                cols,
                 gamma,
-            );
-
-            if gradients {
-                tangent_weights(weight, pi, &edges, gamma, beta, n);
-                // dV_h(s) = e_colour(s) + gamma sum_a w_a dV(next(s,a))
-                //         = e_colour(s) + gamma (sum_a w_a) dV(s)
-                //           + gamma sum_a w_a (dV(next(s,a)) - dV(s)),
-                // with the tangent differences laid out as edges like V's (0 across the border).
-                let (dv_prev, dv_next) = split(dv, src);
-                for (k, (prev, next)) in dv_prev.iter().zip(dv_next.iter_mut()).enumerate() {
-                    let prev = win(prev, 0, n);
-                    edge_differences(prev, dh, dvert, rows, cols);
-                    let diffs = Edges {
-                        up: win(dvert, 0, n),
-                        right: win(dh, 1, n),
-                        down: win(dvert, cols, n),
-                        left: win(dh, 0, n),
-                    };
-                    let kf = T::from_f32(k as f32);
-                    tangent_plane(
-                        win_mut(next, 0, n),
-                        prev,
-                        win(feature, 0, n),
-                        kf,
-                        weight,
-                        &diffs,
-                    );
-                }
+                beta,
+                pi,
+                eh,
+                ev,
+                dh,
+                dvert,
+                v_prev,
+                v_next,
+                cell,
+                t_prev,
+                t_next,
+            };
+            let wide = wide_h || wide_v;
+            if wide {
+                let (dh, dvert) = (pass.dh.as_flattened(), pass.dvert.as_flattened());
+                let edges = Edges {
+                    up: win(dvert, 0, n),
+                    right: win(dh, 1, n),
+                    down: win(dvert, cols, n),
+                    left: win(dh, 0, n),
+                };
+                policy_plain(pass.pi, &edges, beta, n);
+            }
+            match (wide, gradients && !last, last) {
+                (false, true, _) => pass.run::<true, true, false>(),
+                (false, false, false) => pass.run::<true, false, false>(),
+                (false, false, true) => pass.run::<true, false, true>(),
+                (true, true, _) => pass.run::<false, true, false>(),
+                (true, false, _) => pass.run::<false, false, false>(),
             }
         }
 
@@ -542,7 +559,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
         if self.solved != Solved::Gradients {
             return Err(PlanError::NoGradients);
         }
-        let prev = &self.dv[(usize::from(self.horizon) - 1) & 1];
+        let [_, t0, t1, t2, t3, t4, _] = &self.tangent[(usize::from(self.horizon) - 1) & 1];
+        let prev = [t0, t1, t2, t3, t4];
         let p = self.pi(s)?;
         let next = self.neighbours(s);
         let own = at(&next, a.index());
@@ -550,9 +568,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
         for (gk, plane) in g.iter_mut().zip(prev) {
             let mut mean = T::ZERO;
             for (pb, &t) in p.iter().zip(next.iter()) {
-                mean += *pb * at(plane, t);
+                mean += *pb * at(plane.as_slice(), t);
             }
-            *gk = self.beta * (at(plane, own) - mean);
+            *gk = self.beta * (at(plane.as_slice(), own) - mean);
         }
         Ok(g)
     }
@@ -661,6 +679,7 @@ struct Edges<'a, T> {
 impl<'a, T> Edges<'a, T> {
     /// The same four slices cut to exactly `n` (so that indices below `n` are provably in
     /// range), or `None` if one is shorter.
+    #[inline(always)]
     fn exact(&self, n: usize) -> Option<Edges<'a, T>> {
         Some(Edges {
             up: self.up.get(..n)?,
@@ -684,42 +703,8 @@ fn planes_mut<T, const N: usize>(p: &mut [[T; N]; 5], n: usize) -> Option<[&mut 
     ])
 }
 
-/// Read-only [`planes_mut`].
-#[inline(always)]
-fn planes<T, const N: usize>(p: &[[T; N]; 5], n: usize) -> Option<[&[T]; 5]> {
-    let [a, b, c, d, e] = p;
-    Some([
-        a.get(..n)?,
-        b.get(..n)?,
-        c.get(..n)?,
-        d.get(..n)?,
-        e.get(..n)?,
-    ])
-}
-
-/// `pi(.|s)` from the exponentials `r_a = e^{beta (V(next(s,a)) - V(s))}` of the four moves
-/// (Stay's is 1): `pi_a = r_a / (1 + sum r)`.
-#[inline(always)]
-fn policy_from_edges<T: Real, const N: usize>(pi: &mut [[T; N]; 5], r: &Edges<'_, T>, n: usize) {
-    let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
-        return;
-    };
-    let Some(r) = r.exact(n) else {
-        return;
-    };
-    for i in 0..n {
-        // The sum is >= 1 (the Stay term) and finite (each term <= e^EXP_PAIR_MAX).
-        let inv = T::ONE / (((r.up[i] + r.right[i]) + (r.down[i] + r.left[i])) + T::ONE);
-        pu[i] = r.up[i] * inv;
-        pr[i] = r.right[i] * inv;
-        pd[i] = r.down[i] * inv;
-        pl[i] = r.left[i] * inv;
-        ps[i] = inv;
-    }
-}
-
 /// `pi(.|s)` the plain way, a softmax of the five Q shifted by their maximum: used when some
-/// neighbour differences are too wide for [`policy_from_edges`].
+/// neighbour differences are too wide for the edge exponentials.
 fn policy_plain<T: Real, const N: usize>(
     pi: &mut [[T; N]; 5],
     d: &Edges<'_, T>,
@@ -739,90 +724,195 @@ fn policy_plain<T: Real, const N: usize>(
     }
 }
 
-/// `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)` with `d_a = V(next(s,a)) - V(s)` (Stay's
-/// `d` is 0): the same as `R + gamma sum_a pi_a Q_a` since `pi` sums to 1, with the rounding
-/// of the small differences rather than of the values.
-#[inline(always)]
-fn values<T: Real, const N: usize>(
-    out: &mut [T],
-    v: &[T],
-    reward: &[T],
-    pi: &[[T; N]; 5],
-    d: &Edges<'_, T>,
-    gamma: T,
-) {
-    let n = out.len();
-    let Some([pu, pr, pd, pl, _]) = planes(pi, n) else {
-        return;
-    };
-    let (Some(v), Some(reward), Some(d)) = (v.get(..n), reward.get(..n), d.exact(n)) else {
-        return;
-    };
-    for i in 0..n {
-        let dbar = (pr[i] * d.right[i] - pu[i] * d.up[i]) + (pd[i] * d.down[i] - pl[i] * d.left[i]);
-        out[i] = reward[i] + gamma * (v[i] + dbar);
+/// The tangent weights of one cell: `gamma w_a` of the four moves (0 where the move bumps) and
+/// `gamma sum_a w_a` (Stay and bumps included).
+struct Weights<T> {
+    up: T,
+    right: T,
+    down: T,
+    left: T,
+    all: T,
+}
+
+/// A padded tangent half (see `Planner::tangent`) seen from the cells: `c[k N + i]` is feature
+/// `k`'s tangent at cell `i`, and `up`, `right`, `down`, `left` the same shifted by `-cols`,
+/// `+1`, `+cols`, `-1`. Each view is exactly `5 N` long.
+struct Views<'a, T> {
+    c: &'a [T],
+    up: &'a [T],
+    right: &'a [T],
+    down: &'a [T],
+    left: &'a [T],
+}
+
+impl<'a, T> Views<'a, T> {
+    /// The views of `t` (a flattened half, `7 N` long), or `None` if `cols > N`.
+    #[inline(always)]
+    fn new<const N: usize>(t: &'a [T], cols: usize) -> Option<Self> {
+        let len = 5 * N;
+        let cut = |start: usize| t.get(start..start.checked_add(len)?);
+        Some(Views {
+            c: cut(N)?,
+            up: cut(N.checked_sub(cols)?)?,
+            right: cut(N + 1)?,
+            down: cut(N.checked_add(cols)?)?,
+            left: cut(N.checked_sub(1)?)?,
+        })
     }
 }
 
-/// The tangent weights `gamma w_a`, `w_a = pi_a (1 + beta (d_a - dbar))`, of the four moves,
-/// and `gamma sum_a w_a` (Stay included) in the fifth plane.
+/// `e + ((gamma sum_a w_a) x(s) + sum_moves gamma w_a (x(next) - x(s)))` for cell `j` (the flat
+/// index `k N + i`) of one tangent plane `x`; the differences are signed like the edges of `V`
+/// (`x(s) - x(s - cols)` for Up). A bumped move has weight 0, so the neighbour read across the
+/// border does not count.
 #[inline(always)]
-fn tangent_weights<T: Real, const N: usize>(
-    weight: &mut [[T; N]; 5],
-    pi: &[[T; N]; 5],
-    d: &Edges<'_, T>,
+fn tangent_cell<T: Real>(x: &Views<'_, T>, j: usize, e: T, w: &Weights<T>) -> T {
+    let c = x.c[j];
+    let gu = c - x.up[j];
+    let gr = x.right[j] - c;
+    let gd = x.down[j] - c;
+    let gl = c - x.left[j];
+    let moves = (w.right * gr - w.up * gu) + (w.down * gd - w.left * gl);
+    e + (w.all * c + moves)
+}
+
+/// Everything one iteration reads and writes after the edge exponentials. The arrays are
+/// indexed directly (flat cell index `i < n <= N`, neighbours at `i + 1` and `i + cols`), so
+/// that each group of planes is one base address with constant offsets.
+struct Pass<'a, T, const N: usize> {
+    n: usize,
+    cols: usize,
     gamma: T,
     beta: T,
-    n: usize,
-) {
-    let Some([wu, wr, wd, wl, wa]) = planes_mut(weight, n) else {
-        return;
-    };
-    let Some([pu, pr, pd, pl, ps]) = planes(pi, n) else {
-        return;
-    };
-    let Some(d) = d.exact(n) else {
-        return;
-    };
-    for i in 0..n {
-        let (du, dr, dd, dl) = (-d.up[i], d.right[i], d.down[i], -d.left[i]);
-        let dbar = (pr[i] * dr + pu[i] * du) + (pd[i] * dd + pl[i] * dl);
-        let u = pu[i] * (T::ONE + beta * (du - dbar));
-        let r = pr[i] * (T::ONE + beta * (dr - dbar));
-        let dn = pd[i] * (T::ONE + beta * (dd - dbar));
-        let l = pl[i] * (T::ONE + beta * (dl - dbar));
-        let st = ps[i] * (T::ONE - beta * dbar);
-        wu[i] = gamma * u;
-        wr[i] = gamma * r;
-        wd[i] = gamma * dn;
-        wl[i] = gamma * l;
-        wa[i] = gamma * (((u + r) + (dn + l)) + st);
+    pi: &'a mut [[T; N]; NUM_ACTIONS],
+    /// `(e^{beta dh}, e^{-beta dh})` and `(e^{beta dvert}, e^{-beta dvert})` (used with `EXPS`).
+    eh: &'a [[[T; N]; 2]; 2],
+    ev: &'a [[[T; N]; 2]; 2],
+    /// The edge differences of `V_{h-1}`.
+    dh: &'a [[T; N]; 2],
+    dvert: &'a [[T; N]; 2],
+    v_prev: &'a [T; N],
+    v_next: &'a mut [T; N],
+    cell: &'a [[T; CELL_RECORD]; N],
+    /// The padded tangent half of `V_{h-1}`.
+    t_prev: &'a [[T; N]; 7],
+    /// The padded tangent half of `V_h`.
+    t_next: &'a mut [[T; N]; 7],
+}
+
+impl<T: Real, const N: usize> Pass<'_, T, N> {
+    /// One cell-outer pass over all cells: the policy (from the edge exponentials with `EXPS`,
+    /// else read from `pi`, which the caller filled the plain way), stored with `STORE`;
+    /// `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)` with `d_a = V(next(s,a)) - V(s)`
+    /// (Stay's `d` is 0: the same as `R + gamma sum_a pi_a Q_a` since `pi` sums to 1, with the
+    /// rounding of the small differences rather than of the values); and with `TANGENTS` the
+    /// weights `gamma w_a`, `w_a = pi_a (1 + beta (d_a - dbar))`, and all five tangent planes
+    /// (see [`tangent_cell`]), so each weight is computed once and used for five planes.
+    #[inline(always)]
+    fn run<const EXPS: bool, const TANGENTS: bool, const STORE: bool>(&mut self) {
+        cell_pass::<T, N, EXPS, TANGENTS, STORE>(
+            self.n,
+            self.cols,
+            self.gamma,
+            self.beta,
+            self.pi,
+            self.eh,
+            self.ev,
+            self.dh,
+            self.dvert,
+            self.v_prev,
+            self.v_next,
+            self.cell,
+            self.t_prev,
+            self.t_next,
+        );
     }
 }
 
-/// One tangent plane `k`: `out = e_k + (gamma sum_a w_a) p + sum_moves gamma w_a g_a`, where
-/// `g` are the plane's edge differences (signed like `V`'s).
-#[inline(always)]
-fn tangent_plane<T: Real, const N: usize>(
-    out: &mut [T],
-    p: &[T],
-    feature: &[T],
-    k: T,
-    weight: &[[T; N]; 5],
-    g: &Edges<'_, T>,
+/// The body of [`Pass::run`], a function of its own so that every array is a separate
+/// reference argument: the compiler then knows that the outputs overlap no input (the `&mut`
+/// arguments), which it needs to vectorise the loop without run-time overlap checks.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
+    n: usize,
+    cols: usize,
+    gamma: T,
+    beta: T,
+    pi: &mut [[T; N]; NUM_ACTIONS],
+    eh: &[[[T; N]; 2]; 2],
+    ev: &[[[T; N]; 2]; 2],
+    dh: &[[T; N]; 2],
+    dvert: &[[T; N]; 2],
+    v_prev: &[T; N],
+    v_next: &mut [T; N],
+    cell: &[[T; CELL_RECORD]; N],
+    t_prev: &[[T; N]; 7],
+    t_next: &mut [[T; N]; 7],
 ) {
-    let n = out.len();
-    let Some([wu, wr, wd, wl, wa]) = planes(weight, n) else {
+    if n > N || cols > N {
+        return;
+    }
+    let [eh_p, eh_m] = eh;
+    let [ev_p, ev_m] = ev;
+    let (eh_p, eh_m) = (eh_p.as_flattened(), eh_m.as_flattened());
+    let (ev_p, ev_m) = (ev_p.as_flattened(), ev_m.as_flattened());
+    let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
+    let d = Edges {
+        up: win(dvert, 0, n),
+        right: win(dh, 1, n),
+        down: win(dvert, cols, n),
+        left: win(dh, 0, n),
+    };
+    // Restating the lengths right before the loop lets the compiler prove the indices in
+    // range on every target (no panic path).
+    if !(d.up.len() == n && d.right.len() == n && d.down.len() == n && d.left.len() == n) {
+        return;
+    }
+    let Some(x) = Views::new::<N>(t_prev.as_flattened(), cols) else {
         return;
     };
-    let (Some(p), Some(feature), Some(g)) = (p.get(..n), feature.get(..n), g.exact(n)) else {
-        return;
-    };
+    let out = t_next.as_flattened_mut();
     for i in 0..n {
-        let e = if feature[i] == k { T::ONE } else { T::ZERO };
-        let moves =
-            (wr[i] * g.right[i] - wu[i] * g.up[i]) + (wd[i] * g.down[i] - wl[i] * g.left[i]);
-        out[i] = e + (wa[i] * p[i] + moves);
+        let (p_u, p_r, p_d, p_l, p_s) = if EXPS {
+            let (ru, rr, rd, rl) = (ev_m[i], eh_p[i + 1], ev_p[i + cols], eh_m[i]);
+            // The sum is >= 1 (the Stay term) and finite (each term <= e^EXP_PAIR_MAX).
+            let inv = T::ONE / (((ru + rr) + (rd + rl)) + T::ONE);
+            (ru * inv, rr * inv, rd * inv, rl * inv, inv)
+        } else {
+            (pi[0][i], pi[1][i], pi[2][i], pi[3][i], pi[4][i])
+        };
+        if EXPS && STORE {
+            pi[0][i] = p_u;
+            pi[1][i] = p_r;
+            pi[2][i] = p_d;
+            pi[3][i] = p_l;
+            pi[4][i] = p_s;
+        }
+        // Q_a - V(s): the up and left entries are stored as the neighbour's edge, negated.
+        let (du, dr, dd, dl) = (-d.up[i], d.right[i], d.down[i], -d.left[i]);
+        let dbar = (p_r * dr + p_u * du) + (p_d * dd + p_l * dl);
+        let c = &cell[i];
+        v_next[i] = c[RECORD_REWARD] + gamma * (v_prev[i] + dbar);
+        if TANGENTS {
+            let u = p_u * (T::ONE + beta * (du - dbar));
+            let rt = p_r * (T::ONE + beta * (dr - dbar));
+            let dn = p_d * (T::ONE + beta * (dd - dbar));
+            let l = p_l * (T::ONE + beta * (dl - dbar));
+            let st = p_s * (T::ONE - beta * dbar);
+            let w = Weights {
+                // u * gamma, or u * 0 where the move bumps: the same as (gamma * u) * mask.
+                up: u * c[0],
+                right: rt * c[1],
+                down: dn * c[2],
+                left: l * c[3],
+                all: gamma * (((u + rt) + (dn + l)) + st),
+            };
+            for k in 0..NUM_FEATURES {
+                let j = k * N + i;
+                out[N + j] = tangent_cell(&x, j, c[RECORD_ONEHOT + k], &w);
+            }
+        }
     }
 }
 
