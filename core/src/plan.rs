@@ -643,9 +643,11 @@ fn difference<T: Real>(out: &mut [T], a: &[T], b: &[T]) {
     }
 }
 
-/// `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})` with the argument clamped to
-/// `[-EXP_PAIR_MAX, EXP_PAIR_MAX]`. Returns whether any argument had to be clamped (or was NaN):
-/// then the values are not those of the policy and the caller must not use them.
+/// `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})`. Returns whether any argument was
+/// outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` (or NaN): then some values are unspecified (finite or
+/// not, never a panic: [`Real::exp_pair`] only does arithmetic and bit operations) and the
+/// caller must not use them. Inside the domain nothing is clamped, so not clamping changes no
+/// result the caller uses, and it saves two compare-and-selects per edge on a scalar FPU.
 #[inline(always)]
 fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> bool {
     let n = d.len();
@@ -659,8 +661,6 @@ fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> bool
         // Counting (rather than or-ing a flag) keeps the loop a plain vectorisable reduction;
         // NaN fails the test and counts as outside.
         outside += u32::from(!(x <= limit && x >= -limit));
-        let x = if x > limit { limit } else { x };
-        let x = if x < -limit { -limit } else { x };
         let (p, m) = x.exp_pair();
         plus[i] = p;
         minus[i] = m;

@@ -59,7 +59,7 @@ pub trait Real:
     const EXP_PAIR_MAX: Self;
     /// `(e^self, e^-self)` for `|self| <= EXP_PAIR_MAX`, each within 1.07 ulp (f32) or as exact as
     /// `libm::exp` (f64). Outside that domain the result is unspecified but never a panic; the
-    /// planner clamps its arguments first.
+    /// planner detects such arguments and does not use their results.
     fn exp_pair(self) -> (Self, Self);
 }
 
