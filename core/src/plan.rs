@@ -725,13 +725,13 @@ fn policy_plain<T: Real, const N: usize>(
 }
 
 /// The tangent weights of one cell: `gamma w_a` of the four moves (0 where the move bumps) and
-/// `gamma sum_a w_a` (Stay and bumps included).
+/// of staying (Stay and the moves that bump).
 struct Weights<T> {
     up: T,
     right: T,
     down: T,
     left: T,
-    all: T,
+    stay: T,
 }
 
 /// A padded tangent half (see `Planner::tangent`) seen from the cells: `c[k N + i]` is feature
@@ -761,19 +761,14 @@ impl<'a, T> Views<'a, T> {
     }
 }
 
-/// `e + ((gamma sum_a w_a) x(s) + sum_moves gamma w_a (x(next) - x(s)))` for cell `j` (the flat
-/// index `k N + i`) of one tangent plane `x`; the differences are signed like the edges of `V`
-/// (`x(s) - x(s - cols)` for Up). A bumped move has weight 0, so the neighbour read across the
-/// border does not count.
+/// `e + gamma sum_a w_a x(next(s, a))` for cell `j` (the flat index `k N + i`) of one tangent
+/// plane `x`, the direct form: five products, no differences. A bumped move has weight 0 (its
+/// weight is in `stay`), so the neighbour read across the border does not count.
 #[inline(always)]
 fn tangent_cell<T: Real>(x: &Views<'_, T>, j: usize, e: T, w: &Weights<T>) -> T {
-    let c = x.c[j];
-    let gu = c - x.up[j];
-    let gr = x.right[j] - c;
-    let gd = x.down[j] - c;
-    let gl = c - x.left[j];
-    let moves = (w.right * gr - w.up * gu) + (w.down * gd - w.left * gl);
-    e + (w.all * c + moves)
+    let own = w.stay * x.c[j];
+    let moves = (w.up * x.up[j] + w.right * x.right[j]) + (w.down * x.down[j] + w.left * x.left[j]);
+    e + (own + moves)
 }
 
 /// Everything one iteration reads and writes after the edge exponentials. The arrays are
@@ -900,13 +895,18 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
             let dn = p_d * (T::ONE + beta * (dd - dbar));
             let l = p_l * (T::ONE + beta * (dl - dbar));
             let st = p_s * (T::ONE - beta * dbar);
+            // u * gamma, or u * 0 where the move bumps (which leaves the agent where it is).
+            let (wu, wr, wd, wl) = (u * c[0], rt * c[1], dn * c[2], l * c[3]);
+            // Stay's weight plus those of the moves that bump: gamma x - x c[a] is exactly 0
+            // for a move inside the grid and gamma x for one that bumps.
+            let bumps =
+                ((gamma * u - wu) + (gamma * rt - wr)) + ((gamma * dn - wd) + (gamma * l - wl));
             let w = Weights {
-                // u * gamma, or u * 0 where the move bumps: the same as (gamma * u) * mask.
-                up: u * c[0],
-                right: rt * c[1],
-                down: dn * c[2],
-                left: l * c[3],
-                all: gamma * (((u + rt) + (dn + l)) + st),
+                up: wu,
+                right: wr,
+                down: wd,
+                left: wl,
+                stay: gamma * st + bumps,
             };
             for k in 0..NUM_FEATURES {
                 let j = k * N + i;
