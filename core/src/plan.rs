@@ -361,9 +361,16 @@ impl<T: Real, const N: usize> Planner<T, N> {
             put(&mut v[0], s, r);
         }
         if gradients {
-            for half in tangent.iter_mut() {
-                for slot in half.iter_mut() {
-                    *slot = [T::ZERO; N];
+            // What the shifted reads can reach besides the planes' cells: the `cols` entries
+            // after the cells of a slot and the `cols` at its end (a host planner has a large
+            // `N`, so the whole buffer is not cleared).
+            let reach = n.saturating_add(cols).min(N);
+            for slot in tangent.iter_mut().flatten() {
+                for x in slot.iter_mut().take(reach) {
+                    *x = T::ZERO;
+                }
+                for x in slot.iter_mut().skip(N.saturating_sub(cols)) {
+                    *x = T::ZERO;
                 }
             }
             let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
