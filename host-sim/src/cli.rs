@@ -49,6 +49,22 @@ enum Command {
     Metrics(SolveArgs),
     /// Run the robot's learning session on this machine, taught over a link by a pendant.
     Robot(RobotArgs),
+    /// Time a short fixed set (world 1, H 50): solve with gradients, one instruction and one
+    /// evaluative update, one full mixed-teacher run; prints medians.
+    Bench(BenchArgs),
+}
+
+/// What `bench` prints.
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Print {"solve_grad_ns": .., "instruction_update_ns": .., "evaluative_update_ns": ..,
+    /// "run_ms": .., "cells": .., "horizon": ..} instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Smoke-test sizes (a few repeats, a 2-episode run): finishes in moments, numbers not
+    /// comparable.
+    #[arg(long)]
+    quick: bool,
 }
 
 /// Where the robot listens and what it starts with.
@@ -115,7 +131,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Solve(args)) => solve(&args),
         Some(Command::Metrics(args)) => metrics_cmd(&args),
         Some(Command::Robot(args)) => robot(&args),
+        Some(Command::Bench(args)) => bench(&args),
     }
+}
+
+fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    let r = crate::bench::bench(args.quick)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        print!("{}", crate::bench::table(&r, args.quick));
+    }
+    Ok(())
 }
 
 struct Solved {

@@ -4,6 +4,7 @@
 //! the command line. Everything that learns is `tutelage-core`, the very code a robot runs.
 #![forbid(unsafe_code)]
 
+pub mod bench;
 pub mod cli;
 pub mod epic;
 pub mod experiment;

@@ -235,3 +235,39 @@ fn experiment_and_merge_from_the_command_line() {
     assert!(m.join("summary.json").exists() && m.join("panel-n.svg").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bench_json_has_the_documented_shape() {
+    let out = host_sim(&["bench", "--json", "--quick"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let obj = v.as_object().unwrap();
+    let keys: Vec<&str> = obj.keys().map(String::as_str).collect();
+    let mut want = vec![
+        "solve_grad_ns",
+        "instruction_update_ns",
+        "evaluative_update_ns",
+        "run_ms",
+        "cells",
+        "horizon",
+    ];
+    let mut got = keys.clone();
+    got.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(got, want, "{text}");
+    for k in [
+        "solve_grad_ns",
+        "instruction_update_ns",
+        "evaluative_update_ns",
+        "run_ms",
+    ] {
+        assert!(obj[k].as_f64().unwrap() > 0.0, "{k}: {text}");
+    }
+    assert_eq!(obj["cells"], 50);
+    assert_eq!(obj["horizon"], 50);
+}

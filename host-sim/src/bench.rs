@@ -1,0 +1,212 @@
+//! `host-sim bench`: a short fixed set of timings on world 1 (gamma 0.9, beta 10, H 50), so
+//! that machines can be compared (see docs/performance.md for what the numbers mean).
+//!
+//! - `solve_grad_ns`: one solve with gradients (`Planner::solve_with_gradients`).
+//! - `instruction_update_ns`: one `Learner::instruct` (100 steps, batch 100) with 100
+//!   instructions already in the buffer.
+//! - `evaluative_update_ns`: one `Learner::evaluate`.
+//! - `run_ms`: one full 100-episode run of the mixed teacher `mix:action=0.7,path-cost=0.3`
+//!   through [`crate::run::run`] (seed 0).
+//!
+//! Every figure is the median over repeated batches of wall-clock time, so it is robust to a
+//! few slow samples on a busy machine but not to a machine that is busy all the time.
+//! `--quick` shrinks the repeats, the pre-filled buffer (10 instructions) and the run (2
+//! episodes) so that the command finishes in moments even in a debug build: its numbers only
+//! show that the benchmark works.
+
+use crate::run::{self, HostLearner, RunOptions};
+use crate::teacher::SimTeacher;
+use crate::{CELLS, HostGrid};
+use anyhow::Context;
+use serde::Serialize;
+use std::time::Instant;
+use tutelage_core::learn::{Stream, stream_rng};
+use tutelage_core::plan::Planner;
+use tutelage_core::world::Action;
+
+/// The teacher of the full-run benchmark.
+pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
+
+/// The results, in the order and with the names `--json` prints.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchResult {
+    /// One solve with gradients, nanoseconds (median).
+    pub solve_grad_ns: f64,
+    /// One instruction update, nanoseconds (median).
+    pub instruction_update_ns: f64,
+    /// One evaluative update, nanoseconds (median).
+    pub evaluative_update_ns: f64,
+    /// One 100-episode run of the mixed teacher, milliseconds (median).
+    pub run_ms: f64,
+    /// Cells of the grid.
+    pub cells: usize,
+    /// The planner's horizon.
+    pub horizon: u16,
+}
+
+/// How much to repeat.
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    /// Batches per figure (the median is over batches).
+    batches: usize,
+    /// Calls per batch for the solve, the instruction update, the evaluative update.
+    solves: usize,
+    instructions: usize,
+    evaluations: usize,
+    /// Instructions in the buffer before an instruction update is timed.
+    prefill: usize,
+    /// Full runs and their episodes.
+    runs: usize,
+    episodes: usize,
+}
+
+const FULL: Plan = Plan {
+    batches: 7,
+    solves: 500,
+    instructions: 5,
+    evaluations: 50,
+    prefill: 100,
+    runs: 3,
+    episodes: 100,
+};
+
+const QUICK: Plan = Plan {
+    batches: 1,
+    solves: 2,
+    instructions: 1,
+    evaluations: 2,
+    prefill: 10,
+    runs: 1,
+    episodes: 2,
+};
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        (xs[n / 2 - 1] + xs[n / 2]) / 2.0
+    }
+}
+
+/// The median over `batches` of the mean time of one call in a batch of `calls`, in ns.
+/// `prepare` builds a fresh state for every call (not timed); `call` is timed.
+fn time_calls<S>(
+    batches: usize,
+    calls: usize,
+    mut prepare: impl FnMut() -> S,
+    mut call: impl FnMut(&mut S) -> anyhow::Result<()>,
+) -> anyhow::Result<f64> {
+    let mut samples = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let mut states: Vec<S> = (0..calls).map(|_| prepare()).collect();
+        let t = Instant::now();
+        for s in states.iter_mut() {
+            call(s)?;
+        }
+        samples.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
+    }
+    Ok(median(samples))
+}
+
+/// Runs the benchmark set (`quick`: the smoke-test sizes).
+pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
+    let plan = if quick { QUICK } else { FULL };
+    let grid = HostGrid::builtin(1).context("world 1")?;
+    let opts = RunOptions::paper(grid);
+    let hyper = opts.hyper()?;
+    let config = *hyper.plan();
+    let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+
+    let mut planner: Box<Planner<f32, CELLS>> = Box::new(Planner::new());
+    let solve_grad_ns = time_calls(
+        plan.batches,
+        plan.solves,
+        || (),
+        |_| {
+            planner.solve_with_gradients(&grid, &weights, &config)?;
+            Ok(())
+        },
+    )?;
+
+    // A learner with `prefill` instructions in its buffer (each one an update of its own).
+    let mut base = Box::new(HostLearner::new(
+        grid,
+        hyper,
+        stream_rng(0, Stream::Learner),
+    ));
+    let n = grid.len();
+    for i in 0..plan.prefill {
+        base.instruct((i * 37) % n, Action::ALL[i % Action::ALL.len()])?;
+    }
+    let instruction_update_ns = time_calls(
+        plan.batches,
+        plan.instructions,
+        || base.clone(),
+        |l| Ok(l.instruct(17, Action::Right)?),
+    )?;
+    let evaluative_update_ns = time_calls(
+        plan.batches,
+        plan.evaluations,
+        || base.clone(),
+        |l| Ok(l.evaluate(17, Action::Right, 1.0)?),
+    )?;
+
+    let run_opts = RunOptions {
+        episodes: plan.episodes,
+        ..opts.clone()
+    };
+    let spec: crate::teacher::TeacherSpec = RUN_TEACHER
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("{e}"))?;
+    let mut runs = Vec::with_capacity(plan.runs);
+    for _ in 0..plan.runs {
+        let mut teacher = SimTeacher::new(&grid, spec.clone(), 0.0, false)?;
+        let t = Instant::now();
+        run::run(&run_opts, &mut teacher, |_| {})?;
+        runs.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+
+    Ok(BenchResult {
+        solve_grad_ns,
+        instruction_update_ns,
+        evaluative_update_ns,
+        run_ms: median(runs),
+        cells: n,
+        horizon: config.horizon(),
+    })
+}
+
+/// The table `host-sim bench` prints.
+pub fn table(r: &BenchResult, quick: bool) -> String {
+    let mut s = format!(
+        "world 1 ({} cells), gamma 0.9, beta 10, H {}; medians of wall-clock time{}\n",
+        r.cells,
+        r.horizon,
+        if quick {
+            " (--quick: smoke-test sizes, not comparable)"
+        } else {
+            ""
+        }
+    );
+    s += &format!(
+        "  solve with gradients        {:>12.1} us\n",
+        r.solve_grad_ns / 1e3
+    );
+    s += &format!(
+        "  instruction update          {:>12.3} ms   (100 steps, batch 100)\n",
+        r.instruction_update_ns / 1e6
+    );
+    s += &format!(
+        "  evaluative update           {:>12.1} us\n",
+        r.evaluative_update_ns / 1e3
+    );
+    s += &format!(
+        "  full run ({RUN_TEACHER}) {:>8.0} ms   (100 episodes)\n",
+        r.run_ms
+    );
+    s
+}
