@@ -40,10 +40,14 @@
 //!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
 //!    computes `pi` the plain way (shifted by the maximum, five `exp` per cell) instead, so the
 //!    solver stays exact and finite for any finite weights, only slower.
-//! 4. `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)`, and the tangents, one plane per feature,
-//!    `dV_h = e_colour + gamma (sum_a w_a) dV(s) + gamma sum_a w_a (dV(next(s,a)) - dV(s))` with
-//!    `w_a = pi_a (1 + beta (d_a - sum_b pi_b d_b))`: the formula above rewritten so that the
-//!    rounding falls on small differences; the tangent differences use the edge layout too.
+//! 4. One pass over the cells then computes `pi`, `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a
+//!    d_a)` (the rounding falls on the small differences), the tangent weights `w_a = pi_a (1 +
+//!    beta (d_a - sum_b pi_b d_b))` (the formula above with `Q_a - sum_b pi_b Q_b` written as a
+//!    difference of the small `d`), and all five tangent planes in direct form,
+//!    `dV_h(s) = e_colour(s) + gamma sum_a w_a dV(next(s,a))`. The planes are padded, so the
+//!    four neighbours are shifted reads without a branch; a move that bumps gets weight 0 and its
+//!    weight is added to Stay's, so what is read across a border does not count. The weights are
+//!    computed once per cell for all five planes.
 //!
 //! Every step is a loop over the flat cells without branches, which the compiler vectorises on
 //! the host; the operations are the same on every target (no fused multiply-add, no
@@ -173,7 +177,7 @@ enum Solved {
 
 /// The soft value iteration solver and its result, for grids of up to `N` cells.
 ///
-/// All buffers are fixed arrays inside the planner (about `35 * N` scalars: values, five
+/// All buffers are fixed arrays inside the planner (about `43 * N` scalars: values, five
 /// tangent planes, the policy and per-iteration scratch, see the module docs), so a planner can
 /// live in a `static` or on the stack of a microcontroller. The result of the last solve stays
 /// readable until the next one.
