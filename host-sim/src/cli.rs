@@ -52,6 +52,9 @@ enum Command {
     /// Teach a robot across a link (serial, TCP, stdio) with a simulated or human teacher:
     /// the same run as `train`, with the learner on the robot.
     Pendant(PendantArgs),
+    /// Time a short fixed set (world 1, H 50): solve with gradients, one instruction and one
+    /// evaluative update, one full mixed-teacher run; prints medians.
+    Bench(BenchArgs),
 }
 
 /// The pendant: a link to a robot, and the run to teach it.
@@ -79,6 +82,19 @@ struct PendantArgs {
     shutdown: bool,
     #[command(flatten)]
     train: TrainArgs,
+}
+
+/// What `bench` prints.
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Print {"solve_grad_ns": .., "instruction_update_ns": .., "evaluative_update_ns": ..,
+    /// "run_ms": .., "cells": .., "horizon": ..} instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Smoke-test sizes (a few repeats, a 2-episode run): finishes in moments, numbers not
+    /// comparable.
+    #[arg(long)]
+    quick: bool,
 }
 
 /// Where the robot listens and what it starts with.
@@ -146,7 +162,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Metrics(args)) => metrics_cmd(&args),
         Some(Command::Robot(args)) => robot(&args),
         Some(Command::Pendant(args)) => pendant(&args),
+        Some(Command::Bench(args)) => bench(&args),
     }
+}
+
+fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    let r = crate::bench::bench(args.quick)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        print!("{}", crate::bench::table(&r, args.quick));
+    }
+    Ok(())
 }
 
 struct Solved {
