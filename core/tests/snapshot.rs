@@ -76,6 +76,11 @@ impl NorFlash for FlakyFlash {
     }
 }
 
+/// Two slots over the flash image `mem`, which loses power after `budget` word operations.
+fn slots_over(mem: Vec<u8>, budget: usize) -> Slots<FlakyFlash> {
+    Slots::new(FlakyFlash { mem, budget }, SLOT).unwrap()
+}
+
 fn flash() -> FlakyFlash {
     FlakyFlash {
         mem: vec![0xFF; 2 * SLOT as usize],
@@ -165,28 +170,14 @@ fn every_power_cut_leaves_the_old_or_the_new_snapshot() {
     let image = slots.into_inner().mem;
 
     // Count the operations of one uninterrupted save.
-    let mut probe = Slots::new(
-        FlakyFlash {
-            mem: image.clone(),
-            budget: usize::MAX,
-        },
-        SLOT,
-    )
-    .unwrap();
+    let mut probe = slots_over(image.clone(), usize::MAX);
     probe.save(&robot, &mut buf).unwrap();
     let total = usize::MAX - probe.into_inner().budget;
     assert!(total > SLOT as usize / WORD, "erase and write both counted");
 
     let (mut saw_old, mut saw_new) = (0, 0);
     for budget in 0..=total {
-        let mut slots = Slots::new(
-            FlakyFlash {
-                mem: image.clone(),
-                budget,
-            },
-            SLOT,
-        )
-        .unwrap();
+        let mut slots = slots_over(image.clone(), budget);
         let saved = slots.save(&robot, &mut buf);
         assert_eq!(saved.is_ok(), budget == total, "budget {budget}");
         // Power back: a fresh robot restores from what the flash holds.
@@ -224,14 +215,7 @@ fn bit_flips_are_detected() {
     for bit in 0..len * 8 {
         let mut mem = image.clone();
         mem[SLOT as usize + bit / 8] ^= 1 << (bit % 8);
-        let mut slots = Slots::new(
-            FlakyFlash {
-                mem,
-                budget: usize::MAX,
-            },
-            SLOT,
-        )
-        .unwrap();
+        let mut slots = slots_over(mem, usize::MAX);
         let mut restored = self::robot();
         assert_eq!(slots.restore(&mut restored, &mut buf), Ok(g1), "bit {bit}");
         assert_eq!(fingerprint(&restored), old, "bit {bit}");
@@ -240,14 +224,7 @@ fn bit_flips_are_detected() {
     let mut mem = image.clone();
     mem[20] ^= 1;
     mem[SLOT as usize + 20] ^= 1;
-    let mut slots = Slots::new(
-        FlakyFlash {
-            mem,
-            budget: usize::MAX,
-        },
-        SLOT,
-    )
-    .unwrap();
+    let mut slots = slots_over(mem, usize::MAX);
     let mut fresh = self::robot();
     let before = fingerprint(&fresh);
     assert_eq!(

@@ -107,48 +107,55 @@ pub struct FaultCounts {
     pub delayed: u64,
 }
 
-/// One direction's frame assembler and fault decisions.
+/// One direction's bytes that are not yet a whole frame.
+#[derive(Default)]
 struct Direction {
     pending: Vec<u8>,
 }
 
-impl Direction {
-    /// Appends `bytes`; returns the whole frames completed, with faults applied.
-    fn push(
-        &mut self,
-        bytes: &[u8],
-        faults: &Faults,
-        rng: &mut XorShiftRng,
-        counts: &mut FaultCounts,
-        out: &mut Vec<u8>,
-        delay: &mut bool,
-    ) {
+/// The fault decisions, shared by both directions: rates, their random stream, counts.
+struct Injector {
+    faults: Faults,
+    rng: XorShiftRng,
+    counts: FaultCounts,
+}
+
+impl Injector {
+    /// Appends `bytes` to `dir`; returns the whole frames completed, with faults applied (and
+    /// after the delay, if one of them is delayed).
+    fn pass(&mut self, dir: &mut Direction, bytes: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut delay = false;
         for &b in bytes {
-            self.pending.push(b);
+            dir.pending.push(b);
             if b != 0 {
                 continue;
             }
-            let mut frame = std::mem::take(&mut self.pending);
-            counts.frames += 1;
-            if chance(rng, faults.drop) {
-                counts.dropped += 1;
+            let mut frame = std::mem::take(&mut dir.pending);
+            self.counts.frames += 1;
+            if chance(&mut self.rng, self.faults.drop) {
+                self.counts.dropped += 1;
                 continue;
             }
-            if chance(rng, faults.corrupt) && frame.len() > 1 {
-                let i = tutelage_core::buffer::below(rng, frame.len() as u32 - 1) as usize;
-                frame[i] ^= (rng.next_u32() % 255 + 1) as u8;
-                counts.corrupted += 1;
+            if chance(&mut self.rng, self.faults.corrupt) && frame.len() > 1 {
+                let i = tutelage_core::buffer::below(&mut self.rng, frame.len() as u32 - 1);
+                frame[i as usize] ^= (self.rng.next_u32() % 255 + 1) as u8;
+                self.counts.corrupted += 1;
             }
-            if chance(rng, faults.delay) {
-                counts.delayed += 1;
-                *delay = true;
+            if chance(&mut self.rng, self.faults.delay) {
+                self.counts.delayed += 1;
+                delay = true;
             }
             out.extend_from_slice(&frame);
-            if chance(rng, faults.dup) {
-                counts.duplicated += 1;
+            if chance(&mut self.rng, self.faults.dup) {
+                self.counts.duplicated += 1;
                 out.extend_from_slice(&frame);
             }
         }
+        if delay {
+            std::thread::sleep(self.faults.delay_time);
+        }
+        out
     }
 }
 
@@ -159,13 +166,10 @@ fn chance(rng: &mut XorShiftRng, p: f64) -> bool {
 /// A link with faults injected into both directions.
 pub struct FaultyLink {
     inner: Box<dyn Link>,
-    faults: Faults,
-    rng: XorShiftRng,
+    injector: Injector,
     outgoing: Direction,
     incoming: Direction,
     ready: VecDeque<u8>,
-    /// What the faults did so far.
-    pub counts: FaultCounts,
 }
 
 impl FaultyLink {
@@ -173,17 +177,20 @@ impl FaultyLink {
     pub fn new(inner: Box<dyn Link>, faults: Faults) -> Self {
         FaultyLink {
             inner,
-            rng: XorShiftRng::seed_from_u64(faults.seed),
-            faults,
-            outgoing: Direction {
-                pending: Vec::new(),
+            injector: Injector {
+                rng: XorShiftRng::seed_from_u64(faults.seed),
+                faults,
+                counts: FaultCounts::default(),
             },
-            incoming: Direction {
-                pending: Vec::new(),
-            },
+            outgoing: Direction::default(),
+            incoming: Direction::default(),
             ready: VecDeque::new(),
-            counts: FaultCounts::default(),
         }
+    }
+
+    /// What the faults did so far.
+    pub fn counts(&self) -> FaultCounts {
+        self.injector.counts
     }
 }
 
@@ -195,20 +202,8 @@ impl Read for FaultyLink {
             if n == 0 {
                 return Ok(0);
             }
-            let mut out = Vec::new();
-            let mut delay = false;
-            self.incoming.push(
-                &raw[..n],
-                &self.faults,
-                &mut self.rng,
-                &mut self.counts,
-                &mut out,
-                &mut delay,
-            );
-            if delay {
-                std::thread::sleep(self.faults.delay_time);
-            }
-            self.ready.extend(out);
+            let frames = self.injector.pass(&mut self.incoming, &raw[..n]);
+            self.ready.extend(frames);
         }
         let n = buf.len().min(self.ready.len());
         for (b, r) in buf.iter_mut().zip(self.ready.drain(..n)) {
@@ -220,20 +215,8 @@ impl Read for FaultyLink {
 
 impl Write for FaultyLink {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let mut out = Vec::new();
-        let mut delay = false;
-        self.outgoing.push(
-            buf,
-            &self.faults,
-            &mut self.rng,
-            &mut self.counts,
-            &mut out,
-            &mut delay,
-        );
-        if delay {
-            std::thread::sleep(self.faults.delay_time);
-        }
-        self.inner.write_all(&out)?;
+        let frames = self.injector.pass(&mut self.outgoing, buf);
+        self.inner.write_all(&frames)?;
         Ok(buf.len())
     }
 
@@ -282,17 +265,18 @@ mod tests {
             seed: 1,
             ..Faults::default()
         };
-        let mut rng = XorShiftRng::seed_from_u64(faults.seed);
-        let mut counts = FaultCounts::default();
-        let mut dir = Direction {
-            pending: Vec::new(),
+        let mut injector = Injector {
+            rng: XorShiftRng::seed_from_u64(faults.seed),
+            faults,
+            counts: FaultCounts::default(),
         };
+        let mut dir = Direction::default();
         let mut out = Vec::new();
-        let mut delay = false;
         let frame = [5u8, 1, 2, 3, 4, 0];
         for _ in 0..10_000 {
-            dir.push(&frame, &faults, &mut rng, &mut counts, &mut out, &mut delay);
+            out.extend(injector.pass(&mut dir, &frame));
         }
+        let counts = injector.counts;
         assert_eq!(counts.frames, 10_000);
         for n in [counts.dropped, counts.duplicated] {
             assert!((800..1200).contains(&n), "{counts:?}");
