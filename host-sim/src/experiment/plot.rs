@@ -121,6 +121,8 @@ fn draw_chart(
     chart
         .configure_mesh()
         .x_desc("episode")
+        // Episodes are whole numbers.
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(y_desc)
         .light_line_style(WHITE.mix(0.0))
         .draw()
