@@ -57,6 +57,8 @@ pub struct Session<const N: usize, const B: usize> {
     /// The last applied feedback's number and answers, repeated for a duplicate.
     last: Option<(u32, Replies)>,
     shut_down: bool,
+    /// Bumped by every change of the state a snapshot holds.
+    revision: u32,
 }
 
 fn one(msg: FromRobot) -> Replies {
@@ -95,6 +97,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             seq: 0,
             last: None,
             shut_down: false,
+            revision: 0,
         }
     }
 
@@ -104,7 +107,23 @@ impl<const N: usize, const B: usize> Session<N, B> {
         if self.episode.is_some() {
             return Err(ErrorCode::EpisodeRunning);
         }
-        self.learner.set_grid(grid).map_err(|_| ErrorCode::Diverged)
+        self.learner
+            .set_grid(grid)
+            .map_err(|_| ErrorCode::Diverged)?;
+        self.touch();
+        Ok(())
+    }
+
+    /// A number that changes whenever the state a snapshot holds changes (weights, buffer,
+    /// random stream, world, hyper-parameters, counters). A robot that saved at revision `r`
+    /// needs to save again when `revision() != r`; reads (`GetWeights`, repeated answers)
+    /// leave it alone. It is not itself saved.
+    pub fn revision(&self) -> u32 {
+        self.revision
+    }
+
+    fn touch(&mut self) {
+        self.revision = self.revision.wrapping_add(1);
     }
 
     /// Whether the pendant has ended the session with [`ToRobot::Shutdown`].
@@ -172,6 +191,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 self.learner.reset(StreamRng::new(seed, Stream::Learner));
                 self.episodes = 0;
                 self.last = None;
+                self.touch();
                 Ok(one(FromRobot::Done))
             }
             ToRobot::LoadWorld { rows, cols, cells } => self.load_world(rows, cols, cells),
@@ -258,6 +278,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         // Cannot fail: the limit was checked above.
         let _ = self.learner.set_buffer_limit(limit);
         self.max_steps = w.max_steps;
+        self.touch();
         Ok(one(FromRobot::Done))
     }
 
@@ -278,6 +299,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.learner
             .set_grid(grid)
             .map_err(|_| ErrorCode::Diverged)?;
+        self.touch();
         Ok(one(FromRobot::Done))
     }
 
@@ -287,6 +309,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             .act(usize::from(state))
             .map_err(|_| ErrorCode::StateOutOfRange)?;
         self.seq = self.seq.wrapping_add(1);
+        self.touch();
         self.episode = Some(Episode {
             state,
             steps,
@@ -330,6 +353,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 .map_err(|_| ErrorCode::Diverged),
         };
         applied?;
+        self.touch();
 
         let mut replies = one(FromRobot::Ack {
             seq,
@@ -644,5 +668,55 @@ mod tests {
         assert!(!s.is_shut_down());
         assert_eq!(s.handle(&ToRobot::Shutdown), one(FromRobot::Done));
         assert!(s.is_shut_down());
+    }
+
+    #[test]
+    fn revision_changes_with_saved_state_only() {
+        let mut s = session();
+        let mut r = s.revision();
+        let mut changed = |s: &S, want: bool| {
+            assert_eq!(s.revision() != r, want);
+            r = s.revision();
+        };
+        s.handle(&ToRobot::GetWeights);
+        s.handle(&ToRobot::GetHyper);
+        changed(&s, false);
+        s.handle(&ToRobot::StartEpisode { start: 40 });
+        changed(&s, true);
+        // A repeated start, an unknown sequence number and a refused action change nothing.
+        s.handle(&ToRobot::StartEpisode { start: 40 });
+        s.handle(&ToRobot::Feedback {
+            seq: 9,
+            feedback: WireFeedback::Nothing,
+        });
+        s.handle(&ToRobot::Feedback {
+            seq: 1,
+            feedback: WireFeedback::Instruction(7),
+        });
+        changed(&s, false);
+        let fb = ToRobot::Feedback {
+            seq: 1,
+            feedback: WireFeedback::Instruction(1),
+        };
+        s.handle(&fb);
+        changed(&s, true);
+        // The duplicate is answered again but not applied again.
+        s.handle(&fb);
+        changed(&s, false);
+        let mut seq = 2;
+        while s.in_episode() {
+            s.handle(&ToRobot::Feedback {
+                seq,
+                feedback: WireFeedback::Nothing,
+            });
+            seq += 1;
+        }
+        changed(&s, true);
+        s.handle(&ToRobot::Reset { seed: 3 });
+        changed(&s, true);
+        s.handle(&ToRobot::SetHyper(s.wire_hyper()));
+        changed(&s, true);
+        s.handle(&ToRobot::Shutdown);
+        changed(&s, false);
     }
 }

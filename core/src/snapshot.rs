@@ -225,7 +225,10 @@ pub fn decode_into<const N: usize, const B: usize>(
     let hyper =
         Hyper::new(plan, h.alpha, h.steps, h.batch).map_err(|_| SnapshotError::Incompatible)?;
     let instructions = entries.chunks_exact(ENTRY).map(|e| Instruction {
-        state: u16::from_le_bytes([e[0], e.get(1).copied().unwrap_or(0)]),
+        state: u16::from_le_bytes([
+            e.first().copied().unwrap_or(0),
+            e.get(1).copied().unwrap_or(0),
+        ]),
         action: e
             .get(2)
             .and_then(|&a| Action::from_index(usize::from(a)))

@@ -4,6 +4,13 @@
 //! All memory is static or on the stack; there is no heap. The panic handler calls a symbol
 //! that does not exist, so with LTO the firmware links only if no panic path remains.
 //!
+//! The whole learning state is saved after every episode (and after every change between
+//! episodes: handshake, reset, world, hyper-parameters) into two slots of the board's flash
+//! (`tutelage_core::snapshot::Slots`), *before* the answer that reports it is sent; at boot the
+//! newest valid snapshot is restored, so a power cut loses at most the running episode. Under
+//! QEMU the flash is the host file `tutelage-flash.bin` in QEMU's working directory, or the one
+//! named by `flash=PATH` on the command line (`-append flash=PATH`).
+//!
 //! Started with the command line `bench` (QEMU: `-append bench`), it measures the
 //! instructions of the learner's work instead (see `bench.rs`).
 //!
@@ -14,14 +21,17 @@
 #![no_main]
 
 mod bench;
+mod flash;
 mod semihost;
 mod stack;
 mod uart;
 
 use cortex_m_rt::entry;
 use embedded_io::{Read, Write};
+use flash::FileFlash;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
+use tutelage_core::snapshot::{self, Slots, SnapshotError};
 use tutelage_core::wire::{self, Decoder, MAX_BODY, MAX_FRAME};
 use tutelage_core::world::Grid;
 use uart::CmsdkUart;
@@ -39,6 +49,88 @@ const UART0: usize = 0x4000_4000;
 /// The robot, built at compile time: no copy of it is ever made on the stack.
 static mut ROBOT: Robot = Robot::new_unsolved(Hyper::PAPER, 0);
 
+/// The largest snapshot record of a [`Robot`], in whole flash words.
+const RECORD: usize = snapshot::max_record_len(CELLS, BUFFER).next_multiple_of(4);
+const _: () = assert!(
+    RECORD <= flash::SECTOR as usize,
+    "a snapshot must fit its slot"
+);
+
+/// Scratch space for encoding and reading snapshots.
+static mut SCRATCH: [u8; RECORD] = [0; RECORD];
+
+/// Where the robot's snapshots live, and the robot's revision they hold.
+struct Store {
+    slots: Slots<FileFlash>,
+    scratch: &'static mut [u8; RECORD],
+    saved: u32,
+}
+
+impl Store {
+    /// Opens the flash at `path` and restores the newest snapshot into `robot`, if any.
+    fn open(path: &[u8], robot: &mut Robot, scratch: &'static mut [u8; RECORD]) -> Option<Self> {
+        let Ok(slots) = FileFlash::open(path)
+            .and_then(|f| Slots::new(f, flash::SECTOR).map_err(|_| flash::FlashError::Io))
+        else {
+            semihost::print(b"snapshots off: the flash file cannot be opened\n");
+            return None;
+        };
+        let mut store = Store {
+            slots,
+            scratch,
+            saved: 0,
+        };
+        match store.slots.restore(robot, &mut store.scratch[..]) {
+            Ok(generation) => {
+                print_number(b"snapshot restored, generation: ", generation);
+                print_number(b"restored episodes: ", robot.episodes());
+                print_number(
+                    b"restored buffered: ",
+                    robot.learner().buffer().len() as u32,
+                );
+            }
+            Err(SnapshotError::NoSnapshot) => semihost::print(b"no snapshot: a new robot\n"),
+            Err(e) => {
+                semihost::print(b"snapshot not restored, starting anew: ");
+                semihost::print(snapshot_error(e));
+            }
+        }
+        store.saved = robot.revision();
+        Some(store)
+    }
+
+    /// Saves `robot` if it changed since the last save and no episode is running.
+    fn save_if_changed(&mut self, robot: &Robot) {
+        if robot.in_episode() || robot.revision() == self.saved {
+            return;
+        }
+        match self.slots.save(robot, &mut self.scratch[..]) {
+            Ok(_) => self.saved = robot.revision(),
+            Err(e) => {
+                semihost::print(b"snapshot not saved: ");
+                semihost::print(snapshot_error(e));
+            }
+        }
+    }
+}
+
+fn snapshot_error(e: SnapshotError) -> &'static [u8] {
+    match e {
+        SnapshotError::TooSmall => b"too small\n",
+        SnapshotError::NoSnapshot => b"none\n",
+        SnapshotError::Corrupt => b"corrupt\n",
+        SnapshotError::Format => b"another format\n",
+        SnapshotError::Incompatible => b"does not fit this robot\n",
+        SnapshotError::Flash => b"flash error\n",
+    }
+}
+
+fn print_number(label: &[u8], value: u32) {
+    let mut line = [0u8; 64];
+    let n = semihost::format_number(label, value, &mut line);
+    semihost::print(line.get(..n).unwrap_or(&[]));
+}
+
 #[entry]
 fn main() -> ! {
     stack::paint();
@@ -52,22 +144,34 @@ fn main() -> ! {
     if robot.load(grid).is_err() {
         semihost::exit(3)
     }
-    if semihost::command_line_is(b"bench") {
+    let mut args = [0u8; 256];
+    let mut bench = false;
+    let mut flash_path: &[u8] = b"tutelage-flash.bin";
+    for word in semihost::arguments(&mut args) {
+        if word == b"bench" {
+            bench = true;
+        } else if let Some(path) = word.strip_prefix(b"flash=") {
+            flash_path = path;
+        }
+    }
+    if bench {
         if let Some(p) = cortex_m::Peripherals::take() {
             bench::run(p.SYST, robot.learner_mut());
         }
     } else {
+        // SAFETY: the only reference to SCRATCH, taken once.
+        let scratch = unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) };
+        let mut store = Store::open(flash_path, robot, scratch);
         semihost::print(b"tutelage firmware: listening on UART0\n");
-        serve(&mut uart, robot);
+        serve(&mut uart, robot, store.as_mut());
     }
-    let mut line = [0u8; 64];
-    let n = semihost::format_number(b"stack peak bytes: ", stack::peak(), &mut line);
-    semihost::print(line.get(..n).unwrap_or(&[]));
+    print_number(b"stack peak bytes: ", stack::peak());
     semihost::exit(0)
 }
 
-/// Answers frames from `link` until the pendant shuts the session down.
-fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot) {
+/// Answers frames from `link` until the pendant shuts the session down, saving what changed
+/// before answering.
+fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mut Store>) {
     let mut decoder = Decoder::<MAX_BODY>::new();
     let mut out = [0u8; MAX_FRAME];
     let mut byte = [0u8; 1];
@@ -78,7 +182,11 @@ fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot) {
         let Some(frame) = decoder.feed(byte[0]) else {
             continue;
         };
-        for reply in robot.handle_frame(frame) {
+        let replies = robot.handle_frame(frame);
+        if let Some(store) = store.as_deref_mut() {
+            store.save_if_changed(robot);
+        }
+        for reply in replies {
             if let Ok(n) = wire::encode(&reply, &mut out) {
                 let _ = link.write_all(out.get(..n).unwrap_or(&[]));
             }

@@ -1,7 +1,13 @@
-//! The few semihosting calls the firmware makes: print a line on the host, exit with a code.
+//! The few semihosting calls the firmware makes: print a line on the host, read its command
+//! line, read and write a host file (the snapshot flash), exit with a code.
 //! Under QEMU they need `-semihosting-config enable=on,target=native`.
 
+const SYS_OPEN: usize = 0x01;
 const SYS_WRITE0: usize = 0x04;
+const SYS_WRITE: usize = 0x05;
+const SYS_READ: usize = 0x06;
+const SYS_SEEK: usize = 0x0A;
+const SYS_FLEN: usize = 0x0C;
 const SYS_GET_CMDLINE: usize = 0x15;
 const SYS_EXIT_EXTENDED: usize = 0x20;
 const ADP_STOPPED_APPLICATION_EXIT: usize = 0x20026;
@@ -18,22 +24,75 @@ pub fn print(text: &[u8]) {
     }
 }
 
-/// Whether the last word of the program's command line is `word`. (QEMU passes the kernel's
-/// file name and then the `-append` text.)
-pub fn command_line_is(word: &[u8]) -> bool {
-    let mut buf = [0u8; 256];
+/// The words of the program's command line after the first (QEMU passes the kernel's file
+/// name and then the `-append` text), read into `buf`. Empty if the host has none.
+pub fn arguments(buf: &mut [u8; 256]) -> impl Iterator<Item = &[u8]> {
     let mut block = [buf.as_mut_ptr() as usize, buf.len()];
     // SAFETY: SYS_GET_CMDLINE writes at most block[1] bytes to block[0] and the length back
     // into block[1]; both live until the call returns.
     let failed =
         unsafe { cortex_m_semihosting::syscall1(SYS_GET_CMDLINE, block.as_mut_ptr() as usize) }
             != 0;
-    if failed {
-        return false;
+    let len = if failed { 0 } else { block[1].min(buf.len()) };
+    buf.get(..len)
+        .unwrap_or(&[])
+        .split(|&b| b == b' ')
+        .filter(|w| !w.is_empty())
+        .skip(1)
+}
+
+/// How [`open`] opens a host file.
+#[derive(Clone, Copy)]
+pub enum Mode {
+    /// Read and write an existing file (C `"r+b"`).
+    ReadWrite = 3,
+    /// Create or truncate, then read and write (C `"w+b"`).
+    Create = 7,
+}
+
+/// Opens the host file `path` (at most 127 bytes); returns its handle.
+pub fn open(path: &[u8], mode: Mode) -> Option<usize> {
+    let mut name = [0u8; 128];
+    if path.len() >= name.len() {
+        return None;
     }
-    let len = block[1].min(buf.len());
-    let line = buf.get(..len).unwrap_or(&[]);
-    line.split(|&b| b == b' ').rev().find(|w| !w.is_empty()) == Some(word)
+    for (n, p) in name.iter_mut().zip(path) {
+        *n = *p;
+    }
+    let block = [name.as_ptr() as usize, mode as usize, path.len()];
+    // SAFETY: SYS_OPEN reads the NUL-terminated name (`name` ends in at least one 0) and two
+    // words; it writes nothing.
+    let handle = unsafe { cortex_m_semihosting::syscall(SYS_OPEN, &block) };
+    (handle != usize::MAX).then_some(handle)
+}
+
+/// The length of the open file `handle`.
+pub fn file_len(handle: usize) -> Option<usize> {
+    // SAFETY: SYS_FLEN takes a one-word block with the handle.
+    let len = unsafe { cortex_m_semihosting::syscall(SYS_FLEN, &[handle]) };
+    (len != usize::MAX).then_some(len)
+}
+
+/// Moves the file position of `handle` to `offset`; whether that worked.
+pub fn seek(handle: usize, offset: usize) -> bool {
+    // SAFETY: SYS_SEEK takes a two-word block: the handle and the absolute position.
+    unsafe { cortex_m_semihosting::syscall(SYS_SEEK, &[handle, offset]) == 0 }
+}
+
+/// Reads exactly `bytes.len()` bytes at the file position; whether that worked.
+pub fn read(handle: usize, bytes: &mut [u8]) -> bool {
+    let block = [handle, bytes.as_mut_ptr() as usize, bytes.len()];
+    // SAFETY: SYS_READ writes at most block[2] bytes to block[1], which `bytes` owns, and
+    // returns how many it did not read.
+    unsafe { cortex_m_semihosting::syscall(SYS_READ, &block) == 0 }
+}
+
+/// Writes all of `bytes` at the file position; whether that worked.
+pub fn write(handle: usize, bytes: &[u8]) -> bool {
+    let block = [handle, bytes.as_ptr() as usize, bytes.len()];
+    // SAFETY: SYS_WRITE reads block[2] bytes from block[1] and returns how many it did not
+    // write.
+    unsafe { cortex_m_semihosting::syscall(SYS_WRITE, &block) == 0 }
 }
 
 /// Ends the program; QEMU exits with `code`.

@@ -302,6 +302,8 @@ pub struct RemoteAgent {
     buffer: Box<InstructionBuffer<BUFFER_CAPACITY>>,
     weights: Weights,
     next: Option<Next>,
+    /// Episodes the robot has reported ended.
+    episodes: u32,
 }
 
 impl RemoteAgent {
@@ -363,12 +365,53 @@ impl RemoteAgent {
             buffer,
             weights,
             next: None,
+            episodes: 0,
         })
+    }
+
+    /// Continues, between episodes, with a robot that restarted or is reached over a new
+    /// link: it must have restored exactly what this pendant has taught it (the episodes it
+    /// ended, the instructions buffered and the weights), as a robot that saves after every
+    /// episode has. A robot that lost more, or holds something else, is refused and the old
+    /// link is kept.
+    pub fn reconnect(&mut self, mut robot: RemoteRobot) -> anyhow::Result<()> {
+        if matches!(self.next, Some(Next::Proposal { .. })) {
+            bail!("an episode is running: reconnect between episodes");
+        }
+        let hello = robot.hello()?;
+        let FromRobot::Hello {
+            episodes, buffered, ..
+        } = hello
+        else {
+            bail!("unexpected handshake {hello:?}");
+        };
+        let taught = u32::try_from(self.buffer.len()).unwrap_or(u32::MAX);
+        if (episodes, buffered) != (self.episodes, taught) {
+            bail!(
+                "the robot restored {episodes} episodes and {buffered} instructions; \
+                 this pendant taught {} and {taught}",
+                self.episodes
+            );
+        }
+        let weights = robot.weights()?;
+        if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
+            bail!(
+                "the robot restored weights {weights:?}; this pendant expects {:?}",
+                self.weights
+            );
+        }
+        self.robot = robot;
+        Ok(())
     }
 
     /// The link's client (retransmission counts, shutdown).
     pub fn robot(&mut self) -> &mut RemoteRobot {
         &mut self.robot
+    }
+
+    /// The link's client, back.
+    pub fn into_robot(self) -> RemoteRobot {
+        self.robot
     }
 }
 
@@ -421,6 +464,7 @@ impl Agent for RemoteAgent {
                 },
                 true,
             ) => {
+                self.episodes = self.episodes.wrapping_add(1);
                 let m = metrics::evaluate(&self.grid, &self.mirror)?;
                 if (m.goal_success.to_bits(), m.violations.to_bits())
                     != (goal_success.to_bits(), violations.to_bits())

@@ -4,9 +4,10 @@
 //! Needs `qemu-system-arm` and the release firmware (`./run-tests` builds it). Without them the
 //! tests fail, unless `TUTELAGE_SKIP_QEMU=1` is set, which skips them with a message.
 
+use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
 use host_sim::remote::{Next, RemoteAgent, RemoteRobot};
-use host_sim::run::{self, RunOptions};
+use host_sim::run::{self, Agent, Outcome, RunOptions};
 use host_sim::teacher::{SimTeacher, TeacherSpec};
 use std::io::{self, Read, Write};
 use std::net::TcpListener;
@@ -16,7 +17,7 @@ use std::time::Duration;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
-use tutelage_core::world::Grid;
+use tutelage_core::world::{Action, Grid};
 
 /// The firmware binary, or `None` if QEMU tests are explicitly skipped.
 fn firmware() -> Option<PathBuf> {
@@ -33,10 +34,6 @@ fn firmware() -> Option<PathBuf> {
         path.display()
     );
     Some(path)
-}
-
-fn firmware_available() -> bool {
-    std::env::var_os("TUTELAGE_SKIP_QEMU").is_none()
 }
 
 /// QEMU running the firmware with UART0 on a TCP port; killed on drop.
@@ -79,14 +76,40 @@ fn qemu_command(binary: &PathBuf) -> Command {
     c
 }
 
-fn qemu(binary: &PathBuf) -> Qemu {
+/// A fresh file for the firmware's snapshot flash, removed on drop.
+struct Flash(PathBuf);
+
+impl Flash {
+    fn new(name: &str) -> Self {
+        let path =
+            std::env::temp_dir().join(format!("tutelage-flash-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        Flash(path)
+    }
+}
+
+impl Drop for Flash {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// QEMU with UART0 on a fresh TCP port and the snapshot flash in `flash`.
+fn qemu(binary: &PathBuf, flash: &Flash) -> Qemu {
     let port = free_port();
     let child = qemu_command(binary)
         .arg("-serial")
         .arg(format!("tcp:127.0.0.1:{port},server=on,wait=on"))
+        .arg("-append")
+        .arg(format!("flash={}", flash.0.display()))
         .spawn()
         .expect("qemu-system-arm runs (apt-get install qemu-system-arm)");
     Qemu { child, port }
+}
+
+fn connect(vm: &Qemu, timeout: Duration, retries: u32) -> RemoteRobot {
+    let link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
+    RemoteRobot::new(link, timeout, retries)
 }
 
 impl Qemu {
@@ -128,9 +151,9 @@ mod memory_budget;
 #[test]
 fn firmware_and_host_session_agree_bit_for_bit() {
     let Some(binary) = firmware() else { return };
-    let vm = qemu(&binary);
-    let link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
-    let mut robot = RemoteRobot::new(link, Duration::from_secs(60), 0);
+    let flash = Flash::new("agree");
+    let vm = qemu(&binary, &flash);
+    let mut robot = connect(&vm, Duration::from_secs(60), 0);
     let mut host: Box<Session<64, 1024>> =
         Box::new(Session::new(Grid::builtin(1).unwrap(), Hyper::default(), 0));
 
@@ -240,24 +263,48 @@ impl Link for Garbler {
     }
 }
 
+/// What stands between the pendant and the firmware in [`teach_firmware`].
+enum Between {
+    Nothing,
+    /// Garbage once, mid-session.
+    Garbage(Vec<u8>),
+    /// A faulty link.
+    Faults(Faults),
+}
+
 /// Teaches the firmware the mixed run and checks it learns what `train` learns; returns the
-/// number of error answers it gave.
-fn teach_firmware(garbage: Option<Vec<u8>>) -> u64 {
-    let Some(binary) = firmware() else { return 0 };
+/// pendant's client (its error and retransmission counts).
+fn teach_firmware(between: Between) -> Option<RemoteRobot> {
+    let binary = firmware()?;
     let (opts, mut teacher) = mixed_run();
     let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
 
-    let vm = qemu(&binary);
+    let flash = Flash::new(match between {
+        Between::Nothing => "teach",
+        Between::Garbage(_) => "garbage",
+        Between::Faults(_) => "faults",
+    });
+    let vm = qemu(&binary, &flash);
     let mut link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
-    if let Some(garbage) = garbage {
-        link = Box::new(Garbler {
-            inner: link,
-            frames: 0,
-            nth: 60,
-            garbage,
-        });
-    }
-    let robot = RemoteRobot::new(link, Duration::from_secs(60), 3);
+    // A lost frame costs one timeout; an instruction update takes a fraction of a second
+    // under QEMU, so a shorter timeout would only add harmless repeated answers.
+    let (timeout, retries) = match between {
+        Between::Nothing => (Duration::from_secs(60), 3),
+        Between::Garbage(garbage) => {
+            link = Box::new(Garbler {
+                inner: link,
+                frames: 0,
+                nth: 60,
+                garbage,
+            });
+            (Duration::from_secs(60), 3)
+        }
+        Between::Faults(faults) => {
+            link = Box::new(FaultyLink::new(link, faults));
+            (Duration::from_millis(500), 50)
+        }
+    };
+    let robot = RemoteRobot::new(link, timeout, retries);
     let mut agent = RemoteAgent::connect(robot, &opts).unwrap();
     let (_, mut teacher) = mixed_run();
     let got = run::run_with(&opts, &mut agent, &mut teacher, |_| {}).unwrap();
@@ -275,9 +322,7 @@ fn teach_firmware(garbage: Option<Vec<u8>>) -> u64 {
         (last.goal_success, last.violations),
         (want.goal_success, want.violations)
     );
-    let errors = agent.robot().errors;
     agent.robot().shutdown().unwrap();
-    drop(agent);
     let (code, out) = vm.finish();
     assert_eq!(code, Some(0), "the firmware exits 0 after Shutdown:\n{out}");
     // A whole teaching run (instructions, scores, episode ends): the serving stack's peak.
@@ -286,7 +331,7 @@ fn teach_firmware(garbage: Option<Vec<u8>>) -> u64 {
         printed(&out, "stack peak bytes:"),
         0.10,
     );
-    errors
+    Some(agent.into_robot())
 }
 
 #[test]
@@ -329,7 +374,19 @@ fn firmware_sections_and_work_match_the_budget() {
 
 #[test]
 fn the_pendant_teaches_the_firmware_what_train_learns() {
-    assert_eq!(teach_firmware(None), 0);
+    if let Some(robot) = teach_firmware(Between::Nothing) {
+        assert_eq!((robot.errors, robot.retransmissions), (0, 0));
+    }
+}
+
+#[test]
+fn a_faulty_link_to_the_firmware_changes_nothing() {
+    let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=11".parse().unwrap();
+    if let Some(robot) = teach_firmware(Between::Faults(faults)) {
+        // The faults did happen and were recovered from (teach_firmware checked every record).
+        assert!(robot.retransmissions > 10, "{}", robot.retransmissions);
+        assert!(robot.errors > 0);
+    }
 }
 
 #[test]
@@ -340,9 +397,143 @@ fn garbage_mid_session_is_answered_and_changes_nothing() {
     garbage.extend_from_slice(&[0x06, 0x09, 0x11, 0x22, 0x33, 0x44, 0]);
     garbage.extend(std::iter::repeat_n(0x55u8, 400));
     garbage.push(0);
-    let errors = teach_firmware(Some(garbage));
     // Four garbage frames, four error answers (when QEMU tests are not skipped).
-    if firmware_available() {
-        assert_eq!(errors, 4);
+    if let Some(robot) = teach_firmware(Between::Garbage(garbage)) {
+        assert_eq!(robot.errors, 4);
     }
+}
+
+/// The pendant's agent for the restart test: before episode `crash_before` it starts that
+/// episode on the robot, teaches it one instruction (so the robot's weights move), kills QEMU
+/// mid-episode, boots it again on the same flash and checks the robot resumed from the snapshot
+/// of the last whole episode before the run carries on.
+struct Restarting<'a> {
+    agent: RemoteAgent,
+    vm: Option<Qemu>,
+    binary: PathBuf,
+    flash: &'a Flash,
+    expected: &'a Outcome,
+    crash_before: usize,
+    episode: usize,
+}
+
+impl Restarting<'_> {
+    fn crash_and_boot(&mut self, start: usize) -> anyhow::Result<()> {
+        let done = self.expected.episodes.get(self.episode - 2).unwrap();
+        let robot = self.agent.robot();
+        let Next::Proposal { seq, .. } = robot.start_episode(start)? else {
+            panic!("no proposal at {start}");
+        };
+        let (moved, _) = robot.feedback(seq, WireFeedback::Instruction(Action::Up as u8))?;
+        assert_ne!(
+            moved, done.weights,
+            "the lost instruction changed the weights"
+        );
+        drop(self.vm.take()); // SIGKILL: no shutdown, no last save.
+
+        let vm = qemu(&self.binary, self.flash);
+        let mut robot = connect(&vm, Duration::from_secs(60), 3);
+        let buffered: usize = self.expected.episodes[..self.episode - 1]
+            .iter()
+            .map(|e| e.instructions)
+            .sum();
+        let Ok(FromRobot::Hello {
+            episodes,
+            buffered: restored,
+            ..
+        }) = robot.hello()
+        else {
+            panic!("no handshake after the restart");
+        };
+        assert_eq!(
+            (episodes as usize, restored as usize),
+            (self.episode - 1, buffered),
+            "the handshake reports the snapshot of the last whole episode"
+        );
+        assert_eq!(
+            robot.weights()?.map(f32::to_bits),
+            done.weights.map(f32::to_bits),
+            "the weights after episode {} are restored, not the mid-episode ones",
+            self.episode - 1
+        );
+        self.agent.reconnect(robot)?;
+        self.vm = Some(vm);
+        Ok(())
+    }
+}
+
+impl Agent for Restarting<'_> {
+    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()> {
+        self.episode += 1;
+        if self.episode == self.crash_before {
+            self.crash_and_boot(start)?;
+        }
+        self.agent.begin_episode(start)
+    }
+    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
+        self.agent.announce(s)
+    }
+    fn learn(
+        &mut self,
+        s: usize,
+        announced: Action,
+        feedback: Option<host_sim::teacher::Feedback>,
+        last: bool,
+    ) -> anyhow::Result<()> {
+        self.agent.learn(s, announced, feedback, last)
+    }
+    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()> {
+        self.agent.prepopulate(s, a)
+    }
+    fn policy(&self) -> &tutelage_core::plan::Planner<f32, { host_sim::CELLS }> {
+        self.agent.policy()
+    }
+    fn weights(&self) -> [f32; 5] {
+        self.agent.weights()
+    }
+    fn instruction_nll(&self) -> f32 {
+        self.agent.instruction_nll()
+    }
+}
+
+#[test]
+fn a_killed_firmware_resumes_from_its_last_snapshot() {
+    let Some(binary) = firmware() else { return };
+    let (opts, mut teacher) = mixed_run();
+    let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
+    let crash_before = 9;
+    assert!(
+        expected.episodes[..crash_before - 1]
+            .iter()
+            .any(|e| e.instructions > 0),
+        "the snapshot holds instructions"
+    );
+
+    let flash = Flash::new("restart");
+    let vm = qemu(&binary, &flash);
+    let agent = RemoteAgent::connect(connect(&vm, Duration::from_secs(60), 3), &opts).unwrap();
+    let mut restarting = Restarting {
+        agent,
+        vm: Some(vm),
+        binary,
+        flash: &flash,
+        expected: &expected,
+        crash_before,
+        episode: 0,
+    };
+    let (_, mut teacher) = mixed_run();
+    let got = run::run_with(&opts, &mut restarting, &mut teacher, |_| {}).unwrap();
+    assert_eq!(restarting.episode, opts.episodes);
+    // Losing the running episode and carrying on learns exactly what an unbroken run learns.
+    assert_eq!(got, expected);
+
+    restarting.agent.robot().shutdown().unwrap();
+    let (code, out) = restarting.vm.take().unwrap().finish();
+    assert_eq!(code, Some(0), "{out}");
+    // Saved after the reset, the world and the hyper-parameters, then after every episode.
+    assert_eq!(
+        printed(&out, "snapshot restored, generation:"),
+        3 + (crash_before as u64 - 1),
+        "{out}"
+    );
 }
