@@ -39,7 +39,8 @@ use serde::{Deserialize, Serialize};
 /// The body format version. A record of another version is not restored.
 pub const FORMAT: u16 = 1;
 
-const MAGIC: [u8; 4] = *b"TUTL";
+/// The first bytes of every record.
+pub const MAGIC: &[u8; 4] = b"TUTL";
 const HEADER: usize = 12;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -159,7 +160,7 @@ pub fn encode<const N: usize, const B: usize>(
     let body_len = (w.at - HEADER) as u32;
     let end = w.at;
     w.at = 0;
-    w.bytes(&MAGIC)?;
+    w.bytes(MAGIC)?;
     w.bytes(&generation.to_le_bytes())?;
     w.bytes(&body_len.to_le_bytes())?;
     let crc = CRC32.checksum(w.out.get(4..end).ok_or(SnapshotError::TooSmall)?);
@@ -353,5 +354,57 @@ impl<F: NorFlash> Slots<F> {
         let record = self.read_slot(slot, buf)?;
         decode_into(session, record)?;
         Ok(generation)
+    }
+}
+
+/// Keeps a session's snapshot current: what a robot does after every message it handles.
+///
+/// It remembers the [`Session::revision`] of the last save, and saves again only when the
+/// revision changed and no episode is running (so a save happens at every episode's end and
+/// after every change between episodes, never mid-episode). Call [`Autosave::after`] before
+/// sending the answers of a message: then whatever the pendant sees acknowledged between
+/// episodes is already in flash.
+pub struct Autosave<F> {
+    slots: Slots<F>,
+    saved: u32,
+}
+
+impl<F: NorFlash> Autosave<F> {
+    /// Restores `session` from the newest snapshot in `slots`, if there is one, and starts
+    /// keeping it. Returns the result of the restore (its generation, or why nothing was
+    /// restored: [`SnapshotError::NoSnapshot`] for an empty flash); on error the session is
+    /// unchanged and is saved as it is at the next change.
+    pub fn restore<const N: usize, const B: usize>(
+        mut slots: Slots<F>,
+        session: &mut Session<N, B>,
+        buf: &mut [u8],
+    ) -> (Self, Result<u32, SnapshotError>) {
+        let restored = slots.restore(session, buf);
+        let keeper = Autosave {
+            slots,
+            saved: session.revision(),
+        };
+        (keeper, restored)
+    }
+
+    /// Saves `session` if it changed since the last save and no episode is running. Returns
+    /// the new snapshot's generation, `None` if nothing needed saving; on error the next call
+    /// tries again.
+    pub fn after<const N: usize, const B: usize>(
+        &mut self,
+        session: &Session<N, B>,
+        buf: &mut [u8],
+    ) -> Result<Option<u32>, SnapshotError> {
+        if session.in_episode() || session.revision() == self.saved {
+            return Ok(None);
+        }
+        let generation = self.slots.save(session, buf)?;
+        self.saved = session.revision();
+        Ok(Some(generation))
+    }
+
+    /// The slots, back.
+    pub fn into_slots(self) -> Slots<F> {
+        self.slots
     }
 }

@@ -233,3 +233,37 @@ fn bit_flips_are_detected() {
     );
     assert_eq!(fingerprint(&fresh), before);
 }
+
+#[test]
+fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
+    let mut robot = robot();
+    let mut buf = vec![0u8; SLOT as usize];
+    let slots = Slots::new(flash(), SLOT).unwrap();
+    let (mut keeper, restored) = snapshot::Autosave::restore(slots, &mut *robot, &mut buf);
+    assert_eq!(restored, Err(SnapshotError::NoSnapshot));
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "nothing changed");
+
+    teach(&mut robot, 40, 6);
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(1)));
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "saved already");
+    let saved = fingerprint(&robot);
+
+    // Mid-episode changes are not saved.
+    let replies = robot.handle(&ToRobot::StartEpisode { start: 41 });
+    let Some(&FromRobot::Proposal { seq, .. }) = replies.last() else {
+        panic!("{replies:?}")
+    };
+    robot.handle(&ToRobot::Feedback {
+        seq,
+        feedback: WireFeedback::Instruction(2),
+    });
+    assert!(robot.in_episode());
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None));
+    assert_ne!(fingerprint(&robot), saved);
+
+    // A power cut now: the new robot comes back as it was after the last episode.
+    let mut again = Box::new(Robot::new(Grid::builtin(1).unwrap(), Hyper::default(), 0));
+    let (_, restored) = snapshot::Autosave::restore(keeper.into_slots(), &mut *again, &mut buf);
+    assert_eq!(restored, Ok(1));
+    assert_eq!(fingerprint(&again), saved);
+}

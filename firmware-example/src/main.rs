@@ -31,7 +31,7 @@ use embedded_io::{Read, Write};
 use flash::FileFlash;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Slots, SnapshotError};
+use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
 use tutelage_core::wire::{self, Decoder, MAX_BODY, MAX_FRAME};
 use tutelage_core::world::Grid;
 use uart::CmsdkUart;
@@ -59,11 +59,10 @@ const _: () = assert!(
 /// Scratch space for encoding and reading snapshots.
 static mut SCRATCH: [u8; RECORD] = [0; RECORD];
 
-/// Where the robot's snapshots live, and the robot's revision they hold.
+/// Where the robot's snapshots live.
 struct Store {
-    slots: Slots<FileFlash>,
+    autosave: Autosave<FileFlash>,
     scratch: &'static mut [u8; RECORD],
-    saved: u32,
 }
 
 impl Store {
@@ -75,12 +74,8 @@ impl Store {
             semihost::print(b"snapshots off: the flash file cannot be opened\n");
             return None;
         };
-        let mut store = Store {
-            slots,
-            scratch,
-            saved: 0,
-        };
-        match store.slots.restore(robot, &mut store.scratch[..]) {
+        let (autosave, restored) = Autosave::restore(slots, robot, &mut scratch[..]);
+        match restored {
             Ok(generation) => {
                 print_number(b"snapshot restored, generation: ", generation);
                 print_number(b"restored episodes: ", robot.episodes());
@@ -95,21 +90,14 @@ impl Store {
                 semihost::print(snapshot_error(e));
             }
         }
-        store.saved = robot.revision();
-        Some(store)
+        Some(Store { autosave, scratch })
     }
 
     /// Saves `robot` if it changed since the last save and no episode is running.
     fn save_if_changed(&mut self, robot: &Robot) {
-        if robot.in_episode() || robot.revision() == self.saved {
-            return;
-        }
-        match self.slots.save(robot, &mut self.scratch[..]) {
-            Ok(_) => self.saved = robot.revision(),
-            Err(e) => {
-                semihost::print(b"snapshot not saved: ");
-                semihost::print(snapshot_error(e));
-            }
+        if let Err(e) = self.autosave.after(robot, &mut self.scratch[..]) {
+            semihost::print(b"snapshot not saved: ");
+            semihost::print(snapshot_error(e));
         }
     }
 }

@@ -113,6 +113,10 @@ struct RobotArgs {
     /// Seed of the learner's random stream until the pendant resets it.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Keep the robot's snapshots in this file (created if missing): it is restored at start
+    /// and saved after every episode and every change between episodes, as the firmware does.
+    #[arg(long)]
+    flash: Option<std::path::PathBuf>,
 }
 
 /// A world, reward weights and the solver's parameters.
@@ -296,8 +300,16 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         tutelage_core::learn::Hyper::default(),
         args.seed,
     ));
+    let mut store = match &args.flash {
+        Some(path) => {
+            let (store, said) = crate::remote::Store::open(path, &mut session)?;
+            eprintln!("{said}");
+            Some(store)
+        }
+        None => None,
+    };
     let mut link = crate::link::open(&args.link, args.baud)?;
-    let frames = crate::remote::serve(link.as_mut(), &mut session)?;
+    let frames = crate::remote::serve(link.as_mut(), &mut session, store.as_mut())?;
     eprintln!(
         "link closed after {frames} frames; {} episodes, weights {:?}",
         session.episodes(),

@@ -9,6 +9,7 @@ pub mod cli;
 pub mod epic;
 pub mod experiment;
 pub mod faults;
+pub mod flash;
 pub mod link;
 pub mod remote;
 pub mod run;

@@ -1,18 +1,22 @@
 //! Both ends of a link: the robot's serving loop, and the pendant's client for a robot on the
 //! other side.
 
+use crate::flash::FileFlash;
 use crate::link::Link;
 use crate::run::{Agent, BUFFER_CAPACITY, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
 use anyhow::{Context, bail};
+use embedded_storage::nor_flash::ReadNorFlash;
 use std::io::{ErrorKind, Read, Write};
+use std::path::Path;
 use std::time::{Duration, Instant};
 use tutelage_core::buffer::{Instruction, InstructionBuffer};
 use tutelage_core::learn::{Weights, mean_nll};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::session::Session;
+use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION, WireFeedback,
     WireHyper,
@@ -27,10 +31,75 @@ pub const ROBOT_BUFFER: usize = 16_384;
 /// The session a host robot runs.
 pub type HostSession = Session<ROBOT_CELLS, ROBOT_BUFFER>;
 
+/// A host robot's snapshots: two slots in a file flash, saved as the firmware saves them.
+pub struct Store {
+    autosave: Autosave<FileFlash>,
+    scratch: Vec<u8>,
+}
+
+impl Store {
+    /// The flash of a host robot: two slots, each large enough for a [`HostSession`].
+    pub const SLOT: usize =
+        snapshot::max_record_len(ROBOT_CELLS, ROBOT_BUFFER).next_multiple_of(crate::flash::SECTOR);
+
+    /// Opens the flash file at `path` and restores the newest snapshot into `session`. Returns
+    /// the store and a line saying what was restored.
+    pub fn open(path: &Path, session: &mut HostSession) -> anyhow::Result<(Self, String)> {
+        let mut flash = FileFlash::open(path, 2 * Self::SLOT)?;
+        // Never overwrite a file that is not ours: each slot starts erased or with a record's
+        // magic (a save torn by a power cut included).
+        for slot in 0..2 {
+            let mut head = [0u8; 4];
+            flash
+                .read((slot * Self::SLOT) as u32, &mut head)
+                .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
+            if head != [0xFF; 4] && &head != snapshot::MAGIC {
+                bail!(
+                    "{} is not a robot's flash file (nothing was changed)",
+                    path.display()
+                );
+            }
+        }
+        let slots = Slots::new(flash, Self::SLOT as u32)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let mut scratch = vec![0u8; Self::SLOT];
+        let (autosave, restored) = Autosave::restore(slots, session, &mut scratch);
+        let said = match restored {
+            Ok(generation) => format!(
+                "restored snapshot {generation} from {}: {} episodes, {} instructions",
+                path.display(),
+                session.episodes(),
+                session.learner().buffer().len()
+            ),
+            Err(SnapshotError::NoSnapshot) => {
+                format!("no snapshot in {}: a new robot", path.display())
+            }
+            Err(e) => bail!(
+                "{}: {e}; move the file away to start a new robot",
+                path.display()
+            ),
+        };
+        Ok((Store { autosave, scratch }, said))
+    }
+
+    /// Saves `session` if it changed and no episode runs (see [`Autosave::after`]).
+    pub fn after(&mut self, session: &HostSession) -> anyhow::Result<()> {
+        self.autosave
+            .after(session, &mut self.scratch)
+            .map(|_| ())
+            .map_err(|e| anyhow::anyhow!("cannot save the robot's snapshot: {e}"))
+    }
+}
+
 /// Serves `session` over `link` until the link closes or the pendant shuts the session down:
-/// every frame in, its answers out.
+/// every frame in, its answers out, and with a `store` the session saved (when it changed
+/// between episodes) before the answers go out.
 /// Returns the number of frames answered.
-pub fn serve(link: &mut dyn Link, session: &mut HostSession) -> anyhow::Result<u64> {
+pub fn serve(
+    link: &mut dyn Link,
+    session: &mut HostSession,
+    mut store: Option<&mut Store>,
+) -> anyhow::Result<u64> {
     link.set_timeout(None)?;
     let mut decoder = Decoder::<MAX_BODY>::new();
     let mut buf = [0u8; 512];
@@ -49,7 +118,11 @@ pub fn serve(link: &mut dyn Link, session: &mut HostSession) -> anyhow::Result<u
         for &b in &buf[..n] {
             if let Some(frame) = decoder.feed(b) {
                 frames += 1;
-                for reply in session.handle_frame(frame) {
+                let replies = session.handle_frame(frame);
+                if let Some(store) = store.as_deref_mut() {
+                    store.after(session)?;
+                }
+                for reply in replies {
                     let len = wire::encode(&reply, &mut out)?;
                     link.write_all(&out[..len])?;
                 }
@@ -543,7 +616,7 @@ mod tests {
                 Hyper::default(),
                 0,
             ));
-            serve(link.as_mut(), &mut session).unwrap();
+            serve(link.as_mut(), &mut session, None).unwrap();
             session
         });
         let link = Box::new(TcpStream::connect(addr).unwrap());

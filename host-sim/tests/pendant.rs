@@ -10,6 +10,8 @@ const BIN: &str = env!("CARGO_BIN_EXE_host-sim");
 struct Robot {
     child: Child,
     port: u16,
+    /// What it said before it listened.
+    said: Vec<String>,
 }
 
 impl Drop for Robot {
@@ -20,21 +22,31 @@ impl Drop for Robot {
 }
 
 fn robot() -> Robot {
+    robot_with(&[])
+}
+
+fn robot_with(extra: &[&str]) -> Robot {
     let mut child = Command::new(BIN)
         .args(["robot", "--link", "listen:127.0.0.1:0"])
+        .args(extra)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    let first = lines.next().unwrap().unwrap();
-    let port = first
-        .rsplit(':')
-        .next()
-        .and_then(|p| p.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no port in {first:?}"));
+    let mut said = Vec::new();
+    let port = loop {
+        let line = lines
+            .next()
+            .expect("the robot says where it listens")
+            .unwrap();
+        if let Some(addr) = line.strip_prefix("listening on ") {
+            break addr.rsplit(':').next().unwrap().parse().unwrap();
+        }
+        said.push(line);
+    };
     // Keep draining stderr so the robot never blocks on it.
     std::thread::spawn(move || for _ in lines {});
-    Robot { child, port }
+    Robot { child, port, said }
 }
 
 fn run(args: &[&str]) -> String {
@@ -93,6 +105,78 @@ fn a_faulty_link_changes_nothing() {
             "50",
         ],
     );
+}
+
+#[test]
+fn a_robot_with_a_flash_restarts_where_it_was() {
+    let flash = std::env::temp_dir().join(format!("tutelage-robot-{}", std::process::id()));
+    let _ = std::fs::remove_file(&flash);
+    let flash_arg = flash.to_str().unwrap();
+    let want = run(&[
+        "train",
+        "--teacher",
+        "action",
+        "--episodes",
+        "3",
+        "--seed",
+        "2",
+        "--json",
+    ]);
+    let want: serde_json::Value = serde_json::from_str(&want).unwrap();
+    let episodes = want["episodes"].as_array().unwrap();
+    let taught: u64 = episodes
+        .iter()
+        .map(|e| e["instructions"].as_u64().unwrap())
+        .sum();
+    assert!(taught > 0);
+
+    let first = robot_with(&["--flash", flash_arg]);
+    assert_eq!(
+        first.said,
+        [format!("no snapshot in {flash_arg}: a new robot")]
+    );
+    let link = format!("tcp:127.0.0.1:{}", first.port);
+    run(&[
+        "pendant",
+        "--link",
+        &link,
+        "--teacher",
+        "action",
+        "--episodes",
+        "3",
+        "--seed",
+        "2",
+        "--shutdown",
+    ]);
+    drop(first);
+    let again = robot_with(&["--flash", flash_arg]);
+    let said = &again.said[0];
+    assert!(
+        said.starts_with("restored snapshot ")
+            && said.ends_with(&format!(": 3 episodes, {taught} instructions")),
+        "{said}"
+    );
+    drop(again);
+    std::fs::write(&flash, b"not a flash image, and longer than none").unwrap();
+    let o = Command::new(BIN)
+        .args([
+            "robot",
+            "--link",
+            "listen:127.0.0.1:0",
+            "--flash",
+            flash_arg,
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("is not a robot's flash file"), "{e}");
+    assert_eq!(
+        std::fs::read(&flash).unwrap(),
+        b"not a flash image, and longer than none",
+        "a foreign file is left alone"
+    );
+    std::fs::remove_file(&flash).unwrap();
 }
 
 #[test]
