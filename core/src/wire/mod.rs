@@ -4,9 +4,14 @@
 //! ended by `0x00` (see [`frame`]). The pendant sends [`ToRobot`], the robot answers with
 //! [`FromRobot`]. `docs/protocol.md` lists every message with example bytes.
 //!
+//! With the feature `auth`, the module `auth` adds an HMAC tag, a session and a counter to
+//! every payload.
+//!
 //! Limits: a payload is at most [`MAX_PAYLOAD`] bytes, a frame on the wire at most
 //! [`MAX_FRAME`] bytes, and a world sent over the link at most [`MAX_WIRE_CELLS`] cells.
 
+#[cfg(feature = "auth")]
+pub mod auth;
 pub mod frame;
 
 use core::fmt;
@@ -164,6 +169,12 @@ pub enum ErrorCode {
     BadWorld,
     /// The update diverged and was undone.
     Diverged,
+    /// A frame without a valid authentication tag (feature `auth`): another key, tampered,
+    /// or too short to carry a tag.
+    Unauthenticated,
+    /// An authenticated frame of another session or with an old counter (feature `auth`):
+    /// replayed, duplicated or reordered.
+    Replayed,
 }
 
 /// Messages from the robot to the pendant.
