@@ -45,7 +45,7 @@ struct Episode {
 
 /// The robot's session state machine for grids of up to `N` cells and `B` buffered
 /// instructions.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Session<const N: usize, const B: usize> {
     learner: Learner<N, B, StreamRng>,
     greeted: bool,
@@ -59,6 +59,12 @@ pub struct Session<const N: usize, const B: usize> {
     shut_down: bool,
     /// Bumped by every change of the state a snapshot holds.
     revision: u32,
+    /// Authenticated sessions opened in the robot's lifetime (saved in snapshots, so that
+    /// session numbers never repeat); 0 without authentication.
+    sessions: u32,
+    /// With a pairing key: the authentication of every frame in and out.
+    #[cfg(feature = "auth")]
+    auth: Option<crate::wire::auth::Channel>,
 }
 
 fn one(msg: FromRobot) -> Replies {
@@ -98,6 +104,9 @@ impl<const N: usize, const B: usize> Session<N, B> {
             last: None,
             shut_down: false,
             revision: 0,
+            sessions: 0,
+            #[cfg(feature = "auth")]
+            auth: None,
         }
     }
 
@@ -152,8 +161,53 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.episode.is_some()
     }
 
-    /// Answers one frame's payload, or the error its decoder reported.
+    /// Authenticated sessions opened in the robot's lifetime (see [`crate::wire::auth`]).
+    pub fn sessions(&self) -> u32 {
+        self.sessions
+    }
+
+    /// From now on, accepts only frames authenticated with `key` and seals every answer
+    /// ([`Session::encode`]); session numbers go on from [`Session::sessions`]. Frames are then
+    /// received into a `Decoder<{ auth::MAX_SEALED_BODY }>` and answers need up to
+    /// `auth::MAX_SEALED_FRAME` bytes.
+    ///
+    /// A robot with a key must save its snapshot whenever [`Session::revision`] changes after a
+    /// handshake, before it sends the answer ([`crate::snapshot::Autosave`] does, even
+    /// mid-episode); otherwise a restarted robot could reuse a session number and accept
+    /// recorded frames.
+    #[cfg(feature = "auth")]
+    pub fn require_key(&mut self, key: crate::wire::auth::Key) {
+        self.auth = Some(crate::wire::auth::Channel::robot(key, self.sessions));
+    }
+
+    /// Frames `reply` into `out` as the pendant expects it: sealed if the session has a key
+    /// ([`Session::require_key`]), plain otherwise. Returns the frame's length.
+    pub fn encode(&mut self, reply: &FromRobot, out: &mut [u8]) -> Result<usize, wire::WireError> {
+        #[cfg(feature = "auth")]
+        if let Some(channel) = self.auth.as_mut() {
+            return crate::wire::auth::encode(reply, channel, out).map_err(wire::WireError::Auth);
+        }
+        wire::encode(reply, out)
+    }
+
+    /// Answers one frame's payload, or the error its decoder reported. With a key, the payload
+    /// is opened first: a frame that fails authentication is answered with an error and
+    /// changes nothing.
     pub fn handle_frame(&mut self, frame: Result<&[u8], FrameError>) -> Replies {
+        #[cfg(feature = "auth")]
+        let frame = match (self.auth.as_mut(), frame) {
+            (Some(channel), Ok(payload)) => match channel.open(payload) {
+                Ok(opened) => {
+                    if opened.handshake {
+                        self.sessions = channel.sessions();
+                        self.touch();
+                    }
+                    Ok(opened.message)
+                }
+                Err(e) => return error(e.code()),
+            },
+            (_, frame) => frame,
+        };
         match frame
             .map_err(wire::WireError::from)
             .and_then(wire::decode_to_robot)
@@ -233,6 +287,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         max_steps: u16,
         episodes: u32,
         seq: u32,
+        sessions: u32,
         instructions: I,
     ) -> Result<(), crate::learn::LearnError>
     where
@@ -256,6 +311,11 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.last = None;
         self.greeted = false;
         self.shut_down = false;
+        self.sessions = sessions;
+        #[cfg(feature = "auth")]
+        if let Some(channel) = self.auth.as_mut() {
+            channel.restart(sessions);
+        }
         Ok(())
     }
 

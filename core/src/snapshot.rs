@@ -37,7 +37,7 @@ use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
 
 /// The body format version. A record of another version is not restored.
-pub const FORMAT: u16 = 1;
+pub const FORMAT: u16 = 2;
 
 /// The first bytes of every record.
 pub const MAGIC: &[u8; 4] = b"TUTL";
@@ -46,8 +46,9 @@ const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 /// Bytes per buffered instruction in the body.
 const ENTRY: usize = 3;
-/// Upper bound of `Fixed`'s postcard size.
-const FIXED_MAX: usize = 96;
+/// Upper bound of `Fixed`'s postcard size (the test `fixed_part_fits_its_bound` checks it with
+/// every field at its longest).
+const FIXED_MAX: usize = 112;
 
 /// The largest record a `Session<N, B>` can produce, before padding.
 pub const fn max_record_len(cells: usize, capacity: usize) -> usize {
@@ -75,6 +76,8 @@ pub struct Fixed {
     pub cols: u16,
     /// Buffered instructions that follow the cells.
     pub buffered: u32,
+    /// Authenticated sessions opened ([`Session::sessions`]).
+    pub sessions: u32,
 }
 
 /// Why a snapshot could not be written or read.
@@ -144,6 +147,7 @@ pub fn encode<const N: usize, const B: usize>(
         rows: grid.rows() as u16,
         cols: grid.cols() as u16,
         buffered: learner.buffer().len() as u32,
+        sessions: session.sessions(),
     };
     let mut w = Writer { out, at: HEADER };
     let body = w.out.get_mut(HEADER..).ok_or(SnapshotError::TooSmall)?;
@@ -251,6 +255,7 @@ pub fn decode_into<const N: usize, const B: usize>(
             h.max_steps,
             fixed.episodes,
             fixed.seq,
+            fixed.sessions,
             instructions,
         )
         .map_err(|_| SnapshotError::Incompatible)
@@ -361,12 +366,14 @@ impl<F: NorFlash> Slots<F> {
 ///
 /// It remembers the [`Session::revision`] of the last save, and saves again only when the
 /// revision changed and no episode is running (so a save happens at every episode's end and
-/// after every change between episodes, never mid-episode). Call [`Autosave::after`] before
-/// sending the answers of a message: then whatever the pendant sees acknowledged between
-/// episodes is already in flash.
+/// after every change between episodes), or when an authenticated session was opened (even
+/// mid-episode: its number must be in flash before the answer goes out). Call
+/// [`Autosave::after`] before sending the answers of a message: then whatever the pendant sees
+/// acknowledged between episodes is already in flash.
 pub struct Autosave<F> {
     slots: Slots<F>,
     saved: u32,
+    saved_sessions: u32,
 }
 
 impl<F: NorFlash> Autosave<F> {
@@ -383,6 +390,7 @@ impl<F: NorFlash> Autosave<F> {
         let keeper = Autosave {
             slots,
             saved: session.revision(),
+            saved_sessions: session.sessions(),
         };
         (keeper, restored)
     }
@@ -395,16 +403,60 @@ impl<F: NorFlash> Autosave<F> {
         session: &Session<N, B>,
         buf: &mut [u8],
     ) -> Result<Option<u32>, SnapshotError> {
-        if session.in_episode() || session.revision() == self.saved {
+        let new_session = session.sessions() != self.saved_sessions;
+        if session.revision() == self.saved || (session.in_episode() && !new_session) {
             return Ok(None);
         }
         let generation = self.slots.save(session, buf)?;
         self.saved = session.revision();
+        self.saved_sessions = session.sessions();
         Ok(Some(generation))
     }
 
     /// The slots, back.
     pub fn into_slots(self) -> Slots<F> {
         self.slots
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+
+    #[test]
+    fn fixed_part_fits_its_bound() {
+        // Varints are longest for the largest values; floats and the format are fixed-size.
+        let h = WireHyper {
+            gamma: 0.9,
+            beta: 10.0,
+            horizon: u16::MAX,
+            alpha: 0.001,
+            steps: u16::MAX,
+            batch: u16::MAX,
+            buffer_limit: u32::MAX,
+            max_steps: u16::MAX,
+        };
+        let mut rng = XorShiftRng::seed_from_u64(0);
+        // Find a state whose four words all need five varint bytes.
+        while postcard::to_slice(&rng, &mut [0u8; 19]).is_ok() {
+            rng = XorShiftRng::seed_from_u64(rand_core::Rng::next_u64(&mut rng));
+        }
+        let fixed = Fixed {
+            format: u16::MAX,
+            hyper: h,
+            weights: [f32::MAX; 5],
+            rng,
+            episodes: u32::MAX,
+            seq: u32::MAX,
+            rows: u16::MAX,
+            cols: u16::MAX,
+            buffered: u32::MAX,
+            sessions: u32::MAX,
+        };
+        let mut buf = [0u8; 256];
+        let len = postcard::to_slice(&fixed, &mut buf).unwrap().len();
+        assert!(len <= FIXED_MAX, "{len} > {FIXED_MAX}");
+        assert!(len > FIXED_MAX - 16, "{len}: the bound is loose");
     }
 }

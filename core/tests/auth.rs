@@ -380,18 +380,26 @@ fn a_frame_of_an_older_session_is_refused() {
 fn a_replayed_hello_starts_a_new_session_that_ends_the_old_one() {
     let mut pendant = Channel::pendant(key());
     let mut robot = Robot::new(0);
+    // An earlier connection's Hello, recorded by an eavesdropper.
+    pendant.begin(NONCE - 1);
+    let old_hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
+    let _ = receive(&mut pendant, &robot.serve(&old_hello));
     pendant.begin(NONCE);
     let hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
     let answer = robot.serve(&hello);
     assert_eq!(receive(&mut pendant, &answer).len(), 1);
+    assert_eq!(pendant.session(), 2);
     let recorded: Vec<Vec<u8>> = (0..3)
         .map(|seed| frame_of(&ToRobot::Reset { seed }, &mut pendant))
         .collect();
     assert_eq!(receive(&mut pendant, &robot.serve(&recorded[0])).len(), 1);
 
-    // An eavesdropper sends the recorded Hello again: the robot opens session 2.
-    let replay_answer = robot.serve(&hello);
+    // The current session's Hello again is the same handshake: nothing changes.
+    let _ = robot.serve(&hello);
     assert_eq!((robot.ch.session(), robot.persisted), (2, 2));
+    // An eavesdropper sends the older Hello again: the robot opens session 3.
+    let replay_answer = robot.serve(&old_hello);
+    assert_eq!((robot.ch.session(), robot.persisted), (3, 3));
     // The old session's frames, recorded or new, are refused from now on...
     for f in &recorded[1..] {
         assert_eq!(robot.ch.open(&payload_of(f)), Err(AuthError::WrongSession));
@@ -399,14 +407,14 @@ fn a_replayed_hello_starts_a_new_session_that_ends_the_old_one() {
     assert_eq!(
         ask(&mut pendant, &mut robot, &ToRobot::GetHyper),
         vec![Err(AuthError::WrongSession)],
-        "the robot's refusal is sealed in session 2, which the pendant does not accept"
+        "the robot's refusal is sealed in session 3, which the pendant does not accept"
     );
-    // ... and the pendant, in session 1, does not accept the robot's session-2 frames.
+    // ... and the pendant, in session 2, does not accept the robot's session-3 frames.
     assert_eq!(
         receive(&mut pendant, &replay_answer),
         vec![Err(AuthError::WrongSession)]
     );
-    // The eavesdropper cannot use session 2: it has no key to seal frames in it.
+    // The eavesdropper cannot use session 3: it has no key to seal frames in it.
     // The pendant recovers with a new handshake.
     pendant.begin(NONCE + 1);
     let answer = robot.serve(&frame_of(
@@ -414,7 +422,7 @@ fn a_replayed_hello_starts_a_new_session_that_ends_the_old_one() {
         &mut pendant,
     ));
     assert_eq!(receive(&mut pendant, &answer).len(), 1);
-    assert_eq!(pendant.session(), 3);
+    assert_eq!(pendant.session(), 4);
 }
 
 #[test]
@@ -493,7 +501,7 @@ fn frames_sent_back_to_their_sender_are_refused() {
 }
 
 #[test]
-fn a_resent_hello_opens_a_fresh_session() {
+fn a_resent_hello_keeps_its_session() {
     let mut pendant = Channel::pendant(key());
     let mut robot = Robot::new(0);
     pendant.begin(NONCE);
@@ -501,18 +509,48 @@ fn a_resent_hello_opens_a_fresh_session() {
     let second = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
     // All handshake frames of one `begin` are alike: resending uses up no counter.
     assert_eq!(first, second);
-    let _lost = robot.serve(&first);
-    let answer = robot.serve(&second);
-    assert_eq!(robot.ch.session(), 2);
+    let first_answer = robot.serve(&first);
+    let second_answer = robot.serve(&second);
+    assert_eq!(
+        robot.ch.session(),
+        1,
+        "the same handshake opens one session"
+    );
+    assert_eq!(robot.persisted, 1);
+    // Whichever answer arrives first completes the handshake; the other is a later frame of
+    // the same session.
+    let mut p = Channel::pendant(key());
+    p.begin(NONCE);
+    for a in [&first_answer, &second_answer] {
+        assert!(matches!(
+            receive(&mut p, a)[..],
+            [Ok(FromRobot::Hello { .. })]
+        ));
+    }
+    assert_eq!(p.session(), 1);
+    // In the other order the older answer comes too late: it is refused as a replay.
+    let mut p = Channel::pendant(key());
+    p.begin(NONCE);
     assert!(matches!(
-        receive(&mut pendant, &answer)[..],
+        receive(&mut p, &second_answer)[..],
         [Ok(FromRobot::Hello { .. })]
     ));
-    assert_eq!(pendant.session(), 2);
+    assert_eq!(
+        receive(&mut p, &first_answer),
+        vec![Err(AuthError::Replayed)]
+    );
+    assert_eq!(p.session(), 1);
+    let _ = receive(&mut pendant, &second_answer);
+    assert_eq!(pendant.session(), 1);
     assert!(matches!(
         ask(&mut pendant, &mut robot, &ToRobot::GetHyper)[..],
         [Ok(FromRobot::Hyper(_))]
     ));
+    // A new nonce is a new session.
+    pendant.begin(NONCE + 1);
+    let hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
+    let _ = receive(&mut pendant, &robot.serve(&hello));
+    assert_eq!((robot.ch.session(), pendant.session()), (2, 2));
 }
 
 #[test]
@@ -569,8 +607,11 @@ fn session_numbers_do_not_wrap() {
             .open(&sealed_of(&FromRobot::Done, &mut robot))
             .is_ok()
     );
-    // No number left: the handshake is refused and the current session goes on.
-    assert_eq!(robot.open(&hello), Err(AuthError::Exhausted));
+    // No number left: a new handshake is refused and the current session goes on.
+    let mut other = Channel::pendant(key());
+    other.begin(NONCE + 1);
+    let new_hello = sealed_of(&ToRobot::Hello { version: VERSION }, &mut other);
+    assert_eq!(robot.open(&new_hello), Err(AuthError::Exhausted));
     assert_eq!((robot.session(), robot.sessions()), (u32::MAX, u32::MAX));
     assert_eq!(AuthError::Exhausted.code(), ErrorCode::NoHandshake);
     let msg = sealed_of(&ToRobot::GetHyper, &mut pendant);
@@ -759,4 +800,159 @@ proptest! {
         let answer = sealed_of(&FromRobot::Done, &mut robot.ch);
         prop_assert!(pendant.open(&answer).is_ok());
     }
+}
+
+/// A robot `Session` that authenticates by itself (`Session::require_key`), as the firmware
+/// and the host robot run it.
+type KeyedRobot = Session<50, 64>;
+
+fn keyed_robot() -> Box<KeyedRobot> {
+    let mut s = Box::new(KeyedRobot::new(
+        Grid::builtin(1).unwrap(),
+        Hyper::default(),
+        1,
+    ));
+    s.require_key(key());
+    s
+}
+
+/// `robot` answers every frame in `bytes`; the answers' frames.
+fn keyed_serve(robot: &mut KeyedRobot, bytes: &[u8]) -> Vec<u8> {
+    let mut d = Decoder::<MAX_SEALED_BODY>::new();
+    let mut out = Vec::new();
+    for &b in bytes {
+        if let Some(frame) = d.feed(b) {
+            for reply in robot.handle_frame(frame) {
+                let mut buf = [0u8; MAX_SEALED_FRAME];
+                let n = robot.encode(&reply, &mut buf).unwrap();
+                out.extend_from_slice(&buf[..n]);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
+    use tutelage_core::snapshot;
+    let mut robot = keyed_robot();
+    // A plain frame, and one sealed with another key, are refused and change nothing.
+    let mut plain = [0u8; 64];
+    let n = wire::encode(&ToRobot::Hello { version: VERSION }, &mut plain).unwrap();
+    let revision = robot.revision();
+    let mut stranger = Channel::pendant(other_key());
+    stranger.begin(NONCE);
+    let mut answers = keyed_serve(&mut robot, &plain[..n]);
+    answers.extend(keyed_serve(
+        &mut robot,
+        &frame_of(&ToRobot::Hello { version: VERSION }, &mut stranger),
+    ));
+    assert_eq!(robot.revision(), revision);
+    assert_eq!(robot.sessions(), 0);
+    // Its refusals are sealed outside any session: no pendant accepts them.
+    assert!(receive(&mut stranger, &answers).iter().all(Result::is_err));
+
+    // The pairing key's handshake opens session 1 and changes the revision (so it is saved).
+    let mut pendant = Channel::pendant(key());
+    pendant.begin(NONCE);
+    let hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
+    let got = receive(&mut pendant, &keyed_serve(&mut robot, &hello));
+    assert!(matches!(got[..], [Ok(FromRobot::Hello { .. })]), "{got:?}");
+    assert_eq!(robot.sessions(), 1);
+    assert_ne!(robot.revision(), revision);
+    let reset = frame_of(&ToRobot::Reset { seed: 3 }, &mut pendant);
+    assert_eq!(
+        receive(&mut pendant, &keyed_serve(&mut robot, &reset)),
+        vec![Ok(FromRobot::Done)]
+    );
+    // The same frame again is a replay.
+    assert_eq!(
+        receive(&mut pendant, &keyed_serve(&mut robot, &reset)),
+        refused(ErrorCode::Replayed)
+    );
+
+    // Restart from a snapshot: the count comes back, so a recorded Hello opens session 2 and
+    // the recorded frames of session 1 are refused.
+    let mut buf = vec![0u8; snapshot::max_record_len(50, 64)];
+    let len = snapshot::encode(&robot, 1, &mut buf).unwrap();
+    let mut restarted = keyed_robot();
+    snapshot::decode_into(&mut restarted, &buf[..len]).unwrap();
+    assert_eq!(restarted.sessions(), 1);
+    let weights = *restarted.learner().weights();
+    let _ = keyed_serve(&mut restarted, &hello);
+    assert_eq!(restarted.sessions(), 2);
+    let mut eavesdropper = Channel::pendant(key());
+    eavesdropper.begin(NONCE);
+    let answers = keyed_serve(&mut restarted, &reset);
+    assert_eq!(
+        receive(&mut eavesdropper, &answers),
+        vec![Ok(FromRobot::Error {
+            code: ErrorCode::Replayed,
+            seq: 0
+        })],
+        "refused as a frame of another session"
+    );
+    assert_eq!(restarted.learner().weights(), &weights);
+}
+
+#[test]
+fn a_handshake_mid_episode_is_saved_at_once() {
+    use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashErrorKind, ReadNorFlash};
+    use tutelage_core::snapshot::{Autosave, Slots};
+    /// A RAM flash.
+    struct Ram(Vec<u8>);
+    impl ErrorType for Ram {
+        type Error = NorFlashErrorKind;
+    }
+    impl ReadNorFlash for Ram {
+        const READ_SIZE: usize = 1;
+        fn read(&mut self, o: u32, b: &mut [u8]) -> Result<(), Self::Error> {
+            b.copy_from_slice(&self.0[o as usize..o as usize + b.len()]);
+            Ok(())
+        }
+        fn capacity(&self) -> usize {
+            self.0.len()
+        }
+    }
+    impl NorFlash for Ram {
+        const WRITE_SIZE: usize = 4;
+        const ERASE_SIZE: usize = 1024;
+        fn erase(&mut self, from: u32, to: u32) -> Result<(), Self::Error> {
+            self.0[from as usize..to as usize].fill(0xFF);
+            Ok(())
+        }
+        fn write(&mut self, o: u32, b: &[u8]) -> Result<(), Self::Error> {
+            self.0[o as usize..o as usize + b.len()].copy_from_slice(b);
+            Ok(())
+        }
+    }
+    let mut robot = keyed_robot();
+    let mut buf = vec![0u8; 1024];
+    let slots = Slots::new(Ram(vec![0xFF; 2048]), 1024).unwrap();
+    let (mut keeper, _) = Autosave::restore(slots, &mut *robot, &mut buf);
+    let mut pendant = Channel::pendant(key());
+    pendant.begin(NONCE);
+    let _ = keyed_serve(
+        &mut robot,
+        &frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant),
+    );
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(1)));
+    let _ = keyed_serve(
+        &mut robot,
+        &frame_of(&ToRobot::StartEpisode { start: 18 }, &mut pendant),
+    );
+    assert!(robot.in_episode());
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "not mid-episode");
+    // Another pendant connects mid-episode: its session number is saved before the answer.
+    pendant.begin(NONCE + 1);
+    let _ = keyed_serve(
+        &mut robot,
+        &frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant),
+    );
+    assert_eq!(robot.sessions(), 2);
+    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(2)));
+    let mut again = keyed_robot();
+    let (_, restored) = Autosave::restore(keeper.into_slots(), &mut *again, &mut buf);
+    assert_eq!(restored, Ok(2));
+    assert_eq!(again.sessions(), 2);
 }

@@ -80,6 +80,10 @@ struct PendantArgs {
     /// Tell the robot to end its session when the run is over (a firmware then exits).
     #[arg(long)]
     shutdown: bool,
+    /// Authenticate every frame with the pairing key in this file (64 hex digits, e.g. from
+    /// `openssl rand -hex 32`); the robot must have the same key.
+    #[arg(long, value_name = "FILE")]
+    key_file: Option<PathBuf>,
     #[command(flatten)]
     train: TrainArgs,
 }
@@ -117,6 +121,10 @@ struct RobotArgs {
     /// and saved after every episode and every change between episodes, as the firmware does.
     #[arg(long)]
     flash: Option<std::path::PathBuf>,
+    /// Accept only frames authenticated with the pairing key in this file (64 hex digits);
+    /// needs --flash, where the robot keeps its session numbers so that they never repeat.
+    #[arg(long, value_name = "FILE", requires = "flash")]
+    key_file: Option<PathBuf>,
 }
 
 /// A world, reward weights and the solver's parameters.
@@ -292,6 +300,7 @@ pub fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<
 }
 
 fn robot(args: &RobotArgs) -> anyhow::Result<()> {
+    let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
     let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
@@ -308,6 +317,9 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
+    if let Some(key) = key {
+        session.require_key(key);
+    }
     let mut link = crate::link::open(&args.link, args.baud)?;
     let frames = crate::remote::serve(link.as_mut(), &mut session, store.as_mut())?;
     eprintln!(
@@ -464,29 +476,41 @@ fn train(args: &TrainArgs) -> anyhow::Result<()> {
 
 fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
     let opts = run_options(&args.train)?;
+    let key = args.key_file.as_deref().map(read_key).transpose()?;
     let mut link = crate::link::open(&args.link, args.baud)?;
     if let Some(spec) = &args.link_faults {
         let faults: crate::faults::Faults = spec.parse().context("--link-faults")?;
         link = Box::new(crate::faults::FaultyLink::new(link, faults));
     }
-    let robot = crate::remote::RemoteRobot::new(
+    let mut robot = crate::remote::RemoteRobot::new(
         link,
         std::time::Duration::from_millis(args.timeout_ms),
         args.retries,
     );
+    if let Some(key) = key {
+        robot = robot.with_key(key);
+    }
     let mut agent = crate::remote::RemoteAgent::connect(robot, &opts)?;
     let result = teach(&args.train, &opts, &mut agent);
     let robot = agent.robot();
     if args.shutdown {
         robot.shutdown()?;
     }
-    if robot.retransmissions > 0 || robot.errors > 0 {
+    if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 {
         eprintln!(
-            "link: {} retransmissions, {} error answers",
-            robot.retransmissions, robot.errors
+            "link: {} retransmissions, {} error answers, {} frames failed authentication",
+            robot.retransmissions, robot.errors, robot.rejected
         );
     }
     result
+}
+
+/// The pairing key in the file at `path`: 64 hex digits, surrounding white space ignored.
+fn read_key(path: &Path) -> anyhow::Result<tutelage_core::wire::auth::Key> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the key file {}", path.display()))?;
+    tutelage_core::wire::auth::Key::from_hex(text.trim())
+        .map_err(|e| anyhow::anyhow!("{}: not a pairing key: {e}", path.display()))
 }
 
 fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {

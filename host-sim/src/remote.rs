@@ -17,9 +17,9 @@ use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::session::Session;
 use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
+use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
 use tutelage_core::wire::{
-    self, Decoder, ErrorCode, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION, WireFeedback,
-    WireHyper,
+    self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
 };
 use tutelage_core::world::Action;
 
@@ -92,8 +92,9 @@ impl Store {
 }
 
 /// Serves `session` over `link` until the link closes or the pendant shuts the session down:
-/// every frame in, its answers out, and with a `store` the session saved (when it changed
-/// between episodes) before the answers go out.
+/// every frame in, its answers out (sealed if the session has a key), and with a `store` the
+/// session saved (when it changed between episodes, or a session was opened) before the
+/// answers go out.
 /// Returns the number of frames answered.
 pub fn serve(
     link: &mut dyn Link,
@@ -101,9 +102,10 @@ pub fn serve(
     mut store: Option<&mut Store>,
 ) -> anyhow::Result<u64> {
     link.set_timeout(None)?;
-    let mut decoder = Decoder::<MAX_BODY>::new();
+    // Sized for sealed frames; plain ones are shorter.
+    let mut decoder = Decoder::<MAX_SEALED_BODY>::new();
     let mut buf = [0u8; 512];
-    let mut out = [0u8; MAX_FRAME];
+    let mut out = [0u8; MAX_SEALED_FRAME];
     let mut frames = 0;
     loop {
         let n = match link.read(&mut buf) {
@@ -123,7 +125,7 @@ pub fn serve(
                     store.after(session)?;
                 }
                 for reply in replies {
-                    let len = wire::encode(&reply, &mut out)?;
+                    let len = session.encode(&reply, &mut out)?;
                     link.write_all(&out[..len])?;
                 }
                 link.flush()?;
@@ -164,13 +166,17 @@ pub enum Next {
 /// arrives in time; the robot's sequence numbers make that safe.
 pub struct RemoteRobot {
     link: Box<dyn Link>,
-    decoder: Decoder<MAX_BODY>,
+    decoder: Decoder<MAX_SEALED_BODY>,
+    /// With a pairing key: the authentication of every frame.
+    channel: Option<Channel>,
     timeout: Duration,
     retries: u32,
     /// Frames retransmitted so far.
     pub retransmissions: u64,
     /// Error frames received so far (including refused retransmissions).
     pub errors: u64,
+    /// Frames that failed authentication (another key, tampered, replayed, stale).
+    pub rejected: u64,
 }
 
 impl RemoteRobot {
@@ -180,17 +186,32 @@ impl RemoteRobot {
         RemoteRobot {
             link,
             decoder: Decoder::new(),
+            channel: None,
             timeout,
             retries,
             retransmissions: 0,
             errors: 0,
+            rejected: 0,
         }
     }
 
+    /// Authenticates every frame with the pairing `key` (the robot must have the same one):
+    /// each [`RemoteRobot::hello`] opens a new session with a fresh random nonce, and frames
+    /// that fail authentication are dropped (counted in `rejected`).
+    pub fn with_key(mut self, key: Key) -> Self {
+        self.channel = Some(Channel::pendant(key));
+        self
+    }
+
     fn send(&mut self, msg: &ToRobot<'_>) -> anyhow::Result<()> {
-        let mut out = [0u8; MAX_FRAME + 1];
+        let mut out = [0u8; MAX_SEALED_FRAME + 1];
         // A leading delimiter flushes whatever partial frame the robot holds.
-        let len = wire::encode(msg, &mut out[1..])?;
+        let len = match self.channel.as_mut() {
+            // Sealed anew on every send: a retransmission gets a new counter.
+            Some(channel) => auth::encode(msg, channel, &mut out[1..])
+                .map_err(|e| anyhow::anyhow!("cannot seal {msg:?}: {e}"))?,
+            None => wire::encode(msg, &mut out[1..])?,
+        };
         self.link.write_all(&out[..len + 1])?;
         self.link.flush()?;
         Ok(())
@@ -214,9 +235,20 @@ impl RemoteRobot {
                 Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                 Err(e) => return Err(e).context("link read failed"),
             }
-            if let Some(Ok(payload)) = self.decoder.feed(byte[0])
-                && let Ok(msg) = wire::decode_from_robot(payload)
-            {
+            let Some(Ok(payload)) = self.decoder.feed(byte[0]) else {
+                continue;
+            };
+            let message = match self.channel.as_mut() {
+                None => payload,
+                Some(channel) => match channel.open(payload) {
+                    Ok(opened) => opened.message,
+                    Err(_) => {
+                        self.rejected += 1;
+                        continue;
+                    }
+                },
+            };
+            if let Ok(msg) = wire::decode_from_robot(message) {
                 return Ok(Some(msg));
             }
         }
@@ -252,7 +284,8 @@ impl RemoteRobot {
                         | ErrorCode::BadFrame
                         | ErrorCode::Oversize
                         | ErrorCode::Malformed
-                        | ErrorCode::UnknownMessage => {
+                        | ErrorCode::UnknownMessage
+                        | ErrorCode::Unauthenticated => {
                             if resends < max_resends {
                                 resends += 1;
                                 self.retransmissions += 1;
@@ -263,6 +296,8 @@ impl RemoteRobot {
                         // A repeated feedback whose answers were already on their way is
                         // refused as out of sequence: ignore it.
                         ErrorCode::BadSequence if attempt > 0 || resends > 0 => continue,
+                        // A copy of one of our frames (the link duplicated it) came again.
+                        ErrorCode::Replayed => continue,
                         _ => bail!("the robot refused {msg:?}: {code:?} (seq {seq})"),
                     }
                 }
@@ -276,14 +311,29 @@ impl RemoteRobot {
                 }
             }
         }
+        if self.rejected > 0 {
+            bail!(
+                "no answer from the robot to {msg:?} after {} attempts; {} frames from it \
+                 failed authentication: does it have this pairing key?",
+                self.retries + 1,
+                self.rejected
+            )
+        }
         bail!(
             "no answer from the robot to {msg:?} after {} attempts",
             self.retries + 1
         )
     }
 
-    /// Handshake. Returns the robot's `Hello`.
+    /// Handshake (with a key: a new authenticated session). Returns the robot's `Hello`.
     pub fn hello(&mut self) -> anyhow::Result<FromRobot> {
+        if let Some(channel) = self.channel.as_mut() {
+            use std::hash::{BuildHasher, RandomState};
+            // RandomState is seeded from the OS's random source; the time makes every call
+            // differ within a process.
+            let nonce = RandomState::new().hash_one(std::time::SystemTime::now()) as u32;
+            channel.begin(nonce);
+        }
         let r = self.exchange(&ToRobot::Hello { version: VERSION }, |m, _| {
             matches!(m, FromRobot::Hello { .. }).then_some(true)
         })?;

@@ -196,3 +196,170 @@ fn a_missing_robot_is_a_clear_error() {
     assert!(e.starts_with("error: cannot connect"), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "{e}");
 }
+
+/// A temporary file removed on drop.
+struct Temp(std::path::PathBuf);
+
+impl Temp {
+    fn new(name: &str, contents: Option<&str>) -> Self {
+        let path = std::env::temp_dir().join(format!("tutelage-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        if let Some(c) = contents {
+            std::fs::write(&path, c).unwrap();
+        }
+        Temp(path)
+    }
+    fn arg(&self) -> &str {
+        self.0.to_str().unwrap()
+    }
+}
+
+impl Drop for Temp {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+const KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f\n";
+
+/// `compare` with both ends holding `KEY`, the robot keeping its session count in a flash.
+fn compare_authenticated(name: &str, teacher: &str, extra: &[&str]) {
+    let key = Temp::new(&format!("{name}-key"), Some(KEY));
+    let flash = Temp::new(&format!("{name}-flash"), None);
+    let common = [
+        "--teacher",
+        teacher,
+        "--episodes",
+        "6",
+        "--seed",
+        "4",
+        "--json",
+    ];
+    let mut train = vec!["train"];
+    train.extend(common);
+    let want = run(&train);
+    let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let mut pendant = vec![
+        "pendant",
+        "--link",
+        &link,
+        "--shutdown",
+        "--key-file",
+        key.arg(),
+    ];
+    pendant.extend(common);
+    pendant.extend(extra);
+    assert_eq!(run(&pendant), want, "{teacher} {extra:?}");
+}
+
+#[test]
+fn an_authenticated_session_learns_what_train_learns() {
+    compare_authenticated("auth", "mix:action=0.7,path-cost=0.3", &[]);
+}
+
+#[test]
+fn an_authenticated_session_over_a_faulty_link_changes_nothing() {
+    compare_authenticated(
+        "auth-faults",
+        "mix:action=0.5,path-cost=0.5",
+        &[
+            "--link-faults",
+            "drop=0.05,corrupt=0.05,dup=0.05,seed=5",
+            "--timeout-ms",
+            "100",
+            "--retries",
+            "50",
+        ],
+    );
+}
+
+#[test]
+fn a_pendant_with_another_key_teaches_nothing() {
+    let key = Temp::new("robot-key", Some(KEY));
+    let other = Temp::new("other-key", Some(&"5a".repeat(32)));
+    let flash = Temp::new("other-flash", None);
+    let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let o = Command::new(BIN)
+        .args([
+            "pendant",
+            "--link",
+            &link,
+            "--teacher",
+            "action",
+            "--episodes",
+            "2",
+        ])
+        .args([
+            "--key-file",
+            other.arg(),
+            "--timeout-ms",
+            "300",
+            "--retries",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("failed authentication: does it have this pairing key?"),
+        "{e}"
+    );
+    // A plain pendant is refused too.
+    let o = Command::new(BIN)
+        .args([
+            "pendant",
+            "--link",
+            &link,
+            "--teacher",
+            "action",
+            "--episodes",
+            "2",
+        ])
+        .args(["--timeout-ms", "300", "--retries", "1"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    drop(robot);
+    // Nothing was learnt or saved: the flash holds no snapshot.
+    let again = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
+    assert_eq!(
+        again.said,
+        [format!("no snapshot in {}: a new robot", flash.arg())]
+    );
+}
+
+#[test]
+fn key_files_are_checked() {
+    let short = Temp::new("short-key", Some("abcd"));
+    let o = Command::new(BIN)
+        .args([
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--key-file",
+            short.arg(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("not a pairing key"), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    // A robot with a key must keep its session numbers somewhere.
+    let o = Command::new(BIN)
+        .args([
+            "robot",
+            "--link",
+            "listen:127.0.0.1:0",
+            "--key-file",
+            short.arg(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--flash"), "{e}");
+}

@@ -314,6 +314,15 @@ impl Channel {
         }
     }
 
+    /// Robot: starts again as [`Channel::robot`]`(key, sessions)` would, with no session (after
+    /// its state was restored from a snapshot). Does nothing on a pendant.
+    pub fn restart(&mut self, sessions: u32) {
+        if self.side == Side::Robot {
+            let key = self.key.clone();
+            *self = Self::new(key, Side::Robot, sessions);
+        }
+    }
+
     /// Which end this is.
     pub fn side(&self) -> Side {
         self.side
@@ -474,6 +483,15 @@ impl Channel {
                 challenge: counter,
             };
             self.verify(h, message, tag)?;
+            // The current session's own handshake again (the pendant resent its Hello, or
+            // the link duplicated it): answer in the same session. Opening another would
+            // leave the pendant in whichever session's answer reached it first.
+            if self.session != 0 && counter == self.challenge {
+                return Ok(Opened {
+                    message,
+                    handshake: false,
+                });
+            }
             let next = self.sessions.checked_add(1).ok_or(AuthError::Exhausted)?;
             self.sessions = next;
             self.session = next;

@@ -249,6 +249,9 @@ pub enum WireError {
     UnknownMessage,
     /// The message does not fit [`MAX_PAYLOAD`] or the output buffer.
     TooLarge,
+    /// The frame could not be sealed (feature `auth`: e.g. the counter is used up).
+    #[cfg(feature = "auth")]
+    Auth(auth::AuthError),
 }
 
 impl From<FrameError> for WireError {
@@ -266,6 +269,8 @@ impl WireError {
             WireError::Frame(_) => ErrorCode::BadFrame,
             WireError::Malformed | WireError::TooLarge => ErrorCode::Malformed,
             WireError::UnknownMessage => ErrorCode::UnknownMessage,
+            #[cfg(feature = "auth")]
+            WireError::Auth(e) => e.code(),
         }
     }
 }
@@ -277,6 +282,8 @@ impl fmt::Display for WireError {
             WireError::Malformed => f.write_str("malformed message"),
             WireError::UnknownMessage => f.write_str("unknown message tag"),
             WireError::TooLarge => f.write_str("message too large"),
+            #[cfg(feature = "auth")]
+            WireError::Auth(e) => e.fmt(f),
         }
     }
 }
