@@ -14,4 +14,17 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed={}", src.display());
     println!("cargo:rerun-if-changed=build.rs");
+
+    // The pairing key is compiled in: check it here, so that a bad one fails the build.
+    println!("cargo:rerun-if-env-changed=TUTELAGE_PAIRING_KEY");
+    if env::var_os("CARGO_FEATURE_AUTH").is_some() {
+        let key = env::var("TUTELAGE_PAIRING_KEY").unwrap_or_default();
+        if key.len() != 64 || !key.bytes().all(|b| b.is_ascii_hexdigit()) {
+            panic!(
+                "feature auth: set TUTELAGE_PAIRING_KEY to the pairing key, 64 hex digits \
+                 (e.g. `openssl rand -hex 32`); it is {} characters",
+                key.len()
+            );
+        }
+    }
 }

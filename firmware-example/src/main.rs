@@ -14,8 +14,12 @@
 //! Started with the command line `bench` (QEMU: `-append bench`), it measures the
 //! instructions of the learner's work instead (see `bench.rs`).
 //!
+//! Built with the feature `auth`, it accepts only frames authenticated with the pairing key
+//! compiled in from `TUTELAGE_PAIRING_KEY` (`tutelage_core::wire::auth`); its session count is
+//! part of the snapshot, saved before any answer in a new session.
+//!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
-//! fit, 3 if it could not be loaded.
+//! fit, 3 if it could not be loaded, 4 if the compiled-in key is not one.
 
 #![no_std]
 #![no_main]
@@ -32,7 +36,7 @@ use flash::FileFlash;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
 use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
-use tutelage_core::wire::{self, Decoder, MAX_BODY, MAX_FRAME};
+use tutelage_core::wire::Decoder;
 use tutelage_core::world::Grid;
 use uart::CmsdkUart;
 
@@ -45,6 +49,16 @@ pub const BUFFER: usize = 1024;
 pub type Robot = Session<CELLS, BUFFER>;
 
 const UART0: usize = 0x4000_4000;
+
+/// The longest frame body the robot receives, and the longest frame it sends.
+#[cfg(not(feature = "auth"))]
+const BODY: usize = tutelage_core::wire::MAX_BODY;
+#[cfg(not(feature = "auth"))]
+const FRAME: usize = tutelage_core::wire::MAX_FRAME;
+#[cfg(feature = "auth")]
+const BODY: usize = tutelage_core::wire::auth::MAX_SEALED_BODY;
+#[cfg(feature = "auth")]
+const FRAME: usize = tutelage_core::wire::auth::MAX_SEALED_FRAME;
 
 /// The robot, built at compile time: no copy of it is ever made on the stack.
 static mut ROBOT: Robot = Robot::new_unsolved(Hyper::PAPER, 0);
@@ -132,6 +146,11 @@ fn main() -> ! {
     if robot.load(grid).is_err() {
         semihost::exit(3)
     }
+    #[cfg(feature = "auth")]
+    match tutelage_core::wire::auth::Key::from_hex(env!("TUTELAGE_PAIRING_KEY")) {
+        Ok(key) => robot.require_key(key),
+        Err(_) => semihost::exit(4),
+    }
     let mut args = [0u8; 256];
     let mut bench = false;
     let mut flash_path: &[u8] = b"tutelage-flash.bin";
@@ -160,8 +179,8 @@ fn main() -> ! {
 /// Answers frames from `link` until the pendant shuts the session down, saving what changed
 /// before answering.
 fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mut Store>) {
-    let mut decoder = Decoder::<MAX_BODY>::new();
-    let mut out = [0u8; MAX_FRAME];
+    let mut decoder = Decoder::<BODY>::new();
+    let mut out = [0u8; FRAME];
     let mut byte = [0u8; 1];
     loop {
         if !matches!(link.read(&mut byte), Ok(1)) {
@@ -175,7 +194,7 @@ fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mu
             store.save_if_changed(robot);
         }
         for reply in replies {
-            if let Ok(n) = wire::encode(&reply, &mut out) {
+            if let Ok(n) = robot.encode(&reply, &mut out) {
                 let _ = link.write_all(out.get(..n).unwrap_or(&[]));
             }
         }

@@ -203,6 +203,15 @@ impl RemoteRobot {
         self
     }
 
+    /// With a key: the authenticated session the robot opened at the last handshake (`None`
+    /// before it, or without a key).
+    pub fn session(&self) -> Option<u32> {
+        self.channel
+            .as_ref()
+            .map(Channel::session)
+            .filter(|&s| s != 0)
+    }
+
     fn send(&mut self, msg: &ToRobot<'_>) -> anyhow::Result<()> {
         let mut out = [0u8; MAX_SEALED_FRAME + 1];
         // A leading delimiter flushes whatever partial frame the robot holds.

@@ -21,16 +21,35 @@ use tutelage_core::world::{Action, Grid};
 
 /// The firmware binary, or `None` if QEMU tests are explicitly skipped.
 fn firmware() -> Option<PathBuf> {
+    firmware_in("target", "cargo build --release")
+}
+
+/// The test key the authenticated firmware is built with (./run-tests builds it so); never
+/// the key of a real robot.
+const TEST_KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f";
+
+/// The firmware built with the feature `auth` and [`TEST_KEY`].
+fn firmware_auth() -> Option<PathBuf> {
+    firmware_in(
+        "target/auth",
+        "TUTELAGE_PAIRING_KEY=000102..1f cargo build --release --features auth \
+         --target-dir target/auth",
+    )
+}
+
+fn firmware_in(target: &str, build: &str) -> Option<PathBuf> {
     if std::env::var_os("TUTELAGE_SKIP_QEMU").is_some() {
         eprintln!("TUTELAGE_SKIP_QEMU is set: skipping the QEMU firmware test");
         return None;
     }
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../firmware-example/target/thumbv7em-none-eabihf/release/firmware-example");
+        .join("../firmware-example")
+        .join(target)
+        .join("thumbv7em-none-eabihf/release/firmware-example");
     assert!(
         path.exists(),
-        "{} is missing: build it with `cargo build --release` in firmware-example/ \
-         (./run-tests does), or set TUTELAGE_SKIP_QEMU=1",
+        "{} is missing: build it with `{build}` in firmware-example/ (./run-tests does), or \
+         set TUTELAGE_SKIP_QEMU=1",
         path.display()
     );
     Some(path)
@@ -353,6 +372,25 @@ fn firmware_sections_and_work_match_the_budget() {
             .unwrap_or(0)
     };
     budget("firmware.text", section(".text"), 0.05);
+    if let Some(auth) = firmware_auth() {
+        let size = Command::new("arm-none-eabi-size")
+            .arg("-A")
+            .arg(&auth)
+            .output()
+            .unwrap();
+        let table = String::from_utf8(size.stdout).unwrap();
+        let text = table
+            .lines()
+            .find_map(|l| {
+                l.strip_prefix(".text")?
+                    .split_whitespace()
+                    .next()?
+                    .parse()
+                    .ok()
+            })
+            .unwrap_or(0);
+        budget("firmware_auth.text", text, 0.05);
+    }
     budget("firmware.data", section(".data"), 0.02);
     budget("firmware.bss", section(".bss"), 0.50);
 
@@ -536,4 +574,56 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
         3 + (crash_before as u64 - 1),
         "{out}"
     );
+}
+
+#[test]
+fn an_authenticated_firmware_learns_from_its_pendant_only() {
+    use tutelage_core::wire::auth::Key;
+    let Some(binary) = firmware_auth() else {
+        return;
+    };
+    let key = || Key::from_hex(TEST_KEY).unwrap();
+    let flash = Flash::new("auth");
+    let vm = qemu(&binary, &flash);
+    // Strangers first: a plain pendant and one with another key get no answer they can use.
+    let mut plain = connect(&vm, Duration::from_millis(500), 1);
+    let e = plain.hello().unwrap_err().to_string();
+    assert!(e.contains("no answer"), "{e}");
+    drop(plain);
+    let mut stranger = connect(&vm, Duration::from_millis(500), 1)
+        .with_key(Key::new([0x5a; tutelage_core::wire::auth::KEY_LEN]));
+    let e = stranger.hello().unwrap_err().to_string();
+    assert!(e.contains("does it have this pairing key?"), "{e}");
+    drop(stranger);
+
+    let (opts, mut teacher) = mixed_run();
+    let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
+    let robot = connect(&vm, Duration::from_secs(60), 3).with_key(key());
+    let mut agent = RemoteAgent::connect(robot, &opts).unwrap();
+    assert_eq!(agent.robot().session(), Some(1));
+    let (_, mut teacher) = mixed_run();
+    let got = run::run_with(&opts, &mut agent, &mut teacher, |_| {}).unwrap();
+    assert_eq!(got, expected, "every episode's record is the same");
+    let robot = agent.robot();
+    assert_eq!((robot.errors, robot.rejected), (0, 0));
+    robot.shutdown().unwrap();
+    let (code, out) = vm.finish();
+    assert_eq!(code, Some(0), "{out}");
+    budget(
+        "firmware_auth.stack_peak",
+        printed(&out, "stack peak bytes:"),
+        0.10,
+    );
+
+    // Booted again: the session count came back from the flash, so the next session is new.
+    let vm = qemu(&binary, &flash);
+    let mut robot = connect(&vm, Duration::from_secs(60), 3).with_key(key());
+    let Ok(FromRobot::Hello { episodes, .. }) = robot.hello() else {
+        panic!("no handshake")
+    };
+    assert_eq!(episodes as usize, opts.episodes);
+    assert_eq!(robot.session(), Some(2));
+    robot.shutdown().unwrap();
+    let (code, out) = vm.finish();
+    assert_eq!(code, Some(0), "{out}");
 }
