@@ -491,6 +491,9 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         robot = robot.with_key(key);
     }
     let mut agent = crate::remote::RemoteAgent::connect(robot, &opts)?;
+    if let Some(session) = agent.robot().session() {
+        eprintln!("authenticated session {session}");
+    }
     let result = teach(&args.train, &opts, &mut agent);
     let robot = agent.robot();
     if args.shutdown {
