@@ -19,7 +19,8 @@
 //! part of the snapshot, saved before any answer in a new session.
 //!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
-//! fit, 3 if it could not be loaded, 4 if the compiled-in key is not one.
+//! fit, 3 if it could not be loaded, 4 if the compiled-in key is not one, 5 if a keyed
+//! firmware has no flash (it could not keep its session numbers from repeating).
 
 #![no_std]
 #![no_main]
@@ -107,11 +108,16 @@ impl Store {
         Some(Store { autosave, scratch })
     }
 
-    /// Saves `robot` if it changed since the last save and no episode is running.
-    fn save_if_changed(&mut self, robot: &Robot) {
-        if let Err(e) = self.autosave.after(robot, &mut self.scratch[..]) {
-            semihost::print(b"snapshot not saved: ");
-            semihost::print(snapshot_error(e));
+    /// Saves `robot` if it changed since the last save and no episode is running; whether
+    /// what the answers will report is in flash.
+    fn save_if_changed(&mut self, robot: &Robot) -> bool {
+        match self.autosave.after(robot, &mut self.scratch[..]) {
+            Ok(_) => true,
+            Err(e) => {
+                semihost::print(b"snapshot not saved: ");
+                semihost::print(snapshot_error(e));
+                false
+            }
         }
     }
 }
@@ -169,6 +175,9 @@ fn main() -> ! {
         // SAFETY: the only reference to SCRATCH, taken once.
         let scratch = unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) };
         let mut store = Store::open(flash_path, robot, scratch);
+        if cfg!(feature = "auth") && store.is_none() {
+            semihost::exit(5)
+        }
         semihost::print(b"tutelage firmware: listening on UART0\n");
         serve(&mut uart, robot, store.as_mut());
     }
@@ -190,8 +199,14 @@ fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mu
             continue;
         };
         let replies = robot.handle_frame(frame);
-        if let Some(store) = store.as_deref_mut() {
-            store.save_if_changed(robot);
+        let durable = store
+            .as_deref_mut()
+            .is_none_or(|store| store.save_if_changed(robot));
+        // A keyed robot never answers in a session whose number is not in flash: after a
+        // restart it would open that number again, and recorded frames would be accepted.
+        // Unkeyed, it goes on learning (and says so) rather than stop.
+        if cfg!(feature = "auth") && !durable {
+            continue;
         }
         for reply in replies {
             if let Ok(n) = robot.encode(&reply, &mut out) {
