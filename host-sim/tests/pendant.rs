@@ -21,10 +21,6 @@ impl Drop for Robot {
     }
 }
 
-fn robot() -> Robot {
-    robot_with(&[])
-}
-
 fn robot_with(extra: &[&str]) -> Robot {
     let mut child = Command::new(BIN)
         .args(["robot", "--link", "listen:127.0.0.1:0"])
@@ -49,6 +45,13 @@ fn robot_with(extra: &[&str]) -> Robot {
     Robot { child, port, said }
 }
 
+/// Runs `host-sim` with `args`, which must fail; its standard error.
+fn fails(args: &[&str]) -> String {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    assert!(!o.status.success(), "{args:?} succeeded");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 fn run(args: &[&str]) -> String {
     let o = Command::new(BIN).args(args).output().unwrap();
     assert!(
@@ -60,6 +63,11 @@ fn run(args: &[&str]) -> String {
 }
 
 fn compare(teacher: &str, extra: &[&str]) {
+    compare_with(&[], teacher, extra);
+}
+
+/// A pendant run against a robot started with `robot_args` prints what `train` prints.
+fn compare_with(robot_args: &[&str], teacher: &str, extra: &[&str]) {
     let common = [
         "--teacher",
         teacher,
@@ -73,7 +81,7 @@ fn compare(teacher: &str, extra: &[&str]) {
     train.extend(common);
     let want = run(&train);
 
-    let robot = robot();
+    let robot = robot_with(robot_args);
     let link = format!("tcp:127.0.0.1:{}", robot.port);
     let mut pendant = vec!["pendant", "--link", &link, "--shutdown"];
     pendant.extend(common);
@@ -226,31 +234,13 @@ const KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1
 fn compare_authenticated(name: &str, teacher: &str, extra: &[&str]) {
     let key = Temp::new(&format!("{name}-key"), Some(KEY));
     let flash = Temp::new(&format!("{name}-flash"), None);
-    let common = [
-        "--teacher",
-        teacher,
-        "--episodes",
-        "6",
-        "--seed",
-        "4",
-        "--json",
-    ];
-    let mut train = vec!["train"];
-    train.extend(common);
-    let want = run(&train);
-    let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
-    let link = format!("tcp:127.0.0.1:{}", robot.port);
-    let mut pendant = vec![
-        "pendant",
-        "--link",
-        &link,
-        "--shutdown",
-        "--key-file",
-        key.arg(),
-    ];
-    pendant.extend(common);
+    let mut pendant = vec!["--key-file", key.arg()];
     pendant.extend(extra);
-    assert_eq!(run(&pendant), want, "{teacher} {extra:?}");
+    compare_with(
+        &["--flash", flash.arg(), "--key-file", key.arg()],
+        teacher,
+        &pendant,
+    );
 }
 
 #[test]
@@ -281,47 +271,24 @@ fn a_pendant_with_another_key_teaches_nothing() {
     let flash = Temp::new("other-flash", None);
     let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
     let link = format!("tcp:127.0.0.1:{}", robot.port);
-    let o = Command::new(BIN)
-        .args([
-            "pendant",
-            "--link",
-            &link,
-            "--teacher",
-            "action",
-            "--episodes",
-            "2",
-        ])
-        .args([
-            "--key-file",
-            other.arg(),
-            "--timeout-ms",
-            "300",
-            "--retries",
-            "2",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    // A short pendant run that gives up quickly; its standard error.
+    let failing = |extra: &[&str]| {
+        let o = Command::new(BIN)
+            .args(["pendant", "--link", &link, "--teacher", "action"])
+            .args(["--episodes", "2", "--timeout-ms", "300", "--retries", "1"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = failing(&["--key-file", other.arg()]);
     assert!(
         e.contains("failed authentication: does it have this pairing key?"),
         "{e}"
     );
     // A plain pendant is refused too.
-    let o = Command::new(BIN)
-        .args([
-            "pendant",
-            "--link",
-            &link,
-            "--teacher",
-            "action",
-            "--episodes",
-            "2",
-        ])
-        .args(["--timeout-ms", "300", "--retries", "1"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
+    failing(&[]);
     drop(robot);
     // Nothing was learnt or saved: the flash holds no snapshot.
     let again = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
@@ -334,32 +301,22 @@ fn a_pendant_with_another_key_teaches_nothing() {
 #[test]
 fn key_files_are_checked() {
     let short = Temp::new("short-key", Some("abcd"));
-    let o = Command::new(BIN)
-        .args([
-            "pendant",
-            "--link",
-            "tcp:127.0.0.1:1",
-            "--key-file",
-            short.arg(),
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = fails(&[
+        "pendant",
+        "--link",
+        "tcp:127.0.0.1:1",
+        "--key-file",
+        short.arg(),
+    ]);
     assert!(e.contains("not a pairing key"), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "{e}");
     // A robot with a key must keep its session numbers somewhere.
-    let o = Command::new(BIN)
-        .args([
-            "robot",
-            "--link",
-            "listen:127.0.0.1:0",
-            "--key-file",
-            short.arg(),
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = fails(&[
+        "robot",
+        "--link",
+        "listen:127.0.0.1:0",
+        "--key-file",
+        short.arg(),
+    ]);
     assert!(e.contains("--flash"), "{e}");
 }
