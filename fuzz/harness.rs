@@ -59,3 +59,45 @@ pub fn exercise(data: &[u8]) {
     let weights = send(&mut robot, &mut decoder, &ToRobot::GetWeights);
     assert_eq!(weights[..], [FromRobot::Weights(*robot.learner().weights())]);
 }
+
+/// Feeds `data` to a keyed robot (feature `auth`) with an open session, mid-episode. Never
+/// panics; every frame gets an answer; no frame changes anything (none carries a valid tag:
+/// forging one is the fuzzer's 2^-128 chance); afterwards the paired pendant's next frame is
+/// understood.
+#[cfg(feature = "auth")]
+pub fn exercise_keyed(data: &[u8]) {
+    use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
+    let key = || Key::new([7; auth::KEY_LEN]);
+    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), Hyper::default(), 1);
+    robot.require_key(key());
+    let mut pendant = Channel::pendant(key());
+    pendant.begin(0x0bad_cafe);
+    let mut decoder = Decoder::<MAX_SEALED_BODY>::new();
+    let mut ask = |robot: &mut Robot, pendant: &mut Channel, msg: &ToRobot<'_>| {
+        let mut buf = [0u8; MAX_SEALED_FRAME];
+        let n = auth::encode(msg, pendant, &mut buf).expect("seals");
+        let mut out = Vec::new();
+        for &b in &buf[..n] {
+            if let Some(frame) = decoder.feed(b) {
+                out.extend(robot.handle_frame(frame));
+            }
+        }
+        out
+    };
+    let hello = ask(&mut robot, &mut pendant, &ToRobot::Hello { version: VERSION });
+    assert!(matches!(hello[..], [FromRobot::Hello { .. }]));
+    let start = ask(&mut robot, &mut pendant, &ToRobot::StartEpisode { start: 40 });
+    assert!(matches!(start[..], [FromRobot::Proposal { .. }]));
+
+    let mut random = Decoder::<MAX_SEALED_BODY>::new();
+    let before = (state(&robot), robot.revision(), robot.sessions());
+    for &b in data {
+        if let Some(frame) = random.feed(b) {
+            let replies = robot.handle_frame(frame);
+            assert!(matches!(replies[..], [FromRobot::Error { .. }]));
+        }
+    }
+    assert_eq!((state(&robot), robot.revision(), robot.sessions()), before);
+    let weights = ask(&mut robot, &mut pendant, &ToRobot::GetWeights);
+    assert_eq!(weights[..], [FromRobot::Weights(*robot.learner().weights())]);
+}

@@ -32,6 +32,14 @@ proptest! {
         exercise(&data);
     }
 
+    #[cfg(feature = "auth")]
+    #[test]
+    fn random_bytes_to_a_keyed_robot(
+        data in proptest::collection::vec(prop_oneof![Just(0u8), any::<u8>()], 0..1200)
+    ) {
+        exercise_keyed(&data);
+    }
+
     #[test]
     fn random_bytes_with_delimiters(
         data in proptest::collection::vec(prop_oneof![Just(0u8), any::<u8>()], 0..600)
