@@ -380,11 +380,11 @@ impl RemoteRobot {
         }
     }
 
-    /// Ends the session: the robot stops serving. A link that closes before the answer
-    /// arrives (the robot stopped after an answer that was lost) counts as done.
+    /// Ends the session: the robot stops serving. A link that closes (or is reset) before the
+    /// answer arrives (the robot stopped after an answer that was lost) counts as done.
     pub fn shutdown(&mut self) -> anyhow::Result<()> {
         match self.command(&ToRobot::Shutdown) {
-            Err(e) if e.to_string().contains("closed the link") => Ok(()),
+            Err(e) if link_closed(&e) => Ok(()),
             other => other,
         }
     }
@@ -633,6 +633,23 @@ impl Agent for RemoteAgent {
     }
 }
 
+/// Whether `e` says the other end went away: it closed the link, or the link was reset or
+/// broken under a read or a write.
+fn link_closed(e: &anyhow::Error) -> bool {
+    e.to_string().contains("closed the link")
+        || e.chain().any(|cause| {
+            cause.downcast_ref::<std::io::Error>().is_some_and(|io| {
+                matches!(
+                    io.kind(),
+                    ErrorKind::ConnectionReset
+                        | ErrorKind::ConnectionAborted
+                        | ErrorKind::BrokenPipe
+                        | ErrorKind::UnexpectedEof
+                )
+            })
+        })
+}
+
 fn to_next(m: &FromRobot) -> anyhow::Result<Next> {
     match *m {
         FromRobot::Proposal { seq, state, action } => Ok(Next::Proposal {
@@ -663,6 +680,18 @@ mod tests {
     use std::net::{TcpListener, TcpStream};
     use tutelage_core::learn::Hyper;
     use tutelage_core::world::Grid;
+
+    #[test]
+    fn a_reset_or_closed_link_counts_as_the_robot_gone() {
+        use anyhow::Context;
+        let reset: anyhow::Result<()> =
+            Err(std::io::Error::from(ErrorKind::ConnectionReset)).context("link read failed");
+        assert!(link_closed(&reset.unwrap_err()));
+        assert!(link_closed(&anyhow::anyhow!("the robot closed the link")));
+        let timeout: anyhow::Result<()> =
+            Err(std::io::Error::from(ErrorKind::PermissionDenied)).context("link read failed");
+        assert!(!link_closed(&timeout.unwrap_err()));
+    }
 
     fn pair() -> (RemoteRobot, std::thread::JoinHandle<Box<HostSession>>) {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
