@@ -161,7 +161,8 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.episode.is_some()
     }
 
-    /// Authenticated sessions opened in the robot's lifetime (see [`crate::wire::auth`]).
+    /// Authenticated sessions opened in the robot's lifetime (feature `auth`: see
+    /// `wire::auth`); 0 without it.
     pub fn sessions(&self) -> u32 {
         self.sessions
     }
@@ -181,7 +182,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 
     /// Frames `reply` into `out` as the pendant expects it: sealed if the session has a key
-    /// ([`Session::require_key`]), plain otherwise. Returns the frame's length.
+    /// (`Session::require_key`, feature `auth`), plain otherwise. Returns the frame's length.
     pub fn encode(&mut self, reply: &FromRobot, out: &mut [u8]) -> Result<usize, wire::WireError> {
         #[cfg(feature = "auth")]
         if let Some(channel) = self.auth.as_mut() {
