@@ -446,7 +446,9 @@ impl Channel {
     ///
     /// Robot: a frame with session 0 whose tag verifies with challenge = its counter is a
     /// pendant's handshake: it opens session [`Channel::sessions`] + 1 with both counters at 0
-    /// and is returned with `handshake` set. Any other frame must be of the current session
+    /// and is returned with `handshake` set, unless it is the current session's own handshake
+    /// again (same nonce: resent or duplicated), which is returned without `handshake` and
+    /// changes nothing. Any other frame must be of the current session
     /// (`NoSession` before the first handshake, `WrongSession` otherwise), carry a valid tag
     /// (`BadTag`) and a counter above the last accepted one (`Replayed`).
     ///
