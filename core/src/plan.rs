@@ -180,15 +180,18 @@ enum Solved {
 
 /// The soft value iteration solver and its result, for grids of up to `N` cells.
 ///
-/// All buffers are fixed arrays inside the planner (about `43 * N` scalars: values, five
+/// All buffers are fixed arrays inside the planner (about `44 * N` scalars: values, five
 /// tangent planes, the policy and per-iteration scratch, see the module docs), so a planner can
 /// live in a `static` or on the stack of a microcontroller. The result of the last solve stays
 /// readable until the next one.
+// `repr(C)` fixes the field order, for `eh` and `dh` (see there); the scalars come first so
+// that they pack without padding.
 #[derive(Clone, Debug)]
+#[repr(C)]
 pub struct Planner<T: Real, const N: usize> {
+    beta: T,
     rows: u16,
     cols: u16,
-    beta: T,
     horizon: u16,
     solved: Solved,
     /// `V_h` and `V_{h-1}` alternate between the two halves.
@@ -204,18 +207,23 @@ pub struct Planner<T: Real, const N: usize> {
     pi: [[T; N]; NUM_ACTIONS],
     /// Per-cell constants of a solve, one record per cell so that a pass reads them from one
     /// address: `gamma` or 0 for Up, Right, Down, Left (0 where the move bumps), `R(s) =
-    /// w[colour(s)]`, then `e_colour(s)` (1 for feature `colour(s)`, 0 for the others).
+    /// w[colour(s)]`, then `e_colour(s)` (1 for feature `colour(s)`, 0 for the others), then
+    /// `gamma` times the number of moves that bump (Stay's share of their tangent weight).
     cell: [[T; CELL_RECORD]; N],
+    /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge. Right before `dh`: the loop that reads
+    /// `dh` and writes these then reaches both halves from `dh`'s address at offsets of -1024
+    /// and -512 bytes for `N = 64`, within the 1020 bytes a Cortex-M4 floating-point load or
+    /// store can reach (with `dvert` in between, two of every four stores needed an address
+    /// addition of their own).
+    eh: [[[T; N]; 2]; 2],
     /// Horizontal edge differences `V(s+1) - V(s)` at flat index `s + 1` (0 at row ends and at
     /// both ends). Length `n + 1`.
     dh: [[T; N]; 2],
+    /// `(e^{beta dvert}, e^{-beta dvert})` per vertical edge, before `dvert` like `eh`.
+    ev: [[[T; N]; 2]; 2],
     /// Vertical edge differences `V(s+cols) - V(s)` at flat index `s + cols` (0 on the ghost
     /// rows `0..cols` and `n..n+cols`). Length `n + cols`.
     dvert: [[T; N]; 2],
-    /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge.
-    eh: [[[T; N]; 2]; 2],
-    /// `(e^{beta dvert}, e^{-beta dvert})` per vertical edge.
-    ev: [[[T; N]; 2]; 2],
 }
 
 impl<T: Real, const N: usize> Default for Planner<T, N> {
@@ -225,11 +233,13 @@ impl<T: Real, const N: usize> Default for Planner<T, N> {
 }
 
 /// Length of a per-cell record of constants (see `Planner::cell`).
-const CELL_RECORD: usize = 10;
+const CELL_RECORD: usize = 11;
 /// Where `R(s)` is in a cell record.
 const RECORD_REWARD: usize = 4;
 /// Where `e_colour(s)` starts in a cell record.
 const RECORD_ONEHOT: usize = 5;
+/// Where `gamma` times the number of moves that bump is in a cell record.
+const RECORD_BUMPS: usize = 10;
 
 /// Splits a two-slot buffer into (read `src`, write the other).
 #[inline]
@@ -352,17 +362,28 @@ impl<T: Real, const N: usize> Planner<T, N> {
             let r = at(w, colour.index());
             let c = s % cols.max(1);
             let inside = |x: bool| if x { gamma } else { T::ZERO };
-            *record = [
+            let moves = [
                 inside(s >= cols),
                 inside(c + 1 < cols),
                 inside(s + cols < n),
                 inside(c > 0),
+            ];
+            // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the
+            // order the weights were summed before (pairs first).
+            let out = |m: T| gamma - m;
+            let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
+            *record = [
+                moves[0],
+                moves[1],
+                moves[2],
+                moves[3],
                 r,
                 T::ZERO,
                 T::ZERO,
                 T::ZERO,
                 T::ZERO,
                 T::ZERO,
+                bumps,
             ];
             put(record, RECORD_ONEHOT + colour.index(), T::ONE);
             put(&mut v[0], s, r);
@@ -370,14 +391,28 @@ impl<T: Real, const N: usize> Planner<T, N> {
         if gradients {
             // What the shifted reads can reach besides the planes' cells: the `cols` entries
             // after the cells of a slot and the `cols` at its end (a host planner has a large
-            // `N`, so the whole buffer is not cleared).
+            // `N`, so the whole buffer is not cleared). Of that, only what can be read before
+            // it is written needs clearing: the first half's feature planes are written whole
+            // just below (beyond the cells from records of earlier solves: 0 or 1, finite),
+            // the second half's cells by the first iteration; slot 0 is only read at its end
+            // (above feature 0's first row) and slot 6 only at its start (below feature 4's
+            // last row).
             let reach = n.saturating_add(cols).min(N);
-            for slot in tangent.iter_mut().flatten() {
-                for x in slot.iter_mut().take(reach) {
+            let tail = N.saturating_sub(cols);
+            let clear = |x: &mut [T; N], start: usize, end: usize| {
+                for x in x.iter_mut().take(end).skip(start) {
                     *x = T::ZERO;
                 }
-                for x in slot.iter_mut().skip(N.saturating_sub(cols)) {
-                    *x = T::ZERO;
+            };
+            for (h, half) in tangent.iter_mut().enumerate() {
+                let [s0, s1, s2, s3, s4, s5, s6] = half;
+                clear(s0, tail, N);
+                clear(s6, 0, reach);
+                if h == 1 {
+                    for s in [s1, s2, s3, s4, s5] {
+                        clear(s, n, reach);
+                        clear(s, tail, N);
+                    }
                 }
             }
             let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
@@ -417,24 +452,44 @@ impl<T: Real, const N: usize> Planner<T, N> {
                 let [ev_p, ev_m] = &mut *ev;
                 let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
                 let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-                edge_differences(win(v_prev, 0, n), dh, dvert, rows, cols);
                 // Every cell's five exponentials are built from the shared edge exponentials, two
                 // pairs per cell instead of five calls. That needs every |beta * difference| within
                 // the pair's domain; if one is not, this iteration takes the plain per-cell path.
+                let x = win(v_prev, 0, n);
                 let tail = n.saturating_sub(1);
-                let wide_h = edge_exps(
+                {
+                    let (d, a, b) = (win_mut(dh, 1, tail), win(x, 0, tail), win(x, 1, tail));
+                    if let (Some(a), Some(b)) = (a.get(..d.len()), b.get(..d.len())) {
+                        for ((d, a), b) in d.iter_mut().zip(a).zip(b) {
+                            *d = *b - *a;
+                        }
+                    }
+                }
+                // The flat difference at a row's end pairs it with the next row's start: not an
+                // edge. It is zeroed before the exponentials (their flags would make the exact
+                // check run every time).
+                for r in 1..rows {
+                    put(dh, r * cols, T::ZERO);
+                }
+                let flags_h = edge_exps(
                     win(dh, 1, tail),
                     win_mut(eh_p, 1, tail),
                     win_mut(eh_m, 1, tail),
                     beta,
                 );
+                let wide_h = flags_h >= T::EXP_PAIR_SURE && outside(win(dh, 1, tail), beta);
+                // Vertical edges have no such gaps, so their differences are computed in the
+                // same loop as their exponentials (a load instead of a store and a reload).
                 let tail = n.saturating_sub(cols);
-                let wide_v = edge_exps(
-                    win(dvert, cols, tail),
+                let flags_v = edge_terms(
+                    win(x, 0, tail),
+                    win(x, cols, tail),
+                    win_mut(dvert, cols, tail),
                     win_mut(ev_p, cols, tail),
                     win_mut(ev_m, cols, tail),
                     beta,
                 );
+                let wide_v = flags_v >= T::EXP_PAIR_SURE && outside(win(dvert, cols, tail), beta);
                 (wide_h, wide_v)
             };
             // Per cell, the differences to the four neighbours (Up, Right, Down, Left) are
@@ -620,66 +675,78 @@ fn neighbours(rows: usize, cols: usize, s: usize) -> [usize; NUM_ACTIONS] {
     out
 }
 
-/// Writes the edge differences of the field `x` (the first `rows * cols` cells): `dh[s + 1] =
-/// x[s + 1] - x[s]` within rows and 0 at the row ends, `dvert[s + cols] = x[s + cols] - x[s]`.
-/// The ghost entries (`dh[0]`, `dh[n]`, `dvert[..cols]`, `dvert[n..]`) are left as they are.
-#[inline(always)]
-fn edge_differences<T: Real>(x: &[T], dh: &mut [T], dvert: &mut [T], rows: usize, cols: usize) {
-    let n = x.len();
-    let tail = n.saturating_sub(1);
-    difference(win_mut(dh, 1, tail), win(x, 0, tail), win(x, 1, tail));
-    // The flat difference at a row's end pairs it with the next row's start: not an edge.
-    for r in 1..rows {
-        put(dh, r * cols, T::ZERO);
-    }
-    let tail = n.saturating_sub(cols);
-    difference(
-        win_mut(dvert, cols, tail),
-        win(x, 0, tail),
-        win(x, cols, tail),
-    );
-}
-
 // The kernels below first cut every slice to exactly the length of the first (with `get`, so
 // failing gives `None`, not a panic); then the compiler can prove every index of their loops in
-// range, drops the bounds checks (no panic path is left, also on thumbv7em) and vectorises them. The planner always passes slices of equal length; a mismatch would make a
-// kernel do nothing rather than panic.
+// range, drops the bounds checks (no panic path is left, also on thumbv7em) and vectorises
+// them. The planner always passes slices of equal length; a mismatch would make a kernel do
+// nothing rather than panic.
 
-/// `out[i] = b[i] - a[i]`.
+/// [`edge_terms`] for given differences `d`.
 #[inline(always)]
-fn difference<T: Real>(out: &mut [T], a: &[T], b: &[T]) {
-    let n = out.len();
-    let (Some(a), Some(b)) = (a.get(..n), b.get(..n)) else {
-        return;
-    };
-    for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
-        *o = *b - *a;
-    }
-}
-
-/// `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})`. Returns whether any argument was
-/// outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` (or NaN): then some values are unspecified (finite or
-/// not, never a panic: [`Real::exp_pair`] only does arithmetic and bit operations) and the
-/// caller must not use them. Inside the domain nothing is clamped, so not clamping changes no
-/// result the caller uses, and it saves two compare-and-selects per edge on a scalar FPU.
-#[inline(always)]
-fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> bool {
+fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> u32 {
     let n = d.len();
     let (Some(plus), Some(minus)) = (plus.get_mut(..n), minus.get_mut(..n)) else {
-        return true;
+        return u32::MAX;
     };
-    let limit = T::EXP_PAIR_MAX;
-    let mut outside = 0u32;
+    let mut flags = 0u32;
     for i in 0..n {
-        let x = beta * d[i];
-        // Counting (rather than or-ing a flag) keeps the loop a plain vectorisable reduction;
-        // NaN fails the test and counts as outside.
-        outside += u32::from(!(x <= limit && x >= -limit));
-        let (p, m) = x.exp_pair();
+        let (p, m, flag) = (beta * d[i]).exp_pair_flagged();
+        flags |= flag;
         plus[i] = p;
         minus[i] = m;
     }
-    outside != 0
+    flags
+}
+
+/// `d[i] = b[i] - a[i]` and `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})`. Returns the
+/// or of the [`Real::exp_pair_flagged`] flags: below `EXP_PAIR_SURE` only if every argument was
+/// in `[-EXP_PAIR_MAX, EXP_PAIR_MAX]`. Otherwise some exponentials may be unspecified (finite
+/// or not, never a panic: [`Real::exp_pair`] only does arithmetic and bit operations), and the
+/// caller must check the differences with [`outside`] before it uses them. Inside the domain
+/// nothing is clamped, so not clamping changes no result the caller uses, and it saves two
+/// compare-and-selects per edge on a scalar FPU.
+#[inline(always)]
+fn edge_terms<T: Real>(
+    a: &[T],
+    b: &[T],
+    d: &mut [T],
+    plus: &mut [T],
+    minus: &mut [T],
+    beta: T,
+) -> u32 {
+    let n = d.len();
+    let (Some(a), Some(b), Some(plus), Some(minus)) = (
+        a.get(..n),
+        b.get(..n),
+        plus.get_mut(..n),
+        minus.get_mut(..n),
+    ) else {
+        return u32::MAX;
+    };
+    let mut flags = 0u32;
+    for i in 0..n {
+        let di = b[i] - a[i];
+        d[i] = di;
+        let (p, m, flag) = (beta * di).exp_pair_flagged();
+        // Or-ing the flags is a plain vectorisable reduction, and on the M4 two integer
+        // operations per edge instead of a float comparison, a flag transfer and a conditional
+        // add. They are sure for |beta d| <= 44 or so; only if one is not (wide differences,
+        // rare with the paper's weights) is the exact test needed, and it decides as before.
+        flags |= flag;
+        plus[i] = p;
+        minus[i] = m;
+    }
+    flags
+}
+
+/// Whether any `beta * d[i]` is outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` or NaN.
+#[inline(never)]
+fn outside<T: Real>(d: &[T], beta: T) -> bool {
+    let limit = T::EXP_PAIR_MAX;
+    d.iter().any(|&d| {
+        let x = beta * d;
+        !(x <= limit && x >= -limit)
+    })
 }
 
 /// Per-cell quantities of the four moves (Up, Right, Down, Left), each a slice of `n`.
@@ -748,9 +815,9 @@ struct Weights<T> {
     stay: T,
 }
 
-/// A padded tangent half (see `Planner::tangent`) seen from the cells: `c[k N + i]` is feature
-/// `k`'s tangent at cell `i`, and `up`, `right`, `down`, `left` the same shifted by `-cols`,
-/// `+1`, `+cols`, `-1`. Each view is exactly `5 N` long.
+/// `P` consecutive planes of a padded tangent half (see `Planner::tangent`) seen from the
+/// cells: `c[k N + i]` is the `k`-th plane's tangent at cell `i`, and `up`, `right`, `down`,
+/// `left` the same shifted by `-cols`, `+1`, `+cols`, `-1`. Each view is exactly `P N` long.
 struct Views<'a, T> {
     c: &'a [T],
     up: &'a [T],
@@ -760,10 +827,11 @@ struct Views<'a, T> {
 }
 
 impl<'a, T> Views<'a, T> {
-    /// The views of `t` (a flattened half, `7 N` long), or `None` if `cols > N`.
+    /// The views of the `P` planes that start at `t[N]` (`t` is flattened slots with one slot
+    /// of padding before and after them), or `None` if `cols > N` or `t` is too short.
     #[inline(always)]
-    fn new<const N: usize>(t: &'a [T], cols: usize) -> Option<Self> {
-        let len = 5 * N;
+    fn new<const N: usize, const P: usize>(t: &'a [T], cols: usize) -> Option<Self> {
+        let len = P * N;
         let cut = |start: usize| t.get(start..start.checked_add(len)?);
         Some(Views {
             c: cut(N)?,
@@ -819,6 +887,18 @@ impl<T: Real, const N: usize> Pass<'_, T, N> {
     /// (see [`tangent_cell`]), so each weight is computed once and used for five planes.
     #[inline(always)]
     fn run<const EXPS: bool, const TANGENTS: bool, const STORE: bool>(&mut self) {
+        // Features 3 and 4 are read and written through references of their own (slots 3..7
+        // and 4..7): on the Cortex-M4 a load or store reaches at most 1020 bytes from its base
+        // register, and from one base for all five planes (a plane is `4 N` bytes, 256 for
+        // `N = 64`) the last two cost an extra address addition per access, about 11 per cell.
+        // As separate arguments they get base registers of their own.
+        let Some((out_lo, rest)) = self.t_next.split_first_chunk_mut::<4>() else {
+            return;
+        };
+        let (Some(out_hi), Some(hi)) = (rest.first_chunk_mut::<3>(), self.t_prev.last_chunk::<4>())
+        else {
+            return;
+        };
         cell_pass::<T, N, EXPS, TANGENTS, STORE>(
             self.n,
             self.cols,
@@ -833,7 +913,9 @@ impl<T: Real, const N: usize> Pass<'_, T, N> {
             self.v_next,
             self.cell,
             self.t_prev,
-            self.t_next,
+            hi,
+            out_lo,
+            out_hi,
         );
     }
 }
@@ -857,7 +939,9 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
     v_next: &mut [T; N],
     cell: &[[T; CELL_RECORD]; N],
     t_prev: &[[T; N]; 7],
-    t_next: &mut [[T; N]; 7],
+    t_prev_hi: &[[T; N]; 4],
+    t_next_lo: &mut [[T; N]; 4],
+    t_next_hi: &mut [[T; N]; 3],
 ) {
     if n > N || cols > N {
         return;
@@ -878,10 +962,19 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
     if !(d.up.len() == n && d.right.len() == n && d.down.len() == n && d.left.len() == n) {
         return;
     }
-    let Some(x) = Views::new::<N>(t_prev.as_flattened(), cols) else {
+    // Features 0-2 (slots 1-3) and 3-4 (slots 4-5, from slot 3 on).
+    let (Some(x), Some(y)) = (
+        Views::new::<N, 3>(t_prev.as_flattened(), cols),
+        Views::new::<N, 2>(t_prev_hi.as_flattened(), cols),
+    ) else {
         return;
     };
-    let out = t_next.as_flattened_mut();
+    let (Some(out), Some(out_hi)) = (
+        t_next_lo.as_flattened_mut().get_mut(N..4 * N),
+        t_next_hi.as_flattened_mut().get_mut(..2 * N),
+    ) else {
+        return;
+    };
     for i in 0..n {
         let (p_u, p_r, p_d, p_l, p_s) = if EXPS {
             let (ru, rr, rd, rl) = (ev_m[i], eh_p[i + 1], ev_p[i + cols], eh_m[i]);
@@ -898,33 +991,41 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
             pi[3][i] = p_l;
             pi[4][i] = p_s;
         }
-        // Q_a - V(s): the up and left entries are stored as the neighbour's edge, negated.
-        let (du, dr, dd, dl) = (-d.up[i], d.right[i], d.down[i], -d.left[i]);
-        let dbar = (p_r * dr + p_u * du) + (p_d * dd + p_l * dl);
+        // Q_a - V(s) is -d.up, d.right, d.down, -d.left (the up and left entries are stored as
+        // the neighbour's edge). The negations are folded into the formulas below (`x - p (-y)`
+        // as `x + p y`, `1 + b (-y - m)` as `1 - b (y + m)`): IEEE rounding is symmetric, so
+        // the bits are those of the negated form, without two negations per cell.
+        let (eu, dr, dd, el) = (d.up[i], d.right[i], d.down[i], d.left[i]);
+        let dbar = (p_r * dr - p_u * eu) + (p_d * dd - p_l * el);
         let c = &cell[i];
         v_next[i] = c[RECORD_REWARD] + gamma * (v_prev[i] + dbar);
         if TANGENTS {
-            let u = p_u * (T::ONE + beta * (du - dbar));
+            let u = p_u * (T::ONE - beta * (eu + dbar));
             let rt = p_r * (T::ONE + beta * (dr - dbar));
             let dn = p_d * (T::ONE + beta * (dd - dbar));
-            let l = p_l * (T::ONE + beta * (dl - dbar));
+            let l = p_l * (T::ONE - beta * (el + dbar));
             let st = p_s * (T::ONE - beta * dbar);
             // u * gamma, or u * 0 where the move bumps (which leaves the agent where it is).
             let (wu, wr, wd, wl) = (u * c[0], rt * c[1], dn * c[2], l * c[3]);
-            // Stay's weight plus those of the moves that bump: gamma x - x c[a] is exactly 0
-            // for a move inside the grid and gamma x for one that bumps.
-            let bumps =
-                ((gamma * u - wu) + (gamma * rt - wr)) + ((gamma * dn - wd) + (gamma * l - wl));
+            // Stay's weight plus those of the moves that bump. A bumping move's edge is a
+            // border edge (difference 0, exponential 1), so its weight is exactly Stay's, `st`,
+            // and the sum is `gamma st + st (gamma bumps)`: two operations instead of eleven,
+            // with the same bits as adding `gamma * st` once per bump for up to two bumps
+            // (`2 gamma` is exact; three or four bump only in grids one cell wide).
             let w = Weights {
                 up: wu,
                 right: wr,
                 down: wd,
                 left: wl,
-                stay: gamma * st + bumps,
+                stay: gamma * st + st * c[RECORD_BUMPS],
             };
-            for k in 0..NUM_FEATURES {
+            for k in 0..3 {
                 let j = k * N + i;
-                out[N + j] = tangent_cell(&x, j, c[RECORD_ONEHOT + k], &w);
+                out[j] = tangent_cell(&x, j, c[RECORD_ONEHOT + k], &w);
+            }
+            for k in 0..2 {
+                let j = k * N + i;
+                out_hi[j] = tangent_cell(&y, j, c[RECORD_ONEHOT + 3 + k], &w);
             }
         }
     }

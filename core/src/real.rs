@@ -61,6 +61,15 @@ pub trait Real:
     /// `libm::exp` (f64). Outside that domain the result is unspecified but never a panic; the
     /// planner detects such arguments and does not use their results.
     fn exp_pair(self) -> (Self, Self);
+    /// [`Real::exp_pair`] and a word that is below [`Real::EXP_PAIR_SURE`] only if `self` is in
+    /// the domain (`|self| <= EXP_PAIR_MAX`, not NaN). The words of many calls can be or-ed:
+    /// the result is below `EXP_PAIR_SURE` only if every argument was in the domain. A word at
+    /// or above it says nothing (the argument may still be in the domain): check those
+    /// arguments precisely. For `f32` it is two integer operations on bits the range
+    /// reduction computes anyway, instead of a float comparison and its flag transfer.
+    fn exp_pair_flagged(self) -> (Self, Self, u32);
+    /// See [`Real::exp_pair_flagged`].
+    const EXP_PAIR_SURE: u32;
 }
 
 /// `(e^x, e^-x)` from basic operations, for `|x| <= 87`.
@@ -72,8 +81,13 @@ pub trait Real:
 /// r^6/720` and `O = r + r^3/6 + r^5/120 + r^7/5040` (truncation error below `|r|^8/8! < 6e-9`,
 /// a tenth of an ulp), so both results share the range reduction and the polynomial. Scaling by
 /// `2^k` and `2^-k`, built from their exponent bits, is exact while `|k| <= 126`.
+///
+/// The third value is `k + 64` as a `u32`: below 128 exactly when `t` is in `[2^23, 2^24)` and
+/// `-64 <= k <= 63`, i.e. `|x| <= 44` or so, well inside `|x| <= 64` (any other `t`, including
+/// NaN, infinities and negative `t`, has bits that are far from `SHIFTER`'s, so the difference
+/// is at least 128 as a `u32`).
 #[inline(always)]
-fn exp_pair_f32(x: f32) -> (f32, f32) {
+fn exp_pair_f32(x: f32) -> (f32, f32, u32) {
     const SHIFTER: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer.
     const LOG2_E: f32 = core::f32::consts::LOG2_E;
     const LN2_HI: f32 = f32::from_bits(0x3f31_7200); // 0.693145751953125
@@ -82,6 +96,7 @@ fn exp_pair_f32(x: f32) -> (f32, f32) {
     let kf = t - SHIFTER;
     // The low bits of t hold k + 2^22 (t is in [2^23, 2^24)), so this is k exactly.
     let k = (t.to_bits() as i32).wrapping_sub(SHIFTER.to_bits() as i32);
+    let flag = k.wrapping_add(64) as u32;
     let r = (x - kf * LN2_HI) - kf * LN2_LO;
     let r2 = r * r;
     // E - 1 and O - r: adding the large terms 1 and r last keeps the rounding error near 0.5 ulp.
@@ -92,6 +107,7 @@ fn exp_pair_f32(x: f32) -> (f32, f32) {
     (
         (1.0 + (r + (even + odd))) * up,
         (1.0 + ((even - odd) - r)) * down,
+        flag,
     )
 }
 
@@ -139,8 +155,14 @@ impl Real for f32 {
     const EXP_PAIR_MAX: Self = 64.0;
     #[inline(always)]
     fn exp_pair(self) -> (Self, Self) {
+        let (p, m, _) = exp_pair_f32(self);
+        (p, m)
+    }
+    #[inline(always)]
+    fn exp_pair_flagged(self) -> (Self, Self, u32) {
         exp_pair_f32(self)
     }
+    const EXP_PAIR_SURE: u32 = 128;
 }
 
 impl Real for f64 {
@@ -175,6 +197,14 @@ impl Real for f64 {
     fn exp_pair(self) -> (Self, Self) {
         (libm::exp(self), libm::exp(-self))
     }
+    #[inline]
+    fn exp_pair_flagged(self) -> (Self, Self, u32) {
+        let (p, m) = self.exp_pair();
+        // NaN is not contained, so it is flagged.
+        let inside = (-Self::EXP_PAIR_MAX..=Self::EXP_PAIR_MAX).contains(&self);
+        (p, m, u32::from(!inside))
+    }
+    const EXP_PAIR_SURE: u32 = 1;
 }
 
 #[cfg(test)]
@@ -224,6 +254,41 @@ mod tests {
             })
             .fold(0.0f64, f64::max);
         assert!(worst <= 1.07, "worst error {worst} ulp");
+    }
+
+    /// A flag below `EXP_PAIR_SURE` means the argument is in the domain; the argument is in the
+    /// domain whenever `|x| <= 44`.
+    #[test]
+    fn exp_pair_flag_is_sure_only_inside() {
+        let sure = |x: f32| x.exp_pair_flagged().2 < f32::EXP_PAIR_SURE;
+        let mut bits = 0u32;
+        while bits < f32::INFINITY.to_bits() {
+            let x = f32::from_bits(bits);
+            for x in [x, -x] {
+                if sure(x) {
+                    assert!(x.abs() <= f32::EXP_PAIR_MAX, "{x}");
+                    let (p, m, _) = x.exp_pair_flagged();
+                    assert_eq!((p, m), x.exp_pair());
+                }
+                if x.abs() <= 44.0 {
+                    assert!(sure(x), "{x}");
+                }
+            }
+            bits += 997;
+        }
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+            f32::MAX,
+            -f32::MAX,
+            1e7,
+            -1e7,
+        ] {
+            assert!(!sure(x), "{x}");
+        }
+        assert!(f64::NAN.exp_pair_flagged().2 >= f64::EXP_PAIR_SURE);
+        assert!(1.0f64.exp_pair_flagged().2 < f64::EXP_PAIR_SURE);
     }
 
     #[test]
