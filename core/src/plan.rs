@@ -208,7 +208,8 @@ pub struct Planner<T: Real, const N: usize> {
     /// Per-cell constants of a solve, one record per cell so that a pass reads them from one
     /// address: `gamma` or 0 for Up, Right, Down, Left (0 where the move bumps), `R(s) =
     /// w[colour(s)]`, then `e_colour(s)` (1 for feature `colour(s)`, 0 for the others), then
-    /// `gamma` times the number of moves that bump (Stay's share of their tangent weight).
+    /// `gamma (1 + bumps)`, `bumps` the number of moves that bump (Stay's tangent weight and
+    /// the shares of the bumping moves, which leave the agent where it is).
     cell: [[T; CELL_RECORD]; N],
     /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge. Right before `dh`: the loop that reads
     /// `dh` and writes these then reaches both halves from `dh`'s address at offsets of -1024
@@ -372,6 +373,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
             // order the weights were summed before (pairs first).
             let out = |m: T| gamma - m;
             let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
+            // Stay's own gamma too: one product per cell in the pass instead of two.
+            let stay_gain = gamma + bumps;
             *record = [
                 moves[0],
                 moves[1],
@@ -383,7 +386,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
                 T::ZERO,
                 T::ZERO,
                 T::ZERO,
-                bumps,
+                stay_gain,
             ];
             put(record, RECORD_ONEHOT + colour.index(), T::ONE);
             put(&mut v[0], s, r);
@@ -1009,15 +1012,15 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
             let (wu, wr, wd, wl) = (u * c[0], rt * c[1], dn * c[2], l * c[3]);
             // Stay's weight plus those of the moves that bump. A bumping move's edge is a
             // border edge (difference 0, exponential 1), so its weight is exactly Stay's, `st`,
-            // and the sum is `gamma st + st (gamma bumps)`: two operations instead of eleven,
-            // with the same bits as adding `gamma * st` once per bump for up to two bumps
-            // (`2 gamma` is exact; three or four bump only in grids one cell wide).
+            // and the sum is `st gamma (1 + bumps)`: one product instead of eleven operations.
+            // (`gamma (1 + bumps)` is rounded once per cell in the record, so where two moves
+            // bump, in the corners, the low bits differ from adding `gamma st` three times.)
             let w = Weights {
                 up: wu,
                 right: wr,
                 down: wd,
                 left: wl,
-                stay: gamma * st + st * c[RECORD_BUMPS],
+                stay: st * c[RECORD_BUMPS],
             };
             for k in 0..3 {
                 let j = k * N + i;
