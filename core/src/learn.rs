@@ -282,15 +282,7 @@ pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng>
 impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     /// A learner with all weights 0 on `grid`, its policy solved.
     pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
-        let mut learner = Learner {
-            grid,
-            hyper,
-            weights: [0.0; NUM_FEATURES],
-            planner: Planner::new(),
-            buffer: InstructionBuffer::new(),
-            rng,
-            batch: [0; MAX_BATCH],
-        };
+        let mut learner = Self::new_unsolved(grid, hyper, rng);
         // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
         // accessors report as an error rather than a panic.
         let _ = learner.resolve();

@@ -468,6 +468,17 @@ mod tests {
         error(code)
     }
 
+    /// Ends the running episode with `Nothing` feedback, the next proposal being `seq`.
+    fn run_out(s: &mut S, mut seq: u32) {
+        while s.in_episode() {
+            s.handle(&ToRobot::Feedback {
+                seq,
+                feedback: WireFeedback::Nothing,
+            });
+            seq += 1;
+        }
+    }
+
     #[test]
     fn handshake_comes_first_and_versions_must_match() {
         let mut s = S::new(Grid::builtin(1).unwrap(), Hyper::default(), 7);
@@ -714,14 +725,7 @@ mod tests {
             s.handle(&ToRobot::SetHyper(h)),
             err(ErrorCode::EpisodeRunning)
         );
-        let mut seq = 2;
-        while s.in_episode() {
-            s.handle(&ToRobot::Feedback {
-                seq,
-                feedback: WireFeedback::Nothing,
-            });
-            seq += 1;
-        }
+        run_out(&mut s, 2);
         assert_eq!(s.handle(&ToRobot::Reset { seed: 1 }), one(FromRobot::Done));
         assert_eq!(s.learner().weights(), &[0.0; 5]);
         assert_eq!(s.learner().buffer().len(), 0);
@@ -764,14 +768,7 @@ mod tests {
         // The duplicate is answered again but not applied again.
         s.handle(&fb);
         changed(&s, false);
-        let mut seq = 2;
-        while s.in_episode() {
-            s.handle(&ToRobot::Feedback {
-                seq,
-                feedback: WireFeedback::Nothing,
-            });
-            seq += 1;
-        }
+        run_out(&mut s, 2);
         changed(&s, true);
         s.handle(&ToRobot::Reset { seed: 3 });
         changed(&s, true);

@@ -117,9 +117,8 @@ fn a_faulty_link_changes_nothing() {
 
 #[test]
 fn a_robot_with_a_flash_restarts_where_it_was() {
-    let flash = std::env::temp_dir().join(format!("tutelage-robot-{}", std::process::id()));
-    let _ = std::fs::remove_file(&flash);
-    let flash_arg = flash.to_str().unwrap();
+    let flash = Temp::new("robot-flash", None);
+    let flash_arg = flash.arg();
     let want = run(&[
         "train",
         "--teacher",
@@ -165,42 +164,31 @@ fn a_robot_with_a_flash_restarts_where_it_was() {
         "{said}"
     );
     drop(again);
-    std::fs::write(&flash, b"not a flash image, and longer than none").unwrap();
-    let o = Command::new(BIN)
-        .args([
-            "robot",
-            "--link",
-            "listen:127.0.0.1:0",
-            "--flash",
-            flash_arg,
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    std::fs::write(&flash.0, b"not a flash image, and longer than none").unwrap();
+    let e = fails(&[
+        "robot",
+        "--link",
+        "listen:127.0.0.1:0",
+        "--flash",
+        flash_arg,
+    ]);
     assert!(e.contains("is not a robot's flash file"), "{e}");
     assert_eq!(
-        std::fs::read(&flash).unwrap(),
+        std::fs::read(&flash.0).unwrap(),
         b"not a flash image, and longer than none",
         "a foreign file is left alone"
     );
-    std::fs::remove_file(&flash).unwrap();
 }
 
 #[test]
 fn a_missing_robot_is_a_clear_error() {
-    let o = Command::new(BIN)
-        .args([
-            "pendant",
-            "--link",
-            "tcp:127.0.0.1:1",
-            "--teacher",
-            "action",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = fails(&[
+        "pendant",
+        "--link",
+        "tcp:127.0.0.1:1",
+        "--teacher",
+        "action",
+    ]);
     assert!(e.starts_with("error: cannot connect"), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "{e}");
 }
@@ -273,14 +261,10 @@ fn a_pendant_with_another_key_teaches_nothing() {
     let link = format!("tcp:127.0.0.1:{}", robot.port);
     // A short pendant run that gives up quickly; its standard error.
     let failing = |extra: &[&str]| {
-        let o = Command::new(BIN)
-            .args(["pendant", "--link", &link, "--teacher", "action"])
-            .args(["--episodes", "2", "--timeout-ms", "300", "--retries", "1"])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(!o.status.success());
-        String::from_utf8_lossy(&o.stderr).into_owned()
+        let mut args = vec!["pendant", "--link", &link, "--teacher", "action"];
+        args.extend(["--episodes", "2", "--timeout-ms", "300", "--retries", "1"]);
+        args.extend(extra);
+        fails(&args)
     };
     let e = failing(&["--key-file", other.arg()]);
     assert!(

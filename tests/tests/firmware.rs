@@ -353,16 +353,15 @@ fn teach_firmware(between: Between) -> Option<RemoteRobot> {
     Some(agent.into_robot())
 }
 
-#[test]
-fn firmware_sections_and_work_match_the_budget() {
-    let Some(binary) = firmware() else { return };
+/// The section sizes of `binary` (`arm-none-eabi-size -A`): name -> bytes, 0 if absent.
+fn sections(binary: &PathBuf) -> impl Fn(&str) -> u64 {
     let size = Command::new("arm-none-eabi-size")
         .arg("-A")
-        .arg(&binary)
+        .arg(binary)
         .output()
         .expect("arm-none-eabi-size runs (apt-get install binutils-arm-none-eabi)");
     let table = String::from_utf8(size.stdout).unwrap();
-    let section = |name: &str| -> u64 {
+    move |name: &str| {
         table
             .lines()
             .find_map(|l| {
@@ -370,26 +369,16 @@ fn firmware_sections_and_work_match_the_budget() {
                 (f.next() == Some(name)).then(|| f.next()?.parse().ok())?
             })
             .unwrap_or(0)
-    };
+    }
+}
+
+#[test]
+fn firmware_sections_and_work_match_the_budget() {
+    let Some(binary) = firmware() else { return };
+    let section = sections(&binary);
     budget("firmware.text", section(".text"), 0.05);
     if let Some(auth) = firmware_auth() {
-        let size = Command::new("arm-none-eabi-size")
-            .arg("-A")
-            .arg(&auth)
-            .output()
-            .unwrap();
-        let table = String::from_utf8(size.stdout).unwrap();
-        let text = table
-            .lines()
-            .find_map(|l| {
-                l.strip_prefix(".text")?
-                    .split_whitespace()
-                    .next()?
-                    .parse()
-                    .ok()
-            })
-            .unwrap_or(0);
-        budget("firmware_auth.text", text, 0.05);
+        budget("firmware_auth.text", sections(&auth)(".text"), 0.05);
     }
     budget("firmware.data", section(".data"), 0.02);
     budget("firmware.bss", section(".bss"), 0.50);
