@@ -1,0 +1,469 @@
+//! Soft value iteration with forward-mode gradients: reward weights -> policy.
+//!
+//! With `R(s) = w[colour(s)]`, discount `gamma`, inverse temperature `beta` and horizon `H`:
+//!
+//! ```text
+//! V_0(s)    = R(s)
+//! Q_h(s,a)  = V_{h-1}(next(s,a))                        for h = 1..=H
+//! pi_h(.|s) = softmax(beta * Q_h(s,.))
+//! V_h(s)    = R(s) + gamma * sum_a pi_h(a|s) Q_h(s,a)
+//! ```
+//!
+//! and the policy is `pi = pi_H`, `Q = Q_H`. There is no early stop: the answer depends on `H`.
+//! The softmax subtracts the row maximum, so it is finite for any finite weights.
+//!
+//! Gradients are exact and analytic: the tangents `dV_h/dw` (`S x 5`) are carried through the
+//! same `H` iterations (forward mode), with `dV_0(s) = e_colour(s)` and
+//!
+//! ```text
+//! dV_h(s) = e_colour(s) + gamma * sum_a pi_a dQ_a (1 + beta (Q_a - sum_b pi_b Q_b))
+//! d log pi(a|s) = beta * (dQ(s,a) - sum_b pi(b|s) dQ(s,b))
+//! ```
+//!
+//! (from `d pi_a = beta pi_a (dQ_a - sum_b pi_b dQ_b)`). Unlike the authors' reference code, the
+//! dependence of `V_0` on `w` is kept, so the gradient is that of the policy computed here and
+//! agrees with finite differences of it. Only the current and previous `V` and `dV` are stored.
+//!
+//! How the iteration is computed, and why it gives the same bits on every target, is in the
+//! `kernel` module's documentation (`plan/kernel.rs`).
+
+mod kernel;
+
+use crate::real::Real;
+use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
+use core::fmt;
+use kernel::{CELL_RECORD, at};
+
+/// Discount `gamma`, inverse temperature `beta` and horizon `H` of the soft value iteration.
+///
+/// Invariants (checked by [`Config::new`]): `0 <= gamma <= 1`, `beta` finite and `> 0`,
+/// `1 <= horizon`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config {
+    gamma: f32,
+    beta: f32,
+    horizon: u16,
+}
+
+impl Default for Config {
+    /// [`Config::PAPER`].
+    fn default() -> Self {
+        Config::PAPER
+    }
+}
+
+impl Config {
+    /// The paper's values: `gamma = 0.9`, `beta = 10`, `H = 50`.
+    pub const PAPER: Config = Config {
+        gamma: 0.9,
+        beta: 10.0,
+        horizon: 50,
+    };
+
+    /// Checks and builds a configuration.
+    pub fn new(gamma: f32, beta: f32, horizon: u16) -> Result<Self, ConfigError> {
+        if !(0.0..=1.0).contains(&gamma) {
+            return Err(ConfigError::Gamma);
+        }
+        if !(beta.is_finite() && beta > 0.0) {
+            return Err(ConfigError::Beta);
+        }
+        if horizon == 0 {
+            return Err(ConfigError::Horizon);
+        }
+        Ok(Config {
+            gamma,
+            beta,
+            horizon,
+        })
+    }
+
+    /// The discount factor.
+    pub const fn gamma(&self) -> f32 {
+        self.gamma
+    }
+
+    /// The inverse temperature of the softmax.
+    pub const fn beta(&self) -> f32 {
+        self.beta
+    }
+
+    /// The number of value iterations.
+    pub const fn horizon(&self) -> u16 {
+        self.horizon
+    }
+}
+
+/// A [`Config`] value out of range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConfigError {
+    /// `gamma` is not in `[0, 1]`.
+    Gamma,
+    /// `beta` is not a finite positive number.
+    Beta,
+    /// The horizon is 0.
+    Horizon,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ConfigError::Gamma => "gamma must be in [0, 1]",
+            ConfigError::Beta => "beta must be finite and positive",
+            ConfigError::Horizon => "the horizon must be at least 1",
+        })
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// Why a solve or a query of its result failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlanError {
+    /// A weight is infinite or NaN.
+    NonFiniteWeights,
+    /// The weights are finite but so large that a value overflowed.
+    Overflow,
+    /// The state is not a cell of the solved grid.
+    StateOutOfRange,
+    /// Nothing has been solved yet.
+    NotSolved,
+    /// The last solve did not compute gradients.
+    NoGradients,
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            PlanError::NonFiniteWeights => "a reward weight is not finite",
+            PlanError::Overflow => "the values overflowed (weights too large)",
+            PlanError::StateOutOfRange => "state out of range",
+            PlanError::NotSolved => "nothing has been solved yet",
+            PlanError::NoGradients => "the last solve computed no gradients",
+        })
+    }
+}
+
+impl core::error::Error for PlanError {}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Solved {
+    Nothing,
+    Values,
+    Gradients,
+}
+
+/// The soft value iteration solver and its result, for grids of up to `N` cells.
+///
+/// All buffers are fixed arrays inside the planner (about `44 * N` scalars: values, five
+/// tangent planes, the policy and per-iteration scratch, see the module docs), so a planner can
+/// live in a `static` or on the stack of a microcontroller. The result of the last solve stays
+/// readable until the next one.
+// `repr(C)` fixes the field order, for `eh` and `dh` (see there); the scalars come first so
+// that they pack without padding.
+#[derive(Clone, Debug)]
+#[repr(C)]
+pub struct Planner<T: Real, const N: usize> {
+    beta: T,
+    rows: u16,
+    cols: u16,
+    horizon: u16,
+    solved: Solved,
+    /// `V_h` and `V_{h-1}` alternate between the two halves.
+    v: [[T; N]; 2],
+    /// Tangents `dV/dw`, alternating like `v`: in each half, feature `k`'s plane is slot
+    /// `k + 1`; slots 0 and 6 (and the unused ends of the planes) are padding, so that the
+    /// neighbours `s - cols`, `s - 1`, `s + 1`, `s + cols` of every cell can be read as plain
+    /// shifted slices without a bounds branch. The padding is zeroed at the start of every
+    /// gradient solve, so everything read is finite; reads across a border are multiplied by a
+    /// zero weight (see `mask`).
+    tangent: [[[T; N]; 7]; 2],
+    /// `pi_H`, one plane per action.
+    pi: [[T; N]; NUM_ACTIONS],
+    /// Per-cell constants of a solve, one record per cell so that a pass reads them from one
+    /// address: `gamma` or 0 for Up, Right, Down, Left (0 where the move bumps), `R(s) =
+    /// w[colour(s)]`, then `e_colour(s)` (1 for feature `colour(s)`, 0 for the others), then
+    /// `gamma (1 + bumps)`, `bumps` the number of moves that bump (Stay's tangent weight and
+    /// the shares of the bumping moves, which leave the agent where it is).
+    cell: [[T; CELL_RECORD]; N],
+    /// `(e^{beta dh}, e^{-beta dh})` per horizontal edge. Right before `dh`: the loop that reads
+    /// `dh` and writes these then reaches both halves from `dh`'s address at offsets of -1024
+    /// and -512 bytes for `N = 64`, within the 1020 bytes a Cortex-M4 floating-point load or
+    /// store can reach (with `dvert` in between, two of every four stores needed an address
+    /// addition of their own).
+    eh: [[[T; N]; 2]; 2],
+    /// Horizontal edge differences `V(s+1) - V(s)` at flat index `s + 1` (0 at row ends and at
+    /// both ends). Length `n + 1`.
+    dh: [[T; N]; 2],
+    /// `(e^{beta dvert}, e^{-beta dvert})` per vertical edge, before `dvert` like `eh`.
+    ev: [[[T; N]; 2]; 2],
+    /// Vertical edge differences `V(s+cols) - V(s)` at flat index `s + cols` (0 on the ghost
+    /// rows `0..cols` and `n..n+cols`). Length `n + cols`.
+    dvert: [[T; N]; 2],
+}
+
+impl<T: Real, const N: usize> Default for Planner<T, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Real, const N: usize> Planner<T, N> {
+    /// A planner with nothing solved.
+    pub const fn new() -> Self {
+        Planner {
+            rows: 0,
+            cols: 0,
+            beta: T::ONE,
+            horizon: 0,
+            solved: Solved::Nothing,
+            v: [[T::ZERO; N]; 2],
+            tangent: [[[T::ZERO; N]; 7]; 2],
+            pi: [[T::ZERO; N]; NUM_ACTIONS],
+            cell: [[T::ZERO; CELL_RECORD]; N],
+            dh: [[T::ZERO; N]; 2],
+            dvert: [[T::ZERO; N]; 2],
+            eh: [[[T::ONE; N]; 2]; 2],
+            ev: [[[T::ONE; N]; 2]; 2],
+        }
+    }
+
+    /// Solves `grid` for reward weights `w`: policy, Q and V, without gradients.
+    ///
+    /// Non-finite weights are rejected and leave the previous result readable; weights so large
+    /// that a value overflows leave nothing solved.
+    pub fn solve(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+    ) -> Result<(), PlanError> {
+        self.run(grid, w, config, false)
+    }
+
+    /// Solves `grid` for reward weights `w` and also the tangents needed by
+    /// [`Planner::grad_log_pi`].
+    pub fn solve_with_gradients(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+    ) -> Result<(), PlanError> {
+        self.run(grid, w, config, true)
+    }
+
+    #[inline(always)]
+    fn neighbours(&self, s: usize) -> [usize; NUM_ACTIONS] {
+        neighbours(usize::from(self.rows), usize::from(self.cols), s)
+    }
+
+    fn check(&self, s: usize) -> Result<(), PlanError> {
+        if self.solved == Solved::Nothing {
+            Err(PlanError::NotSolved)
+        } else if s >= self.len() {
+            Err(PlanError::StateOutOfRange)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Number of states of the solved grid (0 before the first solve).
+    pub fn len(&self) -> usize {
+        if self.solved == Solved::Nothing {
+            0
+        } else {
+            (usize::from(self.rows) * usize::from(self.cols)).min(N)
+        }
+    }
+
+    /// Whether nothing has been solved.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The configuration's horizon used by the last solve.
+    pub fn horizon(&self) -> u16 {
+        self.horizon
+    }
+
+    /// `pi(.|s)`: five probabilities that sum to 1 (up to rounding).
+    pub fn pi(&self, s: usize) -> Result<[T; NUM_ACTIONS], PlanError> {
+        self.check(s)?;
+        Ok(self.pi.map(|plane| at(&plane, s)))
+    }
+
+    /// `Q(s, .) = V_{H-1}(next(s, .))`.
+    pub fn q(&self, s: usize) -> Result<[T; NUM_ACTIONS], PlanError> {
+        self.check(s)?;
+        let prev = &self.v[(usize::from(self.horizon) - 1) & 1];
+        let next = self.neighbours(s);
+        let mut q = [T::ZERO; NUM_ACTIONS];
+        for (qa, t) in q.iter_mut().zip(next) {
+            *qa = at(prev, t);
+        }
+        Ok(q)
+    }
+
+    /// `V_H(s) = R(s) + gamma * sum_a pi(a|s) Q(s,a)`.
+    pub fn v(&self, s: usize) -> Result<T, PlanError> {
+        self.check(s)?;
+        Ok(at(&self.v[usize::from(self.horizon) & 1], s))
+    }
+
+    /// `log pi(.|s)`, computed from Q as `beta (Q - max Q) - ln sum exp(beta (Q - max Q))`, so
+    /// it is finite even where `pi` underflows to 0.
+    pub fn log_pi(&self, s: usize) -> Result<[T; NUM_ACTIONS], PlanError> {
+        let q = self.q(s)?;
+        let m = max(&q);
+        let mut z = T::ZERO;
+        let mut x = [T::ZERO; NUM_ACTIONS];
+        for (xa, qa) in x.iter_mut().zip(q) {
+            *xa = self.beta * (qa - m);
+            z += xa.exp();
+        }
+        let lz = z.ln();
+        for xa in x.iter_mut() {
+            *xa -= lz;
+        }
+        Ok(x)
+    }
+
+    /// `d log pi(a|s) / dw` (five partial derivatives, one per colour weight).
+    pub fn grad_log_pi(&self, s: usize, a: Action) -> Result<[T; NUM_FEATURES], PlanError> {
+        self.check(s)?;
+        if self.solved != Solved::Gradients {
+            return Err(PlanError::NoGradients);
+        }
+        let [_, t0, t1, t2, t3, t4, _] = &self.tangent[(usize::from(self.horizon) - 1) & 1];
+        let prev = [t0, t1, t2, t3, t4];
+        let p = self.pi(s)?;
+        let next = self.neighbours(s);
+        let own = at(&next, a.index());
+        let mut g = [T::ZERO; NUM_FEATURES];
+        for (gk, plane) in g.iter_mut().zip(prev) {
+            let mut mean = T::ZERO;
+            for (pb, &t) in p.iter().zip(next.iter()) {
+                mean += *pb * at(plane.as_slice(), t);
+            }
+            *gk = self.beta * (at(plane.as_slice(), own) - mean);
+        }
+        Ok(g)
+    }
+
+    /// The greedy action at `s`: the most probable one, ties to the lowest index. With
+    /// `avoid_bumps`, actions that would bump into the border are left out (Stay never is).
+    pub fn greedy(&self, grid: &Grid<N>, s: usize, avoid_bumps: bool) -> Result<Action, PlanError> {
+        let p = self.pi(s)?;
+        let mut best = Action::Stay;
+        let mut best_p = p[Action::Stay.index()];
+        // Scanning from the highest index and replacing on >= leaves the lowest index on ties.
+        for a in Action::ALL.iter().rev().skip(1) {
+            if avoid_bumps && grid.bumps(s, *a) {
+                continue;
+            }
+            let pa = p[a.index()];
+            if pa >= best_p {
+                best = *a;
+                best_p = pa;
+            }
+        }
+        Ok(best)
+    }
+}
+
+/// The five successor states of `s` in action order.
+#[inline(always)]
+fn neighbours(rows: usize, cols: usize, s: usize) -> [usize; NUM_ACTIONS] {
+    let mut out = [s; NUM_ACTIONS];
+    for (o, a) in out.iter_mut().zip(Action::ALL) {
+        *o = crate::world::step(rows, cols, s, a);
+    }
+    out
+}
+
+#[inline(always)]
+pub(super) fn max<T: Real>(x: &[T; NUM_ACTIONS]) -> T {
+    let mut m = x[0];
+    for &xi in &x[1..] {
+        if xi > m {
+            m = xi;
+        }
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type G = Grid<64>;
+
+    #[test]
+    fn config_is_checked() {
+        assert_eq!(Config::new(1.1, 10.0, 5), Err(ConfigError::Gamma));
+        assert_eq!(Config::new(-0.1, 10.0, 5), Err(ConfigError::Gamma));
+        assert_eq!(Config::new(f32::NAN, 10.0, 5), Err(ConfigError::Gamma));
+        assert_eq!(Config::new(0.9, 0.0, 5), Err(ConfigError::Beta));
+        assert_eq!(Config::new(0.9, f32::INFINITY, 5), Err(ConfigError::Beta));
+        assert_eq!(Config::new(0.9, 10.0, 0), Err(ConfigError::Horizon));
+        assert!(Config::new(0.0, 0.5, 1).is_ok());
+    }
+
+    #[test]
+    fn queries_before_solve_fail() {
+        let p = Planner::<f32, 64>::new();
+        assert_eq!(p.pi(0), Err(PlanError::NotSolved));
+        assert_eq!(p.len(), 0);
+    }
+
+    #[test]
+    fn horizon_one_is_softmax_of_neighbour_rewards() {
+        let g = G::builtin(1).unwrap();
+        let w = [0.1f64, -1.0, -0.5, -0.7, 2.0];
+        let c = Config::new(0.9, 2.0, 1).unwrap();
+        let mut p = Planner::<f64, 64>::new();
+        p.solve_with_gradients(&g, &w, &c).unwrap();
+        // State 8 (row 0, col 8, orange): Up bumps -> 8 (orange), Right -> 9 (green),
+        // Down -> 18 (white), Left -> 7 (orange), Stay -> 8.
+        let q = [-0.5, 2.0, 0.1, -0.5, -0.5];
+        assert_eq!(p.q(8).unwrap(), q);
+        let z: f64 = q.iter().map(|x| (2.0 * x).exp()).sum();
+        let pi = p.pi(8).unwrap();
+        for a in 0..5 {
+            assert!((pi[a] - (2.0 * q[a]).exp() / z).abs() < 1e-12);
+        }
+        let q_bar: f64 = (0..5).map(|a| pi[a] * q[a]).sum();
+        assert!((p.v(8).unwrap() - (-0.5 + f64::from(0.9f32) * q_bar)).abs() < 1e-12);
+        // d log pi(Right|8)/dw_green = beta * (1 - pi(Right)).
+        let g4 = p.grad_log_pi(8, Action::Right).unwrap()[4];
+        assert!((g4 - 2.0 * (1.0 - pi[1])).abs() < 1e-12);
+        assert_eq!(p.greedy(&g, 8, true).unwrap(), Action::Right);
+        assert_eq!(p.pi(50), Err(PlanError::StateOutOfRange));
+    }
+
+    #[test]
+    fn gradients_need_a_gradient_solve() {
+        let g = G::builtin(1).unwrap();
+        let mut p = Planner::<f32, 64>::new();
+        p.solve(&g, &[0.0; 5], &Config::default()).unwrap();
+        assert_eq!(p.grad_log_pi(0, Action::Up), Err(PlanError::NoGradients));
+        assert_eq!(
+            p.solve(&g, &[f32::NAN, 0.0, 0.0, 0.0, 0.0], &Config::default()),
+            Err(PlanError::NonFiniteWeights)
+        );
+        // Rejected input leaves the previous result readable.
+        assert_eq!(p.pi(0), Ok([0.2; 5]));
+    }
+
+    #[test]
+    fn greedy_ties_go_to_the_lowest_index() {
+        // All weights zero: every action is equally likely.
+        let g = G::builtin(1).unwrap();
+        let mut p = Planner::<f32, 64>::new();
+        p.solve(&g, &[0.0; 5], &Config::default()).unwrap();
+        assert_eq!(p.greedy(&g, 15, false).unwrap(), Action::Up);
+        assert_eq!(p.greedy(&g, 0, false).unwrap(), Action::Up);
+        // At the top-left corner Up and Left bump: Right is the lowest index left.
+        assert_eq!(p.greedy(&g, 0, true).unwrap(), Action::Right);
+    }
+}
