@@ -214,7 +214,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         Planner {
             rows: 0,
             cols: 0,
-            beta: T::ONE,
+            beta: T::ZERO,
             horizon: 0,
             solved: Solved::Nothing,
             v: [[T::ZERO; N]; 2],
@@ -223,8 +223,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
             cell: [[T::ZERO; CELL_RECORD]; N],
             dh: [[T::ZERO; N]; 2],
             dvert: [[T::ZERO; N]; 2],
-            eh: [[[T::ONE; N]; 2]; 2],
-            ev: [[[T::ONE; N]; 2]; 2],
+            eh: [[[T::ZERO; N]; 2]; 2],
+            ev: [[[T::ZERO; N]; 2]; 2],
         }
     }
 
