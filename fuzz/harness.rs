@@ -10,7 +10,7 @@ type Robot = Session<64, 128>;
 
 fn send(robot: &mut Robot, decoder: &mut Decoder<MAX_BODY>, msg: &ToRobot<'_>) -> Vec<FromRobot> {
     let mut buf = [0u8; MAX_FRAME];
-    let n = wire::encode(msg, &mut buf).expect("encodes");
+    let n = wire::write_message(msg, &mut buf).expect("encodes");
     let mut out = Vec::new();
     for &b in &buf[..n] {
         if let Some(frame) = decoder.feed(b) {
@@ -75,7 +75,7 @@ pub fn exercise_keyed(data: &[u8]) {
     let mut decoder = Decoder::<MAX_SEALED_BODY>::new();
     let mut ask = |robot: &mut Robot, pendant: &mut Channel, msg: &ToRobot<'_>| {
         let mut buf = [0u8; MAX_SEALED_FRAME];
-        let n = auth::encode(msg, pendant, &mut buf).expect("seals");
+        let n = auth::write_sealed(msg, pendant, &mut buf).expect("seals");
         let mut out = Vec::new();
         for &b in &buf[..n] {
             if let Some(frame) = decoder.feed(b) {

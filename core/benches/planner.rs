@@ -81,7 +81,7 @@ fn bench_grid<const N: usize>(c: &mut Criterion, rows: usize, cols: usize) {
         c.bench_with_input(BenchmarkId::new("evaluative_update", &id), &s, |b, &s| {
             b.iter_batched_ref(
                 || learner.clone(),
-                |l| l.evaluate(s, Action::Right, 1.0).unwrap(),
+                |l| l.score(s, Action::Right, 1.0).unwrap(),
                 BatchSize::SmallInput,
             )
         });

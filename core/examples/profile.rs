@@ -47,7 +47,7 @@ fn main() {
                 Learner::new(grid, Hyper::default(), XorShiftRng::seed_from_u64(1));
             for i in 0..repeats {
                 let f = if i % 2 == 0 { 1.0 } else { -1.0 };
-                l.evaluate((i * 37) % 50, Action::ALL[i % 5], f)
+                l.score((i * 37) % 50, Action::ALL[i % 5], f)
                     .expect("evaluate");
             }
             check = l.weights()[0];

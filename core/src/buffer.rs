@@ -6,8 +6,9 @@
 //! With a limit at least the number of instructions a run gives, nothing is ever evicted and
 //! the buffer behaves exactly like an unbounded one.
 
+use crate::random::below;
 use crate::world::Action;
-use core::num::{NonZeroU32, NonZeroUsize};
+use core::num::NonZeroUsize;
 use rand_core::Rng;
 
 /// Largest batch the learner samples per instruction (the paper uses 100).
@@ -208,20 +209,6 @@ fn rotate(slice: Option<&mut [Instruction]>, mid: usize) {
     }
 }
 
-/// A uniform integer in `0..n` (Lemire's multiply-and-reject, unbiased).
-pub fn below<R: Rng + ?Sized>(rng: &mut R, n: u32) -> u32 {
-    let Some(n) = NonZeroU32::new(n) else {
-        return 0;
-    };
-    let threshold = n.get().wrapping_neg() % n;
-    loop {
-        let m = u64::from(rng.next_u32()) * u64::from(n.get());
-        if (m as u32) >= threshold {
-            return (m >> 32) as u32;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,16 +283,5 @@ mod tests {
         let k = b.sample(100, &mut rng, &mut out);
         assert_eq!(k, 40);
         assert!(out[..40].iter().enumerate().all(|(i, &x)| x as usize == i));
-    }
-
-    #[test]
-    fn below_stays_below() {
-        let mut rng = XorShiftRng::seed_from_u64(1);
-        for n in [1u32, 2, 3, 7, 100, 65536] {
-            for _ in 0..100 {
-                assert!(below(&mut rng, n) < n);
-            }
-        }
-        assert_eq!(below(&mut rng, 0), 0);
     }
 }

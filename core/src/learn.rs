@@ -18,85 +18,6 @@ use core::fmt;
 use rand_core::Rng;
 use rand_xorshift::XorShiftRng;
 
-/// The two random streams of a run. Each is an `XorShiftRng` seeded from the run's seed and
-/// the stream's number, so one seed fixes a run bit for bit wherever the learner runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u64)]
-pub enum Stream {
-    /// The learner's own stream: it samples instruction batches.
-    Learner = 1,
-    /// Whoever plays the world and the teacher: start cells, mixing, teacher noise.
-    World = 2,
-}
-
-/// The generator of `stream` for a run with seed `seed`:
-/// `XorShiftRng::seed_from_u64(seed ^ (stream * 0x9E37_79B9_7F4A_7C15))`.
-pub fn stream_rng(seed: u64, stream: Stream) -> XorShiftRng {
-    use rand_core::SeedableRng;
-    XorShiftRng::seed_from_u64(seed ^ (stream as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-/// The generator of `stream_rng(seed, stream)`, seeded on its first draw.
-///
-/// [`StreamRng::new`] is `const`, so a learner can be built in a `static` at compile time
-/// (firmware then needs no start-up copy of it on its stack); the numbers it draws are exactly
-/// those of [`stream_rng`]`(seed, stream)`.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct StreamRng {
-    seed: u64,
-    stream: Stream,
-    rng: Option<XorShiftRng>,
-}
-
-impl StreamRng {
-    /// The stream `stream` of seed `seed`, not yet seeded.
-    pub const fn new(seed: u64, stream: Stream) -> Self {
-        StreamRng {
-            seed,
-            stream,
-            rng: None,
-        }
-    }
-
-    /// Continues from a generator's state (as saved in a snapshot).
-    pub fn from_state(rng: XorShiftRng) -> Self {
-        StreamRng {
-            seed: 0,
-            stream: Stream::Learner,
-            rng: Some(rng),
-        }
-    }
-
-    /// The generator's state: what it will draw next.
-    pub fn state(&self) -> XorShiftRng {
-        self.rng
-            .clone()
-            .unwrap_or_else(|| stream_rng(self.seed, self.stream))
-    }
-
-    fn get(&mut self) -> &mut XorShiftRng {
-        let (seed, stream) = (self.seed, self.stream);
-        self.rng.get_or_insert_with(|| stream_rng(seed, stream))
-    }
-}
-
-impl rand_core::TryRng for StreamRng {
-    type Error = core::convert::Infallible;
-
-    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
-        Ok(self.get().next_u32())
-    }
-
-    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
-        Ok(self.get().next_u64())
-    }
-
-    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
-        self.get().fill_bytes(dst);
-        Ok(())
-    }
-}
-
 /// Reward weights, one per colour (see [`crate::world::Colour`]).
 pub type Weights = [f32; NUM_FEATURES];
 
@@ -108,7 +29,7 @@ pub type Weights = [f32; NUM_FEATURES];
 pub struct Hyper {
     plan: Config,
     alpha: f32,
-    steps: u16,
+    gradient_steps: u16,
     batch: u16,
 }
 
@@ -125,13 +46,18 @@ impl Hyper {
     pub const PAPER: Hyper = Hyper {
         plan: Config::PAPER,
         alpha: 0.001,
-        steps: 100,
+        gradient_steps: 100,
         batch: 100,
     };
 
     /// Checks and builds hyper-parameters: the solver `plan`, learning rate `alpha`,
     /// gradient steps per instruction and instruction batch size.
-    pub fn new(plan: Config, alpha: f32, steps: u16, batch: u16) -> Result<Self, HyperError> {
+    pub fn new(
+        plan: Config,
+        alpha: f32,
+        gradient_steps: u16,
+        batch: u16,
+    ) -> Result<Self, HyperError> {
         if !(alpha.is_finite() && alpha >= 0.0) {
             return Err(HyperError::Alpha);
         }
@@ -141,7 +67,7 @@ impl Hyper {
         Ok(Hyper {
             plan,
             alpha,
-            steps,
+            gradient_steps,
             batch,
         })
     }
@@ -161,9 +87,9 @@ impl Hyper {
         self.alpha
     }
 
-    /// Gradient steps per instruction.
-    pub const fn steps(&self) -> u16 {
-        self.steps
+    /// Gradient steps per instruction update.
+    pub const fn gradient_steps(&self) -> u16 {
+        self.gradient_steps
     }
 
     /// Batch size per instruction.
@@ -468,7 +394,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
             &mut self.batch,
         );
         let scale = self.hyper.alpha() / k as f32;
-        for _ in 0..self.hyper.steps() {
+        for _ in 0..self.hyper.gradient_steps() {
             self.planner
                 .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
             let mut sum = [0.0f32; NUM_FEATURES];
@@ -495,7 +421,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     /// Learns from the score `f` the teacher gave the announced action `a` at `s` (see the
     /// module docs). A score of 0 changes nothing.
-    pub fn evaluate(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
+    pub fn score(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
         self.check_state(s)?;
         if !f.is_finite() {
             return Err(LearnError::NonFiniteScore);
@@ -553,29 +479,6 @@ mod tests {
     }
 
     #[test]
-    fn stream_rng_draws_like_the_stream() {
-        let mut lazy = StreamRng::new(5, Stream::Learner);
-        let mut eager = stream_rng(5, Stream::Learner);
-        assert_eq!(lazy.state(), eager);
-        for _ in 0..10 {
-            assert_eq!(lazy.next_u32(), eager.next_u32());
-        }
-        assert_eq!(lazy.next_u64(), eager.next_u64());
-        assert_eq!(lazy.state(), eager);
-        let mut resumed = StreamRng::from_state(eager.clone());
-        assert_eq!(resumed.next_u32(), eager.next_u32());
-    }
-
-    #[test]
-    fn streams_differ() {
-        let mut a = stream_rng(1, Stream::Learner);
-        let mut b = stream_rng(1, Stream::World);
-        let mut c = stream_rng(1, Stream::Learner);
-        assert_ne!(a.next_u64(), b.next_u64());
-        assert_eq!(stream_rng(1, Stream::Learner).next_u64(), c.next_u64());
-    }
-
-    #[test]
     fn hyper_is_checked() {
         let c = Config::default();
         assert_eq!(Hyper::new(c, -1.0, 1, 1), Err(HyperError::Alpha));
@@ -603,12 +506,12 @@ mod tests {
         let mut bad = learner();
         let s = 18;
         let p0 = good.policy().pi(s).unwrap()[Action::Right.index()];
-        good.evaluate(s, Action::Right, 2.0).unwrap();
-        bad.evaluate(s, Action::Right, -2.0).unwrap();
+        good.score(s, Action::Right, 2.0).unwrap();
+        bad.score(s, Action::Right, -2.0).unwrap();
         assert!(good.policy().pi(s).unwrap()[1] > p0);
         assert!(bad.policy().pi(s).unwrap()[1] < p0);
         let w = *good.weights();
-        good.evaluate(s, Action::Right, 0.0).unwrap();
+        good.score(s, Action::Right, 0.0).unwrap();
         assert_eq!(*good.weights(), w);
     }
 
@@ -620,11 +523,11 @@ mod tests {
         let rng = l.rng().clone();
         assert_eq!(l.instruct(50, Action::Up), Err(LearnError::StateOutOfRange));
         assert_eq!(
-            l.evaluate(0, Action::Up, f32::NAN),
+            l.score(0, Action::Up, f32::NAN),
             Err(LearnError::NonFiniteScore)
         );
         assert_eq!(
-            l.evaluate(0, Action::Up, f32::INFINITY),
+            l.score(0, Action::Up, f32::INFINITY),
             Err(LearnError::NonFiniteScore)
         );
         assert_eq!(l.act(50), Err(LearnError::StateOutOfRange));
@@ -658,7 +561,7 @@ mod tests {
         assert_eq!(*l.weights(), w);
         assert_eq!(l.rng(), &rng);
         assert_eq!(l.buffer().len(), 1);
-        assert_eq!(l.evaluate(8, Action::Left, 1.0), Err(LearnError::Diverged));
+        assert_eq!(l.score(8, Action::Left, 1.0), Err(LearnError::Diverged));
         assert_eq!(*l.weights(), w);
         assert!(l.act(5).is_ok());
     }

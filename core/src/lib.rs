@@ -26,8 +26,8 @@
 //! let s = 18;
 //! let planned = robot.act(s)?;
 //! robot.instruct(s, Action::Right)?;          // "go right instead"
-//! robot.evaluate(s, Action::Right, 1.0)?;     // "that was good"
-//! let m = metrics::evaluate(robot.grid(), robot.policy())?;
+//! robot.score(s, Action::Right, 1.0)?;     // "that was good"
+//! let m = metrics::measure(robot.grid(), robot.policy())?;
 //! assert!(m.goal_success >= 0.0 && m.violations >= 0.0);
 //! # let _ = planned;
 //! # Ok::<(), Box<dyn core::error::Error>>(())
@@ -40,6 +40,7 @@ pub mod buffer;
 pub mod learn;
 pub mod metrics;
 pub mod plan;
+pub mod random;
 pub mod real;
 pub mod session;
 pub mod snapshot;

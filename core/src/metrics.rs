@@ -26,7 +26,7 @@ pub struct Metrics {
 /// Computes both metrics of the policy last solved by `planner` on `grid`.
 ///
 /// Fails if the planner has not solved a grid of `grid`'s size.
-pub fn evaluate<T: Real, const N: usize>(
+pub fn measure<T: Real, const N: usize>(
     grid: &Grid<N>,
     planner: &Planner<T, N>,
 ) -> Result<Metrics, PlanError> {
@@ -117,7 +117,7 @@ mod tests {
         let p = solve(&g, [0.0, -1.0, 0.0, 1.0, 1.0], 0.9, 20);
         let a = arrows(&g, &p);
         assert_eq!(&a[..4], &['>', '>', '>', '^']);
-        let m = evaluate(&g, &p).unwrap();
+        let m = measure(&g, &p).unwrap();
         // Every cell reaches the goal.
         assert_eq!(m.goal_success, 1.0);
         // From cell 0: enters blue once (1). Cells 1, 2, 3: none. Mean 1/4.
@@ -136,7 +136,7 @@ mod tests {
         assert_eq!(a[0], '^');
         assert_eq!(a[1], '^');
         assert_eq!(a[2], '<');
-        let m = evaluate(&g, &p).unwrap();
+        let m = measure(&g, &p).unwrap();
         // Only the goal cell itself counts as reaching the goal.
         assert!((m.goal_success - 1.0 / 3.0).abs() < 1e-7);
         // Bumps are not Stays: no violations at all.
@@ -152,7 +152,7 @@ mod tests {
         let p = solve(&g, [0.0, -3.0, 0.0, 0.0, 1.0], 0.5, 10);
         let a = arrows(&g, &p);
         assert_eq!(&a[..9], &['>', 'v', 'v', '>', 'x', 'v', '>', '>', '>']);
-        let m = evaluate(&g, &p).unwrap();
+        let m = measure(&g, &p).unwrap();
         // Violations per start, by hand: (0,0) enters blue (0,1), then the centre and stays: 2.
         // (0,1), (1,0): the centre's Stay: 1 each. (0,2), (2,0): enter blue once, then the goal,
         // whose greedy move bumps: 1 each. Centre: 1. (1,2), (2,1), goal: 0. Total 7.
@@ -165,6 +165,6 @@ mod tests {
     fn needs_a_matching_solve() {
         let g = G::builtin(1).unwrap();
         let p = Planner::<f32, 64>::new();
-        assert_eq!(evaluate(&g, &p), Err(PlanError::NotSolved));
+        assert_eq!(measure(&g, &p), Err(PlanError::NotSolved));
     }
 }

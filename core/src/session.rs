@@ -21,9 +21,10 @@
 //! applied once; a repeat of the last applied feedback is answered with the same replies again
 //! (so a pendant may retransmit when an answer is lost) and any other number is refused.
 
-use crate::learn::{Hyper, Learner, Stream, StreamRng};
+use crate::learn::{Hyper, Learner};
 use crate::metrics;
 use crate::plan::Config;
+use crate::random::{Stream, StreamRng};
 use crate::wire::{
     self, ErrorCode, FrameError, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
 };
@@ -168,7 +169,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 
     /// From now on, accepts only frames authenticated with `key` and seals every answer
-    /// ([`Session::encode`]); session numbers go on from [`Session::sessions`]. Frames are then
+    /// ([`Session::write_reply`]); session numbers go on from [`Session::sessions`]. Frames are then
     /// received into a `Decoder<{ auth::MAX_SEALED_BODY }>` and answers need up to
     /// `auth::MAX_SEALED_FRAME` bytes.
     ///
@@ -183,12 +184,17 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     /// Frames `reply` into `out` as the pendant expects it: sealed if the session has a key
     /// (`Session::require_key`, feature `auth`), plain otherwise. Returns the frame's length.
-    pub fn encode(&mut self, reply: &FromRobot, out: &mut [u8]) -> Result<usize, wire::WireError> {
+    pub fn write_reply(
+        &mut self,
+        reply: &FromRobot,
+        out: &mut [u8],
+    ) -> Result<usize, wire::WireError> {
         #[cfg(feature = "auth")]
         if let Some(channel) = self.auth.as_mut() {
-            return crate::wire::auth::encode(reply, channel, out).map_err(wire::WireError::Auth);
+            return crate::wire::auth::write_sealed(reply, channel, out)
+                .map_err(wire::WireError::Auth);
         }
-        wire::encode(reply, out)
+        wire::write_message(reply, out)
     }
 
     /// Answers one frame's payload, or the error its decoder reported. With a key, the payload
@@ -328,7 +334,8 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     fn set_hyper(&mut self, w: &WireHyper) -> Result<Replies, ErrorCode> {
         let plan = Config::new(w.gamma, w.beta, w.horizon).map_err(|_| ErrorCode::BadHyper)?;
-        let hyper = Hyper::new(plan, w.alpha, w.steps, w.batch).map_err(|_| ErrorCode::BadHyper)?;
+        let hyper = Hyper::new(plan, w.alpha, w.gradient_steps, w.batch)
+            .map_err(|_| ErrorCode::BadHyper)?;
         let limit = usize::try_from(w.buffer_limit).map_err(|_| ErrorCode::BadHyper)?;
         if limit == 0 || limit > B || w.max_steps == 0 {
             return Err(ErrorCode::BadHyper);
@@ -410,7 +417,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             WireFeedback::Score(f) if !f.is_finite() => Err(ErrorCode::NonFiniteScore),
             WireFeedback::Score(f) => self
                 .learner
-                .evaluate(s, ep.action, f)
+                .score(s, ep.action, f)
                 .map_err(|_| ErrorCode::Diverged),
         };
         applied?;
@@ -427,7 +434,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let follow = if reached_goal || steps >= self.max_steps {
             self.episode = None;
             self.episodes = self.episodes.wrapping_add(1);
-            let m = metrics::evaluate(&grid, self.learner.policy()).unwrap_or_default();
+            let m = metrics::measure(&grid, self.learner.policy()).unwrap_or_default();
             FromRobot::EpisodeEnd {
                 episode: self.episodes,
                 steps,
@@ -621,7 +628,7 @@ mod tests {
             last = Some(r.clone());
         }
         let last = last.unwrap();
-        let m = metrics::evaluate(s.learner().grid(), s.learner().policy()).unwrap();
+        let m = metrics::measure(s.learner().grid(), s.learner().policy()).unwrap();
         assert_eq!(
             last[1],
             FromRobot::EpisodeEnd {
@@ -695,7 +702,7 @@ mod tests {
         }
         assert_eq!(answers, 3);
         let mut buf = [0u8; wire::MAX_FRAME];
-        let n = wire::encode(&ToRobot::GetWeights, &mut buf).unwrap();
+        let n = wire::write_message(&ToRobot::GetWeights, &mut buf).unwrap();
         let mut got = None;
         for &b in &buf[..n] {
             if let Some(frame) = d.feed(b) {

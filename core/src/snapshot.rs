@@ -227,8 +227,8 @@ pub fn decode_into<const N: usize, const B: usize>(
     .map_err(|_| SnapshotError::Incompatible)?;
     let h = fixed.hyper;
     let plan = Config::new(h.gamma, h.beta, h.horizon).map_err(|_| SnapshotError::Incompatible)?;
-    let hyper =
-        Hyper::new(plan, h.alpha, h.steps, h.batch).map_err(|_| SnapshotError::Incompatible)?;
+    let hyper = Hyper::new(plan, h.alpha, h.gradient_steps, h.batch)
+        .map_err(|_| SnapshotError::Incompatible)?;
     let instructions = entries.chunks_exact(ENTRY).map(|e| Instruction {
         state: u16::from_le_bytes([
             e.first().copied().unwrap_or(0),
@@ -432,7 +432,7 @@ mod tests {
             beta: 10.0,
             horizon: u16::MAX,
             alpha: 0.001,
-            steps: u16::MAX,
+            gradient_steps: u16::MAX,
             batch: u16::MAX,
             buffer_limit: u32::MAX,
             max_steps: u16::MAX,

@@ -32,7 +32,7 @@ fn other_key() -> Key {
 /// The sealed frame of `msg` on the wire.
 fn frame_of<T: Serialize>(msg: &T, ch: &mut Channel) -> Vec<u8> {
     let mut out = [0u8; MAX_SEALED_FRAME];
-    let n = auth::encode(msg, ch, &mut out).unwrap();
+    let n = auth::write_sealed(msg, ch, &mut out).unwrap();
     out[..n].to_vec()
 }
 
@@ -62,7 +62,7 @@ fn payload_of(bytes: &[u8]) -> Vec<u8> {
 /// A payload framed again with a correct CRC: what an attacker who changed bytes would send.
 fn reframe(payload: &[u8]) -> Vec<u8> {
     let mut out = [0u8; MAX_SEALED_FRAME + 16];
-    let n = frame::encode(payload, &mut out).unwrap();
+    let n = frame::write_frame(payload, &mut out).unwrap();
     out[..n].to_vec()
 }
 
@@ -654,7 +654,7 @@ fn sizes_and_buffers() {
     };
     let mut out = [0u8; MAX_SEALED_FRAME];
     assert_eq!(
-        auth::encode(&over, &mut pendant, &mut out),
+        auth::write_sealed(&over, &mut pendant, &mut out),
         Err(AuthError::TooLarge)
     );
     let mut buf = [0u8; MAX_SEALED_PAYLOAD];
@@ -667,7 +667,7 @@ fn sizes_and_buffers() {
     session.open(&p).unwrap();
     let mut small = [0u8; 20];
     assert_eq!(
-        auth::encode(&FromRobot::Done, &mut session, &mut small),
+        auth::write_sealed(&FromRobot::Done, &mut session, &mut small),
         Err(AuthError::BufferTooSmall)
     );
     let mut small = [0u8; TRAILER];
@@ -824,7 +824,7 @@ fn keyed_serve(robot: &mut KeyedRobot, bytes: &[u8]) -> Vec<u8> {
         if let Some(frame) = d.feed(b) {
             for reply in robot.handle_frame(frame) {
                 let mut buf = [0u8; MAX_SEALED_FRAME];
-                let n = robot.encode(&reply, &mut buf).unwrap();
+                let n = robot.write_reply(&reply, &mut buf).unwrap();
                 out.extend_from_slice(&buf[..n]);
             }
         }
@@ -838,7 +838,7 @@ fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
     let mut robot = keyed_robot();
     // A plain frame, and one sealed with another key, are refused and change nothing.
     let mut plain = [0u8; 64];
-    let n = wire::encode(&ToRobot::Hello { version: VERSION }, &mut plain).unwrap();
+    let n = wire::write_message(&ToRobot::Hello { version: VERSION }, &mut plain).unwrap();
     let revision = robot.revision();
     let mut stranger = Channel::pendant(other_key());
     stranger.begin(NONCE);

@@ -16,10 +16,10 @@ fn transcript() -> Vec<u8> {
         (2, WireFeedback::Nothing),
         (3, WireFeedback::Score(-2.0)),
     ] {
-        let n = wire::encode(&ToRobot::Feedback { seq, feedback }, &mut buf).unwrap();
+        let n = wire::write_message(&ToRobot::Feedback { seq, feedback }, &mut buf).unwrap();
         bytes.extend_from_slice(&buf[..n]);
     }
-    let n = wire::encode(&ToRobot::GetHyper, &mut buf).unwrap();
+    let n = wire::write_message(&ToRobot::GetHyper, &mut buf).unwrap();
     bytes.extend_from_slice(&buf[..n]);
     bytes
 }

@@ -49,7 +49,7 @@ vv>>>vv>>^
 ^^<<^^^>^^
 ";
     assert_eq!(arrows(&grid, &p), expected);
-    let m = metrics::evaluate(&grid, &p).unwrap();
+    let m = metrics::measure(&grid, &p).unwrap();
     assert_eq!(m.goal_success, 1.0);
     assert!((m.violations - 0.1).abs() < 1e-6, "{m:?}");
 }
@@ -64,7 +64,7 @@ fn zero_weights_policy_is_uniform() {
     }
     // Every greedy action is Up (a five-way tie), so exactly the five cells of the goal's
     // column reach it.
-    let m = metrics::evaluate(&grid, &p).unwrap();
+    let m = metrics::measure(&grid, &p).unwrap();
     assert_eq!(m.goal_success, 5.0 / 50.0);
     // Walking up: column 2 enters blue at rows 1 and 0 from row 2 and below (2 each from rows
     // 2-4, 1 from row 1, 1 from row 0's bump into itself); column 3 likewise; columns 2-7 of
@@ -103,7 +103,7 @@ fn same_seed_same_bits() {
         for i in 0..30u32 {
             let a = l.act(s).unwrap();
             if i % 3 == 0 {
-                l.evaluate(s, a, (i % 5) as f32 - 2.0).unwrap();
+                l.score(s, a, (i % 5) as f32 - 2.0).unwrap();
             } else {
                 l.instruct(s, Action::ALL[(i % 4) as usize]).unwrap();
             }

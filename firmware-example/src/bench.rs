@@ -10,8 +10,9 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::exception;
-use tutelage_core::learn::{Hyper, Learner, Stream, StreamRng};
+use tutelage_core::learn::{Hyper, Learner};
 use tutelage_core::plan::Planner;
+use tutelage_core::random::{Stream, StreamRng};
 use tutelage_core::world::{Action, Grid};
 
 /// Instructions per SysTick tick on QEMU's mps2 with `-icount shift=0`.
@@ -76,7 +77,7 @@ pub fn run(mut syst: SYST, learner: &mut Learner<{ crate::CELLS }, { crate::BUFF
     let t3 = now();
     let _ = learner.instruct(40, Action::Up);
     let t4 = now();
-    let _ = learner.evaluate(41, Action::Right, 1.0);
+    let _ = learner.score(41, Action::Right, 1.0);
     let t5 = now();
     report(b"instruction_update_instructions: ", t4 - t3);
     report(b"evaluative_update_instructions: ", t5 - t4);

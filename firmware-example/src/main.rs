@@ -209,7 +209,7 @@ fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mu
             continue;
         }
         for reply in replies {
-            if let Ok(n) = robot.encode(&reply, &mut out) {
+            if let Ok(n) = robot.write_reply(&reply, &mut out) {
                 let _ = link.write_all(out.get(..n).unwrap_or(&[]));
             }
         }

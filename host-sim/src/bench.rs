@@ -4,7 +4,7 @@
 //! - `solve_grad_ns`: one solve with gradients (`Planner::solve_with_gradients`).
 //! - `instruction_update_ns`: one `Learner::instruct` (100 steps, batch 100) with 100
 //!   instructions already in the buffer.
-//! - `evaluative_update_ns`: one `Learner::evaluate`.
+//! - `evaluative_update_ns`: one `Learner::score`.
 //! - `run_ms`: one full 100-episode run of the mixed teacher `mix:action=0.7,path-cost=0.3`
 //!   through [`crate::run::run`] (seed 0).
 //!
@@ -20,8 +20,8 @@ use crate::{CELLS, HostGrid};
 use anyhow::Context;
 use serde::Serialize;
 use std::time::Instant;
-use tutelage_core::learn::{Stream, stream_rng};
 use tutelage_core::plan::Planner;
+use tutelage_core::random::{Stream, stream_rng};
 use tutelage_core::world::Action;
 
 /// The teacher of the full-run benchmark.
@@ -152,7 +152,7 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         plan.batches,
         plan.evaluations,
         || base.clone(),
-        |l| Ok(l.evaluate(17, Action::Right, 1.0)?),
+        |l| Ok(l.score(17, Action::Right, 1.0)?),
     )?;
 
     let run_opts = RunOptions {

@@ -273,7 +273,7 @@ struct MetricsJson {
 
 fn metrics_cmd(args: &SolveArgs) -> anyhow::Result<()> {
     let Solved { grid, planner } = solve_args(args, false)?;
-    let m = metrics::evaluate(&grid, &planner)?;
+    let m = metrics::measure(&grid, &planner)?;
     if args.json {
         let out = MetricsJson {
             goal_success: m.goal_success,
@@ -335,7 +335,7 @@ fn overview() -> anyhow::Result<()> {
     let w = teacher::true_weights();
     let config = Config::default();
     let planner = solve_weights(&grid, &w, &config, false)?;
-    let m = metrics::evaluate(&grid, &planner)?;
+    let m = metrics::measure(&grid, &planner)?;
     println!("tutelage: world 1 of the paper (0 white, 1-3 prohibited rooms, 4 goal):");
     println!("{grid}\n");
     println!(

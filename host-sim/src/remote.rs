@@ -125,7 +125,7 @@ pub fn serve(
                     store.after(session)?;
                 }
                 for reply in replies {
-                    let len = session.encode(&reply, &mut out)?;
+                    let len = session.write_reply(&reply, &mut out)?;
                     link.write_all(&out[..len])?;
                 }
                 link.flush()?;
@@ -217,9 +217,9 @@ impl RemoteRobot {
         // A leading delimiter flushes whatever partial frame the robot holds.
         let len = match self.channel.as_mut() {
             // Sealed anew on every send: a retransmission gets a new counter.
-            Some(channel) => auth::encode(msg, channel, &mut out[1..])
+            Some(channel) => auth::write_sealed(msg, channel, &mut out[1..])
                 .map_err(|e| anyhow::anyhow!("cannot seal {msg:?}: {e}"))?,
-            None => wire::encode(msg, &mut out[1..])?,
+            None => wire::write_message(msg, &mut out[1..])?,
         };
         self.link.write_all(&out[..len + 1])?;
         self.link.flush()?;
@@ -476,7 +476,7 @@ impl RemoteAgent {
             beta: opts.beta,
             horizon: opts.horizon,
             alpha: opts.alpha,
-            steps: opts.steps,
+            gradient_steps: opts.steps,
             batch: opts.batch,
             buffer_limit: u32::try_from(opts.buffer).context("--buffer too large")?,
             max_steps,
@@ -597,7 +597,7 @@ impl Agent for RemoteAgent {
                 true,
             ) => {
                 self.episodes = self.episodes.wrapping_add(1);
-                let m = metrics::evaluate(&self.grid, &self.mirror)?;
+                let m = metrics::measure(&self.grid, &self.mirror)?;
                 if (m.goal_success.to_bits(), m.violations.to_bits())
                     != (goal_success.to_bits(), violations.to_bits())
                 {

@@ -5,7 +5,7 @@
 //! ties to the lowest index); the teacher is asked about it (always, or with
 //! `request_feedback` only while the learner's own deterministic goal success is below 1 or
 //! its violations above 0.02); an instruction is learnt with `Learner::instruct`, a score with
-//! `Learner::evaluate` (of the announced action); then the agent takes the *announced* action.
+//! `Learner::score` (of the announced action); then the agent takes the *announced* action.
 //! An episode ends on entering a goal cell or after `max_steps` (100) steps; the metrics, the
 //! EPIC distance to the true reward and the mean NLL of the buffered instructions are recorded
 //! after every episode. The buffer persists across episodes.
@@ -38,11 +38,11 @@ use crate::{CELLS, HostGrid};
 use anyhow::{Context, bail};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
-use tutelage_core::buffer::below;
-use tutelage_core::learn::{Hyper, Learner, Stream, Weights, stream_rng};
+use tutelage_core::learn::{Hyper, Learner, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::Config;
 use tutelage_core::plan::Planner;
+use tutelage_core::random::{Stream, below, stream_rng};
 use tutelage_core::world::{Action, Colour};
 
 /// Capacity of the host's instruction buffer: a 100 x 100-step run (10,000 instructions) plus
@@ -248,7 +248,7 @@ impl Agent for LocalAgent {
     ) -> anyhow::Result<()> {
         match feedback {
             Some(Feedback::Instruction { action }) => self.learner.instruct(s, action.0)?,
-            Some(Feedback::Score { value }) => self.learner.evaluate(s, announced, value)?,
+            Some(Feedback::Score { value }) => self.learner.score(s, announced, value)?,
             Some(Feedback::None) | None => {}
         }
         Ok(())
@@ -329,7 +329,7 @@ pub fn run_with(
         for step in 0..opts.max_steps {
             let announced = agent.announce(s)?;
             let ask = !opts.request_feedback || {
-                let m = metrics::evaluate(grid, agent.policy())?;
+                let m = metrics::measure(grid, agent.policy())?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
             let mut feedback = None;
@@ -371,7 +371,7 @@ pub fn run_with(
                 break;
             }
         }
-        let m = metrics::evaluate(grid, agent.policy())?;
+        let m = metrics::measure(grid, agent.policy())?;
         rec.goal_success = m.goal_success;
         rec.violations = m.violations;
         rec.weights = agent.weights();

@@ -4,8 +4,9 @@
 use std::collections::BTreeMap;
 use std::mem::size_of;
 use tutelage_core::buffer::InstructionBuffer;
-use tutelage_core::learn::{Learner, StreamRng};
+use tutelage_core::learn::Learner;
 use tutelage_core::plan::Planner;
+use tutelage_core::random::StreamRng;
 use tutelage_core::session::Session;
 use tutelage_core::wire::{Decoder, MAX_BODY};
 

@@ -24,7 +24,7 @@ fn hyper() -> WireHyper {
 fn row<T: serde::Serialize>(name: &str, msg: &T) -> (String, Vec<u8>) {
     let payload = postcard::to_allocvec(msg).unwrap();
     let mut frame = [0u8; MAX_FRAME];
-    let n = wire::encode(msg, &mut frame).unwrap();
+    let n = wire::write_message(msg, &mut frame).unwrap();
     (
         format!("| {name} | `{}` | `{}` |", hex(&payload), hex(&frame[..n])),
         frame[..n].to_vec(),

@@ -63,7 +63,7 @@ pub const TRAILER: usize = 4 + 4 + TAG_LEN;
 pub const MAX_SEALED_PAYLOAD: usize = MAX_PAYLOAD + TRAILER;
 
 /// Largest authenticated frame on the wire, delimiter included: the size of an output buffer
-/// for [`encode`].
+/// for [`write_sealed`].
 pub const MAX_SEALED_FRAME: usize = frame::encoded_len(MAX_SEALED_PAYLOAD);
 
 /// Receive buffer size for a [`super::Decoder`] of authenticated frames: payload and CRC.
@@ -210,7 +210,7 @@ pub enum AuthError {
     /// The counter or the session number would wrap: a new handshake is needed (for a robot
     /// whose session numbers are used up, nothing more can be accepted).
     Exhausted,
-    /// The buffer cannot hold the message and its trailer (or the frame, for [`encode`]).
+    /// The buffer cannot hold the message and its trailer (or the frame, for [`write_sealed`]).
     BufferTooSmall,
     /// The message is longer than [`MAX_PAYLOAD`].
     TooLarge,
@@ -589,11 +589,11 @@ pub fn seal_message<T: Serialize>(
 }
 
 /// Serialises `msg`, seals it with `channel` and frames it into `out`, as
-/// [`super::encode`] does for unauthenticated frames; returns the frame's length (delimiter
+/// [`super::write_message`] does for unauthenticated frames; returns the frame's length (delimiter
 /// included). `out` of [`MAX_SEALED_FRAME`] bytes holds any message. `TooLarge` if the message
 /// is longer than [`MAX_PAYLOAD`], `BufferTooSmall` if the frame does not fit `out`, otherwise
 /// the errors of [`Channel::seal`]. On any error the channel is unchanged.
-pub fn encode<T: Serialize>(
+pub fn write_sealed<T: Serialize>(
     msg: &T,
     channel: &mut Channel,
     out: &mut [u8],
@@ -602,7 +602,7 @@ pub fn encode<T: Serialize>(
     let len = serialise(msg, &mut payload)?;
     let (sealed, h) = channel.seal_uncommitted(&mut payload, len)?;
     let sealed = payload.get(..sealed).ok_or(AuthError::BufferTooSmall)?;
-    let n = frame::encode(sealed, out).map_err(|_| AuthError::BufferTooSmall)?;
+    let n = frame::write_frame(sealed, out).map_err(|_| AuthError::BufferTooSmall)?;
     channel.commit(h);
     Ok(n)
 }

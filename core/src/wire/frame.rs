@@ -57,7 +57,7 @@ impl core::error::Error for FrameError {}
 
 /// Writes the frame of `payload` (COBS body and the `0x00` delimiter) into `out`, returning its
 /// length.
-pub fn encode(payload: &[u8], out: &mut [u8]) -> Result<usize, FrameError> {
+pub fn write_frame(payload: &[u8], out: &mut [u8]) -> Result<usize, FrameError> {
     let crc = CRC32.checksum(payload).to_le_bytes();
     let mut enc = Encoder {
         out,
@@ -267,7 +267,7 @@ mod tests {
 
     fn round_trip(payload: &[u8]) {
         let mut out = [0u8; 700];
-        let n = encode(payload, &mut out).unwrap();
+        let n = write_frame(payload, &mut out).unwrap();
         assert!(n <= encoded_len(payload.len()));
         assert_eq!(out[n - 1], 0);
         assert!(out[..n - 1].iter().all(|&b| b != 0));
@@ -295,7 +295,7 @@ mod tests {
     #[test]
     fn bad_frames_are_rejected_and_the_next_one_is_read() {
         let mut out = [0u8; 64];
-        let n = encode(b"hello", &mut out).unwrap();
+        let n = write_frame(b"hello", &mut out).unwrap();
         let mut d = Decoder::<32>::new();
         // Flipped bit: CRC error (or COBS error if it hit a code byte).
         let mut bad = out;
@@ -316,7 +316,7 @@ mod tests {
         assert_eq!(d.feed(0), Some(Err(FrameError::TooShort)));
         // Oversize: discarded up to the delimiter, once.
         let mut big = [0u8; 128];
-        let m = encode(&[7u8; 60], &mut big).unwrap();
+        let m = write_frame(&[7u8; 60], &mut big).unwrap();
         let mut seen = 0;
         for &b in &big[..m] {
             if let Some(r) = d.feed(b) {
@@ -339,6 +339,9 @@ mod tests {
     #[test]
     fn small_output_buffers_are_an_error() {
         let mut out = [0u8; 6];
-        assert_eq!(encode(b"hello", &mut out), Err(FrameError::BufferTooSmall));
+        assert_eq!(
+            write_frame(b"hello", &mut out),
+            Err(FrameError::BufferTooSmall)
+        );
     }
 }

@@ -45,8 +45,8 @@ pub struct WireHyper {
     pub horizon: u16,
     /// Learning rate.
     pub alpha: f32,
-    /// Gradient steps per instruction.
-    pub steps: u16,
+    /// Gradient steps per instruction update.
+    pub gradient_steps: u16,
     /// Instruction batch size.
     pub batch: u16,
     /// Instructions kept in the buffer (at most its capacity).
@@ -63,7 +63,7 @@ impl WireHyper {
             beta: hyper.plan().beta(),
             horizon: hyper.plan().horizon(),
             alpha: hyper.alpha(),
-            steps: hyper.steps(),
+            gradient_steps: hyper.gradient_steps(),
             batch: hyper.batch(),
             buffer_limit,
             max_steps,
@@ -91,7 +91,7 @@ pub enum ToRobot<'a> {
         version: u16,
     },
     /// Forget everything learned: weights 0, empty buffer, no episode, the learner's random
-    /// stream seeded from `seed` (see [`crate::learn::stream_rng`]). Answer: [`FromRobot::Done`].
+    /// stream seeded from `seed` (see [`crate::random::stream_rng`]). Answer: [`FromRobot::Done`].
     Reset {
         /// The run's seed.
         seed: u64,
@@ -296,13 +296,13 @@ const TO_ROBOT_TAGS: u8 = 9;
 const FROM_ROBOT_TAGS: u8 = 8;
 
 /// Serialises `msg` and frames it into `out`; returns the frame's length (delimiter included).
-pub fn encode<T: Serialize>(msg: &T, out: &mut [u8]) -> Result<usize, WireError> {
+pub fn write_message<T: Serialize>(msg: &T, out: &mut [u8]) -> Result<usize, WireError> {
     let mut payload = [0u8; MAX_PAYLOAD];
     let used = postcard::to_slice(msg, &mut payload)
         .map_err(|_| WireError::TooLarge)?
         .len();
     let payload = payload.get(..used).ok_or(WireError::TooLarge)?;
-    frame::encode(payload, out).map_err(|_| WireError::TooLarge)
+    frame::write_frame(payload, out).map_err(|_| WireError::TooLarge)
 }
 
 fn check_tag(payload: &[u8], tags: u8) -> Result<(), WireError> {
@@ -337,7 +337,7 @@ mod tests {
 
     fn round_trip_to(msg: ToRobot<'_>) {
         let mut out = [0u8; MAX_FRAME];
-        let n = encode(&msg, &mut out).unwrap();
+        let n = write_message(&msg, &mut out).unwrap();
         let mut d = Decoder::<MAX_BODY>::new();
         let mut got = None;
         for &b in &out[..n] {
@@ -351,7 +351,7 @@ mod tests {
 
     fn round_trip_from(msg: FromRobot) {
         let mut out = [0u8; MAX_FRAME];
-        let n = encode(&msg, &mut out).unwrap();
+        let n = write_message(&msg, &mut out).unwrap();
         let mut d = Decoder::<MAX_BODY>::new();
         let mut got = None;
         for &b in &out[..n] {
@@ -442,7 +442,7 @@ mod tests {
             cells: &cells,
         };
         let mut out = [0u8; MAX_FRAME];
-        let n = encode(&msg, &mut out).unwrap();
+        let n = write_message(&msg, &mut out).unwrap();
         assert!(n <= MAX_FRAME);
         let too_many = [4u8; MAX_PAYLOAD];
         let msg = ToRobot::LoadWorld {
@@ -450,7 +450,7 @@ mod tests {
             cols: 16,
             cells: &too_many,
         };
-        assert_eq!(encode(&msg, &mut out), Err(WireError::TooLarge));
+        assert_eq!(write_message(&msg, &mut out), Err(WireError::TooLarge));
     }
 
     #[test]

@@ -16,7 +16,7 @@
 //! * **Random draws** (all from the world-and-teacher stream, never the learner's), in this
 //!   order on every step the teacher is asked: a mixture draws one `next_u64` to pick the
 //!   strategy; then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
-//!   answer then draws one `below(5)` ([`tutelage_core::buffer::below`]). A plain strategy
+//!   answer then draws one `below(5)` ([`tutelage_core::random::below`]). A plain strategy
 //!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
 pub mod advantage;
@@ -32,9 +32,9 @@ use rand_core::Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
-use tutelage_core::buffer::below;
 use tutelage_core::learn::Weights;
 use tutelage_core::plan::Planner;
+use tutelage_core::random::below;
 use tutelage_core::world::{Action, NUM_ACTIONS};
 
 /// The ground-truth reward `w* = normalise(g - g[0] - 0.01)` with
@@ -452,7 +452,7 @@ mod tests {
             text,
             "vv>>>vv>>^\n>vv>>>>>>^\n>>>>>>>>^^\n>^^^^^^^^^\n^^<<^^^>^^\n"
         );
-        let m = tutelage_core::metrics::evaluate(&grid, &p).unwrap();
+        let m = tutelage_core::metrics::measure(&grid, &p).unwrap();
         assert_eq!(m.goal_success, 1.0);
         assert!((m.violations - 0.1).abs() < 1e-6);
     }
