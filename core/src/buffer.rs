@@ -31,15 +31,14 @@ pub struct LimitError;
 #[derive(Clone, Debug)]
 pub struct InstructionBuffer<const B: usize> {
     items: [Instruction; B],
-    /// Index of the oldest pair; the ring wraps at `limit`, not at `B`.
+    /// Index of the oldest pair; the ring wraps at the limit, not at `B`.
     start: usize,
     len: usize,
-    limit: NonZeroUsize,
+    /// The runtime limit; `None` is the whole capacity `B`. (So an empty buffer at full
+    /// capacity is all zero bytes and a `static` of it costs no flash; and the ring's `%` is by
+    /// a `NonZeroUsize`, which has no division-by-zero panic path.)
+    limit: Option<NonZeroUsize>,
 }
-
-/// What [`InstructionBuffer::push`] did, so that it can be taken back exactly.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Pushed(Option<Instruction>);
 
 impl<const B: usize> Default for InstructionBuffer<B> {
     fn default() -> Self {
@@ -48,9 +47,16 @@ impl<const B: usize> Default for InstructionBuffer<B> {
 }
 
 impl<const B: usize> InstructionBuffer<B> {
+    /// What unused slots hold: all zero bytes (`Up` is action 0), see `limit`.
     const FILLER: Instruction = Instruction {
         state: 0,
-        action: Action::Stay,
+        action: Action::Up,
+    };
+
+    /// The capacity as a ring modulus.
+    const CAPACITY: NonZeroUsize = match NonZeroUsize::new(B) {
+        Some(b) => b,
+        None => NonZeroUsize::MIN,
     };
 
     /// An empty buffer whose limit is the full capacity `B`.
@@ -67,10 +73,15 @@ impl<const B: usize> InstructionBuffer<B> {
             items: [Self::FILLER; B],
             start: 0,
             len: 0,
-            limit: match NonZeroUsize::new(B) {
-                Some(l) => l,
-                None => NonZeroUsize::MIN,
-            },
+            limit: None,
+        }
+    }
+
+    #[inline]
+    fn modulus(&self) -> NonZeroUsize {
+        match self.limit {
+            Some(l) => l,
+            None => Self::CAPACITY,
         }
     }
 
@@ -81,7 +92,10 @@ impl<const B: usize> InstructionBuffer<B> {
 
     /// The runtime limit: at most this many pairs are kept.
     pub const fn limit(&self) -> usize {
-        self.limit.get()
+        match self.limit {
+            Some(l) => l.get(),
+            None => B,
+        }
     }
 
     /// Sets the limit. If fewer pairs than are stored are allowed, the oldest are dropped.
@@ -90,17 +104,15 @@ impl<const B: usize> InstructionBuffer<B> {
             .filter(|l| l.get() <= B)
             .ok_or(LimitError)?;
         // Lay the pairs out oldest-first from index 0 so the ring can wrap at the new limit.
-        rotate(
-            self.items.get_mut(..self.limit.get()),
-            self.start % self.limit,
-        );
+        let (limit, start) = (self.limit(), self.start % self.modulus());
+        rotate(self.items.get_mut(..limit), start);
         self.start = 0;
         if self.len > new.get() {
             let drop = self.len - new.get();
             rotate(self.items.get_mut(..self.len), drop);
             self.len = new.get();
         }
-        self.limit = new;
+        self.limit = (new.get() != B).then_some(new);
         Ok(())
     }
 
@@ -125,40 +137,43 @@ impl<const B: usize> InstructionBuffer<B> {
         if i >= self.len {
             return None;
         }
-        self.items.get((self.start + i) % self.limit).copied()
+        self.items.get((self.start + i) % self.modulus()).copied()
     }
 
     /// The pairs, oldest first.
-    pub fn iter(&self) -> impl Iterator<Item = Instruction> + '_ {
+    pub fn iter(&self) -> impl Iterator<Item = Instruction> + Clone + '_ {
         (0..self.len).filter_map(|i| self.get(i))
     }
 
-    /// Appends a pair, evicting the oldest if the buffer is at its limit.
-    pub fn push(&mut self, x: Instruction) -> Pushed {
-        if self.len < self.limit.get() {
-            if let Some(slot) = self.items.get_mut((self.start + self.len) % self.limit) {
+    /// Appends a pair, evicting the oldest if the buffer is at its limit; returns the evicted
+    /// pair.
+    pub fn push(&mut self, x: Instruction) -> Option<Instruction> {
+        let limit = self.modulus();
+        if self.len < limit.get() {
+            if let Some(slot) = self.items.get_mut((self.start + self.len) % limit) {
                 *slot = x;
             }
             self.len += 1;
-            Pushed(None)
+            None
         } else {
             let evicted = self.items.get_mut(self.start).map(|slot| {
                 let old = *slot;
                 *slot = x;
                 old
             });
-            self.start = (self.start + 1) % self.limit;
-            Pushed(evicted)
+            self.start = (self.start + 1) % limit;
+            evicted
         }
     }
 
-    /// Takes back the last [`push`](Self::push), restoring any pair it evicted. Only valid
-    /// right after that push.
-    pub fn undo(&mut self, pushed: Pushed) {
-        match pushed.0 {
+    /// Takes back the last [`push`](Self::push), given what it returned, restoring the pair it
+    /// evicted. Only valid right after that push (the learner's rollback).
+    pub(crate) fn undo(&mut self, evicted: Option<Instruction>) {
+        match evicted {
             None => self.len = self.len.saturating_sub(1),
             Some(old) => {
-                self.start = (self.start + self.limit.get() - 1) % self.limit;
+                let limit = self.modulus();
+                self.start = (self.start + limit.get() - 1) % limit;
                 if let Some(slot) = self.items.get_mut(self.start) {
                     *slot = old;
                 }
@@ -240,7 +255,7 @@ mod tests {
         assert_eq!(b.len(), 3);
         assert_eq!(&states(&b)[..3], &[2, 3, 4]);
         let p = b.push(ins(5));
-        assert_eq!(p, Pushed(Some(ins(2))));
+        assert_eq!(p, Some(ins(2)));
         b.undo(p);
         assert_eq!(&states(&b)[..3], &[2, 3, 4]);
         b.set_limit(2).unwrap();

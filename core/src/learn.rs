@@ -72,6 +72,14 @@ impl Hyper {
         })
     }
 
+    /// All zeros: not valid hyper-parameters (see [`Learner::zeroed`]).
+    pub(crate) const ZEROED: Hyper = Hyper {
+        plan: Config::ZEROED,
+        alpha: 0.0,
+        gradient_steps: 0,
+        batch: 0,
+    };
+
     /// The same hyper-parameters with another solver configuration.
     pub const fn with_plan(self, plan: Config) -> Self {
         Hyper { plan, ..self }
@@ -208,20 +216,28 @@ pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng>
 impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     /// A learner with all weights 0 on `grid`, its policy solved.
     pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
-        let mut learner = Self::new_unsolved(grid, hyper, rng);
+        let mut learner = Learner {
+            grid,
+            hyper,
+            weights: [0.0; NUM_FEATURES],
+            planner: Planner::new(),
+            buffer: InstructionBuffer::new(),
+            rng,
+            batch: [0; MAX_BATCH],
+        };
         // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
         // accessors report as an error rather than a panic.
         let _ = learner.resolve();
         learner
     }
 
-    /// A learner with all weights 0 on `grid`, built without running code, so that it can
-    /// initialise a `static`. Its policy is not solved yet: [`Learner::act`] and the metrics
-    /// fail until a call that re-solves ([`Learner::reset`], [`Learner::set_grid`], ...).
-    pub const fn new_unsolved(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
+    /// A learner with no world and zeroed hyper-parameters, all of whose bytes are zero when
+    /// `rng` is: it breaks the invariants and exists only inside
+    /// [`crate::session::StaticSession`] until that is booted ([`Learner::restore`]).
+    pub(crate) const fn zeroed(rng: R) -> Self {
         Learner {
-            grid,
-            hyper,
+            grid: Grid::zeroed(),
+            hyper: Hyper::ZEROED,
             weights: [0.0; NUM_FEATURES],
             planner: Planner::new(),
             buffer: InstructionBuffer::new(),
@@ -374,12 +390,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         let state = self.check_state(s)?;
         let saved_rng = self.rng.clone();
         let saved_weights = self.weights;
-        let pushed = self
+        let evicted = self
             .buffer
             .push(crate::buffer::Instruction { state, action: a });
         let result = self.descend();
         if result.is_err() {
-            self.buffer.undo(pushed);
+            self.buffer.undo(evicted);
             self.rng = saved_rng;
             self.weights = saved_weights;
             let _ = self.resolve();

@@ -18,19 +18,30 @@ use rand_xorshift::XorShiftRng;
 /// The two random streams of a run. Each is an `XorShiftRng` seeded from the run's seed and
 /// the stream's number, so one seed fixes a run bit for bit wherever the learner runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u64)]
 pub enum Stream {
-    /// The learner's own stream: it samples instruction batches.
-    Learner = 1,
-    /// Whoever plays the world and the teacher: start cells, mixing, teacher noise.
-    World = 2,
+    /// The learner's own stream (number 1): it samples instruction batches.
+    Learner,
+    /// Whoever plays the world and the teacher (number 2): start cells, mixing, teacher noise.
+    World,
+}
+
+impl Stream {
+    /// The stream's number in the seed formula of [`stream_rng`]. (Not the enum's
+    /// discriminant: `Learner` is variant 0, so that a not-yet-seeded [`StreamRng`] is all zero
+    /// bytes and a `static` robot costs no flash.)
+    pub const fn number(self) -> u64 {
+        match self {
+            Stream::Learner => 1,
+            Stream::World => 2,
+        }
+    }
 }
 
 /// The generator of `stream` for a run with seed `seed`:
 /// `XorShiftRng::seed_from_u64(seed ^ (stream * 0x9E37_79B9_7F4A_7C15))`.
 pub fn stream_rng(seed: u64, stream: Stream) -> XorShiftRng {
     use rand_core::SeedableRng;
-    XorShiftRng::seed_from_u64(seed ^ (stream as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    XorShiftRng::seed_from_u64(seed ^ stream.number().wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
 /// The generator of `stream_rng(seed, stream)`, seeded on its first draw.

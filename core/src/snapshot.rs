@@ -1,5 +1,5 @@
-//! Snapshots: the whole learning state of a [`Session`] in a fixed-size record, and two slots
-//! in NOR flash so that a power cut during a save never loses the previous snapshot.
+//! Snapshots: a robot's [`State`] in a record of its own format, and two slots in NOR flash so
+//! that a power cut during a save never loses the previous snapshot.
 //!
 //! ## The record
 //!
@@ -12,10 +12,15 @@
 //! 12+L    4     CRC-32/ISO-HDLC of bytes 4 .. 12+L (u32 LE)
 //! ```
 //!
-//! The body is the postcard serialisation of [`Fixed`] (format version [`FORMAT`], the
-//! hyper-parameters, the weights, the learner's random stream, counters, sizes), then the grid's
-//! colour digits (one byte per cell) and the buffered instructions, oldest first (state as u16
-//! LE, action index as u8). The record is padded with `0xFF` to the flash's write size.
+//! The body is the postcard serialisation of the record's fixed part (format version
+//! [`FORMAT`], the settings, the weights, the learner's random stream, counters, sizes), then the
+//! grid's colour digits (one byte per cell) and the buffered instructions, oldest first (state
+//! as u16 LE, action index as u8). The record is padded with `0xFF` to the flash's write size.
+//!
+//! The record is this module's own: it does not store the wire protocol's structs, so a change
+//! of the protocol cannot change the flash format unnoticed. (Format 2's settings happen to be
+//! laid out like the wire's `WireHyper` of protocol version 1; `core/tests/snapshot.rs` reads a
+//! format-2 record written by an earlier release.)
 //!
 //! ## Two slots
 //!
@@ -23,12 +28,20 @@
 //! does *not* hold the newest valid record, so until the new record is complete the old one is
 //! untouched; a torn or corrupted record fails its CRC and is ignored. Restoring picks the valid
 //! record with the highest generation.
+//!
+//! ## Blank, or damaged
+//!
+//! A flash with no valid record is a new robot only if it is *provably erased*: every byte of
+//! both slots is `0xFF`. Anything else ([`SnapshotError::NotErased`]: a record cut short, a
+//! foreign image, bit rot over both slots) might still be repaired by hand, so nothing restores
+//! it and a robot must not serve (its first save would overwrite it); starting anew is an
+//! explicit act ([`Slots::erase`]). A valid record of another format or for a larger robot is
+//! refused the same way ([`SnapshotError::Format`], [`SnapshotError::Incompatible`]).
 
 use crate::buffer::Instruction;
 use crate::learn::{Hyper, Weights};
 use crate::plan::Config;
-use crate::session::Session;
-use crate::wire::WireHyper;
+use crate::session::{Session, Settings, State};
 use crate::world::{Action, Colour, Grid};
 use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
@@ -55,38 +68,68 @@ pub const fn max_record_len(cells: usize, capacity: usize) -> usize {
     HEADER + FIXED_MAX + cells + ENTRY * capacity + CRC_LEN
 }
 
+/// The settings as the record stores them (field order and types are the format).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+struct SettingsRecord {
+    gamma: f32,
+    beta: f32,
+    horizon: u16,
+    alpha: f32,
+    gradient_steps: u16,
+    batch: u16,
+    buffer_limit: u32,
+    max_steps: u16,
+}
+
+impl From<&Settings> for SettingsRecord {
+    fn from(s: &Settings) -> Self {
+        let (h, plan) = (s.hyper(), s.hyper().plan());
+        SettingsRecord {
+            gamma: plan.gamma(),
+            beta: plan.beta(),
+            horizon: plan.horizon(),
+            alpha: h.alpha(),
+            gradient_steps: h.gradient_steps(),
+            batch: h.batch(),
+            buffer_limit: s.buffer_limit(),
+            max_steps: s.max_steps(),
+        }
+    }
+}
+
+impl SettingsRecord {
+    fn settings(&self) -> Option<Settings> {
+        let plan = Config::new(self.gamma, self.beta, self.horizon).ok()?;
+        let hyper = Hyper::new(plan, self.alpha, self.gradient_steps, self.batch).ok()?;
+        Settings::new(hyper, self.buffer_limit, self.max_steps).ok()
+    }
+}
+
 /// The fixed-size part of the body.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Fixed {
-    /// [`FORMAT`].
-    pub format: u16,
-    /// Hyper-parameters, buffer limit and episode length.
-    pub hyper: WireHyper,
-    /// Reward weights.
-    pub weights: Weights,
-    /// The learner's random stream.
-    pub rng: XorShiftRng,
-    /// Episodes completed.
-    pub episodes: u32,
-    /// Sequence number of the latest proposal.
-    pub seq: u32,
-    /// Grid rows.
-    pub rows: u16,
-    /// Grid columns.
-    pub cols: u16,
+struct Fixed {
+    format: u16,
+    settings: SettingsRecord,
+    weights: Weights,
+    rng: XorShiftRng,
+    episodes: u32,
+    seq: u32,
+    rows: u16,
+    cols: u16,
     /// Buffered instructions that follow the cells.
-    pub buffered: u32,
-    /// Authenticated sessions opened ([`Session::sessions`]).
-    pub sessions: u32,
+    buffered: u32,
+    sessions: u32,
 }
 
 /// Why a snapshot could not be written or read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum SnapshotError {
     /// The output buffer, or a flash slot, is too small for the record.
     TooSmall,
-    /// No slot holds a valid record.
-    NoSnapshot,
+    /// No slot holds a valid record, and the flash is not erased: it holds something this
+    /// robot cannot read (a damaged or foreign image). Nothing was written.
+    NotErased,
     /// The record's magic or CRC is wrong.
     Corrupt,
     /// The record has another format version.
@@ -101,7 +144,9 @@ impl fmt::Display for SnapshotError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             SnapshotError::TooSmall => "buffer or slot too small for the snapshot",
-            SnapshotError::NoSnapshot => "no valid snapshot",
+            SnapshotError::NotErased => {
+                "no valid snapshot, and the flash is not erased (damaged or not a robot's)"
+            }
             SnapshotError::Corrupt => "snapshot corrupt (magic or CRC)",
             SnapshotError::Format => "snapshot of another format version",
             SnapshotError::Incompatible => "snapshot does not fit this robot",
@@ -129,25 +174,28 @@ impl Writer<'_> {
     }
 }
 
-/// Writes the record of `session` with `generation` into `out`; returns its length (unpadded).
-pub fn encode<const N: usize, const B: usize>(
-    session: &Session<N, B>,
+/// Writes the record of `state` with `generation` into `out`; returns its length (unpadded).
+pub fn write_record<const N: usize, I>(
+    state: &State<N, I>,
     generation: u32,
     out: &mut [u8],
-) -> Result<usize, SnapshotError> {
-    let learner = session.learner();
-    let grid = learner.grid();
+) -> Result<usize, SnapshotError>
+where
+    I: Iterator<Item = Instruction> + Clone,
+{
+    let grid = &state.grid;
+    let buffered = state.instructions.clone().count();
     let fixed = Fixed {
         format: FORMAT,
-        hyper: session.wire_hyper(),
-        weights: *learner.weights(),
-        rng: learner.rng().state(),
-        episodes: session.episodes(),
-        seq: session.last_seq(),
-        rows: grid.rows() as u16,
-        cols: grid.cols() as u16,
-        buffered: learner.buffer().len() as u32,
-        sessions: session.sessions(),
+        settings: SettingsRecord::from(&state.settings),
+        weights: state.weights,
+        rng: state.rng.clone(),
+        episodes: state.episodes,
+        seq: state.seq,
+        rows: u16::try_from(grid.rows()).map_err(|_| SnapshotError::Incompatible)?,
+        cols: u16::try_from(grid.cols()).map_err(|_| SnapshotError::Incompatible)?,
+        buffered: u32::try_from(buffered).map_err(|_| SnapshotError::Incompatible)?,
+        sessions: state.sessions,
     };
     let mut w = Writer { out, at: HEADER };
     let body = w.out.get_mut(HEADER..).ok_or(SnapshotError::TooSmall)?;
@@ -157,11 +205,11 @@ pub fn encode<const N: usize, const B: usize>(
     for c in grid.cells() {
         w.bytes(&[c.index() as u8])?;
     }
-    for x in learner.buffer().iter() {
+    for x in state.instructions.clone() {
         let s = x.state.to_le_bytes();
         w.bytes(&[s[0], s[1], x.action.index() as u8])?;
     }
-    let body_len = (w.at - HEADER) as u32;
+    let body_len = u32::try_from(w.at - HEADER).map_err(|_| SnapshotError::TooSmall)?;
     let end = w.at;
     w.at = 0;
     w.bytes(MAGIC)?;
@@ -174,12 +222,12 @@ pub fn encode<const N: usize, const B: usize>(
 }
 
 fn u32_at(bytes: &[u8], at: usize) -> Option<u32> {
-    let b = bytes.get(at..at + 4)?;
+    let b = bytes.get(at..at.checked_add(4)?)?;
     Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
 }
 
 /// Checks a record's magic and CRC; returns its generation and body.
-pub fn check(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
+fn open_record(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
     if record.get(..4) != Some(&MAGIC[..]) {
         return Err(SnapshotError::Corrupt);
     }
@@ -197,12 +245,34 @@ pub fn check(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
     ))
 }
 
-/// Restores `session` from a record (see [`check`]). On error the session is unchanged.
-pub fn decode_into<const N: usize, const B: usize>(
-    session: &mut Session<N, B>,
+/// The buffered instructions of a record, oldest first, read from its bytes.
+#[derive(Clone, Debug)]
+pub struct Entries<'a> {
+    entries: core::slice::ChunksExact<'a, u8>,
+}
+
+impl Iterator for Entries<'_> {
+    type Item = Instruction;
+
+    fn next(&mut self) -> Option<Instruction> {
+        let e = self.entries.next()?;
+        // `read_record` checked every entry's action, so the fallback is never taken.
+        match e {
+            &[lo, hi, a] => Some(Instruction {
+                state: u16::from_le_bytes([lo, hi]),
+                action: Action::from_index(usize::from(a)).unwrap_or(Action::Stay),
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// Reads a record (see [`write_record`]): its generation and the state it holds, for a session
+/// of up to `N` cells (the instructions are read from `record` as they are iterated).
+pub fn read_record<const N: usize>(
     record: &[u8],
-) -> Result<(), SnapshotError> {
-    let (_, body) = check(record)?;
+) -> Result<(u32, State<N, Entries<'_>>), SnapshotError> {
+    let (generation, body) = open_record(record)?;
     let (fixed, rest): (Fixed, &[u8]) =
         postcard::take_from_bytes(body).map_err(|_| SnapshotError::Format)?;
     if fixed.format != FORMAT {
@@ -225,40 +295,43 @@ pub fn decode_into<const N: usize, const B: usize>(
         colours.get(..cells).unwrap_or(&[]),
     )
     .map_err(|_| SnapshotError::Incompatible)?;
-    let h = fixed.hyper;
-    let plan = Config::new(h.gamma, h.beta, h.horizon).map_err(|_| SnapshotError::Incompatible)?;
-    let hyper = Hyper::new(plan, h.alpha, h.gradient_steps, h.batch)
-        .map_err(|_| SnapshotError::Incompatible)?;
-    let instructions = entries.chunks_exact(ENTRY).map(|e| Instruction {
-        state: u16::from_le_bytes([
-            e.first().copied().unwrap_or(0),
-            e.get(1).copied().unwrap_or(0),
-        ]),
-        action: e
-            .get(2)
-            .and_then(|&a| Action::from_index(usize::from(a)))
-            .unwrap_or(Action::Stay),
-    });
-    if entries
-        .chunks_exact(ENTRY)
-        .any(|e| e.get(2).is_none_or(|&a| usize::from(a) >= 5))
-    {
+    if entries.chunks_exact(ENTRY).any(|e| {
+        e.get(2)
+            .is_none_or(|&a| Action::from_index(usize::from(a)).is_none())
+    }) {
         return Err(SnapshotError::Incompatible);
     }
-    session
-        .restore_parts(
+    let settings = fixed
+        .settings
+        .settings()
+        .ok_or(SnapshotError::Incompatible)?;
+    Ok((
+        generation,
+        State {
             grid,
-            hyper,
-            fixed.weights,
-            fixed.rng,
-            h.buffer_limit as usize,
-            h.max_steps,
-            fixed.episodes,
-            fixed.seq,
-            fixed.sessions,
-            instructions,
-        )
-        .map_err(|_| SnapshotError::Incompatible)
+            settings,
+            weights: fixed.weights,
+            rng: fixed.rng,
+            episodes: fixed.episodes,
+            seq: fixed.seq,
+            sessions: fixed.sessions,
+            instructions: Entries {
+                entries: entries.chunks_exact(ENTRY),
+            },
+        },
+    ))
+}
+
+/// What [`Slots::restore`] found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Restored {
+    /// The newest valid record, of this generation, was restored.
+    Snapshot {
+        /// Its generation.
+        generation: u32,
+    },
+    /// The flash is erased: a new robot (the session is unchanged).
+    Blank,
 }
 
 /// Two snapshot slots in a NOR flash: A at offset 0, B at offset `slot_size`.
@@ -287,11 +360,6 @@ impl<F: NorFlash> Slots<F> {
         self.flash
     }
 
-    /// The flash.
-    pub fn flash(&mut self) -> &mut F {
-        &mut self.flash
-    }
-
     fn read_slot<'b>(&mut self, slot: u32, buf: &'b mut [u8]) -> Result<&'b [u8], SnapshotError> {
         let len = (self.slot_size as usize).min(buf.len());
         let buf = buf.get_mut(..len).ok_or(SnapshotError::TooSmall)?;
@@ -302,33 +370,56 @@ impl<F: NorFlash> Slots<F> {
     }
 
     /// The generation of the valid record in `slot`, if any.
-    fn generation(&mut self, slot: u32, buf: &mut [u8]) -> Option<u32> {
-        let record = self.read_slot(slot, buf).ok()?;
-        check(record).ok().map(|(g, _)| g)
+    fn generation(&mut self, slot: u32, buf: &mut [u8]) -> Result<Option<u32>, SnapshotError> {
+        let record = self.read_slot(slot, buf)?;
+        Ok(open_record(record).ok().map(|(g, _)| g))
     }
 
     /// The slot holding the newest valid record and its generation.
-    fn newest(&mut self, buf: &mut [u8]) -> Option<(u32, u32)> {
-        match (self.generation(0, buf), self.generation(1, buf)) {
+    fn newest(&mut self, buf: &mut [u8]) -> Result<Option<(u32, u32)>, SnapshotError> {
+        Ok(match (self.generation(0, buf)?, self.generation(1, buf)?) {
             (Some(a), Some(b)) if b > a => Some((1, b)),
             (Some(a), _) => Some((0, a)),
             (None, Some(b)) => Some((1, b)),
             (None, None) => None,
-        }
+        })
     }
 
-    /// Saves `session` into the slot that does not hold the newest record. `buf` is scratch
-    /// space of at least one slot (or the record's padded length). Returns the generation.
+    /// Whether every byte of both slots is `0xFF` (read through `buf`, a chunk at a time).
+    fn erased(&mut self, buf: &mut [u8]) -> Result<bool, SnapshotError> {
+        let chunk = buf.len().min(self.slot_size as usize);
+        if chunk == 0 {
+            return Err(SnapshotError::TooSmall);
+        }
+        let end = 2 * self.slot_size;
+        let mut at = 0u32;
+        while at < end {
+            let n = chunk.min((end - at) as usize);
+            let part = buf.get_mut(..n).ok_or(SnapshotError::TooSmall)?;
+            self.flash
+                .read(at, part)
+                .map_err(|_| SnapshotError::Flash)?;
+            if part.iter().any(|&b| b != 0xFF) {
+                return Ok(false);
+            }
+            at += n as u32;
+        }
+        Ok(true)
+    }
+
+    /// Saves `session`'s state into the slot that does not hold the newest record. `buf` is
+    /// scratch space of at least one slot (or the record's padded length). Returns the
+    /// generation.
     pub fn save<const N: usize, const B: usize>(
         &mut self,
         session: &Session<N, B>,
         buf: &mut [u8],
     ) -> Result<u32, SnapshotError> {
-        let (target, generation) = match self.newest(buf) {
+        let (target, generation) = match self.newest(buf)? {
             Some((slot, g)) => (1 - slot, g.wrapping_add(1)),
             None => (0, 1),
         };
-        let len = encode(session, generation, buf)?;
+        let len = write_record(&session.state(), generation, buf)?;
         let write = F::WRITE_SIZE.max(1);
         let padded = len.div_ceil(write) * write;
         if padded > self.slot_size as usize {
@@ -348,17 +439,35 @@ impl<F: NorFlash> Slots<F> {
         Ok(generation)
     }
 
-    /// Restores `session` from the newest valid record; returns its generation. On error the
-    /// session is unchanged.
+    /// Restores `session` from the newest valid record, or finds the flash erased (see the
+    /// module docs: anything else is an error and nothing is changed, in the session or the
+    /// flash).
     pub fn restore<const N: usize, const B: usize>(
         &mut self,
         session: &mut Session<N, B>,
         buf: &mut [u8],
-    ) -> Result<u32, SnapshotError> {
-        let (slot, generation) = self.newest(buf).ok_or(SnapshotError::NoSnapshot)?;
+    ) -> Result<Restored, SnapshotError> {
+        let Some((slot, _)) = self.newest(buf)? else {
+            return if self.erased(buf)? {
+                Ok(Restored::Blank)
+            } else {
+                Err(SnapshotError::NotErased)
+            };
+        };
         let record = self.read_slot(slot, buf)?;
-        decode_into(session, record)?;
-        Ok(generation)
+        let (generation, state) = read_record::<N>(record)?;
+        session
+            .restore(state)
+            .map_err(|_| SnapshotError::Incompatible)?;
+        Ok(Restored::Snapshot { generation })
+    }
+
+    /// Erases both slots: the flash then holds a new robot. This is how a robot whose flash
+    /// [`Slots::restore`] refused starts over (what it held is lost).
+    pub fn erase(&mut self) -> Result<(), SnapshotError> {
+        self.flash
+            .erase(0, 2 * self.slot_size)
+            .map_err(|_| SnapshotError::Flash)
     }
 }
 
@@ -370,44 +479,45 @@ impl<F: NorFlash> Slots<F> {
 /// mid-episode: its number must be in flash before the answer goes out). Call
 /// [`Autosave::after`] before sending the answers of a message: then whatever the pendant sees
 /// acknowledged between episodes is already in flash.
-pub struct Autosave<F> {
+pub struct Autosave<'a, F> {
     slots: Slots<F>,
+    scratch: &'a mut [u8],
     saved: u32,
     saved_sessions: u32,
 }
 
-impl<F: NorFlash> Autosave<F> {
-    /// Restores `session` from the newest snapshot in `slots`, if there is one, and starts
-    /// keeping it. Returns the result of the restore (its generation, or why nothing was
-    /// restored: [`SnapshotError::NoSnapshot`] for an empty flash); on error the session is
-    /// unchanged and is saved as it is at the next change.
-    pub fn restore<const N: usize, const B: usize>(
+impl<'a, F: NorFlash> Autosave<'a, F> {
+    /// Restores `session` from `slots` ([`Slots::restore`]) and starts keeping it, with
+    /// `scratch` (at least one slot's size) to read and write records. Fails, leaving session
+    /// and flash untouched, when the flash holds something it cannot restore: such a robot
+    /// must not serve.
+    pub fn open<const N: usize, const B: usize>(
         mut slots: Slots<F>,
+        scratch: &'a mut [u8],
         session: &mut Session<N, B>,
-        buf: &mut [u8],
-    ) -> (Self, Result<u32, SnapshotError>) {
-        let restored = slots.restore(session, buf);
+    ) -> Result<(Self, Restored), SnapshotError> {
+        let restored = slots.restore(session, scratch)?;
         let keeper = Autosave {
             slots,
+            scratch,
             saved: session.revision(),
             saved_sessions: session.sessions(),
         };
-        (keeper, restored)
+        Ok((keeper, restored))
     }
 
-    /// Saves `session` if it changed since the last save and no episode is running. Returns
-    /// the new snapshot's generation, `None` if nothing needed saving; on error the next call
-    /// tries again.
+    /// Saves `session` if it changed since the last save and no episode is running (or an
+    /// authenticated session was opened). Returns the new snapshot's generation, `None` if
+    /// nothing needed saving; on error the next call tries again.
     pub fn after<const N: usize, const B: usize>(
         &mut self,
         session: &Session<N, B>,
-        buf: &mut [u8],
     ) -> Result<Option<u32>, SnapshotError> {
         let new_session = session.sessions() != self.saved_sessions;
         if session.revision() == self.saved || (session.in_episode() && !new_session) {
             return Ok(None);
         }
-        let generation = self.slots.save(session, buf)?;
+        let generation = self.slots.save(session, self.scratch)?;
         self.saved = session.revision();
         self.saved_sessions = session.sessions();
         Ok(Some(generation))
@@ -427,7 +537,7 @@ mod tests {
     #[test]
     fn fixed_part_fits_its_bound() {
         // Varints are longest for the largest values; floats and the format are fixed-size.
-        let h = WireHyper {
+        let h = SettingsRecord {
             gamma: 0.9,
             beta: 10.0,
             horizon: u16::MAX,
@@ -444,7 +554,7 @@ mod tests {
         }
         let fixed = Fixed {
             format: u16::MAX,
-            hyper: h,
+            settings: h,
             weights: [f32::MAX; 5],
             rng,
             episodes: u32::MAX,

@@ -306,16 +306,14 @@ impl<const N: usize> Grid<N> {
         Ok(grid)
     }
 
-    /// A grid of a single goal cell: a placeholder that `const` code can build (e.g. to
-    /// initialise a `static` learner before the real world is loaded).
-    pub const fn goal_only() -> Self {
-        const {
-            assert!(N >= 1, "a grid holds at least one cell");
-        }
+    /// A grid of no cells, all of whose bytes are zero, which breaks the invariants above: only
+    /// for [`crate::session::StaticSession`], which holds it until it is booted with a real
+    /// world and never lets it be seen.
+    pub(crate) const fn zeroed() -> Self {
         Grid {
-            rows: 1,
-            cols: 1,
-            cells: [Colour::Green; N],
+            rows: 0,
+            cols: 0,
+            cells: [Colour::White; N],
         }
     }
 

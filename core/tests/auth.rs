@@ -874,9 +874,10 @@ fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
     // Restart from a snapshot: the count comes back, so a recorded Hello opens session 2 and
     // the recorded frames of session 1 are refused.
     let mut buf = vec![0u8; snapshot::max_record_len(50, 64)];
-    let len = snapshot::encode(&robot, 1, &mut buf).unwrap();
+    let len = snapshot::write_record(&robot.state(), 1, &mut buf).unwrap();
     let mut restarted = keyed_robot();
-    snapshot::decode_into(&mut restarted, &buf[..len]).unwrap();
+    let (_, state) = snapshot::read_record::<50>(&buf[..len]).unwrap();
+    restarted.restore(state).unwrap();
     assert_eq!(restarted.sessions(), 1);
     let weights = *restarted.learner().weights();
     let _ = keyed_serve(&mut restarted, &hello);
@@ -929,20 +930,20 @@ fn a_handshake_mid_episode_is_saved_at_once() {
     let mut robot = keyed_robot();
     let mut buf = vec![0u8; 1024];
     let slots = Slots::new(Ram(vec![0xFF; 2048]), 1024).unwrap();
-    let (mut keeper, _) = Autosave::restore(slots, &mut *robot, &mut buf);
+    let (mut keeper, _) = Autosave::open(slots, &mut buf, &mut *robot).unwrap();
     let mut pendant = Channel::pendant(key());
     pendant.begin(NONCE);
     let _ = keyed_serve(
         &mut robot,
         &frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant),
     );
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(1)));
+    assert_eq!(keeper.after(&*robot), Ok(Some(1)));
     let _ = keyed_serve(
         &mut robot,
         &frame_of(&ToRobot::StartEpisode { start: 18 }, &mut pendant),
     );
     assert!(robot.in_episode());
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "not mid-episode");
+    assert_eq!(keeper.after(&*robot), Ok(None), "not mid-episode");
     // Another pendant connects mid-episode: its session number is saved before the answer.
     pendant.begin(NONCE + 1);
     let _ = keyed_serve(
@@ -950,9 +951,14 @@ fn a_handshake_mid_episode_is_saved_at_once() {
         &frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant),
     );
     assert_eq!(robot.sessions(), 2);
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(2)));
+    assert_eq!(keeper.after(&*robot), Ok(Some(2)));
     let mut again = keyed_robot();
-    let (_, restored) = Autosave::restore(keeper.into_slots(), &mut *again, &mut buf);
-    assert_eq!(restored, Ok(2));
+    let slots = keeper.into_slots();
+    let mut buf = vec![0u8; 1024];
+    let (_, restored) = Autosave::open(slots, &mut buf, &mut *again).unwrap();
+    assert_eq!(
+        restored,
+        tutelage_core::Restored::Snapshot { generation: 2 }
+    );
     assert_eq!(again.sessions(), 2);
 }

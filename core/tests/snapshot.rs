@@ -1,92 +1,17 @@
 //! Snapshots survive power cuts at every point of a save, and corruption is detected.
 
-use embedded_storage::nor_flash::{
-    ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
-};
 use rand_core::Rng;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Slots, SnapshotError};
+use tutelage_core::snapshot::{self, Restored, Slots, SnapshotError};
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
 use tutelage_core::world::Grid;
 
 type Robot = Session<64, 128>;
 
-const WORD: usize = 4;
-const ERASE: usize = 256;
-const SLOT: u32 = 1024;
+mod flash;
 
-/// NOR flash in RAM that loses power after `budget` word operations (erasing or writing a
-/// word each counts one); after that every operation fails and changes nothing.
-struct FlakyFlash {
-    mem: Vec<u8>,
-    budget: usize,
-}
-
-#[derive(Debug)]
-struct PowerLost;
-
-impl NorFlashError for PowerLost {
-    fn kind(&self) -> NorFlashErrorKind {
-        NorFlashErrorKind::Other
-    }
-}
-
-impl ErrorType for FlakyFlash {
-    type Error = PowerLost;
-}
-
-impl ReadNorFlash for FlakyFlash {
-    const READ_SIZE: usize = 1;
-    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), PowerLost> {
-        let o = offset as usize;
-        bytes.copy_from_slice(&self.mem[o..o + bytes.len()]);
-        Ok(())
-    }
-    fn capacity(&self) -> usize {
-        self.mem.len()
-    }
-}
-
-impl NorFlash for FlakyFlash {
-    const WRITE_SIZE: usize = WORD;
-    const ERASE_SIZE: usize = ERASE;
-    fn erase(&mut self, from: u32, to: u32) -> Result<(), PowerLost> {
-        for at in (from as usize..to as usize).step_by(WORD) {
-            if self.budget == 0 {
-                return Err(PowerLost);
-            }
-            self.budget -= 1;
-            self.mem[at..at + WORD].fill(0xFF);
-        }
-        Ok(())
-    }
-    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), PowerLost> {
-        for (i, chunk) in bytes.chunks(WORD).enumerate() {
-            let at = offset as usize + i * WORD;
-            if self.budget == 0 {
-                return Err(PowerLost);
-            }
-            self.budget -= 1;
-            for (j, &v) in chunk.iter().enumerate() {
-                self.mem[at + j] &= v;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Two slots over the flash image `mem`, which loses power after `budget` word operations.
-fn slots_over(mem: Vec<u8>, budget: usize) -> Slots<FlakyFlash> {
-    Slots::new(FlakyFlash { mem, budget }, SLOT).unwrap()
-}
-
-fn flash() -> FlakyFlash {
-    FlakyFlash {
-        mem: vec![0xFF; 2 * SLOT as usize],
-        budget: usize::MAX,
-    }
-}
+use flash::{SLOT, WORD, flash, slots_over};
 
 fn robot() -> Box<Robot> {
     let mut r = Box::new(Robot::new(Grid::builtin(1).unwrap(), Hyper::default(), 9));
@@ -138,9 +63,11 @@ fn a_record_round_trips() {
     let mut a = robot();
     teach(&mut a, 40, 6);
     let mut buf = vec![0u8; snapshot::max_record_len(64, 128)];
-    let n = snapshot::encode(&a, 7, &mut buf).unwrap();
+    let n = snapshot::write_record(&a.state(), 7, &mut buf).unwrap();
     let mut b = robot();
-    snapshot::decode_into(&mut b, &buf[..n]).unwrap();
+    let (generation, state) = snapshot::read_record::<64>(&buf[..n]).unwrap();
+    assert_eq!(generation, 7);
+    b.restore(state).unwrap();
     assert_eq!(fingerprint(&a), fingerprint(&b));
     // Both go on to learn the same.
     b.handle(&ToRobot::Hello { version: VERSION });
@@ -149,8 +76,13 @@ fn a_record_round_trips() {
     assert_eq!(fingerprint(&a), fingerprint(&b));
     // Too small a buffer is an error, not a panic.
     assert_eq!(
-        snapshot::encode(&a, 1, &mut buf[..20]),
+        snapshot::write_record(&a.state(), 1, &mut buf[..20]),
         Err(SnapshotError::TooSmall)
+    );
+    // A record for a larger grid than the session holds is refused.
+    assert_eq!(
+        snapshot::read_record::<49>(&buf[..n]).map(|(g, _)| g),
+        Err(SnapshotError::Incompatible)
     );
 }
 
@@ -209,7 +141,7 @@ fn bit_flips_are_detected() {
     teach(&mut robot, 30, 4);
     let g2 = slots.save(&robot, &mut buf).unwrap();
     assert_eq!(g2, g1 + 1);
-    let len = snapshot::encode(&robot, g2, &mut buf).unwrap();
+    let len = snapshot::write_record(&robot.state(), g2, &mut buf).unwrap();
     let image = slots.into_inner().mem;
     // The newest record is in slot B (the second save).
     for bit in 0..len * 8 {
@@ -217,21 +149,99 @@ fn bit_flips_are_detected() {
         mem[SLOT as usize + bit / 8] ^= 1 << (bit % 8);
         let mut slots = slots_over(mem, usize::MAX);
         let mut restored = self::robot();
-        assert_eq!(slots.restore(&mut restored, &mut buf), Ok(g1), "bit {bit}");
+        assert_eq!(
+            slots.restore(&mut restored, &mut buf),
+            Ok(Restored::Snapshot { generation: g1 }),
+            "bit {bit}"
+        );
         assert_eq!(fingerprint(&restored), old, "bit {bit}");
     }
-    // Both slots corrupt: no snapshot, and the robot is untouched.
+    // Both slots corrupt: nothing to restore, and the flash is not erased, so it is refused
+    // (not taken for a new robot), the robot and the flash untouched.
     let mut mem = image.clone();
     mem[20] ^= 1;
     mem[SLOT as usize + 20] ^= 1;
-    let mut slots = slots_over(mem, usize::MAX);
+    let mut slots = slots_over(mem.clone(), usize::MAX);
     let mut fresh = self::robot();
     let before = fingerprint(&fresh);
     assert_eq!(
         slots.restore(&mut fresh, &mut buf),
-        Err(SnapshotError::NoSnapshot)
+        Err(SnapshotError::NotErased)
     );
     assert_eq!(fingerprint(&fresh), before);
+    assert_eq!(slots.into_inner().mem, mem);
+}
+
+#[test]
+fn only_an_erased_flash_is_a_new_robot() {
+    let mut buf = vec![0u8; SLOT as usize];
+    let mut fresh = robot();
+    let before = fingerprint(&fresh);
+    let mut blank = Slots::new(flash(), SLOT).unwrap();
+    assert_eq!(blank.restore(&mut fresh, &mut buf), Ok(Restored::Blank));
+    assert_eq!(fingerprint(&fresh), before);
+
+    // One record, then cut short (a file truncated mid-record, a half-written image): no
+    // valid record, not erased.
+    let mut taught = robot();
+    teach(&mut taught, 40, 4);
+    let mut slots = Slots::new(flash(), SLOT).unwrap();
+    slots.save(&taught, &mut buf).unwrap();
+    let mut mem = slots.into_inner().mem;
+    for b in &mut mem[40..SLOT as usize] {
+        *b = 0xFF;
+    }
+    let keep = mem.clone();
+    // A scratch buffer smaller than a slot still sees every byte of both slots.
+    let mut small = vec![0u8; 100];
+    let mut slots = slots_over(mem, usize::MAX);
+    assert_eq!(
+        slots.restore(&mut fresh, &mut buf),
+        Err(SnapshotError::NotErased)
+    );
+    assert_eq!(
+        Slots::new(slots_over(keep.clone(), 0).into_inner(), SLOT)
+            .unwrap()
+            .restore(&mut fresh, &mut small),
+        Err(SnapshotError::NotErased)
+    );
+    // A robot that keeps snapshots refuses such a flash, and writes nothing to it.
+    let opened = snapshot::Autosave::open(slots_over(keep.clone(), 0), &mut buf, &mut *fresh);
+    assert_eq!(opened.err(), Some(SnapshotError::NotErased));
+    assert_eq!(fingerprint(&fresh), before);
+    // Erasing is the explicit way to start over.
+    let mut slots = slots_over(keep, usize::MAX);
+    slots.erase().unwrap();
+    assert_eq!(slots.restore(&mut fresh, &mut buf), Ok(Restored::Blank));
+}
+
+/// A record written by the release before the snapshot format got its own record type (same
+/// format 2): a robot's flash from then restores exactly. The expected values are those that
+/// release's session held when it wrote the record (`teach` 40/6 then 41/5 on a `robot()`).
+#[test]
+fn a_format_2_record_of_an_earlier_release_restores() {
+    let record = include_bytes!("fixtures/snapshot-format-2.bin");
+    let (generation, state) = snapshot::read_record::<64>(record).unwrap();
+    assert_eq!(generation, 7);
+    let mut b = robot();
+    b.restore(state).unwrap();
+    assert_eq!(
+        fingerprint(&b),
+        (
+            vec![1016843942, 1036027536, 942048070, 3186069739, 914824706],
+            vec![(40, 0), (20, 2), (20, 0), (41, 0), (40, 2), (40, 0)],
+            2,
+            200,
+            183454448
+        )
+    );
+    let s = b.settings();
+    assert_eq!((s.buffer_limit(), s.max_steps()), (128, 100));
+    assert_eq!(*s.hyper(), Hyper::PAPER);
+    // And the code writes it back byte for byte.
+    let mut buf = vec![0u8; record.len()];
+    let n = snapshot::write_record(&b.state(), 7, &mut buf).unwrap();
+    assert_eq!(&buf[..n], &record[..]);
 }
 
 #[test]
@@ -239,13 +249,13 @@ fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
     let mut robot = robot();
     let mut buf = vec![0u8; SLOT as usize];
     let slots = Slots::new(flash(), SLOT).unwrap();
-    let (mut keeper, restored) = snapshot::Autosave::restore(slots, &mut *robot, &mut buf);
-    assert_eq!(restored, Err(SnapshotError::NoSnapshot));
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "nothing changed");
+    let (mut keeper, restored) = snapshot::Autosave::open(slots, &mut buf, &mut *robot).unwrap();
+    assert_eq!(restored, Restored::Blank);
+    assert_eq!(keeper.after(&*robot), Ok(None), "nothing changed");
 
     teach(&mut robot, 40, 6);
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(Some(1)));
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None), "saved already");
+    assert_eq!(keeper.after(&*robot), Ok(Some(1)));
+    assert_eq!(keeper.after(&*robot), Ok(None), "saved already");
     let saved = fingerprint(&robot);
 
     // Mid-episode changes are not saved.
@@ -258,12 +268,14 @@ fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
         feedback: WireFeedback::Instruction(2),
     });
     assert!(robot.in_episode());
-    assert_eq!(keeper.after(&*robot, &mut buf), Ok(None));
+    assert_eq!(keeper.after(&*robot), Ok(None));
     assert_ne!(fingerprint(&robot), saved);
 
     // A power cut now: the new robot comes back as it was after the last episode.
     let mut again = Box::new(Robot::new(Grid::builtin(1).unwrap(), Hyper::default(), 0));
-    let (_, restored) = snapshot::Autosave::restore(keeper.into_slots(), &mut *again, &mut buf);
-    assert_eq!(restored, Ok(1));
+    let slots = keeper.into_slots();
+    let mut buf = vec![0u8; SLOT as usize];
+    let (_, restored) = snapshot::Autosave::open(slots, &mut buf, &mut *again).unwrap();
+    assert_eq!(restored, Restored::Snapshot { generation: 1 });
     assert_eq!(fingerprint(&again), saved);
 }

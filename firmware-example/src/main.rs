@@ -4,12 +4,19 @@
 //! All memory is static or on the stack; there is no heap. The panic handler calls a symbol
 //! that does not exist, so with LTO the firmware links only if no panic path remains.
 //!
+//! The serving loop is the core's (`tutelage_core::serve::Robot`); this file only wires the
+//! board to it: the UART, the flash, where the session lives (`StaticSession`, in `.bss`).
+//!
 //! The whole learning state is saved after every episode (and after every change between
 //! episodes: handshake, reset, world, hyper-parameters) into two slots of the board's flash
 //! (`tutelage_core::snapshot::Slots`), *before* the answer that reports it is sent; at boot the
-//! newest valid snapshot is restored, so a power cut loses at most the running episode. Under
-//! QEMU the flash is the host file `tutelage-flash.bin` in QEMU's working directory, or the one
-//! named by `flash=PATH` on the command line (`-append flash=PATH`).
+//! newest valid snapshot is restored, so a power cut loses at most the running episode. A flash
+//! that holds no valid snapshot and is not erased (damaged, or another robot's) is never
+//! overwritten: the firmware refuses to serve (exit code 6); erase it (delete the file under
+//! QEMU) to start a new robot. A save that fails stops the robot without answering (exit code
+//! 7): it never reports learning that a power cut could take back. Under QEMU the flash is the
+//! host file `tutelage-flash.bin` in QEMU's working directory, or the one named by
+//! `flash=PATH` on the command line (`-append flash=PATH`).
 //!
 //! Started with the command line `bench` (QEMU: `-append bench`), it measures the
 //! instructions of the learner's work instead (see `bench.rs`).
@@ -19,8 +26,9 @@
 //! part of the snapshot, saved before any answer in a new session.
 //!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
-//! fit, 3 if it could not be loaded, 4 if the compiled-in key is not one, 5 if a keyed
-//! firmware has no flash (it could not keep its session numbers from repeating).
+//! fit, 4 if the compiled-in key is not one, 5 if a keyed firmware has no flash (it could not
+//! keep its session numbers from repeating), 6 if the flash holds something it cannot restore,
+//! 7 if a save failed, 8 if an answer could not be framed.
 
 #![no_std]
 #![no_main]
@@ -32,13 +40,11 @@ mod stack;
 mod uart;
 
 use cortex_m_rt::entry;
-use embedded_io::{Read, Write};
 use flash::FileFlash;
-use tutelage_core::learn::Hyper;
-use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
-use tutelage_core::wire::Decoder;
-use tutelage_core::world::Grid;
+use tutelage_core::serve::{Robot, ServeError, Stopped, Volatile};
+use tutelage_core::session::{Session, StaticSession};
+use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
+use tutelage_core::{Grid, Hyper};
 use uart::CmsdkUart;
 
 /// Most cells of a world this robot learns on (world 1 has 50).
@@ -47,24 +53,15 @@ pub const CELLS: usize = 64;
 pub const BUFFER: usize = 1024;
 
 /// The robot's session type.
-pub type Robot = Session<CELLS, BUFFER>;
+pub type Robot64 = Session<CELLS, BUFFER>;
 
 const UART0: usize = 0x4000_4000;
 
-/// The longest frame body the robot receives, and the longest frame it sends.
-#[cfg(not(feature = "auth"))]
-const BODY: usize = tutelage_core::wire::MAX_BODY;
-#[cfg(not(feature = "auth"))]
-const FRAME: usize = tutelage_core::wire::MAX_FRAME;
-#[cfg(feature = "auth")]
-const BODY: usize = tutelage_core::wire::auth::MAX_SEALED_BODY;
-#[cfg(feature = "auth")]
-const FRAME: usize = tutelage_core::wire::auth::MAX_SEALED_FRAME;
+/// Room for the robot, all zeros: in `.bss`, so the flash carries no image of it, and it is
+/// built in place at boot (never copied through the stack).
+static mut ROBOT: StaticSession<CELLS, BUFFER> = StaticSession::new();
 
-/// The robot, built at compile time: no copy of it is ever made on the stack.
-static mut ROBOT: Robot = Robot::new_unsolved(Hyper::PAPER, 0);
-
-/// The largest snapshot record of a [`Robot`], in whole flash words.
+/// The largest snapshot record of the robot, in whole flash words.
 const RECORD: usize = snapshot::max_record_len(CELLS, BUFFER).next_multiple_of(4);
 const _: () = assert!(
     RECORD <= flash::SECTOR as usize,
@@ -74,62 +71,17 @@ const _: () = assert!(
 /// Scratch space for encoding and reading snapshots.
 static mut SCRATCH: [u8; RECORD] = [0; RECORD];
 
-/// Where the robot's snapshots live.
-struct Store {
-    autosave: Autosave<FileFlash>,
-    scratch: &'static mut [u8; RECORD],
-}
-
-impl Store {
-    /// Opens the flash at `path` and restores the newest snapshot into `robot`, if any.
-    fn open(path: &[u8], robot: &mut Robot, scratch: &'static mut [u8; RECORD]) -> Option<Self> {
-        let Ok(slots) = FileFlash::open(path)
-            .and_then(|f| Slots::new(f, flash::SECTOR).map_err(|_| flash::FlashError::Io))
-        else {
-            semihost::print(b"snapshots off: the flash file cannot be opened\n");
-            return None;
-        };
-        let (autosave, restored) = Autosave::restore(slots, robot, &mut scratch[..]);
-        match restored {
-            Ok(generation) => {
-                print_number(b"snapshot restored, generation: ", generation);
-                print_number(b"restored episodes: ", robot.episodes());
-                print_number(
-                    b"restored buffered: ",
-                    robot.learner().buffer().len() as u32,
-                );
-            }
-            Err(SnapshotError::NoSnapshot) => semihost::print(b"no snapshot: a new robot\n"),
-            Err(e) => {
-                semihost::print(b"snapshot not restored, starting anew: ");
-                semihost::print(snapshot_error(e));
-            }
-        }
-        Some(Store { autosave, scratch })
-    }
-
-    /// Saves `robot` if it changed since the last save and no episode is running; whether
-    /// what the answers will report is in flash.
-    fn save_if_changed(&mut self, robot: &Robot) -> bool {
-        match self.autosave.after(robot, &mut self.scratch[..]) {
-            Ok(_) => true,
-            Err(e) => {
-                semihost::print(b"snapshot not saved: ");
-                semihost::print(snapshot_error(e));
-                false
-            }
-        }
-    }
-}
-
 fn snapshot_error(e: SnapshotError) -> &'static [u8] {
     match e {
         SnapshotError::TooSmall => b"too small\n",
-        SnapshotError::NoSnapshot => b"none\n",
+        SnapshotError::NotErased => {
+            b"no valid snapshot and not erased: refusing to overwrite it (delete the file for a new robot)\n"
+        }
         SnapshotError::Corrupt => b"corrupt\n",
-        SnapshotError::Format => b"another format\n",
-        SnapshotError::Incompatible => b"does not fit this robot\n",
+        SnapshotError::Format => b"another format: refusing to overwrite it\n",
+        SnapshotError::Incompatible => b"does not fit this robot: refusing to overwrite it\n",
         SnapshotError::Flash => b"flash error\n",
+        _ => b"unknown error\n",
     }
 }
 
@@ -139,19 +91,52 @@ fn print_number(label: &[u8], value: u32) {
     semihost::print(line.get(..n).unwrap_or(&[]));
 }
 
+/// Opens the flash and restores the newest snapshot into `robot`; exits (code 6) if the flash
+/// holds something it cannot restore. `None` if there is no flash file.
+fn open_store(
+    path: &[u8],
+    robot: &mut Robot64,
+    scratch: &'static mut [u8; RECORD],
+) -> Option<Autosave<'static, FileFlash>> {
+    let Ok(slots) = FileFlash::open(path)
+        .and_then(|f| Slots::new(f, flash::SECTOR).map_err(|_| flash::FlashError::Io))
+    else {
+        semihost::print(b"snapshots off: the flash file cannot be opened\n");
+        return None;
+    };
+    match Autosave::open(slots, &mut scratch[..], robot) {
+        Ok((store, Restored::Snapshot { generation })) => {
+            print_number(b"snapshot restored, generation: ", generation);
+            print_number(b"restored episodes: ", robot.episodes());
+            print_number(
+                b"restored buffered: ",
+                robot.learner().buffer().len() as u32,
+            );
+            Some(store)
+        }
+        Ok((store, Restored::Blank)) => {
+            semihost::print(b"no snapshot: a new robot\n");
+            Some(store)
+        }
+        Err(e) => {
+            semihost::print(b"snapshot not restored: ");
+            semihost::print(snapshot_error(e));
+            semihost::exit(6)
+        }
+    }
+}
+
 #[entry]
 fn main() -> ! {
     stack::paint();
     // SAFETY: UART0 of the mps2-an386 board, used by nothing else.
-    let mut uart = unsafe { CmsdkUart::new(UART0, 16) };
-    // SAFETY: the only reference to ROBOT, taken once; no interrupt handler touches it.
-    let robot = unsafe { &mut *core::ptr::addr_of_mut!(ROBOT) };
+    let uart = unsafe { CmsdkUart::new(UART0, 16) };
     let Some(grid) = Grid::<CELLS>::builtin(1) else {
         semihost::exit(2)
     };
-    if robot.load(grid).is_err() {
-        semihost::exit(3)
-    }
+    // SAFETY: the only reference to ROBOT, taken once; no interrupt handler touches it.
+    let cell = unsafe { &mut *core::ptr::addr_of_mut!(ROBOT) };
+    let robot = cell.boot(grid, Hyper::PAPER, 0);
     #[cfg(feature = "auth")]
     match tutelage_core::wire::auth::Key::from_hex(env!("TUTELAGE_PAIRING_KEY")) {
         Ok(key) => robot.require_key(key),
@@ -169,54 +154,35 @@ fn main() -> ! {
     }
     if bench {
         if let Some(p) = cortex_m::Peripherals::take() {
-            bench::run(p.SYST, robot.learner_mut());
+            bench::run(p.SYST, robot.learner_for_benchmarks());
         }
-    } else {
-        // SAFETY: the only reference to SCRATCH, taken once.
-        let scratch = unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) };
-        let mut store = Store::open(flash_path, robot, scratch);
-        if cfg!(feature = "auth") && store.is_none() {
-            semihost::exit(5)
-        }
-        semihost::print(b"tutelage firmware: listening on UART0\n");
-        serve(&mut uart, robot, store.as_mut());
+        print_number(b"stack peak bytes: ", stack::peak());
+        semihost::exit(0)
     }
+    // SAFETY: the only reference to SCRATCH, taken once.
+    let scratch = unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) };
+    let store = open_store(flash_path, robot, scratch);
+    if cfg!(feature = "auth") && store.is_none() {
+        semihost::exit(5)
+    }
+    semihost::print(b"tutelage firmware: listening on UART0\n");
+    let served = match store {
+        Some(store) => Robot::new(robot, uart, store).serve(),
+        None => Robot::new(robot, uart, Volatile).serve(),
+    };
+    let code = match served {
+        Ok(Stopped::Shutdown | Stopped::LinkClosed) => 0,
+        Err(ServeError::Save(e)) => {
+            semihost::print(b"snapshot not saved, stopping without answering: ");
+            semihost::print(snapshot_error(e));
+            7
+        }
+        Err(ServeError::Reply(_)) => 8,
+        // The UART never fails.
+        Err(ServeError::Link(never)) => match never {},
+    };
     print_number(b"stack peak bytes: ", stack::peak());
-    semihost::exit(0)
-}
-
-/// Answers frames from `link` until the pendant shuts the session down, saving what changed
-/// before answering.
-fn serve<L: Read + Write>(link: &mut L, robot: &mut Robot, mut store: Option<&mut Store>) {
-    let mut decoder = Decoder::<BODY>::new();
-    let mut out = [0u8; FRAME];
-    let mut byte = [0u8; 1];
-    loop {
-        if !matches!(link.read(&mut byte), Ok(1)) {
-            continue;
-        }
-        let Some(frame) = decoder.feed(byte[0]) else {
-            continue;
-        };
-        let replies = robot.handle_frame(frame);
-        let durable = store
-            .as_deref_mut()
-            .is_none_or(|store| store.save_if_changed(robot));
-        // A keyed robot never answers in a session whose number is not in flash: after a
-        // restart it would open that number again, and recorded frames would be accepted.
-        // Unkeyed, it goes on learning (and says so) rather than stop.
-        if cfg!(feature = "auth") && !durable {
-            continue;
-        }
-        for reply in replies {
-            if let Ok(n) = robot.write_reply(&reply, &mut out) {
-                let _ = link.write_all(out.get(..n).unwrap_or(&[]));
-            }
-        }
-        if robot.is_shut_down() {
-            return;
-        }
-    }
+    semihost::exit(code)
 }
 
 #[cfg(not(feature = "allow-panics"))]

@@ -2,15 +2,12 @@
 //! line, read and write a host file (the snapshot flash), exit with a code.
 //! Under QEMU they need `-semihosting-config enable=on,target=native`.
 
-const SYS_OPEN: usize = 0x01;
-const SYS_WRITE0: usize = 0x04;
-const SYS_WRITE: usize = 0x05;
-const SYS_READ: usize = 0x06;
-const SYS_SEEK: usize = 0x0A;
-const SYS_FLEN: usize = 0x0C;
-const SYS_GET_CMDLINE: usize = 0x15;
+use cortex_m_semihosting::debug::Exception;
+use cortex_m_semihosting::nr::{self, open as modes};
+
+/// SYS_EXIT_EXTENDED (semihosting 2.0): an exit with a status code, which `nr` lacks
+/// (`cortex_m_semihosting::debug::exit` knows only success and failure).
 const SYS_EXIT_EXTENDED: usize = 0x20;
-const ADP_STOPPED_APPLICATION_EXIT: usize = 0x20026;
 
 /// Prints `text` (ASCII, at most 127 bytes) on the host's console.
 pub fn print(text: &[u8]) {
@@ -20,7 +17,7 @@ pub fn print(text: &[u8]) {
     }
     // SAFETY: SYS_WRITE0 reads a NUL-terminated string; `buf` ends in at least one 0.
     unsafe {
-        cortex_m_semihosting::syscall(SYS_WRITE0, &buf);
+        cortex_m_semihosting::syscall(nr::WRITE0, &buf);
     }
 }
 
@@ -31,7 +28,7 @@ pub fn arguments(buf: &mut [u8; 256]) -> impl Iterator<Item = &[u8]> {
     // SAFETY: SYS_GET_CMDLINE writes at most block[1] bytes to block[0] and the length back
     // into block[1]; both live until the call returns.
     let failed =
-        unsafe { cortex_m_semihosting::syscall1(SYS_GET_CMDLINE, block.as_mut_ptr() as usize) }
+        unsafe { cortex_m_semihosting::syscall1(nr::GET_CMDLINE, block.as_mut_ptr() as usize) }
             != 0;
     let len = if failed { 0 } else { block[1].min(buf.len()) };
     buf.get(..len)
@@ -45,9 +42,9 @@ pub fn arguments(buf: &mut [u8; 256]) -> impl Iterator<Item = &[u8]> {
 #[derive(Clone, Copy)]
 pub enum Mode {
     /// Read and write an existing file (C `"r+b"`).
-    ReadWrite = 3,
+    ReadWrite = modes::RW_BINARY as isize,
     /// Create or truncate, then read and write (C `"w+b"`).
-    Create = 7,
+    Create = modes::RW_TRUNC_BINARY as isize,
 }
 
 /// Opens the host file `path` (at most 127 bytes); returns its handle.
@@ -62,21 +59,21 @@ pub fn open(path: &[u8], mode: Mode) -> Option<usize> {
     let block = [name.as_ptr() as usize, mode as usize, path.len()];
     // SAFETY: SYS_OPEN reads the NUL-terminated name (`name` ends in at least one 0) and two
     // words; it writes nothing.
-    let handle = unsafe { cortex_m_semihosting::syscall(SYS_OPEN, &block) };
+    let handle = unsafe { cortex_m_semihosting::syscall(nr::OPEN, &block) };
     (handle != usize::MAX).then_some(handle)
 }
 
 /// The length of the open file `handle`.
 pub fn file_len(handle: usize) -> Option<usize> {
     // SAFETY: SYS_FLEN takes a one-word block with the handle.
-    let len = unsafe { cortex_m_semihosting::syscall(SYS_FLEN, &[handle]) };
+    let len = unsafe { cortex_m_semihosting::syscall(nr::FLEN, &[handle]) };
     (len != usize::MAX).then_some(len)
 }
 
 /// Moves the file position of `handle` to `offset`; whether that worked.
 pub fn seek(handle: usize, offset: usize) -> bool {
     // SAFETY: SYS_SEEK takes a two-word block: the handle and the absolute position.
-    unsafe { cortex_m_semihosting::syscall(SYS_SEEK, &[handle, offset]) == 0 }
+    unsafe { cortex_m_semihosting::syscall(nr::SEEK, &[handle, offset]) == 0 }
 }
 
 /// Reads exactly `bytes.len()` bytes at the file position; whether that worked.
@@ -84,7 +81,7 @@ pub fn read(handle: usize, bytes: &mut [u8]) -> bool {
     let block = [handle, bytes.as_mut_ptr() as usize, bytes.len()];
     // SAFETY: SYS_READ writes at most block[2] bytes to block[1], which `bytes` owns, and
     // returns how many it did not read.
-    unsafe { cortex_m_semihosting::syscall(SYS_READ, &block) == 0 }
+    unsafe { cortex_m_semihosting::syscall(nr::READ, &block) == 0 }
 }
 
 /// Writes all of `bytes` at the file position; whether that worked.
@@ -92,12 +89,12 @@ pub fn write(handle: usize, bytes: &[u8]) -> bool {
     let block = [handle, bytes.as_ptr() as usize, bytes.len()];
     // SAFETY: SYS_WRITE reads block[2] bytes from block[1] and returns how many it did not
     // write.
-    unsafe { cortex_m_semihosting::syscall(SYS_WRITE, &block) == 0 }
+    unsafe { cortex_m_semihosting::syscall(nr::WRITE, &block) == 0 }
 }
 
 /// Ends the program; QEMU exits with `code`.
 pub fn exit(code: u32) -> ! {
-    let block = [ADP_STOPPED_APPLICATION_EXIT, code as usize];
+    let block = [Exception::ApplicationExit as usize, code as usize];
     // SAFETY: SYS_EXIT_EXTENDED takes a pointer to the two-word block above.
     unsafe {
         cortex_m_semihosting::syscall(SYS_EXIT_EXTENDED, &block);

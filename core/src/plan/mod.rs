@@ -60,6 +60,14 @@ impl Config {
         horizon: 50,
     };
 
+    /// All zeros: not a valid configuration (only inside a not-yet-booted
+    /// [`crate::session::StaticSession`]).
+    pub(crate) const ZEROED: Config = Config {
+        gamma: 0.0,
+        beta: 0.0,
+        horizon: 0,
+    };
+
     /// Checks and builds a configuration.
     pub fn new(gamma: f32, beta: f32, horizon: u16) -> Result<Self, ConfigError> {
         if !(0.0..=1.0).contains(&gamma) {

@@ -77,9 +77,17 @@ type HmacSha256 = Hmac<Sha256>;
 
 /// The secret shared by a robot and the pendants paired with it.
 ///
-/// `Debug` prints no key bytes. The bytes are not erased when the key is dropped.
+/// `Debug` prints no key bytes, and the bytes are erased when the key is dropped (`zeroize`,
+/// whose writes the compiler may not optimise away), so a key does not linger in freed memory
+/// or on a stack.
 #[derive(Clone)]
 pub struct Key([u8; KEY_LEN]);
+
+impl Drop for Key {
+    fn drop(&mut self) {
+        zeroize::Zeroize::zeroize(&mut self.0);
+    }
+}
 
 impl Key {
     /// The key made of these bytes. A key must be random (e.g. 32 bytes from the operating
@@ -90,24 +98,24 @@ impl Key {
 
     /// Parses exactly `2 * KEY_LEN` (64) hexadecimal digits, upper or lower case, with nothing
     /// else (no prefix, no whitespace: trim a line read from a file first).
+    ///
+    /// The digits are decoded in constant time (`base16ct`): how long parsing takes, and which
+    /// error it returns, depend on the text's length only, never on the key's digits.
     pub fn from_hex(hex: &str) -> Result<Self, KeyError> {
         let digits = hex.as_bytes();
         if digits.len() != 2 * KEY_LEN {
             return Err(KeyError::Length(digits.len()));
         }
-        let mut bytes = [0u8; KEY_LEN];
-        for (i, (byte, pair)) in bytes.iter_mut().zip(digits.chunks_exact(2)).enumerate() {
-            let at = 2 * i;
-            let (&hi, &lo) = match pair {
-                [hi, lo] => (hi, lo),
-                _ => return Err(KeyError::Length(digits.len())),
-            };
-            let hi = nibble(hi).ok_or(KeyError::NotHex(at))?;
-            let lo = nibble(lo).ok_or(KeyError::NotHex(at + 1))?;
-            *byte = (hi << 4) | lo;
+        let mut key = Key([0u8; KEY_LEN]);
+        match base16ct::mixed::decode(digits, &mut key.0) {
+            Ok(decoded) if decoded.len() == KEY_LEN => Ok(key),
+            _ => Err(KeyError::NotHex),
         }
-        Ok(Key(bytes))
     }
+
+    /// A key of zeros: what a session without authentication holds in place of a key (never
+    /// used to seal or open a frame).
+    pub(crate) const ZERO: Key = Key([0; KEY_LEN]);
 
     /// A MAC keyed with this key.
     fn mac(&self) -> HmacSha256 {
@@ -129,22 +137,14 @@ impl fmt::Debug for Key {
     }
 }
 
-fn nibble(digit: u8) -> Option<u8> {
-    match digit {
-        b'0'..=b'9' => Some(digit - b'0'),
-        b'a'..=b'f' => Some(digit - b'a' + 10),
-        b'A'..=b'F' => Some(digit - b'A' + 10),
-        _ => None,
-    }
-}
-
 /// Why a hexadecimal key was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KeyError {
     /// The text is not 64 bytes long; it has this many.
     Length(usize),
-    /// The byte at this offset is not a hexadecimal digit.
-    NotHex(usize),
+    /// A character is not a hexadecimal digit (which one is not said: the check is constant
+    /// time).
+    NotHex,
 }
 
 impl fmt::Display for KeyError {
@@ -152,10 +152,10 @@ impl fmt::Display for KeyError {
         match self {
             KeyError::Length(n) => write!(
                 f,
-                "a key is {} hexadecimal digits, this one has {n} bytes",
+                "a key is {} hexadecimal digits ({KEY_LEN} bytes), this one has {n} characters",
                 2 * KEY_LEN
             ),
-            KeyError::NotHex(at) => write!(f, "byte {at} of the key is not a hex digit"),
+            KeyError::NotHex => f.write_str("a key has only hexadecimal digits (0-9, a-f)"),
         }
     }
 }
@@ -165,10 +165,11 @@ impl core::error::Error for KeyError {}
 /// Which end of the link a [`Channel`] is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
+    /// The robot: answers handshakes and numbers the sessions. (The first variant, so that a
+    /// robot's channel with no key is all zero bytes: see `Channel::placeholder`.)
+    Robot,
     /// The teaching pendant: starts each session with a handshake.
     Pendant,
-    /// The robot: answers handshakes and numbers the sessions.
-    Robot,
 }
 
 impl Side {
@@ -301,7 +302,13 @@ impl Channel {
         Self::new(key, Side::Robot, sessions)
     }
 
-    fn new(key: Key, side: Side, sessions: u32) -> Self {
+    /// A robot's channel with the zero key, all of whose bytes are zero: what a session
+    /// without authentication holds (so that a `static` session costs no flash), never used.
+    pub(crate) const fn placeholder() -> Self {
+        Self::new(Key::ZERO, Side::Robot, 0)
+    }
+
+    const fn new(key: Key, side: Side, sessions: u32) -> Self {
         Channel {
             key,
             side,
@@ -676,12 +683,12 @@ mod tests {
             let mut b = bad;
             b[at] = c;
             let b = core::str::from_utf8(&b).unwrap();
-            assert_eq!(Key::from_hex(b).map(|_| ()), Err(KeyError::NotHex(at)));
+            assert_eq!(Key::from_hex(b).map(|_| ()), Err(KeyError::NotHex), "{at}");
         }
         // A multi-byte character counts its bytes.
         bad[..2].copy_from_slice("é".as_bytes());
         let b = core::str::from_utf8(&bad).unwrap();
-        assert_eq!(Key::from_hex(b).map(|_| ()), Err(KeyError::NotHex(0)));
+        assert_eq!(Key::from_hex(b).map(|_| ()), Err(KeyError::NotHex));
     }
 
     /// Writes `args` into `buf` (there is no allocator here) and returns the text.

@@ -122,6 +122,8 @@ impl Encoder<'_> {
 #[derive(Clone, Debug)]
 pub struct Decoder<const M: usize> {
     buf: [u8; M],
+    /// The longest body accepted (at most `M`): see [`Decoder::set_limit`].
+    limit: usize,
     len: usize,
     /// Data bytes still expected in the current COBS block.
     remaining: u8,
@@ -141,6 +143,7 @@ impl<const M: usize> Decoder<M> {
     pub const fn new() -> Self {
         Decoder {
             buf: [0; M],
+            limit: M,
             len: 0,
             remaining: 0,
             code: 0,
@@ -155,8 +158,16 @@ impl<const M: usize> Decoder<M> {
         self.overflow = false;
     }
 
+    /// Accepts bodies (payload and CRC) of at most `limit` bytes (at most `M`): a longer frame
+    /// is rejected as [`FrameError::Oversize`] whatever it holds, exactly as if the buffer were
+    /// that size. A receiver whose largest valid frame depends on its mode (e.g. plain or
+    /// authenticated) keeps one buffer and sets the limit.
+    pub fn set_limit(&mut self, limit: usize) {
+        self.limit = limit.min(M);
+    }
+
     fn store(&mut self, b: u8) {
-        match self.buf.get_mut(self.len) {
+        match self.buf.get_mut(self.len).filter(|_| self.len < self.limit) {
             Some(slot) => {
                 *slot = b;
                 self.len += 1;

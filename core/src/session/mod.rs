@@ -21,27 +21,76 @@
 //! applied once; a repeat of the last applied feedback is answered with the same replies again
 //! (so a pendant may retransmit when an answer is lost) and any other number is refused.
 
-use crate::learn::{Hyper, Learner};
+mod settings;
+
+pub use settings::{Settings, SettingsError};
+
+use crate::buffer::Instruction;
+use crate::learn::{Hyper, LearnError, Learner, Weights};
 use crate::metrics;
-use crate::plan::Config;
 use crate::random::{Stream, StreamRng};
-use crate::wire::{
-    self, ErrorCode, FrameError, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
-};
+use crate::wire::{self, ErrorCode, FrameError, FromRobot, ToRobot, VERSION, WireFeedback};
 use crate::world::{Action, Colour, Grid};
 use heapless::Vec;
+use rand_xorshift::XorShiftRng;
 
 /// The answers to one message: at most two frames.
 pub type Replies = Vec<FromRobot, 2>;
 
-/// Default step limit of an episode (SPEC.md: 100).
+/// Default step limit of an episode (docs/model.md, "Episodes": 100).
 pub const DEFAULT_MAX_STEPS: u16 = 100;
 
+/// The running episode, if `running`. (A flag, not an `Option<Episode>`: that one's `None`
+/// would not be zero bytes, see [`StaticSession`].)
 #[derive(Clone, Copy, Debug)]
 struct Episode {
+    running: bool,
     state: u16,
     steps: u16,
     action: Action,
+}
+
+impl Episode {
+    const NONE: Episode = Episode {
+        running: false,
+        state: 0,
+        steps: 0,
+        action: Action::Up,
+    };
+}
+
+/// A session's authentication: none, or every frame through a channel. (Not an
+/// `Option<Channel>`, whose `None` would not be zero bytes, see [`StaticSession`].)
+#[cfg(feature = "auth")]
+#[derive(Debug)]
+struct Auth {
+    on: bool,
+    channel: crate::wire::auth::Channel,
+}
+
+/// Everything a robot keeps across a restart, as one plain value: what a snapshot stores
+/// ([`Session::state`] gives it, [`Session::restore`] takes it back).
+///
+/// The instructions are an iterator (oldest first), so that neither side copies the buffer:
+/// [`Session::state`] reads them from the session, a snapshot from its record.
+#[derive(Clone, Debug)]
+pub struct State<const N: usize, I> {
+    /// The world.
+    pub grid: Grid<N>,
+    /// Hyper-parameters, buffer limit and episode length.
+    pub settings: Settings,
+    /// Reward weights.
+    pub weights: Weights,
+    /// The learner's random stream: what it draws next.
+    pub rng: XorShiftRng,
+    /// Episodes completed since the last reset.
+    pub episodes: u32,
+    /// Sequence number of the latest proposal (0 before the first).
+    pub seq: u32,
+    /// Authenticated sessions opened in the robot's lifetime (see [`Session::sessions`]).
+    pub sessions: u32,
+    /// The buffered instructions, oldest first.
+    pub instructions: I,
 }
 
 /// The robot's session state machine for grids of up to `N` cells and `B` buffered
@@ -52,7 +101,7 @@ pub struct Session<const N: usize, const B: usize> {
     greeted: bool,
     max_steps: u16,
     episodes: u32,
-    episode: Option<Episode>,
+    episode: Episode,
     /// Sequence number of the latest proposal (0 before the first).
     seq: u32,
     /// The last applied feedback's number and answers, repeated for a duplicate.
@@ -65,7 +114,7 @@ pub struct Session<const N: usize, const B: usize> {
     sessions: u32,
     /// With a pairing key: the authentication of every frame in and out.
     #[cfg(feature = "auth")]
-    auth: Option<crate::wire::auth::Channel>,
+    auth: Auth,
 }
 
 fn one(msg: FromRobot) -> Replies {
@@ -79,42 +128,59 @@ fn error(code: ErrorCode) -> Replies {
 }
 
 impl<const N: usize, const B: usize> Session<N, B> {
-    /// A session on `grid` with hyper-parameters `hyper`, as after `Reset { seed }`.
+    /// A session on `grid` with hyper-parameters `hyper`, as after `Reset { seed }`: the
+    /// buffer limit is the capacity `B`, episodes last at most [`DEFAULT_MAX_STEPS`] steps.
     pub fn new(grid: Grid<N>, hyper: Hyper, seed: u64) -> Self {
-        let mut session = Self::new_unsolved(hyper, seed);
-        // Zero weights always solve; should it fail, `load` reports it on the next world.
-        let _ = session.learner.set_grid(grid);
+        let mut session = Self::zeroed();
+        session.boot(grid, hyper, seed);
         session
     }
 
-    /// A session built without running code, so that it can initialise a `static` (no copy
-    /// of it is ever made on the stack). Its world is a single goal cell until [`Session::load`]
-    /// gives it a real one; until then it proposes nothing.
-    pub const fn new_unsolved(hyper: Hyper, seed: u64) -> Self {
+    /// All zero bytes: no world, zeroed hyper-parameters (it breaks the learner's invariants
+    /// until [`Session::boot`]; only [`StaticSession`] holds one).
+    const fn zeroed() -> Self {
         Session {
-            learner: Learner::new_unsolved(
-                Grid::goal_only(),
-                hyper,
-                StreamRng::new(seed, Stream::Learner),
-            ),
+            learner: Learner::zeroed(StreamRng::new(0, Stream::Learner)),
             greeted: false,
-            max_steps: DEFAULT_MAX_STEPS,
+            max_steps: 0,
             episodes: 0,
-            episode: None,
+            episode: Episode::NONE,
             seq: 0,
             last: None,
             shut_down: false,
             revision: 0,
             sessions: 0,
             #[cfg(feature = "auth")]
-            auth: None,
+            auth: Auth {
+                on: false,
+                channel: crate::wire::auth::Channel::placeholder(),
+            },
         }
+    }
+
+    /// Puts the session in the state of `Session::new(grid, hyper, seed)`, in place.
+    fn boot(&mut self, grid: Grid<N>, hyper: Hyper, seed: u64) {
+        let limit = u32::try_from(B).unwrap_or(u32::MAX);
+        let settings = Settings::unchecked(hyper, limit, DEFAULT_MAX_STEPS);
+        // Zero weights always solve and `B` is within the capacity, so this cannot fail; if it
+        // did, the session would keep no world and refuse to start episodes.
+        let _ = self.restore(State {
+            grid,
+            settings,
+            weights: [0.0; 5],
+            rng: StreamRng::new(seed, Stream::Learner).state(),
+            episodes: 0,
+            seq: 0,
+            sessions: self.sessions,
+            instructions: core::iter::empty(),
+        });
+        self.revision = self.revision.wrapping_add(1);
     }
 
     /// Loads `grid` (between episodes), as a pendant's `LoadWorld` does: the buffer is
     /// cleared and the policy solved.
     pub fn load(&mut self, grid: Grid<N>) -> Result<(), ErrorCode> {
-        if self.episode.is_some() {
+        if self.episode.running {
             return Err(ErrorCode::EpisodeRunning);
         }
         self.learner
@@ -125,9 +191,9 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 
     /// A number that changes whenever the state a snapshot holds changes (weights, buffer,
-    /// random stream, world, hyper-parameters, counters). A robot that saved at revision `r`
-    /// needs to save again when `revision() != r`; reads (`GetWeights`, repeated answers)
-    /// leave it alone. It is not itself saved.
+    /// random stream, world, settings, counters). A robot that saved at revision `r` needs to
+    /// save again when `revision() != r`; reads (`GetWeights`, repeated answers) leave it
+    /// alone. It is not itself saved.
     pub fn revision(&self) -> u32 {
         self.revision
     }
@@ -141,15 +207,25 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.shut_down
     }
 
-    /// The learner.
+    /// The learner (read only: every change goes through a message, so that the protocol's
+    /// checks and the snapshot's revision always apply).
     pub fn learner(&self) -> &Learner<N, B, StreamRng> {
         &self.learner
     }
 
-    /// The learner, mutably: for measurements and for restoring saved state. Changes made here
-    /// bypass the protocol's checks (e.g. they may happen mid-episode).
-    pub fn learner_mut(&mut self) -> &mut Learner<N, B, StreamRng> {
+    /// The learner, mutably, for the firmware's benchmark only: changes made here bypass the
+    /// protocol's checks and the revision (e.g. mid-episode). Not part of the stable API.
+    #[doc(hidden)]
+    pub fn learner_for_benchmarks(&mut self) -> &mut Learner<N, B, StreamRng> {
         &mut self.learner
+    }
+
+    /// The settings: hyper-parameters, buffer limit and episode length.
+    pub fn settings(&self) -> Settings {
+        let limit = u32::try_from(self.learner.buffer().limit()).unwrap_or(u32::MAX);
+        // A booted session holds valid settings (only `StaticSession` holds an unbooted one,
+        // and never shows it).
+        Settings::unchecked(*self.learner.hyper(), limit, self.max_steps)
     }
 
     /// Episodes completed since the last reset.
@@ -159,7 +235,12 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     /// Whether an episode is running.
     pub fn in_episode(&self) -> bool {
-        self.episode.is_some()
+        self.episode.running
+    }
+
+    /// Sequence number of the latest proposal (0 before the first).
+    pub fn last_seq(&self) -> u32 {
+        self.seq
     }
 
     /// Authenticated sessions opened in the robot's lifetime (feature `auth`: see
@@ -168,9 +249,29 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.sessions
     }
 
+    /// Whether frames must be authenticated ([`Session::require_key`]).
+    pub fn is_keyed(&self) -> bool {
+        #[cfg(feature = "auth")]
+        if self.auth.on {
+            return true;
+        }
+        false
+    }
+
+    /// The longest frame body (payload and CRC) this session accepts: [`wire::MAX_BODY`], or
+    /// `wire::auth::MAX_SEALED_BODY` with a key. Frames longer than that are answered
+    /// [`ErrorCode::Oversize`] (a receiver sets its decoder's limit to it).
+    pub fn max_body(&self) -> usize {
+        #[cfg(feature = "auth")]
+        if self.auth.on {
+            return crate::wire::auth::MAX_SEALED_BODY;
+        }
+        wire::MAX_BODY
+    }
+
     /// From now on, accepts only frames authenticated with `key` and seals every answer
-    /// ([`Session::write_reply`]); session numbers go on from [`Session::sessions`]. Frames are then
-    /// received into a `Decoder<{ auth::MAX_SEALED_BODY }>` and answers need up to
+    /// ([`Session::write_reply`]); session numbers go on from [`Session::sessions`]. Frames
+    /// are then up to [`Session::max_body`] long and answers need up to
     /// `auth::MAX_SEALED_FRAME` bytes.
     ///
     /// A robot with a key must save its snapshot whenever [`Session::revision`] changes after a
@@ -179,7 +280,10 @@ impl<const N: usize, const B: usize> Session<N, B> {
     /// recorded frames.
     #[cfg(feature = "auth")]
     pub fn require_key(&mut self, key: crate::wire::auth::Key) {
-        self.auth = Some(crate::wire::auth::Channel::robot(key, self.sessions));
+        self.auth = Auth {
+            on: true,
+            channel: crate::wire::auth::Channel::robot(key, self.sessions),
+        };
     }
 
     /// Frames `reply` into `out` as the pendant expects it: sealed if the session has a key
@@ -190,8 +294,8 @@ impl<const N: usize, const B: usize> Session<N, B> {
         out: &mut [u8],
     ) -> Result<usize, wire::WireError> {
         #[cfg(feature = "auth")]
-        if let Some(channel) = self.auth.as_mut() {
-            return crate::wire::auth::write_sealed(reply, channel, out)
+        if self.auth.on {
+            return crate::wire::auth::write_sealed(reply, &mut self.auth.channel, out)
                 .map_err(wire::WireError::Auth);
         }
         wire::write_message(reply, out)
@@ -199,14 +303,20 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     /// Answers one frame's payload, or the error its decoder reported. With a key, the payload
     /// is opened first: a frame that fails authentication is answered with an error and
-    /// changes nothing.
+    /// changes nothing. A payload longer than this session accepts ([`Session::max_body`]) is
+    /// answered [`ErrorCode::Oversize`].
     pub fn handle_frame(&mut self, frame: Result<&[u8], FrameError>) -> Replies {
+        if let Ok(payload) = frame
+            && payload.len() + wire::frame::CRC_LEN > self.max_body()
+        {
+            return error(ErrorCode::Oversize);
+        }
         #[cfg(feature = "auth")]
-        let frame = match (self.auth.as_mut(), frame) {
-            (Some(channel), Ok(payload)) => match channel.open(payload) {
+        let frame = match (self.auth.on, frame) {
+            (true, Ok(payload)) => match self.auth.channel.open(payload) {
                 Ok(opened) => {
                     if opened.handshake {
-                        self.sessions = channel.sessions();
+                        self.sessions = self.auth.channel.sessions();
                         self.touch();
                     }
                     Ok(opened.message)
@@ -230,24 +340,30 @@ impl<const N: usize, const B: usize> Session<N, B> {
             ToRobot::Hello { version } => self.hello(version),
             _ if !self.greeted => Err(ErrorCode::NoHandshake),
             ToRobot::Feedback { seq, feedback } => self.feedback(seq, feedback),
-            ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.wire_hyper()))),
+            ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.settings().into()))),
             ToRobot::GetWeights => Ok(one(FromRobot::Weights(*self.learner.weights()))),
-            // A repeated start (its proposal was lost) gets the same proposal again.
+            // A repeated start whose proposal was lost gets the same proposal again: as long as
+            // the episode started at that state and no feedback came.
             ToRobot::StartEpisode { start } => match self.episode {
-                Some(ep) if ep.steps == 0 && ep.state == start => Ok(one(FromRobot::Proposal {
+                Episode {
+                    running: true,
+                    steps: 0,
+                    state,
+                    action,
+                } if state == start => Ok(one(FromRobot::Proposal {
                     seq: self.seq,
                     state: start,
-                    action: ep.action as u8,
+                    action: action as u8,
                 })),
-                Some(_) => Err(ErrorCode::EpisodeRunning),
-                None => self.start(start),
+                Episode { running: true, .. } => Err(ErrorCode::EpisodeRunning),
+                _ => self.start(start),
             },
             ToRobot::Shutdown => {
                 self.shut_down = true;
                 Ok(one(FromRobot::Done))
             }
             // Everything below changes what an episode means: only between episodes.
-            _ if self.episode.is_some() => Err(ErrorCode::EpisodeRunning),
+            _ if self.episode.running => Err(ErrorCode::EpisodeRunning),
             ToRobot::Reset { seed } => {
                 self.learner.reset(StreamRng::new(seed, Stream::Learner));
                 self.episodes = 0;
@@ -256,7 +372,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 Ok(one(FromRobot::Done))
             }
             ToRobot::LoadWorld { rows, cols, cells } => self.load_world(rows, cols, cells),
-            ToRobot::SetHyper(h) => self.set_hyper(&h),
+            ToRobot::SetHyper(h) => self.set_settings(h),
         };
         result.unwrap_or_else(error)
     }
@@ -275,77 +391,64 @@ impl<const N: usize, const B: usize> Session<N, B> {
         }))
     }
 
-    /// Sequence number of the latest proposal (0 before the first).
-    pub fn last_seq(&self) -> u32 {
-        self.seq
+    /// The state a snapshot keeps (see [`State`]).
+    pub fn state(&self) -> State<N, impl Iterator<Item = Instruction> + Clone + '_> {
+        State {
+            grid: *self.learner.grid(),
+            settings: self.settings(),
+            weights: *self.learner.weights(),
+            rng: self.learner.rng().state(),
+            episodes: self.episodes,
+            seq: self.seq,
+            sessions: self.sessions,
+            instructions: self.learner.buffer().iter(),
+        }
     }
 
-    /// Restores a saved state (see [`crate::snapshot`]): the learner as
-    /// [`Learner::restore`], the episode length and the counters. The session then waits for a
-    /// new handshake, with no episode running. On error nothing changes.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn restore_parts<I>(
-        &mut self,
-        grid: Grid<N>,
-        hyper: Hyper,
-        weights: [f32; 5],
-        rng: rand_xorshift::XorShiftRng,
-        limit: usize,
-        max_steps: u16,
-        episodes: u32,
-        seq: u32,
-        sessions: u32,
-        instructions: I,
-    ) -> Result<(), crate::learn::LearnError>
+    /// Puts back a saved state: the learner as [`Learner::restore`], the settings and the
+    /// counters. The session then waits for a new handshake, with no episode running; its key
+    /// (if any) stays, its session numbers go on from `state.sessions`. On error nothing
+    /// changes; instructions beyond the buffer limit are dropped oldest first.
+    pub fn restore<I>(&mut self, state: State<N, I>) -> Result<(), LearnError>
     where
-        I: Iterator<Item = crate::buffer::Instruction> + Clone,
+        I: Iterator<Item = Instruction> + Clone,
     {
-        if max_steps == 0 {
-            return Err(crate::learn::LearnError::BufferLimit);
-        }
+        let limit = usize::try_from(state.settings.buffer_limit()).unwrap_or(usize::MAX);
         self.learner.restore(
-            grid,
-            hyper,
-            weights,
-            StreamRng::from_state(rng),
+            state.grid,
+            *state.settings.hyper(),
+            state.weights,
+            StreamRng::from_state(state.rng),
             limit,
-            instructions,
+            state.instructions,
         )?;
-        self.max_steps = max_steps;
-        self.episodes = episodes;
-        self.seq = seq;
-        self.episode = None;
+        self.max_steps = state.settings.max_steps();
+        self.episodes = state.episodes;
+        self.seq = state.seq;
+        self.episode = Episode::NONE;
         self.last = None;
         self.greeted = false;
         self.shut_down = false;
-        self.sessions = sessions;
+        self.sessions = state.sessions;
         #[cfg(feature = "auth")]
-        if let Some(channel) = self.auth.as_mut() {
-            channel.restart(sessions);
+        if self.auth.on {
+            self.auth.channel.restart(state.sessions);
         }
         Ok(())
     }
 
-    /// The hyper-parameters as they travel on the wire.
-    pub fn wire_hyper(&self) -> WireHyper {
-        let limit = u32::try_from(self.learner.buffer().limit()).unwrap_or(u32::MAX);
-        WireHyper::new(self.learner.hyper(), limit, self.max_steps)
-    }
-
-    fn set_hyper(&mut self, w: &WireHyper) -> Result<Replies, ErrorCode> {
-        let plan = Config::new(w.gamma, w.beta, w.horizon).map_err(|_| ErrorCode::BadHyper)?;
-        let hyper = Hyper::new(plan, w.alpha, w.gradient_steps, w.batch)
-            .map_err(|_| ErrorCode::BadHyper)?;
-        let limit = usize::try_from(w.buffer_limit).map_err(|_| ErrorCode::BadHyper)?;
-        if limit == 0 || limit > B || w.max_steps == 0 {
+    fn set_settings(&mut self, w: wire::WireHyper) -> Result<Replies, ErrorCode> {
+        let settings = Settings::try_from(w).map_err(|_| ErrorCode::BadHyper)?;
+        let limit = usize::try_from(settings.buffer_limit()).map_err(|_| ErrorCode::BadHyper)?;
+        if limit > B {
             return Err(ErrorCode::BadHyper);
         }
         self.learner
-            .set_hyper(hyper)
+            .set_hyper(*settings.hyper())
             .map_err(|_| ErrorCode::Diverged)?;
         // Cannot fail: the limit was checked above.
         let _ = self.learner.set_buffer_limit(limit);
-        self.max_steps = w.max_steps;
+        self.max_steps = settings.max_steps();
         self.touch();
         Ok(one(FromRobot::Done))
     }
@@ -364,10 +467,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             colours.get(..cells.len()).unwrap_or(&[]),
         )
         .map_err(|_| ErrorCode::BadWorld)?;
-        self.learner
-            .set_grid(grid)
-            .map_err(|_| ErrorCode::Diverged)?;
-        self.touch();
+        self.load(grid)?;
         Ok(one(FromRobot::Done))
     }
 
@@ -378,11 +478,12 @@ impl<const N: usize, const B: usize> Session<N, B> {
             .map_err(|_| ErrorCode::StateOutOfRange)?;
         self.seq = self.seq.wrapping_add(1);
         self.touch();
-        self.episode = Some(Episode {
+        self.episode = Episode {
+            running: true,
             state,
             steps,
             action,
-        });
+        };
         Ok(FromRobot::Proposal {
             seq: self.seq,
             state,
@@ -398,9 +499,10 @@ impl<const N: usize, const B: usize> Session<N, B> {
         if let Some((_, replies)) = self.last.as_ref().filter(|(last, _)| *last == seq) {
             return Ok(replies.clone());
         }
-        let Some(ep) = self.episode else {
+        let ep = self.episode;
+        if !ep.running {
             return Err(ErrorCode::NoEpisode);
-        };
+        }
         if seq != self.seq {
             return Ok(one(FromRobot::Error {
                 code: ErrorCode::BadSequence,
@@ -432,7 +534,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let steps = ep.steps.saturating_add(1);
         let reached_goal = grid.colour(next).is_some_and(Colour::is_goal);
         let follow = if reached_goal || steps >= self.max_steps {
-            self.episode = None;
+            self.episode = Episode::NONE;
             self.episodes = self.episodes.wrapping_add(1);
             let m = metrics::measure(&grid, self.learner.policy()).unwrap_or_default();
             FromRobot::EpisodeEnd {
@@ -455,10 +557,55 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 }
 
+/// Room for a [`Session`] in a `static`, all of whose bytes are zero: a firmware's robot then
+/// lives in `.bss`, costing no flash for an initial image (a `Session<64, 1024>` is 16 KB),
+/// and is never copied through the stack.
+///
+/// It holds no usable session until [`StaticSession::boot`], which builds one in place and
+/// returns it:
+///
+/// ```
+/// use tutelage_core::{Grid, Hyper, session::StaticSession};
+///
+/// static mut ROBOT: StaticSession<64, 1024> = StaticSession::new();
+/// # fn main() {
+/// // SAFETY: the only reference to ROBOT, taken once at start-up.
+/// let cell = unsafe { &mut *core::ptr::addr_of_mut!(ROBOT) };
+/// let robot = cell.boot(Grid::builtin(1).unwrap(), Hyper::PAPER, 0);
+/// assert_eq!(robot.episodes(), 0);
+/// # }
+/// ```
+#[derive(Debug)]
+pub struct StaticSession<const N: usize, const B: usize> {
+    session: Session<N, B>,
+}
+
+impl<const N: usize, const B: usize> Default for StaticSession<N, B> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const B: usize> StaticSession<N, B> {
+    /// Empty room, all zero bytes.
+    pub const fn new() -> Self {
+        StaticSession {
+            session: Session::zeroed(),
+        }
+    }
+
+    /// The session of `Session::new(grid, hyper, seed)`, built in place (again, on a second
+    /// call: whatever the session held is replaced).
+    pub fn boot(&mut self, grid: Grid<N>, hyper: Hyper, seed: u64) -> &mut Session<N, B> {
+        self.session.boot(grid, hyper, seed);
+        &mut self.session
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::Decoder;
+    use crate::wire::{Decoder, WireHyper};
 
     type S = Session<64, 256>;
 
@@ -612,7 +759,7 @@ mod tests {
     #[test]
     fn episodes_end_at_the_step_limit_with_metrics() {
         let mut s = session();
-        let mut h = s.wire_hyper();
+        let mut h = WireHyper::from(s.settings());
         h.max_steps = 3;
         h.buffer_limit = 256;
         assert_eq!(s.handle(&ToRobot::SetHyper(h)), one(FromRobot::Done));
@@ -652,14 +799,14 @@ mod tests {
     #[test]
     fn settings_are_checked() {
         let mut s = session();
-        let mut h = s.wire_hyper();
+        let mut h = WireHyper::from(s.settings());
         h.buffer_limit = 257;
         assert_eq!(s.handle(&ToRobot::SetHyper(h)), err(ErrorCode::BadHyper));
         h.buffer_limit = 10;
         h.gamma = 1.5;
         assert_eq!(s.handle(&ToRobot::SetHyper(h)), err(ErrorCode::BadHyper));
         let before = s.handle(&ToRobot::GetHyper);
-        assert_eq!(before, one(FromRobot::Hyper(s.wire_hyper())));
+        assert_eq!(before, one(FromRobot::Hyper(s.settings().into())));
         for (rows, cols, cells) in [
             (2u8, 2u8, &[0u8, 0, 0, 5][..]),
             (2, 2, &[0, 0, 0][..]),
@@ -724,7 +871,7 @@ mod tests {
             s.handle(&ToRobot::Reset { seed: 1 }),
             err(ErrorCode::EpisodeRunning)
         );
-        let mut h = s.wire_hyper();
+        let mut h = WireHyper::from(s.settings());
         h.max_steps = 1;
         h.buffer_limit = 256;
         // Finish the episode by shortening it is refused too; run it out instead.
@@ -779,7 +926,7 @@ mod tests {
         changed(&s, true);
         s.handle(&ToRobot::Reset { seed: 3 });
         changed(&s, true);
-        s.handle(&ToRobot::SetHyper(s.wire_hyper()));
+        s.handle(&ToRobot::SetHyper(s.settings().into()));
         changed(&s, true);
         s.handle(&ToRobot::Shutdown);
         changed(&s, false);
