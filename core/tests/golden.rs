@@ -1,4 +1,7 @@
-//! World 1 against the values SPEC.md gives (worked out from the authors' reference).
+//! World 1 against its golden values: `tests/independent/model_golden.txt`, which the
+//! independent Python script `tests/independent/model_golden.py` prints from first principles
+//! (docs/model.md, "Golden values"; `cargo test -p tests --test model_golden` checks that the
+//! script still prints exactly that file).
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
@@ -7,12 +10,48 @@ use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::world::{Action, Grid, NUM_FEATURES};
 
-/// The teacher's true reward: `normalise(g - g[0] - 0.01)`.
-fn true_weights() -> [f32; NUM_FEATURES] {
+/// The golden values, one `[title]` section each. One file, read by every test that checks
+/// them, so that a value is written down once.
+const GOLDEN: &str = include_str!("../../tests/independent/model_golden.txt");
+
+/// The lines of the golden file's section `[title]`.
+fn golden(title: &str) -> Vec<&'static str> {
+    let head = format!("[{title}]");
+    let mut lines = GOLDEN.lines().skip_while(|l| *l != head);
+    assert!(
+        lines.next().is_some(),
+        "model_golden.txt has no section {head}"
+    );
+    lines.take_while(|l| !l.starts_with('[')).collect()
+}
+
+/// `k / n` from the section line `LABEL k/n`, computed as the metrics compute it.
+fn fraction(lines: &[&str], label: &str) -> f32 {
+    let line = lines
+        .iter()
+        .find_map(|l| l.strip_prefix(label))
+        .unwrap_or_else(|| panic!("no line {label:?} in {lines:?}"));
+    let (k, n) = line.trim().split_once('/').expect("k/n");
+    k.parse::<u32>().unwrap() as f32 / n.parse::<u32>().unwrap() as f32
+}
+
+/// The teacher's true reward `normalise(g - g[0] - 0.01)`, in f64 (docs/model.md, "The
+/// teachers").
+fn true_weights_f64() -> [f64; NUM_FEATURES] {
     let g = [0.5631f64, -0.4677, -0.4628, -0.7351, 1.1025];
     let shifted = g.map(|x| x - g[0] - 0.01);
     let norm = shifted.iter().map(|x| x * x).sum::<f64>().sqrt();
-    shifted.map(|x| (x / norm) as f32)
+    shifted.map(|x| x / norm)
+}
+
+/// [`true_weights_f64`] as the robot holds it.
+fn true_weights() -> [f32; NUM_FEATURES] {
+    true_weights_f64().map(|x| x as f32)
+}
+
+/// Lines of a map as one string, each ending in a newline (the form of [`arrows`]).
+fn map(lines: &[&str]) -> String {
+    lines.iter().map(|l| format!("{l}\n")).collect()
 }
 
 fn arrows<const N: usize>(grid: &Grid<N>, p: &Planner<f32, N>) -> String {
@@ -28,12 +67,13 @@ fn arrows<const N: usize>(grid: &Grid<N>, p: &Planner<f32, N>) -> String {
 }
 
 #[test]
-fn true_weights_match_spec() {
-    let w = true_weights();
-    let spec = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
-    for (a, b) in w.iter().zip(spec) {
-        assert!((a - b).abs() < 5e-5, "{w:?}");
-    }
+fn true_weights_match_the_script() {
+    let w = true_weights_f64().map(|x| format!("{x:.4}")).join(" ");
+    // From the script: w* printed to 4 decimals.
+    assert_eq!(
+        w,
+        golden("w*, 4 decimals: white blue orange yellow green")[0]
+    );
 }
 
 #[test]
@@ -41,17 +81,13 @@ fn greedy_policy_of_the_true_reward() {
     let grid = Grid::<50>::builtin(1).unwrap();
     let mut p = Planner::<f32, 50>::new();
     p.solve(&grid, &true_weights(), &Config::default()).unwrap();
-    let expected = "\
-vv>>>vv>>^
->vv>>>>>>^
->>>>>>>>^^
->^^^^^^^^^
-^^<<^^^>^^
-";
-    assert_eq!(arrows(&grid, &p), expected);
+    // From the script's f64 solve; f32 must agree, as no greedy choice is close (docs/model.md,
+    // "Golden values").
+    let expected = golden("greedy(w*), gamma 0.9, beta 10, H 50");
+    assert_eq!(arrows(&grid, &p), map(&expected[..grid.rows()]));
     let m = metrics::evaluate(&grid, &p).unwrap();
-    assert_eq!(m.goal_success, 1.0);
-    assert!((m.violations - 0.1).abs() < 1e-6, "{m:?}");
+    assert_eq!(m.goal_success, fraction(&expected, "goal success"));
+    assert_eq!(m.violations, fraction(&expected, "violations"));
 }
 
 #[test]
@@ -60,19 +96,22 @@ fn zero_weights_policy_is_uniform() {
     let mut p = Planner::<f32, 50>::new();
     p.solve(&grid, &[0.0; 5], &Config::default()).unwrap();
     for s in 0..50 {
+        // By hand: every Q is 0, so pi is 1 / 5 everywhere (0.2 is that quotient in f32).
         assert_eq!(p.pi(s).unwrap(), [0.2; 5]);
     }
-    // Every greedy action is Up (a five-way tie), so exactly the five cells of the goal's
-    // column reach it.
+    // From the script, and by hand in docs/model.md, "Golden values": every greedy action is Up
+    // (a five-way tie goes to the lowest index), so exactly the five cells of the goal's column
+    // reach it, and the walks up enter 48 prohibited cells in all.
+    let expected = golden("greedy(0), gamma 0.9, beta 10, H 50");
+    assert_eq!(arrows(&grid, &p), map(&expected[..grid.rows()]));
     let m = metrics::evaluate(&grid, &p).unwrap();
-    assert_eq!(m.goal_success, 5.0 / 50.0);
-    // Walking up: column 2 enters blue at rows 1 and 0 from row 2 and below (2 each from rows
-    // 2-4, 1 from row 1, 1 from row 0's bump into itself); column 3 likewise; columns 2-7 of
-    // row 4 and row 3 enter yellow. Count it by hand below, cell by cell.
+    assert_eq!(m.goal_success, fraction(&expected, "goal success"));
+    assert_eq!(m.violations, fraction(&expected, "violations"));
+    // The same count once more without the metrics code: from (r, c), the cells entered going
+    // up, then the final bump into (0, c), which closes the loop and counts too.
     let mut expected = 0;
     for s in 0..50 {
         let (r, c) = grid.position(s);
-        // Cells entered going up from (r, c), then the final bump into (0, c).
         for rr in (0..r).rev() {
             if grid
                 .colour(grid.state(rr, c).unwrap())
