@@ -50,6 +50,7 @@ fn solve_prints_the_documented_json() {
 
 #[test]
 fn metrics_of_the_true_reward() {
+    // w* to 4 decimals, from tests/independent/model_golden.py (docs/model.md, "Golden values").
     let o = host_sim(&[
         "metrics",
         "--weights",
@@ -58,6 +59,7 @@ fn metrics_of_the_true_reward() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The same script's "greedy(w* rounded to 4 decimals)": goal success 50/50, violations 5/50.
     assert_eq!(v["goal_success"].as_f64(), Some(1.0));
     assert!((v["violations"].as_f64().unwrap() - 0.1).abs() < 1e-6);
 }

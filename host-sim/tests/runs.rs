@@ -58,8 +58,9 @@ fn a_run_is_fixed_by_its_seed() {
 
 #[test]
 fn path_cost_teacher_reaches_the_reference_anchor() {
-    // SPEC.md: panel B, gamma 0.9 -> goal success 1.00, violations 0.60 at episode 100 for
-    // every seed of the reference. Checked here on one seed, 100 episodes (fast: scores only).
+    // The reference's behaviour when run (docs/model.md, "What the reference does when run"):
+    // panel B, gamma 0.9 -> goal success 1.00, violations 0.60 at episode 100 for every seed.
+    // Checked here on one seed, 100 episodes (fast: scores only).
     let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
     o.seed = 3;
     let mut t =
@@ -95,6 +96,7 @@ fn request_feedback_and_prepopulate() {
     o.prepopulate = true;
     o.steps = 5;
     let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
+    // One instruction per cell of the 3 x 4 world (docs/model.md, "Episodes and runs").
     assert_eq!(out.prepopulated, 12);
     assert!(out.episodes[0].nll > 0.0);
 }

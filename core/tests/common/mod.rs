@@ -11,7 +11,8 @@ pub struct Solution<T> {
     pub grad: Vec<[[T; NUM_FEATURES]; NUM_ACTIONS]>,
 }
 
-/// Solves like SPEC.md's pseudo-code, in `T`, with forward-mode tangents.
+/// Solves the soft value iteration of docs/model.md ("Soft value iteration"), in `T`, with the
+/// forward-mode tangents of its "The exact gradient".
 pub fn solve<T: Real, const N: usize>(
     grid: &Grid<N>,
     w: &[f32; NUM_FEATURES],
