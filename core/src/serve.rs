@@ -60,9 +60,17 @@ impl<const N: usize, const B: usize> Persist<N, B> for Volatile {
     }
 }
 
-impl<const N: usize, const B: usize, F: NorFlash> Persist<N, B> for Autosave<'_, F> {
+impl<const N: usize, const B: usize, F: NorFlash, S: AsMut<[u8]>> Persist<N, B> for Autosave<F, S> {
     fn persist(&mut self, session: &Session<N, B>) -> Result<(), SnapshotError> {
         self.after(session).map(|_| ())
+    }
+}
+
+/// A borrowed store persists like the store (so a robot that serves one link after another
+/// keeps its one store).
+impl<const N: usize, const B: usize, P: Persist<N, B> + ?Sized> Persist<N, B> for &mut P {
+    fn persist(&mut self, session: &Session<N, B>) -> Result<(), SnapshotError> {
+        (**self).persist(session)
     }
 }
 
@@ -114,7 +122,7 @@ where
     P: Persist<N, B>,
 {
     /// Serves `session` over `link`, persisting with `persist`. Give the session its key
-    /// ([`Session::require_key`]) before: the longest frame accepted is fixed here.
+    /// (`Session::require_key`, feature `auth`) before: the longest frame accepted is fixed here.
     pub fn new(session: &'a mut Session<N, B>, link: L, persist: P) -> Self {
         let mut decoder = Decoder::new();
         decoder.set_limit(session.max_body());

@@ -479,24 +479,25 @@ impl<F: NorFlash> Slots<F> {
 /// mid-episode: its number must be in flash before the answer goes out). Call
 /// [`Autosave::after`] before sending the answers of a message: then whatever the pendant sees
 /// acknowledged between episodes is already in flash.
-pub struct Autosave<'a, F> {
+pub struct Autosave<F, S> {
     slots: Slots<F>,
-    scratch: &'a mut [u8],
+    scratch: S,
     saved: u32,
     saved_sessions: u32,
 }
 
-impl<'a, F: NorFlash> Autosave<'a, F> {
+impl<F: NorFlash, S: AsMut<[u8]>> Autosave<F, S> {
     /// Restores `session` from `slots` ([`Slots::restore`]) and starts keeping it, with
-    /// `scratch` (at least one slot's size) to read and write records. Fails, leaving session
-    /// and flash untouched, when the flash holds something it cannot restore: such a robot
-    /// must not serve.
+    /// `scratch` (at least one slot's size: a `&'static mut [u8]` on a microcontroller, a
+    /// `Vec<u8>` on a host) to read and write records. Fails, leaving session and flash
+    /// untouched, when the flash holds something it cannot restore: such a robot must not
+    /// serve.
     pub fn open<const N: usize, const B: usize>(
         mut slots: Slots<F>,
-        scratch: &'a mut [u8],
+        mut scratch: S,
         session: &mut Session<N, B>,
     ) -> Result<(Self, Restored), SnapshotError> {
-        let restored = slots.restore(session, scratch)?;
+        let restored = slots.restore(session, scratch.as_mut())?;
         let keeper = Autosave {
             slots,
             scratch,
@@ -517,7 +518,7 @@ impl<'a, F: NorFlash> Autosave<'a, F> {
         if session.revision() == self.saved || (session.in_episode() && !new_session) {
             return Ok(None);
         }
-        let generation = self.slots.save(session, self.scratch)?;
+        let generation = self.slots.save(session, self.scratch.as_mut())?;
         self.saved = session.revision();
         self.saved_sessions = session.sessions();
         Ok(Some(generation))

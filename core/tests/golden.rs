@@ -142,7 +142,7 @@ fn same_seed_same_bits() {
         for i in 0..30u32 {
             let a = l.act(s).unwrap();
             if i % 3 == 0 {
-                l.evaluate(s, a, (i % 5) as f32 - 2.0).unwrap();
+                l.score(s, a, (i % 5) as f32 - 2.0).unwrap();
             } else {
                 l.instruct(s, Action::ALL[(i % 4) as usize]).unwrap();
             }

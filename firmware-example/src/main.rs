@@ -41,7 +41,7 @@ mod uart;
 
 use cortex_m_rt::entry;
 use flash::FileFlash;
-use tutelage_core::serve::{Robot, ServeError, Stopped, Volatile};
+use tutelage_core::serve::{Persist, Robot, ServeError, Stopped, Volatile};
 use tutelage_core::session::{Session, StaticSession};
 use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
 use tutelage_core::{Grid, Hyper};
@@ -97,7 +97,7 @@ fn open_store(
     path: &[u8],
     robot: &mut Robot64,
     scratch: &'static mut [u8; RECORD],
-) -> Option<Autosave<'static, FileFlash>> {
+) -> Option<Autosave<FileFlash, &'static mut [u8]>> {
     let Ok(slots) = FileFlash::open(path)
         .and_then(|f| Slots::new(f, flash::SECTOR).map_err(|_| flash::FlashError::Io))
     else {
@@ -166,10 +166,13 @@ fn main() -> ! {
         semihost::exit(5)
     }
     semihost::print(b"tutelage firmware: listening on UART0\n");
-    let served = match store {
-        Some(store) => Robot::new(robot, uart, store).serve(),
-        None => Robot::new(robot, uart, Volatile).serve(),
+    // One robot type for both cases (a second one would take its own stack frame).
+    let (mut store, mut volatile) = (store, Volatile);
+    let persist: &mut dyn Persist<CELLS, BUFFER> = match store.as_mut() {
+        Some(store) => store,
+        None => &mut volatile,
     };
+    let served = Robot::new(robot, uart, persist).serve();
     let code = match served {
         Ok(Stopped::Shutdown | Stopped::LinkClosed) => 0,
         Err(ServeError::Save(e)) => {

@@ -117,7 +117,7 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
     let plan = if quick { QUICK } else { FULL };
     let grid = HostGrid::builtin(1).context("world 1")?;
     let opts = RunOptions::paper(grid);
-    let hyper = opts.hyper()?;
+    let hyper = opts.hyper;
     let config = *hyper.plan();
     let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
 

@@ -3,6 +3,7 @@
 use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, Sweep};
 use crate::experiment::{self as exp, Exec, report};
+use crate::link::LinkSpec;
 use crate::run::{self, BUFFER_CAPACITY, RunOptions};
 use crate::teacher::human::{Human, Replay, check_drawable};
 use crate::teacher::{self, SimTeacher, Teach, TeacherSpec};
@@ -14,7 +15,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tutelage_core::learn::Weights;
+use tutelage_core::learn::{Hyper, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
@@ -63,7 +64,7 @@ struct PendantArgs {
     /// The link to the robot: tcp:HOST:PORT (e.g. QEMU's serial port), listen:HOST:PORT,
     /// stdio, or a serial device path.
     #[arg(long)]
-    link: String,
+    link: LinkSpec,
     /// Baud rate for a serial device.
     #[arg(long, default_value_t = 115_200)]
     baud: u32,
@@ -105,9 +106,12 @@ struct BenchArgs {
 #[derive(Args, Debug)]
 struct RobotArgs {
     /// The link: stdio, tcp:HOST:PORT, listen:HOST:PORT (port 0: any free port) or a serial
-    /// device path.
+    /// device path. On listen: it serves one pendant after another until one sends Shutdown.
     #[arg(long)]
-    link: String,
+    link: LinkSpec,
+    /// With listen: serve one connection only, then exit.
+    #[arg(long)]
+    once: bool,
     /// Baud rate for a serial device.
     #[arg(long, default_value_t = 115_200)]
     baud: u32,
@@ -119,12 +123,73 @@ struct RobotArgs {
     seed: u64,
     /// Keep the robot's snapshots in this file (created if missing): it is restored at start
     /// and saved after every episode and every change between episodes, as the firmware does.
+    /// A file that is neither a robot's flash nor erased is refused and left as it is.
     #[arg(long)]
     flash: Option<std::path::PathBuf>,
+    /// Erase the --flash file first: everything the robot learnt is lost, and it starts new.
+    #[arg(long, requires = "flash")]
+    flash_reset: bool,
     /// Accept only frames authenticated with the pairing key in this file (64 hex digits);
     /// needs --flash, where the robot keeps its session numbers so that they never repeat.
     #[arg(long, value_name = "FILE", requires = "flash")]
     key_file: Option<PathBuf>,
+}
+
+/// The planner's parameters (soft value iteration), shared by every command that solves.
+#[derive(Args, Debug, Clone, Copy)]
+struct PlanArgs {
+    /// Discount factor, in [0, 1].
+    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
+    gamma: f32,
+    /// Inverse temperature of the softmax, > 0.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    beta: f32,
+    /// Number of value iterations, >= 1.
+    #[arg(long, default_value_t = 50)]
+    horizon: u16,
+}
+
+impl PlanArgs {
+    fn config(&self) -> anyhow::Result<Config> {
+        Config::new(self.gamma, self.beta, self.horizon).map_err(|e| {
+            let flag = match e {
+                tutelage_core::ConfigError::Gamma => "--gamma",
+                tutelage_core::ConfigError::Beta => "--beta",
+                tutelage_core::ConfigError::Horizon => "--horizon",
+            };
+            anyhow::anyhow!("{flag}: {e}")
+        })
+    }
+}
+
+/// The learner's parameters: the planner's, and those of its updates.
+#[derive(Args, Debug, Clone, Copy)]
+struct LearnerArgs {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Learning rate of both updates.
+    #[arg(long, default_value_t = 0.001, allow_negative_numbers = true)]
+    alpha: f32,
+    /// Gradient steps per instruction update.
+    #[arg(long, default_value_t = 100, visible_alias = "updates")]
+    gradient_steps: u16,
+    /// Instruction batch size (1..=256).
+    #[arg(long, default_value_t = 100)]
+    batch: u16,
+}
+
+impl LearnerArgs {
+    fn hyper(&self) -> anyhow::Result<Hyper> {
+        let plan = self.plan.config()?;
+        Hyper::new(plan, self.alpha, self.gradient_steps, self.batch).map_err(|e| {
+            let flag = match e {
+                tutelage_core::HyperError::Plan(_) => "--gamma/--beta/--horizon",
+                tutelage_core::HyperError::Alpha => "--alpha",
+                tutelage_core::HyperError::Batch => "--batch",
+            };
+            anyhow::anyhow!("{flag}: {e}")
+        })
+    }
 }
 
 /// A world, reward weights and the solver's parameters.
@@ -137,15 +202,8 @@ struct SolveArgs {
     /// Five reward weights: white,blue,orange,yellow,green.
     #[arg(long, allow_hyphen_values = true)]
     weights: String,
-    /// Discount factor, in [0, 1].
-    #[arg(long, default_value_t = 0.9)]
-    gamma: f32,
-    /// Inverse temperature of the softmax, > 0.
-    #[arg(long, default_value_t = 10.0)]
-    beta: f32,
-    /// Number of value iterations, >= 1.
-    #[arg(long, default_value_t = 50)]
-    horizon: u16,
+    #[command(flatten)]
+    plan: PlanArgs,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -153,7 +211,14 @@ struct SolveArgs {
 
 /// Runs the command line and returns the process exit code.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            eprintln!("{}", one_line(&e));
+            return ExitCode::from(2);
+        }
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -161,6 +226,28 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// A command-line parse error as one line, like every other error of the program: clap's
+/// message without its usage block, and where to look.
+fn one_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let mut words: Vec<&str> = Vec::new();
+    for line in text.lines() {
+        let line = line.trim();
+        if line.starts_with("Usage:") || line.starts_with("For more information") {
+            break;
+        }
+        if !line.is_empty() {
+            words.push(line);
+        }
+    }
+    let mut line = words.join(" ");
+    if !line.starts_with("error:") {
+        line.insert_str(0, "error: ");
+    }
+    line.push_str(" (see --help)");
+    line
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -196,7 +283,7 @@ struct Solved {
 fn solve_args(args: &SolveArgs, gradients: bool) -> anyhow::Result<Solved> {
     let grid = load_world(&args.world)?;
     let weights = parse_weights(&args.weights)?;
-    let config = Config::new(args.gamma, args.beta, args.horizon)?;
+    let config = args.plan.config()?;
     Ok(Solved {
         planner: solve_weights(&grid, &weights, &config, gradients)?,
         grid,
@@ -300,18 +387,25 @@ pub fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<
 }
 
 fn robot(args: &RobotArgs) -> anyhow::Result<()> {
+    use crate::robot::{self, Served};
+    use tutelage_core::serve::Stopped;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
     let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
-    let mut session = Box::new(crate::remote::HostSession::new(
-        grid,
-        tutelage_core::learn::Hyper::default(),
-        args.seed,
-    ));
+    let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
     let mut store = match &args.flash {
         Some(path) => {
-            let (store, said) = crate::remote::Store::open(path, &mut session)?;
+            if args.flash_reset {
+                robot::erase_flash(path)?;
+                eprintln!(
+                    "erased {}: this robot starts new (what it learnt is gone)",
+                    path.display()
+                );
+            }
+            let (store, said) = robot::open_flash(path, &mut session).map_err(|e| {
+                anyhow::anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
+            })?;
             eprintln!("{said}");
             Some(store)
         }
@@ -320,10 +414,28 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
     if let Some(key) = key {
         session.require_key(key);
     }
-    let mut link = crate::link::open(&args.link, args.baud)?;
-    let frames = crate::remote::serve(link.as_mut(), &mut session, store.as_mut())?;
+    let mut frames = 0;
+    match &args.link {
+        LinkSpec::Listen(addr) if !args.once => {
+            let listener = crate::link::Listener::bind(addr)?;
+            loop {
+                let mut link = listener.accept()?;
+                let Served { stopped, frames: n } =
+                    robot::serve(link.as_mut(), &mut session, store.as_mut())?;
+                frames += n;
+                if stopped == Stopped::Shutdown {
+                    break;
+                }
+                eprintln!("the pendant left after {n} frames; waiting for the next one");
+            }
+        }
+        spec => {
+            let mut link = crate::link::open(spec, args.baud)?;
+            frames = robot::serve(link.as_mut(), &mut session, store.as_mut())?.frames;
+        }
+    }
     eprintln!(
-        "link closed after {frames} frames; {} episodes, weights {:?}",
+        "stopped after {frames} frames; {} episodes, weights {:?}",
         session.episodes(),
         session.learner().weights()
     );
@@ -365,28 +477,12 @@ struct TrainArgs {
     /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, or human
     /// (you, at the terminal).
     #[arg(long)]
-    teacher: Option<String>,
+    teacher: Option<TeacherSpec>,
     /// `builtin:1`, `builtin:2`, `builtin:3`, or a world file (rows of colour digits 0-4).
     #[arg(long, default_value = "builtin:1")]
     world: String,
-    /// The learner's discount factor, in [0, 1].
-    #[arg(long, default_value_t = 0.9)]
-    gamma: f32,
-    /// The learner's softmax inverse temperature, > 0.
-    #[arg(long, default_value_t = 10.0)]
-    beta: f32,
-    /// The learner's number of value iterations, >= 1.
-    #[arg(long, default_value_t = 50)]
-    horizon: u16,
-    /// Learning rate of both updates.
-    #[arg(long, default_value_t = 0.001)]
-    alpha: f32,
-    /// Gradient steps per instruction.
-    #[arg(long, default_value_t = 100)]
-    updates: u16,
-    /// Instruction batch size (1..=256).
-    #[arg(long, default_value_t = 100)]
-    batch: u16,
+    #[command(flatten)]
+    learner: LearnerArgs,
     /// Number of episodes.
     #[arg(long, default_value_t = 100)]
     episodes: usize,
@@ -398,7 +494,7 @@ struct TrainArgs {
     seed: u64,
     /// Probability that the simulated teacher answers a uniformly random feedback of the same
     /// kind instead.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     teacher_noise: f64,
     /// Reproduce the reference's r*rows+c state-indexing bug in the advantage-based teachers
     /// (off by default; only for comparing with published curves).
@@ -448,7 +544,7 @@ struct ExperimentArgs {
     quiet: bool,
     /// Run only shard K of N (runs i with i mod N = K-1); merge the outputs with `merge`.
     #[arg(long, value_name = "K/N")]
-    shard: Option<String>,
+    shard: Option<Shard>,
     /// Worker threads (0: all cores). Results never depend on it.
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -482,7 +578,7 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         let faults: crate::faults::Faults = spec.parse().context("--link-faults")?;
         link = Box::new(crate::faults::FaultyLink::new(link, faults));
     }
-    let mut robot = crate::remote::RemoteRobot::new(
+    let mut robot = crate::pendant::RemoteRobot::new(
         link,
         std::time::Duration::from_millis(args.timeout_ms),
         args.retries,
@@ -490,7 +586,7 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
     if let Some(key) = key {
         robot = robot.with_key(key);
     }
-    let mut agent = crate::remote::RemoteAgent::connect(robot, &opts)?;
+    let mut agent = crate::pendant::RemoteAgent::connect(robot, &opts)?;
     if let Some(session) = agent.robot().session() {
         eprintln!("authenticated session {session}");
     }
@@ -520,12 +616,7 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
     let grid = load_world(&args.world)?;
     let opts = RunOptions {
         grid,
-        gamma: args.gamma,
-        beta: args.beta,
-        horizon: args.horizon,
-        alpha: args.alpha,
-        steps: args.updates,
-        batch: args.batch,
+        hyper: args.learner.hyper()?,
         episodes: args.episodes,
         max_steps: args.max_steps,
         seed: args.seed,
@@ -533,7 +624,6 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         prepopulate: args.prepopulate,
         buffer: args.buffer,
     };
-    opts.hyper()?;
     if !(1..=BUFFER_CAPACITY).contains(&args.buffer) {
         bail!(
             "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
@@ -547,9 +637,7 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
 fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> anyhow::Result<()> {
     teacher::check_noise(args.teacher_noise)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
-        (Some(t), _) => t
-            .parse()
-            .map_err(|e: String| anyhow::anyhow!("--teacher: {e}"))?,
+        (Some(t), _) => t.clone(),
         (None, Some(_)) => TeacherSpec::Human,
         (None, None) => bail!("--teacher is required (e.g. --teacher path-cost; see --help)"),
     };
@@ -581,7 +669,7 @@ fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> any
     if !args.json {
         println!(
             "teacher {spec}, world {}, gamma {}, seed {}",
-            args.world, args.gamma, args.seed
+            args.world, args.learner.plan.gamma, args.seed
         );
         println!(
             "{:>4} {:>5} {:>4} {:>6} {:>6} {:>5} {:>6} {:>6} {:>7}  weights (white blue orange yellow green)",
@@ -660,10 +748,7 @@ fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
 
 fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let sweep = build_sweep(args)?;
-    let shard = match &args.shard {
-        Some(s) => s.parse::<Shard>().map_err(|e| anyhow::anyhow!(e))?,
-        None => Shard::WHOLE,
-    };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
     let exec = Exec {
         threads: args.threads,
         quiet: args.quiet,

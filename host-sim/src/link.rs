@@ -82,36 +82,94 @@ impl Link for Serial {
     }
 }
 
-/// Opens the link named by `spec` (see the module docs).
-pub fn open(spec: &str, baud: u32) -> anyhow::Result<Box<dyn Link>> {
-    if spec == "stdio" {
-        return Ok(Box::new(Stdio {
-            stdin: io::stdin(),
-            stdout: io::stdout(),
-        }));
+/// A link as named on the command line (see the module docs), parsed but not opened.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LinkSpec {
+    /// Standard input and output.
+    Stdio,
+    /// Connect to a TCP server at this address.
+    Tcp(String),
+    /// Accept TCP connections on this address (port 0: any free port).
+    Listen(String),
+    /// A serial device path.
+    Serial(String),
+}
+
+impl std::str::FromStr for LinkSpec {
+    type Err = String;
+
+    fn from_str(spec: &str) -> Result<Self, String> {
+        if spec == "stdio" {
+            return Ok(LinkSpec::Stdio);
+        }
+        if let Some(addr) = spec.strip_prefix("tcp:") {
+            return Ok(LinkSpec::Tcp(addr.to_string()));
+        }
+        if let Some(addr) = spec.strip_prefix("listen:") {
+            return Ok(LinkSpec::Listen(addr.to_string()));
+        }
+        if spec.is_empty() || spec.contains(':') && !spec.starts_with('/') {
+            return Err(format!(
+                "unknown link {spec:?}: use stdio, tcp:HOST:PORT, listen:HOST:PORT or a device path"
+            ));
+        }
+        Ok(LinkSpec::Serial(spec.to_string()))
     }
-    if let Some(addr) = spec.strip_prefix("tcp:") {
-        let stream = connect(addr)?;
-        stream.set_nodelay(true)?;
-        return Ok(Box::new(stream));
+}
+
+impl std::fmt::Display for LinkSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LinkSpec::Stdio => f.write_str("stdio"),
+            LinkSpec::Tcp(a) => write!(f, "tcp:{a}"),
+            LinkSpec::Listen(a) => write!(f, "listen:{a}"),
+            LinkSpec::Serial(p) => f.write_str(p),
+        }
     }
-    if let Some(addr) = spec.strip_prefix("listen:") {
+}
+
+/// A bound TCP server socket that hands out one link per accepted connection.
+pub struct Listener(TcpListener);
+
+impl Listener {
+    /// Binds `addr` and says on stderr where it listens (with port 0, the port picked).
+    pub fn bind(addr: &str) -> anyhow::Result<Self> {
         let listener =
             TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr}"))?;
         eprintln!("listening on {}", listener.local_addr()?);
-        let (stream, peer) = listener.accept()?;
+        Ok(Listener(listener))
+    }
+
+    /// Waits for the next connection.
+    pub fn accept(&self) -> anyhow::Result<Box<dyn Link>> {
+        let (stream, peer) = self.0.accept()?;
         eprintln!("connected to {peer}");
         stream.set_nodelay(true)?;
-        return Ok(Box::new(stream));
+        Ok(Box::new(stream))
     }
-    if spec.is_empty() || spec.contains(':') && !spec.starts_with('/') {
-        bail!("unknown link {spec:?}: use stdio, tcp:HOST:PORT, listen:HOST:PORT or a device path");
+}
+
+/// Opens the link `spec` (a `listen:` link accepts one connection).
+pub fn open(spec: &LinkSpec, baud: u32) -> anyhow::Result<Box<dyn Link>> {
+    match spec {
+        LinkSpec::Stdio => Ok(Box::new(Stdio {
+            stdin: io::stdin(),
+            stdout: io::stdout(),
+        })),
+        LinkSpec::Tcp(addr) => {
+            let stream = connect(addr)?;
+            stream.set_nodelay(true)?;
+            Ok(Box::new(stream))
+        }
+        LinkSpec::Listen(addr) => Listener::bind(addr)?.accept(),
+        LinkSpec::Serial(path) => {
+            let port = serialport::new(path, baud)
+                .timeout(Duration::from_secs(1))
+                .open()
+                .with_context(|| format!("cannot open serial device {path}"))?;
+            Ok(Box::new(Serial(port)))
+        }
     }
-    let port = serialport::new(spec, baud)
-        .timeout(Duration::from_secs(1))
-        .open()
-        .with_context(|| format!("cannot open serial device {spec}"))?;
-    Ok(Box::new(Serial(port)))
 }
 
 /// Connects to `addr`, retrying for a few seconds while the server is still starting (QEMU
@@ -138,12 +196,17 @@ mod tests {
 
     #[test]
     fn bad_specs_are_clear_errors() {
-        let e = open("udp:1.2.3.4:5", 115_200).err().unwrap().to_string();
+        let e = "udp:1.2.3.4:5".parse::<LinkSpec>().unwrap_err();
         assert!(e.contains("unknown link"), "{e}");
-        let e = format!("{:#}", open("/nonexistent/tty", 115_200).err().unwrap());
+        let spec: LinkSpec = "/nonexistent/tty".parse().unwrap();
+        let e = format!("{:#}", open(&spec, 115_200).err().unwrap());
         assert!(e.contains("cannot open serial device"), "{e}");
-        let e = format!("{:#}", open("tcp:nonsense", 115_200).err().unwrap());
+        let spec: LinkSpec = "tcp:nonsense".parse().unwrap();
+        let e = format!("{:#}", open(&spec, 115_200).err().unwrap());
         assert!(e.contains("nonsense"), "{e}");
+        for text in ["stdio", "tcp:1.2.3.4:5", "listen:0.0.0.0:0", "/dev/ttyUSB0"] {
+            assert_eq!(text.parse::<LinkSpec>().unwrap().to_string(), text);
+        }
     }
 
     #[test]
@@ -156,7 +219,7 @@ mod tests {
             s.read_exact(&mut buf).unwrap();
             s.write_all(&buf).unwrap();
         });
-        let mut link = open(&format!("tcp:{addr}"), 0).unwrap();
+        let mut link = open(&LinkSpec::Tcp(addr.to_string()), 0).unwrap();
         link.set_timeout(Some(Duration::from_secs(5))).unwrap();
         link.write_all(b"abc").unwrap();
         let mut buf = [0u8; 3];

@@ -1,5 +1,5 @@
-//! One training run: a learner, a world and a teacher, episode after episode (SPEC.md
-//! "Feedback and updates").
+//! One training run: a learner, a world and a teacher, episode after episode (docs/model.md,
+//! "Feedback and updates" and "Episodes and runs").
 //!
 //! Each step: the learner announces its greedy action (`Learner::act`, border bumps filtered,
 //! ties to the lowest index); the teacher is asked about it (always, or with
@@ -64,18 +64,9 @@ pub const REQUEST_VIOLATIONS: f32 = 0.02;
 pub struct RunOptions {
     /// The world.
     pub grid: HostGrid,
-    /// The learner's discount.
-    pub gamma: f32,
-    /// The learner's inverse temperature.
-    pub beta: f32,
-    /// The learner's horizon.
-    pub horizon: u16,
-    /// Learning rate.
-    pub alpha: f32,
-    /// Gradient steps per instruction.
-    pub steps: u16,
-    /// Instruction batch size.
-    pub batch: u16,
+    /// The learner's hyper-parameters (discount, inverse temperature, horizon, learning rate,
+    /// gradient steps per instruction update, batch size).
+    pub hyper: Hyper,
     /// Episodes.
     pub episodes: usize,
     /// Steps per episode at most.
@@ -96,12 +87,7 @@ impl RunOptions {
     pub fn paper(grid: HostGrid) -> Self {
         RunOptions {
             grid,
-            gamma: 0.9,
-            beta: 10.0,
-            horizon: 50,
-            alpha: 0.001,
-            steps: 100,
-            batch: 100,
+            hyper: Hyper::PAPER,
             episodes: 100,
             max_steps: MAX_STEPS,
             seed: 0,
@@ -111,23 +97,29 @@ impl RunOptions {
         }
     }
 
-    /// Checked learner hyper-parameters.
-    pub fn hyper(&self) -> anyhow::Result<Hyper> {
-        let plan = Config::new(self.gamma, self.beta, self.horizon)?;
-        Ok(Hyper::new(plan, self.alpha, self.steps, self.batch)?)
+    /// The same options with the learner's discount `gamma` (checked).
+    pub fn with_gamma(mut self, gamma: f32) -> Result<Self, tutelage_core::ConfigError> {
+        let plan = self.hyper.plan();
+        self.hyper = self
+            .hyper
+            .with_plan(Config::new(gamma, plan.beta(), plan.horizon())?);
+        Ok(self)
     }
 
-    /// What a human log's header records about the run (a replay must match it).
+    /// What a human log's header records about the run (a replay must match it). The keys are
+    /// those of the first logs (`steps` is the gradient steps per instruction update), so that
+    /// every log ever written still replays.
     pub fn header(&self) -> serde_json::Value {
+        let (h, plan) = (&self.hyper, self.hyper.plan());
         serde_json::json!({
             "world": self.grid.to_string(),
             "seed": self.seed,
-            "gamma": self.gamma,
-            "beta": self.beta,
-            "horizon": self.horizon,
-            "alpha": self.alpha,
-            "steps": self.steps,
-            "batch": self.batch,
+            "gamma": plan.gamma(),
+            "beta": plan.beta(),
+            "horizon": plan.horizon(),
+            "alpha": h.alpha(),
+            "steps": h.gradient_steps(),
+            "batch": h.batch(),
             "episodes": self.episodes,
             "max_steps": self.max_steps,
             "request_feedback": self.request_feedback,
@@ -212,7 +204,7 @@ impl LocalAgent {
     pub fn new(opts: &RunOptions) -> anyhow::Result<Self> {
         let mut learner = Box::new(HostLearner::new(
             opts.grid,
-            opts.hyper()?,
+            opts.hyper,
             stream_rng(opts.seed, Stream::Learner),
         ));
         learner.set_buffer_limit(opts.buffer).map_err(|_| {
@@ -289,7 +281,6 @@ pub fn run_with(
     mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> anyhow::Result<Outcome> {
     let grid = &opts.grid;
-    opts.hyper()?;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
     if whites.is_empty() {
         bail!("the world has no white cell to start an episode on");

@@ -1,25 +1,11 @@
-//! The built binary: errors are one line and exit non-zero; outputs have the documented shape.
+//! The built binary as a user meets it: answers in the documented shape, and one clear line
+//! for bad input.
 
+mod common;
+
+use common::{Temp, fails_with, host_sim, stderr};
 use std::io::Write;
-use std::process::{Command, Output, Stdio};
-
-fn host_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap()
-}
-
-fn fails_with(args: &[&str], want: &str) {
-    let out = host_sim(args);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains(want), "{args:?}: {err}");
-    if err.starts_with("error: ") && !err.contains("Usage") {
-        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
-    }
-}
+use std::process::{Command, Stdio};
 
 #[test]
 fn bad_input_is_a_one_line_error() {
@@ -92,11 +78,7 @@ fn train_json_has_the_documented_fields() {
         "4",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let eps = v["episodes"].as_array().unwrap();
     assert_eq!(eps.len(), 2);
@@ -118,9 +100,9 @@ fn train_json_has_the_documented_fields() {
 
 #[test]
 fn human_session_logs_and_replays_exactly() {
-    let dir = std::env::temp_dir().join(format!("tutelage-human-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("session.jsonl");
+    let dir = Temp::new("human", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
     let log_s = log.to_str().unwrap();
     let common = [
         "train",
@@ -151,11 +133,7 @@ fn human_session_logs_and_replays_exactly() {
         .write_all(b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n")
         .unwrap();
     let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let screen = String::from_utf8_lossy(&out.stderr);
     assert!(screen.contains("not understood: \"jump\""), "{screen}");
     assert!(screen.contains("keys: w up"), "{screen}");
@@ -169,11 +147,7 @@ fn human_session_logs_and_replays_exactly() {
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--replay", log_s]);
     let replay = host_sim(&args);
-    assert!(
-        replay.status.success(),
-        "{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
+    assert!(replay.status.success(), "{}", stderr(&replay));
     let again: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
     assert_eq!(live, again);
 
@@ -184,15 +158,14 @@ fn human_session_logs_and_replays_exactly() {
     let bad = host_sim(&args);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("recorded for another run"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn experiment_and_merge_from_the_command_line() {
-    let dir = std::env::temp_dir().join(format!("tutelage-cli-exp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let tmp = Temp::new("cli-exp", None);
+    let dir = &tmp.0;
     let cfg = dir.join("sweep.toml");
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(dir).unwrap();
     std::fs::write(
         &cfg,
         "seeds = 2\nepisodes = 2\n[[curve]]\npanel = \"n\"\nlabel = \"noisy\"\nteacher = \"path-cost\"\ngamma = 0.9\nnoise = 0.3\n",
@@ -226,24 +199,15 @@ fn experiment_and_merge_from_the_command_line() {
         "--out",
         m.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("noisy"));
     assert!(m.join("summary.json").exists() && m.join("panel-n.svg").exists());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn bench_json_has_the_documented_shape() {
     let out = host_sim(&["bench", "--json", "--quick"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     let obj = v.as_object().unwrap();
@@ -270,4 +234,103 @@ fn bench_json_has_the_documented_shape() {
     }
     assert_eq!(obj["cells"], 50);
     assert_eq!(obj["horizon"], 50);
+}
+
+#[test]
+fn solve_prints_the_documented_json() {
+    let o = host_sim(&[
+        "solve",
+        "--world",
+        "builtin:1",
+        "--weights",
+        "0,-1,-1,-1,1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["rows"].as_u64(), v["cols"].as_u64()),
+        (Some(5), Some(10))
+    );
+    let pi = v["pi"].as_array().unwrap();
+    assert_eq!(pi.len(), 50);
+    for row in pi {
+        let sum: f64 = row
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .sum();
+        assert!((sum - 1.0).abs() < 1e-5);
+    }
+    assert_eq!(v["q"].as_array().unwrap().len(), 50);
+    assert_eq!(v["v"].as_array().unwrap().len(), 50);
+    let g = &v["grad_log_pi"];
+    assert_eq!(g.as_array().unwrap().len(), 50);
+    assert_eq!(g[0].as_array().unwrap().len(), 5);
+    assert_eq!(g[0][0].as_array().unwrap().len(), 5);
+}
+
+#[test]
+fn metrics_of_the_true_reward() {
+    // w* to 4 decimals, from tests/independent/model_golden.py (docs/model.md, "Golden values").
+    let o = host_sim(&[
+        "metrics",
+        "--weights",
+        "-0.0049,-0.5110,-0.5086,-0.6423,0.2599",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The same script's "greedy(w* rounded to 4 decimals)": goal success 50/50, violations 5/50.
+    assert_eq!(v["goal_success"].as_f64(), Some(1.0));
+    assert!((v["violations"].as_f64().unwrap() - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn bad_input_is_one_clear_line() {
+    let ragged = Temp::new("ragged.txt", Some("0004\n000\n"));
+    let ragged = ragged.arg();
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["solve", "--weights", "1,2,3"],
+            "expected 5 comma-separated weights",
+        ),
+        (&["solve", "--weights", "1,2,3,4,x"], "weight 5"),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--gamma", "1.5"],
+            "gamma",
+        ),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--world", "builtin:9"],
+            "builtin",
+        ),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--world", ragged],
+            "line 2",
+        ),
+        (
+            &[
+                "metrics",
+                "--weights",
+                "0,0,0,0,1",
+                "--world",
+                "/no/such/file",
+            ],
+            "cannot read",
+        ),
+    ];
+    for (args, want) in cases {
+        fails_with(args, want);
+    }
+}
+
+#[test]
+fn help_lists_the_commands() {
+    let o = host_sim(&["--help"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for cmd in ["solve", "metrics", "robot"] {
+        assert!(text.contains(cmd), "{text}");
+    }
 }

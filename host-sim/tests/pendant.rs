@@ -1,10 +1,11 @@
 //! `host-sim pendant` teaching `host-sim robot` over loopback TCP learns exactly what
 //! `host-sim train` learns: the same JSON, bit for bit.
 
+mod common;
+
+use common::{BIN, Temp, fails_with, succeeds};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
-
-const BIN: &str = env!("CARGO_BIN_EXE_host-sim");
 
 /// A `host-sim robot` listening on a free loopback port; killed on drop.
 struct Robot {
@@ -45,23 +46,6 @@ fn robot_with(extra: &[&str]) -> Robot {
     Robot { child, port, said }
 }
 
-/// Runs `host-sim` with `args`, which must fail; its standard error.
-fn fails(args: &[&str]) -> String {
-    let o = Command::new(BIN).args(args).output().unwrap();
-    assert!(!o.status.success(), "{args:?} succeeded");
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn run(args: &[&str]) -> String {
-    let o = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
 fn compare(teacher: &str, extra: &[&str]) {
     compare_with(&[], teacher, extra);
 }
@@ -79,14 +63,14 @@ fn compare_with(robot_args: &[&str], teacher: &str, extra: &[&str]) {
     ];
     let mut train = vec!["train"];
     train.extend(common);
-    let want = run(&train);
+    let want = succeeds(&train);
 
     let robot = robot_with(robot_args);
     let link = format!("tcp:127.0.0.1:{}", robot.port);
     let mut pendant = vec!["pendant", "--link", &link, "--shutdown"];
     pendant.extend(common);
     pendant.extend(extra);
-    let got = run(&pendant);
+    let got = succeeds(&pendant);
     assert_eq!(got, want, "{teacher} {extra:?}");
 }
 
@@ -119,7 +103,7 @@ fn a_faulty_link_changes_nothing() {
 fn a_robot_with_a_flash_restarts_where_it_was() {
     let flash = Temp::new("robot-flash", None);
     let flash_arg = flash.arg();
-    let want = run(&[
+    let want = succeeds(&[
         "train",
         "--teacher",
         "action",
@@ -143,7 +127,7 @@ fn a_robot_with_a_flash_restarts_where_it_was() {
         [format!("no snapshot in {flash_arg}: a new robot")]
     );
     let link = format!("tcp:127.0.0.1:{}", first.port);
-    run(&[
+    succeeds(&[
         "pendant",
         "--link",
         &link,
@@ -165,14 +149,16 @@ fn a_robot_with_a_flash_restarts_where_it_was() {
     );
     drop(again);
     std::fs::write(&flash.0, b"not a flash image, and longer than none").unwrap();
-    let e = fails(&[
-        "robot",
-        "--link",
-        "listen:127.0.0.1:0",
-        "--flash",
-        flash_arg,
-    ]);
-    assert!(e.contains("is not a robot's flash file"), "{e}");
+    fails_with(
+        &[
+            "robot",
+            "--link",
+            "listen:127.0.0.1:0",
+            "--flash",
+            flash_arg,
+        ],
+        "is not a robot's flash file",
+    );
     assert_eq!(
         std::fs::read(&flash.0).unwrap(),
         b"not a flash image, and longer than none",
@@ -182,38 +168,17 @@ fn a_robot_with_a_flash_restarts_where_it_was() {
 
 #[test]
 fn a_missing_robot_is_a_clear_error() {
-    let e = fails(&[
-        "pendant",
-        "--link",
-        "tcp:127.0.0.1:1",
-        "--teacher",
-        "action",
-    ]);
+    let e = fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+        ],
+        "cannot connect",
+    );
     assert!(e.starts_with("error: cannot connect"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-}
-
-/// A temporary file removed on drop.
-struct Temp(std::path::PathBuf);
-
-impl Temp {
-    fn new(name: &str, contents: Option<&str>) -> Self {
-        let path = std::env::temp_dir().join(format!("tutelage-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_file(&path);
-        if let Some(c) = contents {
-            std::fs::write(&path, c).unwrap();
-        }
-        Temp(path)
-    }
-    fn arg(&self) -> &str {
-        self.0.to_str().unwrap()
-    }
-}
-
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
 }
 
 const KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f\n";
@@ -260,19 +225,18 @@ fn a_pendant_with_another_key_teaches_nothing() {
     let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
     let link = format!("tcp:127.0.0.1:{}", robot.port);
     // A short pendant run that gives up quickly; its standard error.
-    let failing = |extra: &[&str]| {
+    let failing = |extra: &[&str], want: &str| {
         let mut args = vec!["pendant", "--link", &link, "--teacher", "action"];
         args.extend(["--episodes", "2", "--timeout-ms", "300", "--retries", "1"]);
         args.extend(extra);
-        fails(&args)
+        fails_with(&args, want)
     };
-    let e = failing(&["--key-file", other.arg()]);
-    assert!(
-        e.contains("failed authentication: does it have this pairing key?"),
-        "{e}"
+    failing(
+        &["--key-file", other.arg()],
+        "failed authentication: does it have this pairing key?",
     );
     // A plain pendant is refused too.
-    failing(&[]);
+    failing(&[], "");
     drop(robot);
     // Nothing was learnt or saved: the flash holds no snapshot.
     let again = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
@@ -285,22 +249,25 @@ fn a_pendant_with_another_key_teaches_nothing() {
 #[test]
 fn key_files_are_checked() {
     let short = Temp::new("short-key", Some("abcd"));
-    let e = fails(&[
-        "pendant",
-        "--link",
-        "tcp:127.0.0.1:1",
-        "--key-file",
-        short.arg(),
-    ]);
-    assert!(e.contains("not a pairing key"), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--key-file",
+            short.arg(),
+        ],
+        "not a pairing key",
+    );
     // A robot with a key must keep its session numbers somewhere.
-    let e = fails(&[
-        "robot",
-        "--link",
-        "listen:127.0.0.1:0",
-        "--key-file",
-        short.arg(),
-    ]);
-    assert!(e.contains("--flash"), "{e}");
+    fails_with(
+        &[
+            "robot",
+            "--link",
+            "listen:127.0.0.1:0",
+            "--key-file",
+            short.arg(),
+        ],
+        "--flash",
+    );
 }

@@ -94,7 +94,9 @@ fn request_feedback_and_prepopulate() {
     let mut o = RunOptions::paper(HostGrid::parse("0000\n0100\n0004").unwrap());
     o.episodes = 1;
     o.prepopulate = true;
-    o.steps = 5;
+    o.hyper =
+        tutelage_core::learn::Hyper::new(*o.hyper.plan(), o.hyper.alpha(), 5, o.hyper.batch())
+            .unwrap();
     let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
     // One instruction per cell of the 3 x 4 world (docs/model.md, "Episodes and runs").
     assert_eq!(out.prepopulated, 12);

@@ -6,7 +6,7 @@
 
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
-use host_sim::remote::{Next, RemoteAgent, RemoteRobot};
+use host_sim::pendant::{Next, RemoteAgent, RemoteRobot};
 use host_sim::run::{self, Agent, Outcome, RunOptions};
 use host_sim::teacher::{SimTeacher, TeacherSpec};
 use std::io::{self, Read, Write};
@@ -127,7 +127,7 @@ fn qemu(binary: &PathBuf, flash: &Flash) -> Qemu {
 }
 
 fn connect(vm: &Qemu, timeout: Duration, retries: u32) -> RemoteRobot {
-    let link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
+    let link = link::open(&link::LinkSpec::Tcp(format!("127.0.0.1:{}", vm.port)), 0).unwrap();
     RemoteRobot::new(link, timeout, retries)
 }
 
@@ -304,7 +304,7 @@ fn teach_firmware(between: Between) -> Option<RemoteRobot> {
         Between::Faults(_) => "faults",
     });
     let vm = qemu(&binary, &flash);
-    let mut link = link::open(&format!("tcp:127.0.0.1:{}", vm.port), 0).unwrap();
+    let mut link = link::open(&link::LinkSpec::Tcp(format!("127.0.0.1:{}", vm.port)), 0).unwrap();
     // A lost frame costs one timeout; an instruction update takes a fraction of a second
     // under QEMU, so a shorter timeout would only add harmless repeated answers.
     let (timeout, retries) = match between {

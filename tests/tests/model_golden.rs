@@ -132,7 +132,7 @@ fn check_greedy<T: Real>(grid: &HostGrid, planner: &Planner<T, CELLS>, title: &s
         "",
     );
     assert_eq!(map, expected[..grid.rows()], "{title}");
-    let m = metrics::evaluate(grid, planner).unwrap();
+    let m = metrics::measure(grid, planner).unwrap();
     assert_eq!(
         m.goal_success,
         fraction(&expected, "goal success"),

@@ -249,7 +249,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         self.sessions
     }
 
-    /// Whether frames must be authenticated ([`Session::require_key`]).
+    /// Whether frames must be authenticated (`Session::require_key`, feature `auth`).
     pub fn is_keyed(&self) -> bool {
         #[cfg(feature = "auth")]
         if self.auth.on {

@@ -101,8 +101,9 @@ impl Curve {
     /// The run options of this curve for `seed` over `episodes`.
     pub fn options(&self, seed: u64, episodes: usize) -> anyhow::Result<RunOptions> {
         let grid = load_world(&self.world).with_context(|| format!("curve {:?}", self.label))?;
-        let mut o = RunOptions::paper(grid);
-        o.gamma = self.gamma;
+        let mut o = RunOptions::paper(grid)
+            .with_gamma(self.gamma)
+            .map_err(|e| anyhow::anyhow!("curve {:?}: {e}", self.label))?;
         o.seed = seed;
         o.episodes = episodes;
         o.request_feedback = self.request_feedback;
@@ -115,9 +116,7 @@ impl Curve {
     pub fn check(&self) -> anyhow::Result<()> {
         self.teacher_spec()?;
         check_noise(self.noise).with_context(|| format!("curve {:?}", self.label))?;
-        let o = self.options(0, 1)?;
-        o.hyper()
-            .with_context(|| format!("curve {:?}", self.label))?;
+        self.options(0, 1)?;
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             bail!(
                 "curve {:?}: buffer must be in 1..={BUFFER_CAPACITY}, got {}",

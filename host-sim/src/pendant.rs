@@ -1,141 +1,29 @@
-//! Both ends of a link: the robot's serving loop, and the pendant's client for a robot on the
-//! other side.
+//! The pendant's side of a link: a client for a robot on the other side ([`RemoteRobot`]:
+//! retransmission, authentication) and that robot as the learner of a run ([`RemoteAgent`]:
+//! the mirror of its policy, reconnection).
 
-use crate::flash::FileFlash;
 use crate::link::Link;
 use crate::run::{Agent, BUFFER_CAPACITY, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
 use anyhow::{Context, bail};
-use embedded_storage::nor_flash::ReadNorFlash;
-use std::io::{ErrorKind, Read, Write};
-use std::path::Path;
+use std::io::ErrorKind;
 use std::time::{Duration, Instant};
 use tutelage_core::buffer::{Instruction, InstructionBuffer};
 use tutelage_core::learn::{Weights, mean_nll};
 use tutelage_core::metrics;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Autosave, Slots, SnapshotError};
+use tutelage_core::plan::Planner;
+use tutelage_core::session::Settings;
 use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
 };
 use tutelage_core::world::Action;
 
-/// Cells of a host robot's grid: the most a world on the wire can have.
-pub const ROBOT_CELLS: usize = wire::MAX_WIRE_CELLS;
-/// Instruction capacity of a host robot: more than the 10,000 a paper run can give.
-pub const ROBOT_BUFFER: usize = 16_384;
-
-/// The session a host robot runs.
-pub type HostSession = Session<ROBOT_CELLS, ROBOT_BUFFER>;
-
-/// A host robot's snapshots: two slots in a file flash, saved as the firmware saves them.
-pub struct Store {
-    autosave: Autosave<FileFlash>,
-    scratch: Vec<u8>,
-}
-
-impl Store {
-    /// The flash of a host robot: two slots, each large enough for a [`HostSession`].
-    pub const SLOT: usize =
-        snapshot::max_record_len(ROBOT_CELLS, ROBOT_BUFFER).next_multiple_of(crate::flash::SECTOR);
-
-    /// Opens the flash file at `path` and restores the newest snapshot into `session`. Returns
-    /// the store and a line saying what was restored.
-    pub fn open(path: &Path, session: &mut HostSession) -> anyhow::Result<(Self, String)> {
-        let mut flash = FileFlash::open(path, 2 * Self::SLOT)?;
-        // Never overwrite a file that is not ours: each slot starts erased or with a record's
-        // magic (a save torn by a power cut included).
-        for slot in 0..2 {
-            let mut head = [0u8; 4];
-            flash
-                .read((slot * Self::SLOT) as u32, &mut head)
-                .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
-            if head != [0xFF; 4] && &head != snapshot::MAGIC {
-                bail!(
-                    "{} is not a robot's flash file (nothing was changed)",
-                    path.display()
-                );
-            }
-        }
-        let slots = Slots::new(flash, Self::SLOT as u32)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        let mut scratch = vec![0u8; Self::SLOT];
-        let (autosave, restored) = Autosave::restore(slots, session, &mut scratch);
-        let said = match restored {
-            Ok(generation) => format!(
-                "restored snapshot {generation} from {}: {} episodes, {} instructions",
-                path.display(),
-                session.episodes(),
-                session.learner().buffer().len()
-            ),
-            Err(SnapshotError::NoSnapshot) => {
-                format!("no snapshot in {}: a new robot", path.display())
-            }
-            Err(e) => bail!(
-                "{}: {e}; move the file away to start a new robot",
-                path.display()
-            ),
-        };
-        Ok((Store { autosave, scratch }, said))
-    }
-
-    /// Saves `session` if it changed and no episode runs (see [`Autosave::after`]).
-    pub fn after(&mut self, session: &HostSession) -> anyhow::Result<()> {
-        self.autosave
-            .after(session, &mut self.scratch)
-            .map(|_| ())
-            .map_err(|e| anyhow::anyhow!("cannot save the robot's snapshot: {e}"))
-    }
-}
-
-/// Serves `session` over `link` until the link closes or the pendant shuts the session down:
-/// every frame in, its answers out (sealed if the session has a key), and with a `store` the
-/// session saved (when it changed between episodes, or a session was opened) before the
-/// answers go out.
-/// Returns the number of frames answered.
-pub fn serve(
-    link: &mut dyn Link,
-    session: &mut HostSession,
-    mut store: Option<&mut Store>,
-) -> anyhow::Result<u64> {
-    link.set_timeout(None)?;
-    // Sized for sealed frames; plain ones are shorter.
-    let mut decoder = Decoder::<MAX_SEALED_BODY>::new();
-    let mut buf = [0u8; 512];
-    let mut out = [0u8; MAX_SEALED_FRAME];
-    let mut frames = 0;
-    loop {
-        let n = match link.read(&mut buf) {
-            Ok(0) => return Ok(frames),
-            Ok(n) => n,
-            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
-            Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::WouldBlock => {
-                continue;
-            }
-            Err(e) => return Err(e).context("link read failed"),
-        };
-        for &b in &buf[..n] {
-            if let Some(frame) = decoder.feed(b) {
-                frames += 1;
-                let replies = session.handle_frame(frame);
-                if let Some(store) = store.as_deref_mut() {
-                    store.after(session)?;
-                }
-                for reply in replies {
-                    let len = session.write_reply(&reply, &mut out)?;
-                    link.write_all(&out[..len])?;
-                }
-                link.flush()?;
-                if session.is_shut_down() {
-                    return Ok(frames);
-                }
-            }
-        }
-    }
-}
+/// The robot closed the link (a read returned end of stream).
+#[derive(Clone, Copy, Debug, thiserror::Error)]
+#[error("the robot closed the link")]
+pub struct LinkClosed;
 
 /// What follows an acknowledged feedback.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -236,7 +124,7 @@ impl RemoteRobot {
             }
             self.link.set_timeout(Some(left))?;
             match self.link.read(&mut byte) {
-                Ok(0) => bail!("the robot closed the link"),
+                Ok(0) => return Err(LinkClosed.into()),
                 Ok(_) => {}
                 Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
                     return Ok(None);
@@ -429,7 +317,7 @@ impl RemoteRobot {
 pub struct RemoteAgent {
     robot: RemoteRobot,
     grid: HostGrid,
-    config: Config,
+    config: tutelage_core::plan::Config,
     mirror: Box<Planner<f32, CELLS>>,
     buffer: Box<InstructionBuffer<BUFFER_CAPACITY>>,
     weights: Weights,
@@ -464,6 +352,8 @@ impl RemoteAgent {
             );
         }
         let max_steps = u16::try_from(opts.max_steps).context("--max-steps too large")?;
+        let limit = u32::try_from(opts.buffer).context("--buffer too large")?;
+        let settings = Settings::new(opts.hyper, limit, max_steps)?;
         robot.reset(opts.seed)?;
         let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
         robot.load_world(
@@ -471,17 +361,8 @@ impl RemoteAgent {
             u8::try_from(grid.cols()).context("too many columns for the wire")?,
             &cells,
         )?;
-        robot.set_hyper(WireHyper {
-            gamma: opts.gamma,
-            beta: opts.beta,
-            horizon: opts.horizon,
-            alpha: opts.alpha,
-            gradient_steps: opts.steps,
-            batch: opts.batch,
-            buffer_limit: u32::try_from(opts.buffer).context("--buffer too large")?,
-            max_steps,
-        })?;
-        let config = Config::new(opts.gamma, opts.beta, opts.horizon)?;
+        robot.set_hyper(WireHyper::from(settings))?;
+        let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         let weights = [0.0; 5];
         mirror.solve(&grid, &weights, &config)?;
@@ -636,7 +517,7 @@ impl Agent for RemoteAgent {
 /// Whether `e` says the other end went away: it closed the link, or the link was reset or
 /// broken under a read or a write.
 fn link_closed(e: &anyhow::Error) -> bool {
-    e.to_string().contains("closed the link")
+    e.downcast_ref::<LinkClosed>().is_some()
         || e.chain().any(|cause| {
             cause.downcast_ref::<std::io::Error>().is_some_and(|io| {
                 matches!(
@@ -687,11 +568,15 @@ mod tests {
         let reset: anyhow::Result<()> =
             Err(std::io::Error::from(ErrorKind::ConnectionReset)).context("link read failed");
         assert!(link_closed(&reset.unwrap_err()));
-        assert!(link_closed(&anyhow::anyhow!("the robot closed the link")));
+        assert!(link_closed(&anyhow::Error::from(LinkClosed)));
+        // Its words alone are not the error.
+        assert!(!link_closed(&anyhow::anyhow!("the robot closed the link")));
         let timeout: anyhow::Result<()> =
             Err(std::io::Error::from(ErrorKind::PermissionDenied)).context("link read failed");
         assert!(!link_closed(&timeout.unwrap_err()));
     }
+
+    use crate::robot::{HostSession, serve};
 
     fn pair() -> (RemoteRobot, std::thread::JoinHandle<Box<HostSession>>) {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
@@ -746,7 +631,7 @@ mod tests {
         remote.hello().unwrap();
         remote.reset(11).unwrap();
         remote
-            .set_hyper(WireHyper::new(&Hyper::PAPER, 10_000, 20))
+            .set_hyper(Settings::new(Hyper::PAPER, 10_000, 20).unwrap().into())
             .unwrap();
         let mut trace = Vec::new();
         for (episode, start) in [40usize, 41].into_iter().enumerate() {

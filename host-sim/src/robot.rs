@@ -1,0 +1,157 @@
+//! `host-sim robot`: the core's serving loop ([`tutelage_core::serve::Robot`], the very loop
+//! the firmware runs) over a std link, with its snapshots in a file flash.
+//!
+//! The only code here is glue: an `embedded-io` view of a [`Link`], the flash file, and the
+//! sizes of a host robot. Everything a robot decides (what to answer, when to save, what to do
+//! when a save fails) is the core's, so the host tests exercise exactly what the firmware runs.
+
+use crate::flash::FileFlash;
+use crate::link::Link;
+use anyhow::bail;
+use std::io::ErrorKind;
+use std::path::Path;
+use tutelage_core::serve::{self, ServeError, Stopped, Volatile};
+use tutelage_core::session::Session;
+use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
+use tutelage_core::wire;
+
+/// Cells of a host robot's grid: the most a world on the wire can have.
+pub const ROBOT_CELLS: usize = wire::MAX_WIRE_CELLS;
+/// Instruction capacity of a host robot: more than the 10,000 a paper run can give.
+pub const ROBOT_BUFFER: usize = 16_384;
+
+/// The session a host robot runs.
+pub type HostSession = Session<ROBOT_CELLS, ROBOT_BUFFER>;
+
+/// One snapshot slot of a host robot's flash: large enough for a [`HostSession`].
+pub const SLOT: usize =
+    snapshot::max_record_len(ROBOT_CELLS, ROBOT_BUFFER).next_multiple_of(crate::flash::SECTOR);
+
+/// A host robot's snapshots: two slots in a file flash, saved as the firmware saves them.
+pub type Store = Autosave<FileFlash, Vec<u8>>;
+
+/// Opens the flash file at `path` and restores the newest snapshot into `session`. Returns the
+/// store and a line saying what was restored. A file that holds no valid snapshot and is not
+/// an erased flash is refused, unchanged (see `tutelage_core::snapshot`).
+pub fn open_flash(path: &Path, session: &mut HostSession) -> anyhow::Result<(Store, String)> {
+    let flash = FileFlash::open(path, 2 * SLOT)?;
+    let slots =
+        Slots::new(flash, SLOT as u32).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    match Autosave::open(slots, vec![0u8; SLOT], session) {
+        Ok((store, Restored::Snapshot { generation })) => {
+            let said = format!(
+                "restored snapshot {generation} from {}: {} episodes, {} instructions",
+                path.display(),
+                session.episodes(),
+                session.learner().buffer().len()
+            );
+            Ok((store, said))
+        }
+        Ok((store, Restored::Blank)) => Ok((
+            store,
+            format!("no snapshot in {}: a new robot", path.display()),
+        )),
+        Err(SnapshotError::NotErased) => bail!(
+            "{} is not a robot's flash file, or a damaged one (no valid snapshot, not erased); \
+             nothing was changed",
+            path.display()
+        ),
+        Err(e) => bail!("{}: {e}; nothing was changed", path.display()),
+    }
+}
+
+/// Erases the flash file at `path` (both slots): a new robot.
+pub fn erase_flash(path: &Path) -> anyhow::Result<()> {
+    let flash = FileFlash::open(path, 2 * SLOT)?;
+    let mut slots =
+        Slots::new(flash, SLOT as u32).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    slots
+        .erase()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// A std [`Link`] as the `embedded-io` byte stream the core's loop reads: blocking reads (a
+/// read timeout or an interrupted call is retried), end of stream as 0 bytes.
+struct Blocking<'a>(&'a mut dyn Link);
+
+impl embedded_io::ErrorType for Blocking<'_> {
+    type Error = std::io::Error;
+}
+
+impl embedded_io::Read for Blocking<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            match self.0.read(buf) {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::Interrupted | ErrorKind::TimedOut | ErrorKind::WouldBlock
+                    ) => {}
+                other => return other,
+            }
+        }
+    }
+}
+
+impl embedded_io::Write for Blocking<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+/// How a served link ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Served {
+    /// Why.
+    pub stopped: Stopped,
+    /// Frames answered.
+    pub frames: u64,
+}
+
+/// Serves `session` over `link` until the pendant shuts the session down or the link ends
+/// (closed, reset or broken: that ends this link, not the robot), saving into `store` before
+/// answering. A save that fails ends serving with an error, the answers withheld (the core's
+/// fail-stop policy).
+pub fn serve(
+    link: &mut dyn Link,
+    session: &mut HostSession,
+    store: Option<&mut Store>,
+) -> anyhow::Result<Served> {
+    link.set_timeout(None)?;
+    let link = Blocking(link);
+    let (result, frames) = match store {
+        Some(store) => {
+            let mut robot = serve::Robot::new(session, link, store);
+            (robot.serve(), robot.frames())
+        }
+        None => {
+            let mut robot = serve::Robot::new(session, link, Volatile);
+            (robot.serve(), robot.frames())
+        }
+    };
+    let stopped = match result {
+        Ok(stopped) => stopped,
+        Err(ServeError::Link(e)) if gone(&e) => Stopped::LinkClosed,
+        Err(ServeError::Link(e)) => return Err(anyhow::Error::new(e).context("link failed")),
+        Err(ServeError::Save(e)) => {
+            bail!("cannot save the robot's snapshot ({e}): stopped without answering")
+        }
+        Err(ServeError::Reply(e)) => bail!("cannot frame an answer: {e}"),
+    };
+    Ok(Served { stopped, frames })
+}
+
+/// Whether a link error means the other end went away.
+fn gone(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        ErrorKind::ConnectionReset
+            | ErrorKind::ConnectionAborted
+            | ErrorKind::BrokenPipe
+            | ErrorKind::UnexpectedEof
+    )
+}
