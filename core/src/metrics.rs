@@ -127,9 +127,11 @@ mod tests {
     #[test]
     fn stay_on_white_counts_and_goal_is_never_reached() {
         // 1 x 3: white, white, green with a heavily negative goal: the agent stays away.
-        // Greedy: cell 0 -> Up (bump, tie with Left and Stay: all stay at 0), cell 1 -> Left
-        // ... so compute by hand: Q(1, Left) = V(0), Q(1, Right) = V(2) < 0 -> Left chosen over
-        // Right; cell 2 -> Left (escape the goal).
+        // Cell 0: every action but Right bumps or stays, and Right's Q is below the others by
+        // only ~4e-22: pi is 0.2 for all five (the differences vanish in exp), the tie goes to
+        // the lowest index, Up (a bump). Cell 1: Right (the goal, Q = -5) gets pi ~5e-23; Up,
+        // Down, Left and Stay differ by ~4e-22 and all get pi 0.25: Up again. Cell 2 (the
+        // goal): Left, its only way off, has pi 1.
         let g = G::parse("004").unwrap();
         let p = solve(&g, [0.0, 0.0, 0.0, 0.0, -5.0], 0.9, 10);
         let a = arrows(&g, &p);

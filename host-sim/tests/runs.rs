@@ -48,7 +48,10 @@ fn a_run_is_fixed_by_its_seed() {
     assert_eq!(a.episodes.len(), 4);
     for e in &a.episodes {
         assert!(e.steps >= 1 && e.steps <= 100);
-        assert_eq!(e.reached_goal, e.steps < 100 || e.reached_goal);
+        // An episode ends early only on the goal.
+        if e.steps < 100 {
+            assert!(e.reached_goal, "{e:?}");
+        }
         assert!(e.instructions + e.scores <= e.asked);
         assert!((0.0..=1.0).contains(&e.epic));
     }
@@ -73,24 +76,50 @@ fn path_cost_teacher_reaches_the_reference_anchor() {
 }
 
 #[test]
-fn request_feedback_and_prepopulate() {
+fn request_feedback_asks_only_while_the_policy_is_not_good() {
     let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
     o.episodes = 30;
     o.request_feedback = true;
-    let mut t =
-        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
-    let out = run(&o, &mut t, |_| {}).unwrap();
+    let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
     let steps: usize = out.episodes.iter().map(|e| e.steps).sum();
     let asked: usize = out.episodes.iter().map(|e| e.asked).sum();
-    assert!(asked <= steps);
-    // The path-cost teacher gets goal success to 1 but violations stay above 0.02, so the
-    // learner keeps asking: the heuristic only saves effort once both are good.
+    // On world 1 the path-cost teacher gets goal success to 1 but never violations to 0.02
+    // (docs/results.md), so the learner asks on every step.
+    assert_eq!(asked, steps);
+
+    // A corridor whose policy is perfect once the action teacher has instructed every cell:
+    // the learner never asks.
+    let mut o = RunOptions::paper(HostGrid::parse("0004").unwrap());
+    o.episodes = 3;
+    o.request_feedback = true;
+    let action = |o: &RunOptions| {
+        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::Action), 0.0, false).unwrap()
+    };
+    o.prepopulate = true;
+    let out = run(&o, &mut action(&o), |_| {}).unwrap();
+    assert_eq!(out.prepopulated, 4);
     for e in &out.episodes {
-        if e.goal_success < 1.0 || e.violations > 0.02 {
-            continue;
-        }
-        assert_eq!(e.asked, 0);
+        assert_eq!((e.goal_success, e.violations), (1.0, 0.0), "{e:?}");
+        assert_eq!((e.asked, e.instructions), (0, 0), "{e:?}");
     }
+    // Without the prepopulation it asks until its policy is good, then stops.
+    o.prepopulate = false;
+    o.episodes = 40;
+    let out = run(&o, &mut action(&o), |_| {}).unwrap();
+    assert!(out.episodes[0].asked > 0);
+    let good = out
+        .episodes
+        .iter()
+        .position(|e| e.goal_success == 1.0 && e.violations <= 0.02)
+        .expect("the action teacher teaches the corridor within 40 episodes");
+    assert!(good + 10 < out.episodes.len(), "good only after episode {good}");
+    for e in &out.episodes[good + 1..] {
+        assert_eq!(e.asked, 0, "{e:?}");
+    }
+}
+
+#[test]
+fn prepopulate_instructs_every_cell_before_the_first_episode() {
     let mut o = RunOptions::paper(HostGrid::parse("0000\n0100\n0004").unwrap());
     o.episodes = 1;
     o.prepopulate = true;
@@ -98,7 +127,6 @@ fn request_feedback_and_prepopulate() {
         tutelage_core::learn::Hyper::new(*o.hyper.plan(), o.hyper.alpha(), 5, o.hyper.batch())
             .unwrap();
     let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
-    // One instruction per cell of the 3 x 4 world (docs/model.md, "Episodes and runs").
     assert_eq!(out.prepopulated, 12);
     assert!(out.episodes[0].nll > 0.0);
 }

@@ -2,7 +2,8 @@
 //! give identical answers, bit for bit.
 //!
 //! Needs `qemu-system-arm` and the release firmware (`./run-tests` builds it). Without them the
-//! tests fail, unless `TUTELAGE_SKIP_QEMU=1` is set, which skips them with a message.
+//! tests fail, unless they are built with `TUTELAGE_SKIP_QEMU=1` set, which marks every one of
+//! them ignored (`tests/build.rs`), so that a skipped run says so in its count.
 
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
@@ -19,8 +20,8 @@ use tutelage_core::session::Session;
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
 use tutelage_core::world::{Action, Grid};
 
-/// The firmware binary, or `None` if QEMU tests are explicitly skipped.
-fn firmware() -> Option<PathBuf> {
+/// The firmware binary.
+fn firmware() -> PathBuf {
     firmware_in("target", "cargo build --release")
 }
 
@@ -29,7 +30,7 @@ fn firmware() -> Option<PathBuf> {
 const TEST_KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f";
 
 /// The firmware built with the feature `auth` and [`TEST_KEY`].
-fn firmware_auth() -> Option<PathBuf> {
+fn firmware_auth() -> PathBuf {
     firmware_in(
         "target/auth",
         "TUTELAGE_PAIRING_KEY=000102..1f cargo build --release --features auth \
@@ -37,11 +38,7 @@ fn firmware_auth() -> Option<PathBuf> {
     )
 }
 
-fn firmware_in(target: &str, build: &str) -> Option<PathBuf> {
-    if std::env::var_os("TUTELAGE_SKIP_QEMU").is_some() {
-        eprintln!("TUTELAGE_SKIP_QEMU is set: skipping the QEMU firmware test");
-        return None;
-    }
+fn firmware_in(target: &str, build: &str) -> PathBuf {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../firmware-example")
         .join(target)
@@ -52,7 +49,7 @@ fn firmware_in(target: &str, build: &str) -> Option<PathBuf> {
          set TUTELAGE_SKIP_QEMU=1",
         path.display()
     );
-    Some(path)
+    path
 }
 
 /// QEMU running the firmware with UART0 on a TCP port; killed on drop.
@@ -168,8 +165,9 @@ fn budget(key: &str, actual: u64, tolerance: f64) {
 mod memory_budget;
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn firmware_and_host_session_agree_bit_for_bit() {
-    let Some(binary) = firmware() else { return };
+    let binary = firmware();
     let flash = Flash::new("agree");
     let vm = qemu(&binary, &flash);
     let mut robot = connect(&vm, Duration::from_secs(60), 0);
@@ -293,8 +291,8 @@ enum Between {
 
 /// Teaches the firmware the mixed run and checks it learns what `train` learns; returns the
 /// pendant's client (its error and retransmission counts).
-fn teach_firmware(between: Between) -> Option<RemoteRobot> {
-    let binary = firmware()?;
+fn teach_firmware(between: Between) -> RemoteRobot {
+    let binary = firmware();
     let (opts, mut teacher) = mixed_run();
     let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
 
@@ -350,7 +348,7 @@ fn teach_firmware(between: Between) -> Option<RemoteRobot> {
         printed(&out, "stack peak bytes:"),
         0.10,
     );
-    Some(agent.into_robot())
+    agent.into_robot()
 }
 
 /// The section sizes of `binary` (`arm-none-eabi-size -A`): name -> bytes, 0 if absent.
@@ -373,13 +371,16 @@ fn sections(binary: &PathBuf) -> impl Fn(&str) -> u64 {
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn firmware_sections_and_work_match_the_budget() {
-    let Some(binary) = firmware() else { return };
+    let binary = firmware();
     let section = sections(&binary);
     budget("firmware.text", section(".text"), 0.05);
-    if let Some(auth) = firmware_auth() {
-        budget("firmware_auth.text", sections(&auth)(".text"), 0.05);
-    }
+    budget(
+        "firmware_auth.text",
+        sections(&firmware_auth())(".text"),
+        0.05,
+    );
     budget("firmware.data", section(".data"), 0.02);
     budget("firmware.bss", section(".bss"), 0.50);
 
@@ -400,23 +401,24 @@ fn firmware_sections_and_work_match_the_budget() {
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn the_pendant_teaches_the_firmware_what_train_learns() {
-    if let Some(robot) = teach_firmware(Between::Nothing) {
-        assert_eq!((robot.errors, robot.retransmissions), (0, 0));
-    }
+    let robot = teach_firmware(Between::Nothing);
+    assert_eq!((robot.errors, robot.retransmissions), (0, 0));
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn a_faulty_link_to_the_firmware_changes_nothing() {
     let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=11".parse().unwrap();
-    if let Some(robot) = teach_firmware(Between::Faults(faults)) {
-        // The faults did happen and were recovered from (teach_firmware checked every record).
-        assert!(robot.retransmissions > 10, "{}", robot.retransmissions);
-        assert!(robot.errors > 0);
-    }
+    let robot = teach_firmware(Between::Faults(faults));
+    // The faults did happen and were recovered from (teach_firmware checked every record).
+    assert!(robot.retransmissions > 10, "{}", robot.retransmissions);
+    assert!(robot.errors > 0);
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn garbage_mid_session_is_answered_and_changes_nothing() {
     // Random bytes, a frame with a bad CRC, an unknown tag, an oversize frame.
     let mut garbage: Vec<u8> = (0..97u32).map(|i| (i * 37 % 251) as u8 + 1).collect();
@@ -424,10 +426,9 @@ fn garbage_mid_session_is_answered_and_changes_nothing() {
     garbage.extend_from_slice(&[0x06, 0x09, 0x11, 0x22, 0x33, 0x44, 0]);
     garbage.extend(std::iter::repeat_n(0x55u8, 400));
     garbage.push(0);
-    // Four garbage frames, four error answers (when QEMU tests are not skipped).
-    if let Some(robot) = teach_firmware(Between::Garbage(garbage)) {
-        assert_eq!(robot.errors, 4);
-    }
+    // Four garbage frames, four error answers.
+    let robot = teach_firmware(Between::Garbage(garbage));
+    assert_eq!(robot.errors, 4);
 }
 
 /// The pendant's agent for the restart test: before episode `crash_before` it starts that
@@ -524,8 +525,9 @@ impl Agent for Restarting<'_> {
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn a_killed_firmware_resumes_from_its_last_snapshot() {
-    let Some(binary) = firmware() else { return };
+    let binary = firmware();
     let (opts, mut teacher) = mixed_run();
     let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
     let crash_before = 9;
@@ -566,11 +568,10 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
 }
 
 #[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn an_authenticated_firmware_learns_from_its_pendant_only() {
     use tutelage_core::wire::auth::Key;
-    let Some(binary) = firmware_auth() else {
-        return;
-    };
+    let binary = firmware_auth();
     let key = || Key::from_hex(TEST_KEY).unwrap();
     let flash = Flash::new("auth");
     let vm = qemu(&binary, &flash);

@@ -41,7 +41,8 @@ pub(super) const CELL_RECORD: usize = 11;
 const RECORD_REWARD: usize = 4;
 /// Where `e_colour(s)` starts in a cell record.
 const RECORD_ONEHOT: usize = 5;
-/// Where `gamma` times the number of moves that bump is in a cell record.
+/// Where Stay's tangent gain `gamma (1 + bumps)` is in a cell record, `bumps` the number of
+/// moves that bump (they leave the agent where it is, as Stay does).
 const RECORD_BUMPS: usize = 10;
 
 /// Splits a two-slot buffer into (read `src`, write the other).

@@ -12,9 +12,10 @@
 //! Feedback(seq, f) -> Ack(seq, weights), then Proposal(seq + 1, s', a') or EpisodeEnd
 //! ```
 //!
-//! An episode is exactly a training episode of SPEC.md: feedback on the announced action is
-//! applied, then the robot takes the announced action; the episode ends on entering a goal cell
-//! or after `max_steps` steps, and the metrics of the policy are reported.
+//! An episode is exactly a training episode (docs/model.md, "Episodes and runs"): feedback on
+//! the announced action is applied, then the robot takes the announced action; the episode ends
+//! on entering a goal cell or after `max_steps` steps, and the metrics of the policy are
+//! reported.
 //!
 //! Every message that cannot be carried out gets [`FromRobot::Error`] and changes nothing.
 //! Sequence numbers make feedback idempotent: a feedback for the outstanding proposal is

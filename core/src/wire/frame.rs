@@ -231,9 +231,9 @@ impl<const M: usize> Decoder<M> {
 mod tests {
     use super::*;
 
-    /// COBS of `data` without CRC, by the decoder-independent reference examples.
+    /// COBS of `data` alone (no CRC, no delimiter), by the frame encoder's block logic, to
+    /// compare with the published COBS examples.
     fn cobs_only(data: &[u8]) -> ([u8; 600], usize) {
-        // Re-use the encoder with the CRC bytes cut off: encode payload, then decode check.
         let mut out = [0u8; 600];
         let mut enc = Encoder {
             out: &mut out,
