@@ -18,7 +18,9 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 fn hyper() -> WireHyper {
-    WireHyper::new(&tutelage_core::learn::Hyper::PAPER, 10_000, 100)
+    tutelage_core::Settings::new(tutelage_core::Hyper::PAPER, 10_000, 100)
+        .unwrap()
+        .into()
 }
 
 fn row<T: serde::Serialize>(name: &str, msg: &T) -> (String, Vec<u8>) {

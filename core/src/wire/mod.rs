@@ -34,7 +34,8 @@ pub const MAX_FRAME: usize = frame::encoded_len(MAX_PAYLOAD);
 /// Receive buffer size for a [`Decoder`]: payload and CRC.
 pub const MAX_BODY: usize = MAX_PAYLOAD + frame::CRC_LEN;
 
-/// The robot's hyper-parameters as they travel on the wire.
+/// The robot's settings as they travel on the wire: plain numbers, checked by the robot's
+/// session (`session::Settings` converts to and from it), not here.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WireHyper {
     /// Discount factor.
@@ -53,22 +54,6 @@ pub struct WireHyper {
     pub buffer_limit: u32,
     /// Steps after which an episode ends without reaching the goal.
     pub max_steps: u16,
-}
-
-impl WireHyper {
-    /// The learner's hyper-parameters with a buffer limit and an episode length.
-    pub fn new(hyper: &crate::learn::Hyper, buffer_limit: u32, max_steps: u16) -> Self {
-        WireHyper {
-            gamma: hyper.plan().gamma(),
-            beta: hyper.plan().beta(),
-            horizon: hyper.plan().horizon(),
-            alpha: hyper.alpha(),
-            gradient_steps: hyper.gradient_steps(),
-            batch: hyper.batch(),
-            buffer_limit,
-            max_steps,
-        }
-    }
 }
 
 /// What the teacher says about a proposal.
@@ -363,7 +348,16 @@ mod tests {
     }
 
     fn hyper() -> WireHyper {
-        WireHyper::new(&crate::learn::Hyper::PAPER, 10_000, 100)
+        WireHyper {
+            gamma: 0.9,
+            beta: 10.0,
+            horizon: 50,
+            alpha: 0.001,
+            gradient_steps: 100,
+            batch: 100,
+            buffer_limit: 10_000,
+            max_steps: 100,
+        }
     }
 
     #[test]
