@@ -1,8 +1,11 @@
-//! The example bytes of docs/protocol.md are the bytes the code produces.
+//! The example bytes of docs/protocol.md are the bytes the code produces, the bytes an
+//! independent encoder produces (tests/independent/wire_vectors.py, Python), and decode to the
+//! messages they stand for.
 //!
 //! Each example is a table row `| name | payload | frame |` (hex, space-separated). To print
 //! the rows after a deliberate protocol change: `PRINT_WIRE_VECTORS=1 cargo test -p tests
-//! --test wire_vectors -- --nocapture`.
+//! --test wire_vectors -- --nocapture`; the Python script has to be changed to match by hand,
+//! from the doc's rules.
 
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION, WireFeedback,
@@ -21,58 +24,83 @@ fn hyper() -> WireHyper {
     WireHyper::new(&tutelage_core::learn::Hyper::PAPER, 10_000, 100)
 }
 
-fn row<T: serde::Serialize>(name: &str, msg: &T) -> (String, Vec<u8>) {
+/// The message an example row stands for.
+#[derive(Debug)]
+enum Message {
+    To(ToRobot<'static>),
+    From(FromRobot),
+}
+
+struct Example {
+    /// The doc's row.
+    line: String,
+    frame: Vec<u8>,
+    message: Message,
+}
+
+fn row<T: serde::Serialize>(name: &str, msg: &T, message: Message) -> Example {
     let payload = postcard::to_allocvec(msg).unwrap();
     let mut frame = [0u8; MAX_FRAME];
     let n = wire::encode(msg, &mut frame).unwrap();
-    (
-        format!("| {name} | `{}` | `{}` |", hex(&payload), hex(&frame[..n])),
-        frame[..n].to_vec(),
-    )
+    Example {
+        line: format!("| {name} | `{}` | `{}` |", hex(&payload), hex(&frame[..n])),
+        frame: frame[..n].to_vec(),
+        message,
+    }
 }
 
-fn examples() -> Vec<(String, Vec<u8>)> {
-    let world: Vec<u8> = "0011000224".bytes().map(|b| b - b'0').collect();
+fn to(name: &str, msg: ToRobot<'static>) -> Example {
+    row(name, &msg, Message::To(msg))
+}
+
+fn from(name: &str, msg: FromRobot) -> Example {
+    row(name, &msg, Message::From(msg))
+}
+
+/// "0011000224": one row of colour digits.
+const WORLD: [u8; 10] = [0, 0, 1, 1, 0, 0, 0, 2, 2, 4];
+
+fn examples() -> Vec<Example> {
     vec![
-        row("Hello", &ToRobot::Hello { version: VERSION }),
-        row("Reset", &ToRobot::Reset { seed: 42 }),
-        row(
+        to("Hello", ToRobot::Hello { version: VERSION }),
+        to("Reset", ToRobot::Reset { seed: 42 }),
+        to(
             "LoadWorld",
-            &ToRobot::LoadWorld {
+            ToRobot::LoadWorld {
                 rows: 1,
                 cols: 10,
-                cells: &world,
+                cells: &WORLD,
             },
         ),
-        row("GetHyper", &ToRobot::GetHyper),
-        row("SetHyper", &ToRobot::SetHyper(hyper())),
-        row("StartEpisode", &ToRobot::StartEpisode { start: 40 }),
-        row(
+        to("GetHyper", ToRobot::GetHyper),
+        to("SetHyper", ToRobot::SetHyper(hyper())),
+        to("StartEpisode", ToRobot::StartEpisode { start: 40 }),
+        to(
             "Feedback (instruction Right)",
-            &ToRobot::Feedback {
+            ToRobot::Feedback {
                 seq: 1,
                 feedback: WireFeedback::Instruction(1),
             },
         ),
-        row(
+        to(
             "Feedback (score -2)",
-            &ToRobot::Feedback {
+            ToRobot::Feedback {
                 seq: 2,
                 feedback: WireFeedback::Score(-2.0),
             },
         ),
-        row(
+        to(
             "Feedback (nothing)",
-            &ToRobot::Feedback {
+            ToRobot::Feedback {
                 seq: 3,
                 feedback: WireFeedback::Nothing,
             },
         ),
-        row("GetWeights", &ToRobot::GetWeights),
-        row("Shutdown", &ToRobot::Shutdown),
-        row(
+        to("GetWeights", ToRobot::GetWeights),
+        to("Shutdown", ToRobot::Shutdown),
+        from(
             "Hello (robot)",
-            &FromRobot::Hello {
+            FromRobot::Hello {
                 version: VERSION,
                 max_cells: 64,
                 buffer_capacity: 2048,
@@ -80,26 +108,26 @@ fn examples() -> Vec<(String, Vec<u8>)> {
                 buffered: 0,
             },
         ),
-        row("Done", &FromRobot::Done),
-        row("Hyper", &FromRobot::Hyper(hyper())),
-        row(
+        from("Done", FromRobot::Done),
+        from("Hyper", FromRobot::Hyper(hyper())),
+        from(
             "Proposal",
-            &FromRobot::Proposal {
+            FromRobot::Proposal {
                 seq: 1,
                 state: 40,
                 action: 0,
             },
         ),
-        row(
+        from(
             "Ack",
-            &FromRobot::Ack {
+            FromRobot::Ack {
                 seq: 1,
                 weights: [0.5, -0.25, 0.0, -1.0, 2.0],
             },
         ),
-        row(
+        from(
             "EpisodeEnd",
-            &FromRobot::EpisodeEnd {
+            FromRobot::EpisodeEnd {
                 episode: 1,
                 steps: 12,
                 reached_goal: true,
@@ -107,10 +135,10 @@ fn examples() -> Vec<(String, Vec<u8>)> {
                 violations: 0.25,
             },
         ),
-        row("Weights", &FromRobot::Weights([0.0, 0.0, 0.0, 0.0, 1.0])),
-        row(
+        from("Weights", FromRobot::Weights([0.0, 0.0, 0.0, 0.0, 1.0])),
+        from(
             "Error",
-            &FromRobot::Error {
+            FromRobot::Error {
                 code: ErrorCode::BadSequence,
                 seq: 2,
             },
@@ -118,13 +146,43 @@ fn examples() -> Vec<(String, Vec<u8>)> {
     ]
 }
 
+fn protocol_doc() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/protocol.md"))
+        .expect("docs/protocol.md")
+}
+
+/// The example rows of docs/protocol.md, in order: table rows whose last two cells are
+/// backquoted hex bytes (plain and authenticated examples alike).
+fn doc_example_rows(doc: &str) -> Vec<String> {
+    let is_hex = |cell: &str| {
+        let Some(bytes) = cell
+            .trim()
+            .strip_prefix('`')
+            .and_then(|c| c.strip_suffix('`'))
+        else {
+            return false;
+        };
+        bytes
+            .split(' ')
+            .all(|b| b.len() == 2 && b.bytes().all(|c| c.is_ascii_hexdigit()))
+    };
+    doc.lines()
+        .map(str::trim)
+        .filter(|l| {
+            let cells: Vec<&str> = l.split('|').collect();
+            // "| name | payload | frame |" splits into 5, the outer two empty.
+            cells.len() == 5 && cells[0].is_empty() && is_hex(cells[2]) && is_hex(cells[3])
+        })
+        .map(str::to_owned)
+        .collect()
+}
+
 #[test]
 fn protocol_doc_shows_the_real_bytes() {
-    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/protocol.md"))
-        .expect("docs/protocol.md");
+    let doc = protocol_doc();
     let print = std::env::var_os("PRINT_WIRE_VECTORS").is_some();
     let mut missing = Vec::new();
-    for (line, _) in examples() {
+    for Example { line, .. } in examples() {
         if print {
             println!("{line}");
         }
@@ -141,17 +199,59 @@ fn protocol_doc_shows_the_real_bytes() {
 
 #[test]
 fn example_frames_decode_to_their_messages() {
-    for (line, frame) in examples() {
+    for Example {
+        line,
+        frame,
+        message,
+    } in examples()
+    {
         let mut d = Decoder::<MAX_BODY>::new();
         let mut payloads = 0;
         for &b in &frame {
             if let Some(r) = d.feed(b) {
                 let p = r.unwrap();
-                let ok = wire::decode_to_robot(p).is_ok() || wire::decode_from_robot(p).is_ok();
-                assert!(ok, "{line}");
+                match message {
+                    Message::To(m) => assert_eq!(wire::decode_to_robot(p), Ok(m), "{line}"),
+                    Message::From(m) => assert_eq!(wire::decode_from_robot(p), Ok(m), "{line}"),
+                }
                 payloads += 1;
             }
         }
         assert_eq!(payloads, 1, "{line}");
     }
+}
+
+/// The doc's example rows, plain and authenticated, are exactly what
+/// tests/independent/wire_vectors.py computes from the doc's rules with Python's standard
+/// library (its own varints, f32 and COBS; zlib's CRC-32; hmac/hashlib), in the same order.
+/// Needs `python3`: without it this test fails, saying so.
+#[test]
+fn an_independent_encoder_gives_the_doc_rows() {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/independent/wire_vectors.py");
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!("cannot run python3 ({e}): this test needs Python 3 on the PATH to run {script}")
+        });
+    assert!(
+        out.status.success(),
+        "{script} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let computed: Vec<String> = String::from_utf8(out.stdout)
+        .expect("UTF-8")
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    let doc = doc_example_rows(&protocol_doc());
+    assert!(!doc.is_empty(), "no example rows found in docs/protocol.md");
+    let only_doc: Vec<&String> = doc.iter().filter(|r| !computed.contains(r)).collect();
+    let only_py: Vec<&String> = computed.iter().filter(|r| !doc.contains(r)).collect();
+    assert!(
+        only_doc.is_empty() && only_py.is_empty(),
+        "docs/protocol.md and {script} disagree.\nOnly in the doc:\n{only_doc:#?}\nOnly computed:\n{only_py:#?}"
+    );
+    assert_eq!(computed, doc, "the same rows, in another order");
 }

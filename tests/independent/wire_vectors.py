@@ -1,0 +1,242 @@
+#!/usr/bin/env python3
+"""The example rows of docs/protocol.md, computed without the Rust code.
+
+Builds each example message from its fields as docs/protocol.md describes them, encodes it
+with this file's own postcard subset (LEB128 varints, little-endian f32, variant indices),
+frames it with this file's own COBS and zlib's CRC-32 (CRC-32/ISO-HDLC), seals the
+authenticated examples with the standard library's HMAC-SHA256, and prints one table row
+`| name | `payload` | `frame` |` per example, in the doc's order.
+
+tests/tests/wire_vectors.rs runs it and checks that its rows are exactly the doc's example
+rows; the same file checks that the Rust code produces the doc's rows. Standard library only.
+"""
+
+import hashlib
+import hmac
+import struct
+import zlib
+from fractions import Fraction
+
+VERSION = 1
+
+# Variant indices, in the order of the doc's tables.
+TO_ROBOT = ["Hello", "Reset", "LoadWorld", "GetHyper", "SetHyper", "StartEpisode",
+            "Feedback", "GetWeights", "Shutdown"]
+FROM_ROBOT = ["Hello", "Done", "Hyper", "Proposal", "Ack", "EpisodeEnd", "Weights", "Error"]
+FEEDBACK = ["Nothing", "Instruction", "Score"]
+ERROR_CODES = ["BadCrc", "BadFrame", "Oversize", "Malformed", "UnknownMessage",
+               "VersionMismatch", "NoHandshake", "StateOutOfRange", "BadAction",
+               "NonFiniteScore", "BadSequence", "NoEpisode", "EpisodeRunning", "BadHyper",
+               "BadWorld", "Diverged", "Unauthenticated", "Replayed"]
+ACTIONS = ["Up", "Right", "Down", "Left", "Stay"]
+
+
+# --- postcard ------------------------------------------------------------------------------
+
+def varint(n):
+    """Unsigned LEB128: 7 bits a byte, low bits first, high bit set on all but the last."""
+    assert n >= 0
+    out = bytearray()
+    while True:
+        low = n & 0x7F
+        n >>= 7
+        if n:
+            out.append(low | 0x80)
+        else:
+            out.append(low)
+            return bytes(out)
+
+
+def u8(n):
+    assert 0 <= n < 1 << 8
+    return bytes([n])
+
+
+def u16(n):
+    assert 0 <= n < 1 << 16
+    return varint(n)
+
+
+def u32(n):
+    assert 0 <= n < 1 << 32
+    return varint(n)
+
+
+def u64(n):
+    assert 0 <= n < 1 << 64
+    return varint(n)
+
+
+def f32(x):
+    """IEEE 754 binary32, little-endian, built from the sign, exponent and mantissa.
+
+    `x` is a decimal string, rounded exactly to the nearest binary32 (ties to even), as a
+    Rust `f32` literal is. Only what the examples use: zero and normal numbers.
+    """
+    sign = 0
+    v = Fraction(x)
+    if v < 0:
+        sign, v = 1, -v
+    if v == 0:
+        bits = sign << 31
+    else:
+        e = 0
+        while v >= 2:
+            v /= 2
+            e += 1
+        while v < 1:
+            v *= 2
+            e -= 1
+        assert -126 <= e <= 127, "only normal numbers"
+        scaled = (v - 1) * (1 << 23)
+        m = int(scaled)
+        rest = scaled - m
+        if rest > Fraction(1, 2) or (rest == Fraction(1, 2) and m & 1):
+            m += 1
+        if m == 1 << 23:
+            m, e = 0, e + 1
+        bits = sign << 31 | (e + 127) << 23 | m
+    out = bits.to_bytes(4, "little")
+    # struct (through a double) is a second encoder: for these values the two must agree.
+    assert out == struct.pack("<f", float(x)), x
+    return out
+
+
+def boolean(b):
+    return b"\x01" if b else b"\x00"
+
+
+def byte_slice(bs):
+    return varint(len(bs)) + bytes(bs)
+
+
+def variant(names, name):
+    return varint(names.index(name))
+
+
+def wire_hyper(gamma, beta, horizon, alpha, steps, batch, buffer_limit, max_steps):
+    return (f32(gamma) + f32(beta) + u16(horizon) + f32(alpha) + u16(steps) + u16(batch)
+            + u32(buffer_limit) + u16(max_steps))
+
+
+def feedback(kind, value=None):
+    tag = variant(FEEDBACK, kind)
+    if kind == "Nothing":
+        return tag
+    if kind == "Instruction":
+        return tag + u8(ACTIONS.index(value))
+    return tag + f32(value)
+
+
+def to_robot(name, *fields):
+    return variant(TO_ROBOT, name) + b"".join(fields)
+
+
+def from_robot(name, *fields):
+    return variant(FROM_ROBOT, name) + b"".join(fields)
+
+
+# --- framing -------------------------------------------------------------------------------
+
+def cobs(data):
+    """Canonical COBS: each block is a code byte (distance to the next zero, at most 0xFF)
+    and the non-zero bytes before it; a full block of 254 bytes carries no zero."""
+    out = bytearray()
+    block = bytearray()
+    for b in data:
+        if b == 0:
+            out.append(len(block) + 1)
+            out += block
+            block = bytearray()
+        else:
+            block.append(b)
+            if len(block) == 254:
+                out.append(0xFF)
+                out += block
+                block = bytearray()
+    out.append(len(block) + 1)
+    out += block
+    return bytes(out)
+
+
+def frame(payload):
+    crc = zlib.crc32(payload) & 0xFFFFFFFF
+    return cobs(payload + crc.to_bytes(4, "little")) + b"\x00"
+
+
+# --- authentication ------------------------------------------------------------------------
+
+def seal(key, direction, session, counter, challenge, message):
+    le32 = lambda n: n.to_bytes(4, "little")
+    mac = hmac.new(key, b"tutelage-auth-v1" + direction + le32(session) + le32(counter)
+                   + le32(challenge) + message, hashlib.sha256).digest()
+    return message + le32(session) + le32(counter) + mac[:16]
+
+
+# --- the examples --------------------------------------------------------------------------
+
+# The paper's hyper-parameters with a buffer limit of 10,000 and 100 steps an episode.
+HYPER = dict(gamma="0.9", beta="10", horizon=50, alpha="0.001", steps=100, batch=100,
+             buffer_limit=10_000, max_steps=100)
+WORLD = "0011000224"  # one row, white white blue blue white white white orange orange green
+
+
+def plain_examples():
+    return [
+        ("Hello", to_robot("Hello", u16(VERSION))),
+        ("Reset", to_robot("Reset", u64(42))),
+        ("LoadWorld", to_robot("LoadWorld", u8(1), u8(len(WORLD)),
+                               byte_slice([int(c) for c in WORLD]))),
+        ("GetHyper", to_robot("GetHyper")),
+        ("SetHyper", to_robot("SetHyper", wire_hyper(**HYPER))),
+        ("StartEpisode", to_robot("StartEpisode", u16(40))),
+        ("Feedback (instruction Right)",
+         to_robot("Feedback", u32(1), feedback("Instruction", "Right"))),
+        ("Feedback (score -2)", to_robot("Feedback", u32(2), feedback("Score", "-2"))),
+        ("Feedback (nothing)", to_robot("Feedback", u32(3), feedback("Nothing"))),
+        ("GetWeights", to_robot("GetWeights")),
+        ("Shutdown", to_robot("Shutdown")),
+        ("Hello (robot)", from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0),
+                                     u32(0))),
+        ("Done", from_robot("Done")),
+        ("Hyper", from_robot("Hyper", wire_hyper(**HYPER))),
+        ("Proposal", from_robot("Proposal", u32(1), u16(40), u8(ACTIONS.index("Up")))),
+        ("Ack", from_robot("Ack", u32(1),
+                           b"".join(f32(w) for w in ["0.5", "-0.25", "0", "-1", "2"]))),
+        ("EpisodeEnd", from_robot("EpisodeEnd", u32(1), u16(12), boolean(True), f32("0.5"),
+                                  f32("0.25"))),
+        ("Weights", from_robot("Weights",
+                               b"".join(f32(w) for w in ["0", "0", "0", "0", "1"]))),
+        ("Error", from_robot("Error", variant(ERROR_CODES, "BadSequence"), u32(2))),
+    ]
+
+
+def authenticated_examples():
+    """Key 00 01 .. 1f, nonce 0x12345678: the pendant's handshake (session 0, counter and
+    challenge the nonce), the robot's answer opening session 1, then one message each way;
+    in session 1 each direction counts from 1 and the challenge is the nonce."""
+    key = bytes(range(32))
+    nonce = 0x12345678
+    pendant, robot = b"P", b"R"
+    return [
+        ("Hello (pendant, handshake)",
+         seal(key, pendant, 0, nonce, nonce, to_robot("Hello", u16(VERSION)))),
+        ("Hello (robot, session 1)",
+         seal(key, robot, 1, 1, nonce,
+              from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0), u32(0)))),
+        ("Reset", seal(key, pendant, 1, 1, nonce, to_robot("Reset", u64(42)))),
+        ("Done", seal(key, robot, 1, 2, nonce, from_robot("Done"))),
+    ]
+
+
+def hex_bytes(bs):
+    return " ".join(f"{b:02x}" for b in bs)
+
+
+def main():
+    for name, payload in plain_examples() + authenticated_examples():
+        print(f"| {name} | `{hex_bytes(payload)}` | `{hex_bytes(frame(payload))}` |")
+
+
+if __name__ == "__main__":
+    main()
