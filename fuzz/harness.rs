@@ -2,11 +2,21 @@
 // and the bounded property test (core/tests/decoder_fuzz.rs), both of which `include!` it.
 
 use tutelage_core::learn::Hyper;
+use tutelage_core::plan::Config;
 use tutelage_core::session::Session;
 use tutelage_core::wire::{self, Decoder, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION};
 use tutelage_core::world::Grid;
 
 type Robot = Session<64, 128>;
+
+/// The robots' hyper-parameters: the paper's planner at horizon 10 instead of 50, one gradient
+/// step per instruction on a batch of one instead of 100 on 100. What is fuzzed is the decoder
+/// and the session's state machine, not the learning: with the paper's values an input cut
+/// from a recorded session spends ~10 ms learning, and the fuzzer ran 100 inputs a second.
+pub fn hyper() -> Hyper {
+    let plan = Config::new(0.9, 10.0, 10).expect("a valid planner");
+    Hyper::new(plan, 0.001, 1, 1).expect("valid hyper-parameters")
+}
 
 fn send(robot: &mut Robot, decoder: &mut Decoder<MAX_BODY>, msg: &ToRobot<'_>) -> Vec<FromRobot> {
     let mut buf = [0u8; MAX_FRAME];
@@ -33,9 +43,9 @@ fn state(robot: &Robot) -> ([u32; 5], usize, u32, bool) {
 
 /// Feeds `data` to a greeted robot in the middle of an episode. Never panics; every frame gets
 /// an answer; frames that fail to decode change nothing; afterwards a delimiter and a valid
-/// frame are understood again.
-pub fn exercise(data: &[u8]) {
-    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), Hyper::default(), 1);
+/// frame are understood again. Returns the robot, for tests that check what valid frames did.
+pub fn exercise(data: &[u8]) -> Robot {
+    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
     let mut decoder = Decoder::<MAX_BODY>::new();
     let hello = send(&mut robot, &mut decoder, &ToRobot::Hello { version: VERSION });
     assert!(matches!(hello[..], [FromRobot::Hello { .. }]));
@@ -58,6 +68,7 @@ pub fn exercise(data: &[u8]) {
     let _ = decoder.feed(0);
     let weights = send(&mut robot, &mut decoder, &ToRobot::GetWeights);
     assert_eq!(weights[..], [FromRobot::Weights(*robot.learner().weights())]);
+    robot
 }
 
 /// Feeds `data` to a keyed robot (feature `auth`) with an open session, mid-episode. Never
@@ -68,7 +79,7 @@ pub fn exercise(data: &[u8]) {
 pub fn exercise_keyed(data: &[u8]) {
     use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
     let key = || Key::new([7; auth::KEY_LEN]);
-    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), Hyper::default(), 1);
+    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
     robot.require_key(key());
     let mut pendant = Channel::pendant(key());
     pendant.begin(0x0bad_cafe);
