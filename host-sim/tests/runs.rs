@@ -112,7 +112,10 @@ fn request_feedback_asks_only_while_the_policy_is_not_good() {
         .iter()
         .position(|e| e.goal_success == 1.0 && e.violations <= 0.02)
         .expect("the action teacher teaches the corridor within 40 episodes");
-    assert!(good + 10 < out.episodes.len(), "good only after episode {good}");
+    assert!(
+        good + 10 < out.episodes.len(),
+        "good only after episode {good}"
+    );
     for e in &out.episodes[good + 1..] {
         assert_eq!(e.asked, 0, "{e:?}");
     }

@@ -138,12 +138,17 @@ def from_robot(name, *fields):
 
 # --- framing -------------------------------------------------------------------------------
 
-def cobs(data):
-    """Canonical COBS: each block is a code byte (distance to the next zero, at most 0xFF)
-    and the non-zero bytes before it; a full block of 254 bytes carries no zero."""
+def cobs(data, canonical=True):
+    """COBS: each block is a code byte (distance to the next zero, at most 0xFF) and the
+    non-zero bytes before it; a full block of 254 bytes carries no zero. In the canonical form
+    (Cheshire and Baker's, and the examples on Wikipedia's COBS page) data that ends with a
+    full block gets no further code byte; `canonical=False` writes the other form, a final
+    0x01 (an empty last block), which decodes to the same bytes."""
     out = bytearray()
     block = bytearray()
+    ended_full = False
     for b in data:
+        ended_full = False
         if b == 0:
             out.append(len(block) + 1)
             out += block
@@ -154,14 +159,16 @@ def cobs(data):
                 out.append(0xFF)
                 out += block
                 block = bytearray()
-    out.append(len(block) + 1)
-    out += block
+                ended_full = True
+    if not (canonical and ended_full):
+        out.append(len(block) + 1)
+        out += block
     return bytes(out)
 
 
-def frame(payload):
+def frame(payload, canonical=True):
     crc = zlib.crc32(payload) & 0xFFFFFFFF
-    return cobs(payload + crc.to_bytes(4, "little")) + b"\x00"
+    return cobs(payload + crc.to_bytes(4, "little"), canonical) + b"\x00"
 
 
 # --- authentication ------------------------------------------------------------------------
@@ -211,6 +218,29 @@ def plain_examples():
     ]
 
 
+# A world of 1 x 251 cells: white, then 1 + (i mod 4) for i = 1..250 (blue, orange, yellow,
+# goal, ...). Its payload (256 bytes) and CRC (no zero byte) end in 254 non-zero bytes after a
+# zero (the first cell), so its frame ends in a full COBS block.
+WIDE = [0] + [1 + (i % 4) for i in range(1, 251)]
+
+
+def rule_examples():
+    """Rows that pin down rules of docs/protocol.md: the `seq` of errors other than
+    BadSequence, a world's size as a cell count (17 x 1 is taken), and the two COBS forms of
+    a final full block."""
+    wide = to_robot("LoadWorld", u8(1), u8(len(WIDE)), byte_slice(WIDE))
+    body = wide + zlib.crc32(wide).to_bytes(4, "little")
+    assert body[-255] == 0 and all(body[-254:]), "the example must end in a full block"
+    return [
+        ("Error (EpisodeRunning: seq 0)",
+         from_robot("Error", variant(ERROR_CODES, "EpisodeRunning"), u32(0)), True),
+        ("LoadWorld 17 x 1", to_robot("LoadWorld", u8(17), u8(1),
+                                      byte_slice([0] * 16 + [4])), True),
+        ("LoadWorld 1 x 251 (ends in a full COBS block)", wide, True),
+        ("LoadWorld 1 x 251 (the other COBS form, also accepted)", wide, False),
+    ]
+
+
 def authenticated_examples():
     """Key 00 01 .. 1f, nonce 0x12345678: the pendant's handshake (session 0, counter and
     challenge the nonce), the robot's answer opening session 1, then one message each way;
@@ -234,8 +264,12 @@ def hex_bytes(bs):
 
 
 def main():
-    for name, payload in plain_examples() + authenticated_examples():
-        print(f"| {name} | `{hex_bytes(payload)}` | `{hex_bytes(frame(payload))}` |")
+    rows = [(name, payload, True) for name, payload in plain_examples()]
+    rows += rule_examples()
+    rows += [(name, payload, True) for name, payload in authenticated_examples()]
+    for name, payload, canonical in rows:
+        framed = frame(payload, canonical)
+        print(f"| {name} | `{hex_bytes(payload)}` | `{hex_bytes(framed)}` |")
 
 
 if __name__ == "__main__":

@@ -62,6 +62,19 @@ fn from(name: &str, msg: FromRobot) -> Example {
 /// "0011000224": one row of colour digits.
 const WORLD: [u8; 10] = [0, 0, 1, 1, 0, 0, 0, 2, 2, 4];
 
+/// 17 x 1: sixteen white cells and the goal.
+const TALL: [u8; 17] = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 4];
+
+/// 1 x 251: white, then `1 + (i % 4)` for `i` in 1..=250 (its frame ends in a full COBS block).
+fn wide() -> &'static [u8] {
+    static WIDE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    WIDE.get_or_init(|| {
+        std::iter::once(0)
+            .chain((1..251).map(|i| 1 + (i % 4) as u8))
+            .collect()
+    })
+}
+
 fn examples() -> Vec<Example> {
     vec![
         to("Hello", ToRobot::Hello { version: VERSION }),
@@ -143,6 +156,29 @@ fn examples() -> Vec<Example> {
             FromRobot::Error {
                 code: ErrorCode::BadSequence,
                 seq: 2,
+            },
+        ),
+        from(
+            "Error (EpisodeRunning: seq 0)",
+            FromRobot::Error {
+                code: ErrorCode::EpisodeRunning,
+                seq: 0,
+            },
+        ),
+        to(
+            "LoadWorld 17 x 1",
+            ToRobot::LoadWorld {
+                rows: 17,
+                cols: 1,
+                cells: &TALL,
+            },
+        ),
+        to(
+            "LoadWorld 1 x 251 (ends in a full COBS block)",
+            ToRobot::LoadWorld {
+                rows: 1,
+                cols: 251,
+                cells: wide(),
             },
         ),
     ]
@@ -256,4 +292,56 @@ fn an_independent_encoder_gives_the_doc_rows() {
         "docs/protocol.md and {script} disagree.\nOnly in the doc:\n{only_doc:#?}\nOnly computed:\n{only_py:#?}"
     );
     assert_eq!(computed, doc, "the same rows, in another order");
+}
+
+/// The frame of the doc's example row named `name`.
+fn doc_frame(name: &str) -> Vec<u8> {
+    let doc = protocol_doc();
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with(&format!("| {name} |")))
+        .unwrap_or_else(|| panic!("docs/protocol.md has no row {name:?}"));
+    let frame = row.split('|').nth(3).expect("a frame cell");
+    frame
+        .trim()
+        .trim_matches('`')
+        .split(' ')
+        .map(|b| u8::from_str_radix(b, 16).unwrap())
+        .collect()
+}
+
+/// Both COBS forms of a body that ends in a full block: the robot takes the other form as the
+/// same message, and answers both alike (a robot of 256 cells loads the world).
+#[test]
+fn both_cobs_forms_of_a_final_full_block_are_accepted() {
+    let canonical = doc_frame("LoadWorld 1 x 251 (ends in a full COBS block)");
+    let other = doc_frame("LoadWorld 1 x 251 (the other COBS form, also accepted)");
+    assert_eq!(other.len(), canonical.len() + 1);
+    assert_eq!(&other[other.len() - 2..], &[0x01, 0x00]);
+    let mut robot = tutelage_core::Session::<256, 16>::new(
+        tutelage_core::Grid::builtin(1).unwrap(),
+        tutelage_core::Hyper::PAPER,
+        0,
+    );
+    robot.handle(&ToRobot::Hello { version: VERSION });
+    for frame in [&canonical, &other] {
+        let mut d = Decoder::<MAX_BODY>::new();
+        let mut answers = Vec::new();
+        for &b in frame.iter() {
+            if let Some(r) = d.feed(b) {
+                let payload = r.unwrap();
+                assert_eq!(
+                    wire::decode_to_robot(payload),
+                    Ok(ToRobot::LoadWorld {
+                        rows: 1,
+                        cols: 251,
+                        cells: wide()
+                    })
+                );
+                answers.extend(robot.handle_frame(Ok(payload)));
+            }
+        }
+        assert_eq!(answers, [FromRobot::Done]);
+    }
+    assert_eq!(robot.learner().grid().len(), 251);
 }
