@@ -14,18 +14,41 @@
 //! episodes) so that the command finishes in moments even in a debug build: its numbers only
 //! show that the benchmark works.
 
-use crate::run::{self, HostLearner, RunOptions};
-use crate::teacher::SimTeacher;
+use crate::run::{self, HostLearner, RunError, RunOptions};
+use crate::teacher::{SimTeacher, SpecError, TeachError};
 use crate::{CELLS, HostGrid};
-use anyhow::Context;
 use serde::Serialize;
 use std::time::Instant;
-use tutelage_core::plan::Planner;
+use tutelage_core::learn::LearnError;
+use tutelage_core::plan::{PlanError, Planner};
 use tutelage_core::random::{Stream, stream_rng};
 use tutelage_core::world::Action;
 
 /// The teacher of the full-run benchmark.
 pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
+
+/// Why the benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The built-in world 1 is missing.
+    #[error("the built-in world 1 is missing")]
+    NoWorld,
+    /// A solve failed.
+    #[error("a timed solve failed")]
+    Plan(#[from] PlanError),
+    /// An update failed.
+    #[error("a timed update failed")]
+    Learn(#[from] LearnError),
+    /// The run's teacher does not parse.
+    #[error("the run's teacher does not parse")]
+    Spec(#[from] SpecError),
+    /// The run's teacher could not be built.
+    #[error("the run's teacher could not be built")]
+    Teacher(#[from] TeachError),
+    /// The timed run failed.
+    #[error("the timed run failed")]
+    Run(#[from] RunError),
+}
 
 /// The results, in the order and with the names `--json` prints.
 #[derive(Clone, Debug, Serialize)]
@@ -98,8 +121,8 @@ fn time_calls<S>(
     batches: usize,
     calls: usize,
     mut prepare: impl FnMut() -> S,
-    mut call: impl FnMut(&mut S) -> anyhow::Result<()>,
-) -> anyhow::Result<f64> {
+    mut call: impl FnMut(&mut S) -> Result<(), BenchError>,
+) -> Result<f64, BenchError> {
     let mut samples = Vec::with_capacity(batches);
     for _ in 0..batches {
         let mut states: Vec<S> = (0..calls).map(|_| prepare()).collect();
@@ -113,9 +136,9 @@ fn time_calls<S>(
 }
 
 /// Runs the benchmark set (`quick`: the smoke-test sizes).
-pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
+pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
     let plan = if quick { QUICK } else { FULL };
-    let grid = HostGrid::builtin(1).context("world 1")?;
+    let grid = HostGrid::builtin(1).ok_or(BenchError::NoWorld)?;
     let opts = RunOptions::paper(grid);
     let hyper = opts.hyper;
     let config = *hyper.plan();
@@ -159,9 +182,7 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         episodes: plan.episodes,
         ..opts.clone()
     };
-    let spec: crate::teacher::TeacherSpec = RUN_TEACHER
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("{e}"))?;
+    let spec: crate::teacher::TeacherSpec = RUN_TEACHER.parse()?;
     let mut runs = Vec::with_capacity(plan.runs);
     for _ in 0..plan.runs {
         let mut teacher = SimTeacher::new(&grid, spec.clone(), 0.0, false)?;

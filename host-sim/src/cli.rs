@@ -1,21 +1,26 @@
 //! The command line: parse, call the library, print. Errors are one line on stderr.
+//!
+//! The library's errors are typed and say what is wrong in the library's terms; this is the
+//! only place that knows the flags, so it turns the errors a flag can cause into the user's
+//! words (the `Explain` trait): the flag and the value given.
 
 use crate::experiment::shard::Shard;
-use crate::experiment::sweep::{self, Sweep};
-use crate::experiment::{self as exp, Exec, report};
+use crate::experiment::sweep::{self, Sweep, SweepError};
+use crate::experiment::{self as exp, Exec, ExperimentError, report};
 use crate::link::LinkSpec;
-use crate::run::{self, BUFFER_CAPACITY, RunOptions};
-use crate::teacher::human::{Human, Replay, check_drawable};
-use crate::teacher::{self, SimTeacher, Teach, TeacherSpec};
+use crate::pendant::PendantError;
+use crate::run::{self, BUFFER_CAPACITY, RunError, RunOptions};
+use crate::teacher::human::{HeaderDifference, Human, HumanError, Replay, check_drawable};
+use crate::teacher::{self, SimTeacher, Teach, TeachError, TeacherSpec};
 use crate::world_spec::{load_world, parse_weights};
 use crate::{CELLS, HostGrid};
-use anyhow::{Context, bail};
+use anyhow::{Context, anyhow, bail};
 use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tutelage_core::learn::{Hyper, Weights};
+use tutelage_core::learn::{Hyper, LearnError, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
@@ -207,6 +212,147 @@ struct SolveArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// A library error in the user's words: where a flag's value is wrong, the flag and the value;
+/// otherwise the library's own sentence and its causes.
+trait Explain: std::error::Error + Send + Sync + Sized + 'static {
+    fn explain(self) -> anyhow::Error {
+        anyhow::Error::new(self)
+    }
+}
+
+impl Explain for LearnError {}
+
+impl<E: Explain> Explain for RunError<E> {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            RunError::BufferLimit { limit, max } => {
+                anyhow!("--buffer must be in 1..={max}, got {limit}")
+            }
+            RunError::Prepopulate { cell, source } => source
+                .explain()
+                .context(format!("prepopulating cell {cell}")),
+            RunError::Begin {
+                episode,
+                start,
+                source,
+            } => source
+                .explain()
+                .context(format!("episode {episode}: cannot start at cell {start}")),
+            RunError::Agent {
+                episode,
+                step,
+                source,
+            } => source
+                .explain()
+                .context(format!("episode {episode}, step {step}")),
+            RunError::Teacher {
+                episode,
+                step,
+                source,
+            } => source
+                .explain()
+                .context(format!("episode {episode}, step {step}")),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+impl Explain for TeachError {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            TeachError::Noise { noise } => {
+                anyhow!("--teacher-noise must be a probability in [0, 1], got {noise}")
+            }
+            TeachError::Human(e) => e.explain(),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+/// The flag that sets a key of a human log's header (`RunOptions::header`).
+fn header_flag(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "world" => "--world",
+        "seed" => "--seed",
+        "gamma" => "--gamma",
+        "beta" => "--beta",
+        "horizon" => "--horizon",
+        "alpha" => "--alpha",
+        "steps" => "--gradient-steps",
+        "batch" => "--batch",
+        "episodes" => "--episodes",
+        "max_steps" => "--max-steps",
+        "request_feedback" => "--request-feedback",
+        "prepopulate" => "--prepopulate",
+        "buffer" => "--buffer",
+        _ => return None,
+    })
+}
+
+impl Explain for HumanError {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            HumanError::OtherRun { path, differences } => {
+                let said: Vec<String> = differences
+                    .into_iter()
+                    .map(|d| {
+                        let flag = header_flag(&d.key).map(str::to_string);
+                        HeaderDifference {
+                            key: flag.unwrap_or(d.key),
+                            ..d
+                        }
+                        .to_string()
+                    })
+                    .collect();
+                anyhow!(
+                    "{}: the log was recorded for another run: {} (replay with the log's options)",
+                    path.display(),
+                    said.join("; ")
+                )
+            }
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+impl Explain for PendantError {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            PendantError::RobotBufferTooSmall { capacity, .. } => anyhow!(
+                "the robot's buffer holds at most {capacity} instructions: use --buffer {capacity} or less"
+            ),
+            PendantError::MaxSteps { max_steps } => anyhow!(
+                "--max-steps {max_steps} is too long for the wire (at most {})",
+                u16::MAX
+            ),
+            PendantError::PrepopulateUnavailable => anyhow!(
+                "--prepopulate is not available over a link (the protocol instructs only in episodes)"
+            ),
+            PendantError::Options(e) => e.explain(),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+impl Explain for SweepError {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            SweepError::NoSeeds => anyhow!("--seeds must be at least 1"),
+            SweepError::NoEpisodes => anyhow!("--episodes must be at least 1"),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+impl Explain for ExperimentError {
+    fn explain(self) -> anyhow::Error {
+        match self {
+            ExperimentError::Sweep(e) => e.explain(),
+            other => anyhow::Error::new(other),
+        }
+    }
 }
 
 /// Runs the command line and returns the process exit code.
@@ -404,7 +550,8 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
                 );
             }
             let (store, said) = robot::open_flash(path, &mut session).map_err(|e| {
-                anyhow::anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
+                let e = anyhow::Error::new(e);
+                anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
             })?;
             eprintln!("{said}");
             Some(store)
@@ -566,7 +713,7 @@ struct MergeArgs {
 
 fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let opts = run_options(args)?;
-    let mut agent = run::LocalAgent::new(&opts)?;
+    let mut agent = run::LocalAgent::new(&opts).map_err(Explain::explain)?;
     teach(args, &opts, &mut agent)
 }
 
@@ -586,14 +733,14 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
     if let Some(key) = key {
         robot = robot.with_key(key);
     }
-    let mut agent = crate::pendant::RemoteAgent::connect(robot, &opts)?;
+    let mut agent = crate::pendant::RemoteAgent::connect(robot, &opts).map_err(Explain::explain)?;
     if let Some(session) = agent.robot().session() {
         eprintln!("authenticated session {session}");
     }
     let result = teach(&args.train, &opts, &mut agent);
     let robot = agent.robot();
     if args.shutdown {
-        robot.shutdown()?;
+        robot.shutdown().map_err(Explain::explain)?;
     }
     if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 {
         eprintln!(
@@ -624,18 +771,17 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         prepopulate: args.prepopulate,
         buffer: args.buffer,
     };
-    if !(1..=BUFFER_CAPACITY).contains(&args.buffer) {
-        bail!(
-            "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
-            args.buffer
-        );
-    }
+    opts.check().map_err(Explain::explain)?;
     Ok(opts)
 }
 
 /// Runs `opts` with `agent` and the teacher `args` name, printing per-episode rows or JSON.
-fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> anyhow::Result<()> {
-    teacher::check_noise(args.teacher_noise)?;
+fn teach<A>(args: &TrainArgs, opts: &RunOptions, agent: &mut A) -> anyhow::Result<()>
+where
+    A: run::Agent,
+    A::Error: Explain,
+{
+    teacher::check_noise(args.teacher_noise).map_err(Explain::explain)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
         (Some(t), _) => t.clone(),
         (None, Some(_)) => TeacherSpec::Human,
@@ -649,7 +795,7 @@ fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> any
         bail!("--teacher-noise applies to simulated teachers, not to a human");
     }
     let mut teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
-        Box::new(Replay::open(path, &opts.header())?)
+        Box::new(Replay::open(path, &opts.header()).map_err(Explain::explain)?)
     } else if human {
         check_drawable(&opts.grid)?;
         Box::new(Human::new(
@@ -659,12 +805,15 @@ fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> any
             &opts.header(),
         )?)
     } else {
-        Box::new(SimTeacher::new(
-            &opts.grid,
-            spec.clone(),
-            args.teacher_noise,
-            args.compat_state_index,
-        )?)
+        Box::new(
+            SimTeacher::new(
+                &opts.grid,
+                spec.clone(),
+                args.teacher_noise,
+                args.compat_state_index,
+            )
+            .map_err(Explain::explain)?,
+        )
     };
     if !args.json {
         println!(
@@ -693,7 +842,8 @@ fn teach(args: &TrainArgs, opts: &RunOptions, agent: &mut dyn run::Agent) -> any
                 e.weights.map(|w| format!("{w:.3}")).join(", ")
             );
         }
-    })?;
+    })
+    .map_err(Explain::explain)?;
     if json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
@@ -728,7 +878,7 @@ fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
         None => Sweep {
             seeds: sweep::DEFAULT_SEEDS,
             episodes: sweep::DEFAULT_EPISODES,
-            curves: sweep::panels(&args.panel)?,
+            curves: sweep::panels(&args.panel).map_err(Explain::explain)?,
         },
     };
     if let Some(s) = args.seeds {
@@ -742,7 +892,7 @@ fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
             c.compat_state_index = true;
         }
     }
-    sweep.check()?;
+    sweep.check().map_err(Explain::explain)?;
     Ok(sweep)
 }
 
@@ -754,7 +904,7 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         quiet: args.quiet,
     };
     let start = Instant::now();
-    let summary = exp::experiment(&sweep, shard, exec, &args.out)?;
+    let summary = exp::experiment(&sweep, shard, exec, &args.out).map_err(Explain::explain)?;
     let secs = start.elapsed().as_secs_f64();
     match summary {
         Some(curves) => {
@@ -779,7 +929,8 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
 
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let dirs: Vec<&Path> = args.dirs.iter().map(PathBuf::as_path).collect();
-    let (sweep, curves) = crate::experiment::shard::merge(&dirs, &args.out)?;
+    let (sweep, curves) =
+        crate::experiment::shard::merge(&dirs, &args.out).map_err(Explain::explain)?;
     print!("{}", report::table(&curves));
     println!(
         "\nmerged {} runs from {} folders into {}",
@@ -810,4 +961,41 @@ fn figure() -> anyhow::Result<()> {
         sweep::DEFAULT_EPISODES
     );
     experiment(&args)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The mappings that no host robot can trigger (a host robot holds as many instructions
+    /// as the host): a firmware's smaller buffer.
+    #[test]
+    fn a_robot_buffer_too_small_names_the_flag_and_the_limit() {
+        let e = PendantError::RobotBufferTooSmall {
+            capacity: 1024,
+            buffer: 5000,
+        };
+        assert_eq!(
+            e.explain().to_string(),
+            "the robot's buffer holds at most 1024 instructions: use --buffer 1024 or less"
+        );
+        // Wrapped in a run, an agent's error keeps its words and gains where it happened.
+        let e: RunError<PendantError> = RunError::Agent {
+            episode: 3,
+            step: 7,
+            source: PendantError::MaxSteps { max_steps: 70_000 },
+        };
+        assert_eq!(
+            format!("{:#}", e.explain()),
+            "episode 3, step 7: --max-steps 70000 is too long for the wire (at most 65535)"
+        );
+        let e = PendantError::Options(RunError::BufferLimit {
+            limit: 0,
+            max: BUFFER_CAPACITY,
+        });
+        assert_eq!(
+            e.explain().to_string(),
+            "--buffer must be in 1..=16384, got 0"
+        );
+    }
 }

@@ -9,7 +9,6 @@
 //! whole frame pass through with the frame they end up in.
 
 use crate::link::Link;
-use anyhow::{Context, bail};
 use rand_core::{Rng, SeedableRng};
 use rand_xorshift::XorShiftRng;
 use std::collections::VecDeque;
@@ -46,25 +45,76 @@ impl Default for Faults {
     }
 }
 
+/// A fault specification that does not parse.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FaultsError {
+    /// A part without `=`.
+    #[error("link fault {part:?} is not KEY=VALUE")]
+    NotKeyValue {
+        /// The part.
+        part: String,
+    },
+    /// A probability that is not a number.
+    #[error("{key}={value}: not a number")]
+    NotNumber {
+        /// The key.
+        key: String,
+        /// Its value.
+        value: String,
+    },
+    /// A probability outside `[0, 1]`.
+    #[error("{key}={value}: a probability must be in [0, 1]")]
+    NotProbability {
+        /// The key.
+        key: String,
+        /// Its value.
+        value: String,
+    },
+    /// A delay or seed that is not a whole number.
+    #[error("{key}={value}: not a whole number")]
+    NotWhole {
+        /// The key.
+        key: String,
+        /// Its value.
+        value: String,
+    },
+    /// A key that names no fault.
+    #[error("unknown link fault {key:?}: use drop, corrupt, dup, delay, delay-ms, seed")]
+    UnknownKey {
+        /// The key.
+        key: String,
+    },
+}
+
 impl std::str::FromStr for Faults {
-    type Err = anyhow::Error;
+    type Err = FaultsError;
 
     /// Parses `drop=P,corrupt=P,dup=P,delay=P,delay-ms=MS,seed=S` (any subset, any order).
-    fn from_str(text: &str) -> anyhow::Result<Self> {
+    fn from_str(text: &str) -> Result<Self, FaultsError> {
         let mut f = Faults::default();
         for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let (key, value) = part
                 .split_once('=')
-                .with_context(|| format!("link fault {part:?} is not KEY=VALUE"))?;
-            let prob = || -> anyhow::Result<f64> {
-                let p: f64 = value
-                    .parse()
-                    .ok()
-                    .with_context(|| format!("{key}={value}: not a number"))?;
+                .ok_or_else(|| FaultsError::NotKeyValue {
+                    part: part.to_string(),
+                })?;
+            let (k, v) = (key.to_string(), value.to_string());
+            let prob = || -> Result<f64, FaultsError> {
+                let p: f64 = value.parse().map_err(|_| FaultsError::NotNumber {
+                    key: k.clone(),
+                    value: v.clone(),
+                })?;
                 if !(0.0..=1.0).contains(&p) {
-                    bail!("{key}={value}: a probability must be in [0, 1]");
+                    return Err(FaultsError::NotProbability {
+                        key: k.clone(),
+                        value: v.clone(),
+                    });
                 }
                 Ok(p)
+            };
+            let whole = || FaultsError::NotWhole {
+                key: k.clone(),
+                value: v.clone(),
             };
             match key {
                 "drop" => f.drop = prob()?,
@@ -72,20 +122,10 @@ impl std::str::FromStr for Faults {
                 "dup" => f.dup = prob()?,
                 "delay" => f.delay = prob()?,
                 "delay-ms" => {
-                    f.delay_time = Duration::from_millis(
-                        value
-                            .parse()
-                            .with_context(|| format!("delay-ms={value}: not a whole number"))?,
-                    )
+                    f.delay_time = Duration::from_millis(value.parse().map_err(|_| whole())?)
                 }
-                "seed" => {
-                    f.seed = value
-                        .parse()
-                        .with_context(|| format!("seed={value}: not a whole number"))?
-                }
-                _ => bail!(
-                    "unknown link fault {key:?}: use drop, corrupt, dup, delay, delay-ms, seed"
-                ),
+                "seed" => f.seed = value.parse().map_err(|_| whole())?,
+                _ => return Err(FaultsError::UnknownKey { key: k }),
             }
         }
         Ok(f)
@@ -245,14 +285,46 @@ mod tests {
             (0.05, 0.1, 0.2, 0.01, 3)
         );
         assert_eq!(f.delay_time, Duration::from_millis(50));
-        for (bad, want) in [
-            ("drop", "KEY=VALUE"),
-            ("drop=2", "[0, 1]"),
-            ("drop=x", "not a number"),
-            ("lose=0.1", "unknown link fault"),
+        let s = String::from;
+        for (bad, want, words) in [
+            (
+                "drop",
+                FaultsError::NotKeyValue { part: s("drop") },
+                "KEY=VALUE",
+            ),
+            (
+                "drop=2",
+                FaultsError::NotProbability {
+                    key: s("drop"),
+                    value: s("2"),
+                },
+                "[0, 1]",
+            ),
+            (
+                "drop=x",
+                FaultsError::NotNumber {
+                    key: s("drop"),
+                    value: s("x"),
+                },
+                "not a number",
+            ),
+            (
+                "seed=-1",
+                FaultsError::NotWhole {
+                    key: s("seed"),
+                    value: s("-1"),
+                },
+                "not a whole number",
+            ),
+            (
+                "lose=0.1",
+                FaultsError::UnknownKey { key: s("lose") },
+                "unknown link fault",
+            ),
         ] {
-            let e = bad.parse::<Faults>().unwrap_err().to_string();
-            assert!(e.contains(want), "{bad}: {e}");
+            let e = bad.parse::<Faults>().unwrap_err();
+            assert_eq!(e, want, "{bad}");
+            assert!(e.to_string().contains(words), "{bad}: {e}");
         }
     }
 

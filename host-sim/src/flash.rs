@@ -8,25 +8,58 @@ use embedded_storage::nor_flash::{
 };
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Bytes in a sector, the erase unit.
 pub const SECTOR: usize = 4096;
 
-/// A flash operation failed.
-#[derive(Debug)]
+/// A flash file could not be opened, or a flash operation failed.
+#[derive(Debug, thiserror::Error)]
 pub enum FlashError {
+    /// The capacity asked for is not a whole number of sectors.
+    #[error("flash capacity {capacity} is not a whole number of {SECTOR}-byte sectors")]
+    Capacity {
+        /// The capacity asked for, in bytes.
+        capacity: usize,
+    },
+    /// The file could not be opened or created.
+    #[error("cannot open the flash file {}", path.display())]
+    Open {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is longer than the flash: it was made for a robot of another size.
+    #[error("{} holds {len} bytes, more than this robot's {capacity}-byte flash", path.display())]
+    TooLong {
+        /// The file.
+        path: PathBuf,
+        /// Its length.
+        len: usize,
+        /// The flash's capacity.
+        capacity: usize,
+    },
     /// Outside the flash or not aligned to the write or erase size.
+    #[error("flash access outside the flash or not aligned ({0:?})")]
     Bounds(NorFlashErrorKind),
     /// The file could not be read or written.
-    Io(std::io::Error),
+    #[error("cannot read or write the flash file {}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl NorFlashError for FlashError {
     fn kind(&self) -> NorFlashErrorKind {
         match self {
             FlashError::Bounds(kind) => *kind,
-            FlashError::Io(_) => NorFlashErrorKind::Other,
+            _ => NorFlashErrorKind::Other,
         }
     }
 }
@@ -34,6 +67,7 @@ impl NorFlashError for FlashError {
 /// A flash of `capacity` bytes in a file.
 pub struct FileFlash {
     file: File,
+    path: PathBuf,
     capacity: usize,
 }
 
@@ -41,26 +75,41 @@ impl FileFlash {
     /// Opens (or creates, empty) the file at `path` as a flash of `capacity` bytes, a
     /// multiple of [`SECTOR`]. A file longer than that is refused (it was made for a robot of
     /// another size).
-    pub fn open(path: &Path, capacity: usize) -> anyhow::Result<Self> {
-        use anyhow::Context;
-        anyhow::ensure!(
-            capacity.is_multiple_of(SECTOR),
-            "flash capacity {capacity} is not a whole number of sectors"
-        );
+    pub fn open(path: &Path, capacity: usize) -> Result<Self, FlashError> {
+        if !capacity.is_multiple_of(SECTOR) {
+            return Err(FlashError::Capacity { capacity });
+        }
+        let open = |source| FlashError::Open {
+            path: path.to_path_buf(),
+            source,
+        };
         let file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
             .open(path)
-            .with_context(|| format!("cannot open the flash file {}", path.display()))?;
-        let len = file.metadata()?.len() as usize;
-        anyhow::ensure!(
-            len <= capacity,
-            "{} holds {len} bytes, more than this robot's {capacity}-byte flash",
-            path.display()
-        );
-        Ok(FileFlash { file, capacity })
+            .map_err(open)?;
+        let len = file.metadata().map_err(open)?.len() as usize;
+        if len > capacity {
+            return Err(FlashError::TooLong {
+                path: path.to_path_buf(),
+                len,
+                capacity,
+            });
+        }
+        Ok(FileFlash {
+            file,
+            path: path.to_path_buf(),
+            capacity,
+        })
+    }
+
+    fn io(&self, source: std::io::Error) -> FlashError {
+        FlashError::Io {
+            path: self.path.clone(),
+            source,
+        }
     }
 
     fn len(&self) -> std::io::Result<usize> {
@@ -93,14 +142,15 @@ impl ReadNorFlash for FileFlash {
     fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
         nor_flash::check_read(self, offset, bytes.len()).map_err(FlashError::Bounds)?;
         bytes.fill(0xFF);
-        let len = self.len().map_err(FlashError::Io)?;
+        let len = self.len().map_err(|e| self.io(e))?;
         let offset = offset as usize;
         let stored = len.saturating_sub(offset).min(bytes.len());
         if stored > 0 {
-            self.file
+            let read = self
+                .file
                 .seek(SeekFrom::Start(offset as u64))
-                .and_then(|_| self.file.read_exact(&mut bytes[..stored]))
-                .map_err(FlashError::Io)?;
+                .and_then(|_| self.file.read_exact(&mut bytes[..stored]));
+            read.map_err(|e| self.io(e))?;
         }
         Ok(())
     }
@@ -117,12 +167,12 @@ impl NorFlash for FileFlash {
     fn erase(&mut self, from: u32, to: u32) -> Result<(), FlashError> {
         nor_flash::check_erase(self, from, to).map_err(FlashError::Bounds)?;
         self.put(from as usize, &vec![0xFF; (to - from) as usize])
-            .map_err(FlashError::Io)
+            .map_err(|e| self.io(e))
     }
 
     fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), FlashError> {
         nor_flash::check_write(self, offset, bytes.len()).map_err(FlashError::Bounds)?;
-        self.put(offset as usize, bytes).map_err(FlashError::Io)
+        self.put(offset as usize, bytes).map_err(|e| self.io(e))
     }
 }
 
@@ -161,9 +211,16 @@ mod tests {
         assert_eq!(b, [0xFF; 4]);
         drop(f);
         assert!(
-            FileFlash::open(&path, SECTOR).is_err(),
+            matches!(
+                FileFlash::open(&path, SECTOR),
+                Err(FlashError::TooLong { len, capacity: SECTOR, .. }) if len == 2 * SECTOR
+            ),
             "a larger file is refused"
         );
+        assert!(matches!(
+            FileFlash::open(&path, 100),
+            Err(FlashError::Capacity { capacity: 100 })
+        ));
         std::fs::remove_file(&path).unwrap();
     }
 }

@@ -12,10 +12,62 @@
 //! Reads time out (so a pendant can retransmit); a timeout reads as `ErrorKind::TimedOut` or
 //! `WouldBlock`, end of stream as `Ok(0)`.
 
-use anyhow::{Context, bail};
 use std::io::{self, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::time::Duration;
+
+/// Why a link could not be named or opened.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The text names no kind of link.
+    #[error("unknown link {spec:?}: use stdio, tcp:HOST:PORT, listen:HOST:PORT or a device path")]
+    UnknownSpec {
+        /// The text.
+        spec: String,
+    },
+    /// The address could not be bound.
+    #[error("cannot listen on {addr}")]
+    Listen {
+        /// The address.
+        addr: String,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// No connection could be accepted.
+    #[error("cannot accept a connection")]
+    Accept(#[source] io::Error),
+    /// The TCP address is not an address.
+    #[error("bad TCP address {addr:?}")]
+    BadAddress {
+        /// The address.
+        addr: String,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// Nothing answered at the address, even after retrying.
+    #[error("cannot connect to {addr}")]
+    Connect {
+        /// The address.
+        addr: String,
+        /// The last attempt's error.
+        #[source]
+        source: io::Error,
+    },
+    /// The serial device could not be opened.
+    #[error("cannot open serial device {path}")]
+    Serial {
+        /// The device path.
+        path: String,
+        /// Why.
+        #[source]
+        source: serialport::Error,
+    },
+    /// An opened link could not be set up.
+    #[error("cannot set up the link")]
+    Setup(#[source] io::Error),
+}
 
 /// A bidirectional byte stream with a read timeout.
 pub trait Link: Read + Write + Send {
@@ -96,9 +148,9 @@ pub enum LinkSpec {
 }
 
 impl std::str::FromStr for LinkSpec {
-    type Err = String;
+    type Err = LinkError;
 
-    fn from_str(spec: &str) -> Result<Self, String> {
+    fn from_str(spec: &str) -> Result<Self, LinkError> {
         if spec == "stdio" {
             return Ok(LinkSpec::Stdio);
         }
@@ -109,9 +161,9 @@ impl std::str::FromStr for LinkSpec {
             return Ok(LinkSpec::Listen(addr.to_string()));
         }
         if spec.is_empty() || spec.contains(':') && !spec.starts_with('/') {
-            return Err(format!(
-                "unknown link {spec:?}: use stdio, tcp:HOST:PORT, listen:HOST:PORT or a device path"
-            ));
+            return Err(LinkError::UnknownSpec {
+                spec: spec.to_string(),
+            });
         }
         Ok(LinkSpec::Serial(spec.to_string()))
     }
@@ -133,24 +185,27 @@ pub struct Listener(TcpListener);
 
 impl Listener {
     /// Binds `addr` and says on stderr where it listens (with port 0, the port picked).
-    pub fn bind(addr: &str) -> anyhow::Result<Self> {
-        let listener =
-            TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr}"))?;
-        eprintln!("listening on {}", listener.local_addr()?);
+    pub fn bind(addr: &str) -> Result<Self, LinkError> {
+        let listen = |source| LinkError::Listen {
+            addr: addr.to_string(),
+            source,
+        };
+        let listener = TcpListener::bind(addr).map_err(listen)?;
+        eprintln!("listening on {}", listener.local_addr().map_err(listen)?);
         Ok(Listener(listener))
     }
 
     /// Waits for the next connection.
-    pub fn accept(&self) -> anyhow::Result<Box<dyn Link>> {
-        let (stream, peer) = self.0.accept()?;
+    pub fn accept(&self) -> Result<Box<dyn Link>, LinkError> {
+        let (stream, peer) = self.0.accept().map_err(LinkError::Accept)?;
         eprintln!("connected to {peer}");
-        stream.set_nodelay(true)?;
+        stream.set_nodelay(true).map_err(LinkError::Setup)?;
         Ok(Box::new(stream))
     }
 }
 
 /// Opens the link `spec` (a `listen:` link accepts one connection).
-pub fn open(spec: &LinkSpec, baud: u32) -> anyhow::Result<Box<dyn Link>> {
+pub fn open(spec: &LinkSpec, baud: u32) -> Result<Box<dyn Link>, LinkError> {
     match spec {
         LinkSpec::Stdio => Ok(Box::new(Stdio {
             stdin: io::stdin(),
@@ -158,7 +213,7 @@ pub fn open(spec: &LinkSpec, baud: u32) -> anyhow::Result<Box<dyn Link>> {
         })),
         LinkSpec::Tcp(addr) => {
             let stream = connect(addr)?;
-            stream.set_nodelay(true)?;
+            stream.set_nodelay(true).map_err(LinkError::Setup)?;
             Ok(Box::new(stream))
         }
         LinkSpec::Listen(addr) => Listener::bind(addr)?.accept(),
@@ -166,7 +221,10 @@ pub fn open(spec: &LinkSpec, baud: u32) -> anyhow::Result<Box<dyn Link>> {
             let port = serialport::new(path, baud)
                 .timeout(Duration::from_secs(1))
                 .open()
-                .with_context(|| format!("cannot open serial device {path}"))?;
+                .map_err(|source| LinkError::Serial {
+                    path: path.clone(),
+                    source,
+                })?;
             Ok(Box::new(Serial(port)))
         }
     }
@@ -174,20 +232,27 @@ pub fn open(spec: &LinkSpec, baud: u32) -> anyhow::Result<Box<dyn Link>> {
 
 /// Connects to `addr`, retrying for a few seconds while the server is still starting (QEMU
 /// opens its port a moment after it is launched).
-fn connect(addr: &str) -> anyhow::Result<TcpStream> {
-    let mut last = None;
-    for _ in 0..50 {
+fn connect(addr: &str) -> Result<TcpStream, LinkError> {
+    let mut attempts = 50;
+    loop {
         match TcpStream::connect(addr) {
             Ok(s) => return Ok(s),
-            Err(e) if e.kind() == io::ErrorKind::InvalidInput => {
-                bail!("bad TCP address {addr:?}: {e}")
+            Err(source) if source.kind() == io::ErrorKind::InvalidInput => {
+                return Err(LinkError::BadAddress {
+                    addr: addr.to_string(),
+                    source,
+                });
             }
-            Err(e) => last = Some(e),
+            Err(source) if attempts <= 1 => {
+                return Err(LinkError::Connect {
+                    addr: addr.to_string(),
+                    source,
+                });
+            }
+            Err(_) => attempts -= 1,
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-    Err(last.map_or_else(|| anyhow::anyhow!("no attempt"), anyhow::Error::from))
-        .with_context(|| format!("cannot connect to {addr}"))
 }
 
 #[cfg(test)]
@@ -197,13 +262,24 @@ mod tests {
     #[test]
     fn bad_specs_are_clear_errors() {
         let e = "udp:1.2.3.4:5".parse::<LinkSpec>().unwrap_err();
-        assert!(e.contains("unknown link"), "{e}");
+        assert!(
+            matches!(&e, LinkError::UnknownSpec { spec } if spec == "udp:1.2.3.4:5"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("unknown link"), "{e}");
         let spec: LinkSpec = "/nonexistent/tty".parse().unwrap();
-        let e = format!("{:#}", open(&spec, 115_200).err().unwrap());
-        assert!(e.contains("cannot open serial device"), "{e}");
+        let e = open(&spec, 115_200).err().unwrap();
+        assert!(
+            matches!(&e, LinkError::Serial { path, .. } if path == "/nonexistent/tty"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("cannot open serial device"), "{e}");
         let spec: LinkSpec = "tcp:nonsense".parse().unwrap();
-        let e = format!("{:#}", open(&spec, 115_200).err().unwrap());
-        assert!(e.contains("nonsense"), "{e}");
+        let e = open(&spec, 115_200).err().unwrap();
+        assert!(
+            matches!(&e, LinkError::BadAddress { addr, .. } | LinkError::Connect { addr, .. } if addr == "nonsense"),
+            "{e}"
+        );
         for text in ["stdio", "tcp:1.2.3.4:5", "listen:0.0.0.0:0", "/dev/ttyUSB0"] {
             assert_eq!(text.parse::<LinkSpec>().unwrap().to_string(), text);
         }

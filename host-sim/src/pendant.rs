@@ -3,27 +3,215 @@
 //! the mirror of its policy, reconnection).
 
 use crate::link::Link;
-use crate::run::{Agent, BUFFER_CAPACITY, RunOptions};
+use crate::run::{Agent, BUFFER_CAPACITY, RunError, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
-use anyhow::{Context, bail};
 use std::io::ErrorKind;
 use std::time::{Duration, Instant};
 use tutelage_core::buffer::{Instruction, InstructionBuffer};
 use tutelage_core::learn::{Weights, mean_nll};
 use tutelage_core::metrics;
-use tutelage_core::plan::Planner;
-use tutelage_core::session::Settings;
-use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
+use tutelage_core::plan::{PlanError, Planner};
+use tutelage_core::session::{Settings, SettingsError};
+use tutelage_core::wire::auth::{self, AuthError, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
 use tutelage_core::wire::{
-    self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
+    self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireError, WireFeedback, WireHyper,
 };
 use tutelage_core::world::Action;
 
-/// The robot closed the link (a read returned end of stream).
-#[derive(Clone, Copy, Debug, thiserror::Error)]
-#[error("the robot closed the link")]
-pub struct LinkClosed;
+/// Why the pendant could not teach the robot. Requests are named by their `Debug` text.
+#[derive(Debug, thiserror::Error)]
+pub enum PendantError {
+    /// The robot closed the link (a read returned end of stream).
+    #[error("the robot closed the link")]
+    LinkClosed,
+    /// Reading from or writing to the link failed.
+    #[error("the link to the robot failed")]
+    Link(#[source] std::io::Error),
+    /// A request could not be framed.
+    #[error("cannot frame {request}")]
+    Encode {
+        /// The request.
+        request: String,
+        /// Why.
+        #[source]
+        source: WireError,
+    },
+    /// A request could not be sealed (e.g. the session's counter is used up).
+    #[error("cannot seal {request}")]
+    Seal {
+        /// The request.
+        request: String,
+        /// Why.
+        #[source]
+        source: AuthError,
+    },
+    /// The robot answered a request with an error.
+    #[error("the robot refused {request}: {code:?} (seq {seq})")]
+    Refused {
+        /// The request.
+        request: String,
+        /// The robot's error code.
+        code: ErrorCode,
+        /// The sequence number it gave.
+        seq: u32,
+    },
+    /// No usable answer came, however often the request was sent.
+    #[error(
+        "no answer from the robot to {request} after {attempts} attempts{}",
+        if *rejected > 0 {
+            format!(
+                "; {rejected} frames from it failed authentication: \
+                 does it have this pairing key?"
+            )
+        } else {
+            String::new()
+        }
+    )]
+    NoAnswer {
+        /// The request.
+        request: String,
+        /// How often it was sent (not counting immediate resends).
+        attempts: u32,
+        /// Frames that failed authentication so far.
+        rejected: u64,
+    },
+    /// An answer of the wrong kind.
+    #[error("unexpected answer {answer:?}")]
+    Unexpected {
+        /// The answer.
+        answer: FromRobot,
+    },
+    /// A proposal of an action that does not exist.
+    #[error("the robot proposed action {action}")]
+    BadAction {
+        /// The action's index.
+        action: u8,
+    },
+    /// The world has more cells than the robot holds.
+    #[error("the robot holds at most {max_cells} cells; the world has {cells}")]
+    RobotTooSmall {
+        /// The robot's largest world.
+        max_cells: u16,
+        /// The world's cells.
+        cells: usize,
+    },
+    /// The run's buffer limit is more than the robot's buffer holds.
+    #[error("the robot's buffer holds at most {capacity} instructions, the run asks for {buffer}")]
+    RobotBufferTooSmall {
+        /// The robot's buffer capacity.
+        capacity: u32,
+        /// The run's buffer limit.
+        buffer: usize,
+    },
+    /// An episode length the wire cannot carry.
+    #[error(
+        "episodes of {max_steps} steps are too long for the wire (at most {})",
+        u16::MAX
+    )]
+    MaxSteps {
+        /// The episode length.
+        max_steps: usize,
+    },
+    /// A world the wire cannot carry.
+    #[error("a world of {rows} x {cols} cells is too large for the wire")]
+    WorldTooLarge {
+        /// Its rows.
+        rows: usize,
+        /// Its columns.
+        cols: usize,
+    },
+    /// A state the wire cannot carry.
+    #[error("state {state} is too large for the wire")]
+    StateTooLarge {
+        /// The state.
+        state: usize,
+    },
+    /// The run's options are invalid.
+    #[error(transparent)]
+    Options(#[from] RunError),
+    /// The robot's settings are invalid.
+    #[error("the robot's settings are invalid")]
+    Settings(#[source] SettingsError),
+    /// The pendant could not solve the robot's weights to mirror its policy.
+    #[error("cannot mirror the robot's policy")]
+    Mirror(#[source] PlanError),
+    /// A reconnection during an episode.
+    #[error("an episode is running: reconnect between episodes")]
+    EpisodeRunning,
+    /// A reconnected robot restored other progress than this pendant taught.
+    #[error(
+        "the robot restored {episodes} episodes and {buffered} instructions; \
+         this pendant taught {taught_episodes} and {taught}"
+    )]
+    RestoredProgress {
+        /// Episodes the robot restored.
+        episodes: u32,
+        /// Instructions it restored.
+        buffered: u32,
+        /// Episodes this pendant taught.
+        taught_episodes: u32,
+        /// Instructions this pendant taught (still buffered).
+        taught: u32,
+    },
+    /// A reconnected robot restored other weights than this pendant expects.
+    #[error("the robot restored weights {robot:?}; this pendant expects {pendant:?}")]
+    RestoredWeights {
+        /// The robot's.
+        robot: Weights,
+        /// The pendant's.
+        pendant: Weights,
+    },
+    /// The robot proposes at another state than the run is at.
+    #[error("the robot is not where the run is (state {state}): {next:?}")]
+    Elsewhere {
+        /// The run's state.
+        state: usize,
+        /// What the robot last said.
+        next: Option<Next>,
+    },
+    /// Feedback with no proposal to give it on.
+    #[error("no proposal to give feedback on")]
+    NoProposal,
+    /// The robot's metrics differ from the mirror's.
+    #[error(
+        "the robot's metrics ({}, {}) differ from the mirror's ({}, {})",
+        robot.0, robot.1, mirror.0, mirror.1
+    )]
+    MetricsDiffer {
+        /// The robot's goal success and violations.
+        robot: (f32, f32),
+        /// The mirror's.
+        mirror: (f32, f32),
+    },
+    /// The robot ended an episode the run goes on with, or the other way round.
+    #[error("the robot's episode and the run's disagree: {next:?}")]
+    EpisodeDisagrees {
+        /// What the robot said.
+        next: Next,
+    },
+    /// Prepopulating over a link.
+    #[error("prepopulating is not available over a link (the protocol instructs only in episodes)")]
+    PrepopulateUnavailable,
+}
+
+impl PendantError {
+    /// Whether the other end went away: it closed the link, or the link was reset or broken
+    /// under a read or a write.
+    pub fn is_link_closed(&self) -> bool {
+        match self {
+            PendantError::LinkClosed => true,
+            PendantError::Link(io) => matches!(
+                io.kind(),
+                ErrorKind::ConnectionReset
+                    | ErrorKind::ConnectionAborted
+                    | ErrorKind::BrokenPipe
+                    | ErrorKind::UnexpectedEof
+            ),
+            _ => false,
+        }
+    }
+}
 
 /// What follows an acknowledged feedback.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,37 +288,49 @@ impl RemoteRobot {
             .filter(|&s| s != 0)
     }
 
-    fn send(&mut self, msg: &ToRobot<'_>) -> anyhow::Result<()> {
+    fn send(&mut self, msg: &ToRobot<'_>) -> Result<(), PendantError> {
         let mut out = [0u8; MAX_SEALED_FRAME + 1];
         // A leading delimiter flushes whatever partial frame the robot holds.
         let len = match self.channel.as_mut() {
             // Sealed anew on every send: a retransmission gets a new counter.
-            Some(channel) => auth::write_sealed(msg, channel, &mut out[1..])
-                .map_err(|e| anyhow::anyhow!("cannot seal {msg:?}: {e}"))?,
-            None => wire::write_message(msg, &mut out[1..])?,
+            Some(channel) => auth::write_sealed(msg, channel, &mut out[1..]).map_err(|source| {
+                PendantError::Seal {
+                    request: format!("{msg:?}"),
+                    source,
+                }
+            })?,
+            None => {
+                wire::write_message(msg, &mut out[1..]).map_err(|source| PendantError::Encode {
+                    request: format!("{msg:?}"),
+                    source,
+                })?
+            }
         };
-        self.link.write_all(&out[..len + 1])?;
-        self.link.flush()?;
-        Ok(())
+        self.link
+            .write_all(&out[..len + 1])
+            .and_then(|()| self.link.flush())
+            .map_err(PendantError::Link)
     }
 
     /// The next decodable robot message, or `None` at the deadline.
-    fn receive(&mut self, deadline: Instant) -> anyhow::Result<Option<FromRobot>> {
+    fn receive(&mut self, deadline: Instant) -> Result<Option<FromRobot>, PendantError> {
         let mut byte = [0u8; 1];
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 return Ok(None);
             }
-            self.link.set_timeout(Some(left))?;
+            self.link
+                .set_timeout(Some(left))
+                .map_err(PendantError::Link)?;
             match self.link.read(&mut byte) {
-                Ok(0) => return Err(LinkClosed.into()),
+                Ok(0) => return Err(PendantError::LinkClosed),
                 Ok(_) => {}
                 Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
                     return Ok(None);
                 }
                 Err(e) if e.kind() == ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e).context("link read failed"),
+                Err(e) => return Err(PendantError::Link(e)),
             }
             let Some(Ok(payload)) = self.decoder.feed(byte[0]) else {
                 continue;
@@ -159,7 +359,7 @@ impl RemoteRobot {
         &mut self,
         msg: &ToRobot<'_>,
         mut done: impl FnMut(&FromRobot, &[FromRobot]) -> Option<bool>,
-    ) -> anyhow::Result<Vec<FromRobot>> {
+    ) -> Result<Vec<FromRobot>, PendantError> {
         // Garbled-frame errors trigger an immediate resend (not waiting for the timeout), at
         // most this many times per attempt: errors may also answer garbage we never sent.
         let max_resends = 4;
@@ -195,7 +395,13 @@ impl RemoteRobot {
                         ErrorCode::BadSequence if attempt > 0 || resends > 0 => continue,
                         // A copy of one of our frames (the link duplicated it) came again.
                         ErrorCode::Replayed => continue,
-                        _ => bail!("the robot refused {msg:?}: {code:?} (seq {seq})"),
+                        _ => {
+                            return Err(PendantError::Refused {
+                                request: format!("{msg:?}"),
+                                code,
+                                seq,
+                            });
+                        }
                     }
                 }
                 match done(&reply, &got) {
@@ -208,22 +414,15 @@ impl RemoteRobot {
                 }
             }
         }
-        if self.rejected > 0 {
-            bail!(
-                "no answer from the robot to {msg:?} after {} attempts; {} frames from it \
-                 failed authentication: does it have this pairing key?",
-                self.retries + 1,
-                self.rejected
-            )
-        }
-        bail!(
-            "no answer from the robot to {msg:?} after {} attempts",
-            self.retries + 1
-        )
+        Err(PendantError::NoAnswer {
+            request: format!("{msg:?}"),
+            attempts: self.retries.saturating_add(1),
+            rejected: self.rejected,
+        })
     }
 
     /// Handshake (with a key: a new authenticated session). Returns the robot's `Hello`.
-    pub fn hello(&mut self) -> anyhow::Result<FromRobot> {
+    pub fn hello(&mut self) -> Result<FromRobot, PendantError> {
         if let Some(channel) = self.channel.as_mut() {
             use std::hash::{BuildHasher, RandomState};
             // RandomState is seeded from the OS's random source; the time makes every call
@@ -237,49 +436,50 @@ impl RemoteRobot {
         Ok(r[0])
     }
 
-    fn command(&mut self, msg: &ToRobot<'_>) -> anyhow::Result<()> {
+    fn command(&mut self, msg: &ToRobot<'_>) -> Result<(), PendantError> {
         self.exchange(msg, |m, _| matches!(m, FromRobot::Done).then_some(true))?;
         Ok(())
     }
 
     /// Resets the robot's learner with `seed`.
-    pub fn reset(&mut self, seed: u64) -> anyhow::Result<()> {
+    pub fn reset(&mut self, seed: u64) -> Result<(), PendantError> {
         self.command(&ToRobot::Reset { seed })
     }
 
     /// Loads a world given as colour digits.
-    pub fn load_world(&mut self, rows: u8, cols: u8, cells: &[u8]) -> anyhow::Result<()> {
+    pub fn load_world(&mut self, rows: u8, cols: u8, cells: &[u8]) -> Result<(), PendantError> {
         self.command(&ToRobot::LoadWorld { rows, cols, cells })
     }
 
     /// Sets the hyper-parameters.
-    pub fn set_hyper(&mut self, hyper: WireHyper) -> anyhow::Result<()> {
+    pub fn set_hyper(&mut self, hyper: WireHyper) -> Result<(), PendantError> {
         self.command(&ToRobot::SetHyper(hyper))
     }
 
     /// Reads the robot's weights.
-    pub fn weights(&mut self) -> anyhow::Result<[f32; 5]> {
+    pub fn weights(&mut self) -> Result<[f32; 5], PendantError> {
         let r = self.exchange(&ToRobot::GetWeights, |m, _| {
             matches!(m, FromRobot::Weights(_)).then_some(true)
         })?;
         match r[0] {
             FromRobot::Weights(w) => Ok(w),
-            _ => bail!("unexpected answer {:?}", r[0]),
+            answer => Err(PendantError::Unexpected { answer }),
         }
     }
 
     /// Ends the session: the robot stops serving. A link that closes (or is reset) before the
     /// answer arrives (the robot stopped after an answer that was lost) counts as done.
-    pub fn shutdown(&mut self) -> anyhow::Result<()> {
+    pub fn shutdown(&mut self) -> Result<(), PendantError> {
         match self.command(&ToRobot::Shutdown) {
-            Err(e) if link_closed(&e) => Ok(()),
+            Err(e) if e.is_link_closed() => Ok(()),
             other => other,
         }
     }
 
     /// Starts an episode at `start`; returns the first proposal.
-    pub fn start_episode(&mut self, start: usize) -> anyhow::Result<Next> {
-        let start = u16::try_from(start).context("start state too large")?;
+    pub fn start_episode(&mut self, start: usize) -> Result<Next, PendantError> {
+        let start =
+            u16::try_from(start).map_err(|_| PendantError::StateTooLarge { state: start })?;
         let r = self.exchange(&ToRobot::StartEpisode { start }, |m, _| match m {
             FromRobot::Proposal { state, .. } if *state == start => Some(true),
             _ => None,
@@ -292,7 +492,7 @@ impl RemoteRobot {
         &mut self,
         seq: u32,
         feedback: WireFeedback,
-    ) -> anyhow::Result<([f32; 5], Next)> {
+    ) -> Result<([f32; 5], Next), PendantError> {
         let r = self.exchange(&ToRobot::Feedback { seq, feedback }, |m, got| match m {
             FromRobot::Ack { seq: s, .. } if *s == seq && got.is_empty() => Some(false),
             FromRobot::Proposal { seq: s, .. } if *s == seq.wrapping_add(1) && !got.is_empty() => {
@@ -302,7 +502,7 @@ impl RemoteRobot {
             _ => None,
         })?;
         let FromRobot::Ack { weights, .. } = r[0] else {
-            bail!("unexpected answer {:?}", r[0]);
+            return Err(PendantError::Unexpected { answer: r[0] });
         };
         Ok((weights, to_next(&r[1])?))
     }
@@ -329,7 +529,7 @@ pub struct RemoteAgent {
 impl RemoteAgent {
     /// Greets the robot and sets it up for `opts`: reset with the run's seed, the world, the
     /// hyper-parameters, the buffer limit and the episode length.
-    pub fn connect(mut robot: RemoteRobot, opts: &RunOptions) -> anyhow::Result<Self> {
+    pub fn connect(mut robot: RemoteRobot, opts: &RunOptions) -> Result<Self, PendantError> {
         let hello = robot.hello()?;
         let FromRobot::Hello {
             max_cells,
@@ -337,39 +537,53 @@ impl RemoteAgent {
             ..
         } = hello
         else {
-            bail!("unexpected handshake {hello:?}");
+            return Err(PendantError::Unexpected { answer: hello });
         };
         let grid = opts.grid;
         if grid.len() > usize::from(max_cells) {
-            bail!(
-                "the robot holds at most {max_cells} cells; the world has {}",
-                grid.len()
-            );
+            return Err(PendantError::RobotTooSmall {
+                max_cells,
+                cells: grid.len(),
+            });
         }
-        if opts.buffer > buffer_capacity as usize {
-            bail!(
-                "the robot's buffer holds at most {buffer_capacity} instructions: use --buffer {buffer_capacity} or less"
-            );
-        }
-        let max_steps = u16::try_from(opts.max_steps).context("--max-steps too large")?;
-        let limit = u32::try_from(opts.buffer).context("--buffer too large")?;
-        let settings = Settings::new(opts.hyper, limit, max_steps)?;
+        let too_small = PendantError::RobotBufferTooSmall {
+            capacity: buffer_capacity,
+            buffer: opts.buffer,
+        };
+        let limit = match u32::try_from(opts.buffer) {
+            Ok(limit) if limit <= buffer_capacity => limit,
+            _ => return Err(too_small),
+        };
+        opts.check()?;
+        let max_steps = u16::try_from(opts.max_steps).map_err(|_| PendantError::MaxSteps {
+            max_steps: opts.max_steps,
+        })?;
+        let settings =
+            Settings::new(opts.hyper, limit, max_steps).map_err(PendantError::Settings)?;
+        let too_large = PendantError::WorldTooLarge {
+            rows: grid.rows(),
+            cols: grid.cols(),
+        };
+        let (Ok(rows), Ok(cols)) = (u8::try_from(grid.rows()), u8::try_from(grid.cols())) else {
+            return Err(too_large);
+        };
         robot.reset(opts.seed)?;
         let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
-        robot.load_world(
-            u8::try_from(grid.rows()).context("too many rows for the wire")?,
-            u8::try_from(grid.cols()).context("too many columns for the wire")?,
-            &cells,
-        )?;
+        robot.load_world(rows, cols, &cells)?;
         robot.set_hyper(WireHyper::from(settings))?;
         let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         let weights = [0.0; 5];
-        mirror.solve(&grid, &weights, &config)?;
+        mirror
+            .solve(&grid, &weights, &config)
+            .map_err(PendantError::Mirror)?;
         let mut buffer = Box::new(InstructionBuffer::new());
         buffer
             .set_limit(opts.buffer)
-            .map_err(|_| anyhow::anyhow!("--buffer out of range"))?;
+            .map_err(|_| RunError::BufferLimit {
+                limit: opts.buffer,
+                max: BUFFER_CAPACITY,
+            })?;
         Ok(RemoteAgent {
             robot,
             grid,
@@ -387,31 +601,32 @@ impl RemoteAgent {
     /// ended, the instructions buffered and the weights), as a robot that saves after every
     /// episode has. A robot that lost more, or holds something else, is refused and the old
     /// link is kept.
-    pub fn reconnect(&mut self, mut robot: RemoteRobot) -> anyhow::Result<()> {
+    pub fn reconnect(&mut self, mut robot: RemoteRobot) -> Result<(), PendantError> {
         if matches!(self.next, Some(Next::Proposal { .. })) {
-            bail!("an episode is running: reconnect between episodes");
+            return Err(PendantError::EpisodeRunning);
         }
         let hello = robot.hello()?;
         let FromRobot::Hello {
             episodes, buffered, ..
         } = hello
         else {
-            bail!("unexpected handshake {hello:?}");
+            return Err(PendantError::Unexpected { answer: hello });
         };
         let taught = u32::try_from(self.buffer.len()).unwrap_or(u32::MAX);
         if (episodes, buffered) != (self.episodes, taught) {
-            bail!(
-                "the robot restored {episodes} episodes and {buffered} instructions; \
-                 this pendant taught {} and {taught}",
-                self.episodes
-            );
+            return Err(PendantError::RestoredProgress {
+                episodes,
+                buffered,
+                taught_episodes: self.episodes,
+                taught,
+            });
         }
         let weights = robot.weights()?;
         if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
-            bail!(
-                "the robot restored weights {weights:?}; this pendant expects {:?}",
-                self.weights
-            );
+            return Err(PendantError::RestoredWeights {
+                robot: weights,
+                pendant: self.weights,
+            });
         }
         self.robot = robot;
         Ok(())
@@ -429,15 +644,17 @@ impl RemoteAgent {
 }
 
 impl Agent for RemoteAgent {
-    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()> {
+    type Error = PendantError;
+
+    fn begin_episode(&mut self, start: usize) -> Result<(), PendantError> {
         self.next = Some(self.robot.start_episode(start)?);
         Ok(())
     }
 
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
+    fn announce(&mut self, s: usize) -> Result<Action, PendantError> {
         match self.next {
             Some(Next::Proposal { state, action, .. }) if state == s => Ok(action),
-            other => bail!("the robot is not where the run is (state {s}): {other:?}"),
+            next => Err(PendantError::Elsewhere { state: s, next }),
         }
     }
 
@@ -447,9 +664,9 @@ impl Agent for RemoteAgent {
         _announced: Action,
         feedback: Option<Feedback>,
         last: bool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), PendantError> {
         let Some(Next::Proposal { seq, .. }) = self.next else {
-            bail!("no proposal to give feedback on");
+            return Err(PendantError::NoProposal);
         };
         let wire = match feedback {
             Some(Feedback::Instruction { action }) => WireFeedback::Instruction(action.0 as u8),
@@ -459,13 +676,15 @@ impl Agent for RemoteAgent {
         let (weights, next) = self.robot.feedback(seq, wire)?;
         if let Some(Feedback::Instruction { action }) = feedback {
             self.buffer.push(Instruction {
-                state: u16::try_from(s).context("state too large")?,
+                state: u16::try_from(s).map_err(|_| PendantError::StateTooLarge { state: s })?,
                 action: action.0,
             });
         }
         if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
             self.weights = weights;
-            self.mirror.solve(&self.grid, &weights, &self.config)?;
+            self.mirror
+                .solve(&self.grid, &weights, &self.config)
+                .map_err(PendantError::Mirror)?;
         }
         match (next, last) {
             (Next::Proposal { .. }, false) => {}
@@ -478,27 +697,24 @@ impl Agent for RemoteAgent {
                 true,
             ) => {
                 self.episodes = self.episodes.wrapping_add(1);
-                let m = metrics::measure(&self.grid, &self.mirror)?;
+                let m = metrics::measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
                 if (m.goal_success.to_bits(), m.violations.to_bits())
                     != (goal_success.to_bits(), violations.to_bits())
                 {
-                    bail!(
-                        "the robot's metrics ({goal_success}, {violations}) differ from the mirror's ({}, {})",
-                        m.goal_success,
-                        m.violations
-                    );
+                    return Err(PendantError::MetricsDiffer {
+                        robot: (goal_success, violations),
+                        mirror: (m.goal_success, m.violations),
+                    });
                 }
             }
-            (next, _) => bail!("the robot's episode and the run's disagree: {next:?}"),
+            (next, _) => return Err(PendantError::EpisodeDisagrees { next }),
         }
         self.next = Some(next);
         Ok(())
     }
 
-    fn prepopulate(&mut self, _s: usize, _a: Action) -> anyhow::Result<()> {
-        bail!(
-            "--prepopulate is not available over a link (the protocol instructs only in episodes)"
-        )
+    fn prepopulate(&mut self, _s: usize, _a: Action) -> Result<(), PendantError> {
+        Err(PendantError::PrepopulateUnavailable)
     }
 
     fn policy(&self) -> &Planner<f32, CELLS> {
@@ -514,30 +730,13 @@ impl Agent for RemoteAgent {
     }
 }
 
-/// Whether `e` says the other end went away: it closed the link, or the link was reset or
-/// broken under a read or a write.
-fn link_closed(e: &anyhow::Error) -> bool {
-    e.downcast_ref::<LinkClosed>().is_some()
-        || e.chain().any(|cause| {
-            cause.downcast_ref::<std::io::Error>().is_some_and(|io| {
-                matches!(
-                    io.kind(),
-                    ErrorKind::ConnectionReset
-                        | ErrorKind::ConnectionAborted
-                        | ErrorKind::BrokenPipe
-                        | ErrorKind::UnexpectedEof
-                )
-            })
-        })
-}
-
-fn to_next(m: &FromRobot) -> anyhow::Result<Next> {
+fn to_next(m: &FromRobot) -> Result<Next, PendantError> {
     match *m {
         FromRobot::Proposal { seq, state, action } => Ok(Next::Proposal {
             seq,
             state: usize::from(state),
             action: Action::from_index(usize::from(action))
-                .with_context(|| format!("the robot proposed action {action}"))?,
+                .ok_or(PendantError::BadAction { action })?,
         }),
         FromRobot::EpisodeEnd {
             steps,
@@ -551,7 +750,7 @@ fn to_next(m: &FromRobot) -> anyhow::Result<Next> {
             goal_success,
             violations,
         }),
-        other => bail!("unexpected answer {other:?}"),
+        answer => Err(PendantError::Unexpected { answer }),
     }
 }
 
@@ -564,16 +763,18 @@ mod tests {
 
     #[test]
     fn a_reset_or_closed_link_counts_as_the_robot_gone() {
-        use anyhow::Context;
-        let reset: anyhow::Result<()> =
-            Err(std::io::Error::from(ErrorKind::ConnectionReset)).context("link read failed");
-        assert!(link_closed(&reset.unwrap_err()));
-        assert!(link_closed(&anyhow::Error::from(LinkClosed)));
-        // Its words alone are not the error.
-        assert!(!link_closed(&anyhow::anyhow!("the robot closed the link")));
-        let timeout: anyhow::Result<()> =
-            Err(std::io::Error::from(ErrorKind::PermissionDenied)).context("link read failed");
-        assert!(!link_closed(&timeout.unwrap_err()));
+        let io = |kind| PendantError::Link(std::io::Error::from(kind));
+        assert!(io(ErrorKind::ConnectionReset).is_link_closed());
+        assert!(io(ErrorKind::BrokenPipe).is_link_closed());
+        assert!(PendantError::LinkClosed.is_link_closed());
+        // Another failure of the link, or words that say it closed, are not the robot gone.
+        assert!(!io(ErrorKind::PermissionDenied).is_link_closed());
+        let said = PendantError::Refused {
+            request: "the robot closed the link".into(),
+            code: ErrorCode::BadSequence,
+            seq: 0,
+        };
+        assert!(!said.is_link_closed());
     }
 
     use crate::robot::{HostSession, serve};
@@ -619,6 +820,16 @@ mod tests {
         assert_eq!(remote.weights().unwrap(), w);
         // Out-of-sequence feedback is a clear error.
         let e = remote.feedback(seq + 5, WireFeedback::Nothing).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                PendantError::Refused {
+                    code: ErrorCode::BadSequence,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("BadSequence"), "{e}");
         remote.shutdown().unwrap();
         let session = robot.join().unwrap();

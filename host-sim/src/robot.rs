@@ -5,15 +5,57 @@
 //! sizes of a host robot. Everything a robot decides (what to answer, when to save, what to do
 //! when a save fails) is the core's, so the host tests exercise exactly what the firmware runs.
 
-use crate::flash::FileFlash;
+use crate::flash::{FileFlash, FlashError};
 use crate::link::Link;
-use anyhow::bail;
 use std::io::ErrorKind;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use tutelage_core::serve::{self, ServeError, Stopped, Volatile};
 use tutelage_core::session::Session;
 use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
-use tutelage_core::wire;
+use tutelage_core::wire::{self, WireError};
+
+/// Why a host robot could not start or stopped serving.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// The flash file could not be opened, or is of another size.
+    #[error(transparent)]
+    Flash(#[from] FlashError),
+    /// The file holds no valid snapshot and is not erased.
+    #[error(
+        "{} is not a robot's flash file, or a damaged one (no valid snapshot, not erased); \
+         nothing was changed",
+        path.display()
+    )]
+    NotARobotsFlash {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The snapshots in the file could not be read.
+    #[error("{}: {error}; nothing was changed", path.display())]
+    Snapshot {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: SnapshotError,
+    },
+    /// The flash file could not be erased.
+    #[error("{}: cannot erase ({error})", path.display())]
+    Erase {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: SnapshotError,
+    },
+    /// The link failed (not by the pendant leaving).
+    #[error("link failed")]
+    Link(#[source] std::io::Error),
+    /// A snapshot could not be saved: the robot stopped without answering.
+    #[error("cannot save the robot's snapshot ({0}): stopped without answering")]
+    SaveFailed(SnapshotError),
+    /// An answer could not be framed.
+    #[error("cannot frame an answer: {0}")]
+    Reply(WireError),
+}
 
 /// Cells of a host robot's grid: the most a world on the wire can have.
 pub const ROBOT_CELLS: usize = wire::MAX_WIRE_CELLS;
@@ -33,10 +75,13 @@ pub type Store = Autosave<FileFlash, Vec<u8>>;
 /// Opens the flash file at `path` and restores the newest snapshot into `session`. Returns the
 /// store and a line saying what was restored. A file that holds no valid snapshot and is not
 /// an erased flash is refused, unchanged (see `tutelage_core::snapshot`).
-pub fn open_flash(path: &Path, session: &mut HostSession) -> anyhow::Result<(Store, String)> {
+pub fn open_flash(path: &Path, session: &mut HostSession) -> Result<(Store, String), RobotError> {
+    let snapshot = |error| RobotError::Snapshot {
+        path: path.to_path_buf(),
+        error,
+    };
     let flash = FileFlash::open(path, 2 * SLOT)?;
-    let slots =
-        Slots::new(flash, SLOT as u32).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let slots = Slots::new(flash, SLOT as u32).map_err(snapshot)?;
     match Autosave::open(slots, vec![0u8; SLOT], session) {
         Ok((store, Restored::Snapshot { generation })) => {
             let said = format!(
@@ -51,23 +96,22 @@ pub fn open_flash(path: &Path, session: &mut HostSession) -> anyhow::Result<(Sto
             store,
             format!("no snapshot in {}: a new robot", path.display()),
         )),
-        Err(SnapshotError::NotErased) => bail!(
-            "{} is not a robot's flash file, or a damaged one (no valid snapshot, not erased); \
-             nothing was changed",
-            path.display()
-        ),
-        Err(e) => bail!("{}: {e}; nothing was changed", path.display()),
+        Err(SnapshotError::NotErased) => Err(RobotError::NotARobotsFlash {
+            path: path.to_path_buf(),
+        }),
+        Err(e) => Err(snapshot(e)),
     }
 }
 
 /// Erases the flash file at `path` (both slots): a new robot.
-pub fn erase_flash(path: &Path) -> anyhow::Result<()> {
+pub fn erase_flash(path: &Path) -> Result<(), RobotError> {
+    let erase = |error| RobotError::Erase {
+        path: path.to_path_buf(),
+        error,
+    };
     let flash = FileFlash::open(path, 2 * SLOT)?;
-    let mut slots =
-        Slots::new(flash, SLOT as u32).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    slots
-        .erase()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    let mut slots = Slots::new(flash, SLOT as u32).map_err(erase)?;
+    slots.erase().map_err(erase)
 }
 
 /// A std [`Link`] as the `embedded-io` byte stream the core's loop reads: blocking reads (a
@@ -120,8 +164,8 @@ pub fn serve(
     link: &mut dyn Link,
     session: &mut HostSession,
     store: Option<&mut Store>,
-) -> anyhow::Result<Served> {
-    link.set_timeout(None)?;
+) -> Result<Served, RobotError> {
+    link.set_timeout(None).map_err(RobotError::Link)?;
     let link = Blocking(link);
     let (result, frames) = match store {
         Some(store) => {
@@ -136,11 +180,9 @@ pub fn serve(
     let stopped = match result {
         Ok(stopped) => stopped,
         Err(ServeError::Link(e)) if gone(&e) => Stopped::LinkClosed,
-        Err(ServeError::Link(e)) => return Err(anyhow::Error::new(e).context("link failed")),
-        Err(ServeError::Save(e)) => {
-            bail!("cannot save the robot's snapshot ({e}): stopped without answering")
-        }
-        Err(ServeError::Reply(e)) => bail!("cannot frame an answer: {e}"),
+        Err(ServeError::Link(e)) => return Err(RobotError::Link(e)),
+        Err(ServeError::Save(e)) => return Err(RobotError::SaveFailed(e)),
+        Err(ServeError::Reply(e)) => return Err(RobotError::Reply(e)),
     };
     Ok(Served { stopped, frames })
 }

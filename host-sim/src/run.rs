@@ -33,15 +33,13 @@
 
 use crate::epic;
 use crate::teacher::path_cost::PathCosts;
-use crate::teacher::{Feedback, Reply, Teach, View, true_weights};
+use crate::teacher::{Feedback, Reply, Teach, TeachError, View, true_weights};
 use crate::{CELLS, HostGrid};
-use anyhow::{Context, bail};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
-use tutelage_core::learn::{Hyper, Learner, Weights};
+use tutelage_core::learn::{Hyper, LearnError, Learner, Weights};
 use tutelage_core::metrics;
-use tutelage_core::plan::Config;
-use tutelage_core::plan::Planner;
+use tutelage_core::plan::{Config, PlanError, Planner};
 use tutelage_core::random::{Stream, below, stream_rng};
 use tutelage_core::world::{Action, Colour};
 
@@ -58,6 +56,74 @@ pub type HostLearner = Learner<CELLS, BUFFER_CAPACITY, XorShiftRng>;
 /// The request-feedback heuristic's thresholds (the reference's): ask while goal success is
 /// below 1 or violations above this.
 pub const REQUEST_VIOLATIONS: f32 = 0.02;
+
+/// Why a run could not start or stopped. `E` is the agent's error ([`Agent::Error`]); episodes
+/// and steps are counted from 1.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError<E = LearnError> {
+    /// The instruction buffer limit is outside `1..=max`.
+    #[error("the instruction buffer limit must be in 1..={max}, got {limit}")]
+    BufferLimit {
+        /// The limit asked for.
+        limit: usize,
+        /// The largest limit.
+        max: usize,
+    },
+    /// No episode can start.
+    #[error("the world has no white cell to start an episode on")]
+    NoWhiteCell,
+    /// The agent failed while being prepopulated.
+    #[error("prepopulating cell {cell}")]
+    Prepopulate {
+        /// The cell.
+        cell: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The agent could not start an episode.
+    #[error("episode {episode}: cannot start at cell {start}")]
+    Begin {
+        /// The episode.
+        episode: usize,
+        /// The start cell.
+        start: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The agent failed to announce or to learn.
+    #[error("episode {episode}, step {step}")]
+    Agent {
+        /// The episode.
+        episode: usize,
+        /// The step.
+        step: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The teacher failed.
+    #[error("episode {episode}, step {step}")]
+    Teacher {
+        /// The episode.
+        episode: usize,
+        /// The step.
+        step: usize,
+        /// The teacher's error.
+        #[source]
+        source: TeachError,
+    },
+    /// The agent's policy could not be measured.
+    #[error("episode {episode}: cannot measure the agent's policy")]
+    Metrics {
+        /// The episode.
+        episode: usize,
+        /// Why.
+        #[source]
+        source: PlanError,
+    },
+}
 
 /// Everything that fixes a run except the teacher.
 #[derive(Clone, Debug)]
@@ -104,6 +170,17 @@ impl RunOptions {
             .hyper
             .with_plan(Config::new(gamma, plan.beta(), plan.horizon())?);
         Ok(self)
+    }
+
+    /// Checks what the learner does not check itself: the buffer limit.
+    pub fn check(&self) -> Result<(), RunError> {
+        if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
+            return Err(RunError::BufferLimit {
+                limit: self.buffer,
+                max: BUFFER_CAPACITY,
+            });
+        }
+        Ok(())
     }
 
     /// What a human log's header records about the run (a replay must match it). The keys are
@@ -168,13 +245,15 @@ pub struct Outcome {
 }
 
 /// The learner's side of a run: a [`Learner`] in this process ([`LocalAgent`]), or a robot
-/// across a link (`crate::remote::RemoteAgent`). The run loop is the same for both, so a
+/// across a link ([`crate::pendant::RemoteAgent`]). The run loop is the same for both, so a
 /// robot taught over a link learns exactly what a local run learns.
 pub trait Agent {
+    /// What goes wrong with this agent ([`run_with`] adds the episode and step).
+    type Error: std::error::Error + Send + Sync + 'static;
     /// An episode starts at `start`.
-    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()>;
+    fn begin_episode(&mut self, start: usize) -> Result<(), Self::Error>;
     /// The action the agent announces at its state `s`.
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action>;
+    fn announce(&mut self, s: usize) -> Result<Action, Self::Error>;
     /// The teacher's feedback on the announced action at `s` (`None`: not asked); then the
     /// agent takes the announced action. `last` says whether this step ends the episode.
     fn learn(
@@ -183,9 +262,9 @@ pub trait Agent {
         announced: Action,
         feedback: Option<Feedback>,
         last: bool,
-    ) -> anyhow::Result<()>;
+    ) -> Result<(), Self::Error>;
     /// Instructs `a` at `s` outside any episode (`prepopulate`).
-    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()>;
+    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), Self::Error>;
     /// The policy of the current weights.
     fn policy(&self) -> &Planner<f32, CELLS>;
     /// The current weights.
@@ -201,18 +280,19 @@ pub struct LocalAgent {
 
 impl LocalAgent {
     /// The learner of `opts`: its hyper-parameters, buffer limit and learner stream.
-    pub fn new(opts: &RunOptions) -> anyhow::Result<Self> {
+    pub fn new(opts: &RunOptions) -> Result<Self, RunError> {
+        opts.check()?;
         let mut learner = Box::new(HostLearner::new(
             opts.grid,
             opts.hyper,
             stream_rng(opts.seed, Stream::Learner),
         ));
-        learner.set_buffer_limit(opts.buffer).map_err(|_| {
-            anyhow::anyhow!(
-                "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
-                opts.buffer
-            )
-        })?;
+        learner
+            .set_buffer_limit(opts.buffer)
+            .map_err(|_| RunError::BufferLimit {
+                limit: opts.buffer,
+                max: BUFFER_CAPACITY,
+            })?;
         Ok(LocalAgent { learner })
     }
 
@@ -223,12 +303,14 @@ impl LocalAgent {
 }
 
 impl Agent for LocalAgent {
-    fn begin_episode(&mut self, _start: usize) -> anyhow::Result<()> {
+    type Error = LearnError;
+
+    fn begin_episode(&mut self, _start: usize) -> Result<(), LearnError> {
         Ok(())
     }
 
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
-        Ok(self.learner.act(s)?)
+    fn announce(&mut self, s: usize) -> Result<Action, LearnError> {
+        self.learner.act(s)
     }
 
     fn learn(
@@ -237,7 +319,7 @@ impl Agent for LocalAgent {
         announced: Action,
         feedback: Option<Feedback>,
         _last: bool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), LearnError> {
         match feedback {
             Some(Feedback::Instruction { action }) => self.learner.instruct(s, action.0)?,
             Some(Feedback::Score { value }) => self.learner.score(s, announced, value)?,
@@ -246,8 +328,8 @@ impl Agent for LocalAgent {
         Ok(())
     }
 
-    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()> {
-        Ok(self.learner.instruct(s, a)?)
+    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
+        self.learner.instruct(s, a)
     }
 
     fn policy(&self) -> &Planner<f32, CELLS> {
@@ -268,22 +350,22 @@ pub fn run(
     opts: &RunOptions,
     teacher: &mut dyn Teach,
     on_episode: impl FnMut(&EpisodeRecord),
-) -> anyhow::Result<Outcome> {
+) -> Result<Outcome, RunError> {
     let mut agent = LocalAgent::new(opts)?;
     run_with(opts, &mut agent, teacher, on_episode)
 }
 
 /// Runs `opts` with `teacher` and any agent, calling `on_episode` after each episode.
-pub fn run_with(
+pub fn run_with<A: Agent + ?Sized>(
     opts: &RunOptions,
-    agent: &mut dyn Agent,
+    agent: &mut A,
     teacher: &mut dyn Teach,
     mut on_episode: impl FnMut(&EpisodeRecord),
-) -> anyhow::Result<Outcome> {
+) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
     if whites.is_empty() {
-        bail!("the world has no white cell to start an episode on");
+        return Err(RunError::NoWhiteCell);
     }
     let mut world = stream_rng(opts.seed, Stream::World);
     let w_star = true_weights();
@@ -294,7 +376,7 @@ pub fn run_with(
         for s in 0..grid.len() {
             agent
                 .prepopulate(s, path.best_action(s))
-                .with_context(|| format!("prepopulating cell {s}"))?;
+                .map_err(|source| RunError::Prepopulate { cell: s, source })?;
             prepopulated += 1;
         }
     }
@@ -303,7 +385,11 @@ pub fn run_with(
     let mut quit = false;
     'episodes: for episode in 0..opts.episodes {
         let mut s = whites[below(&mut world, whites.len() as u32) as usize];
-        agent.begin_episode(s)?;
+        agent.begin_episode(s).map_err(|source| RunError::Begin {
+            episode: episode + 1,
+            start: s,
+            source,
+        })?;
         let mut rec = EpisodeRecord {
             episode: episode + 1,
             steps: 0,
@@ -318,9 +404,18 @@ pub fn run_with(
             nll: 0.0,
         };
         for step in 0..opts.max_steps {
-            let announced = agent.announce(s)?;
+            let agent_error = |source| RunError::Agent {
+                episode: episode + 1,
+                step: step + 1,
+                source,
+            };
+            let announced = agent.announce(s).map_err(agent_error)?;
             let ask = !opts.request_feedback || {
-                let m = metrics::measure(grid, agent.policy())?;
+                let m =
+                    metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+                        episode: episode + 1,
+                        source,
+                    })?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
             let mut feedback = None;
@@ -334,7 +429,15 @@ pub fn run_with(
                     episode,
                     step,
                 };
-                match teacher.reply(&view, &mut world)? {
+                let reply =
+                    teacher
+                        .reply(&view, &mut world)
+                        .map_err(|source| RunError::Teacher {
+                            episode: episode + 1,
+                            step: step + 1,
+                            source,
+                        })?;
+                match reply {
                     Reply::Quit => {
                         quit = true;
                         break 'episodes;
@@ -354,7 +457,7 @@ pub fn run_with(
             let last = reached_goal || step + 1 == opts.max_steps;
             agent
                 .learn(s, announced, feedback, last)
-                .with_context(|| format!("episode {}, step {}", episode + 1, step + 1))?;
+                .map_err(agent_error)?;
             s = next;
             rec.steps += 1;
             if reached_goal {
@@ -362,7 +465,10 @@ pub fn run_with(
                 break;
             }
         }
-        let m = metrics::measure(grid, agent.policy())?;
+        let m = metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+            episode: episode + 1,
+            source,
+        })?;
         rec.goal_success = m.goal_success;
         rec.violations = m.violations;
         rec.weights = agent.weights();

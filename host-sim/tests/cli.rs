@@ -25,7 +25,7 @@ fn bad_input_is_a_one_line_error() {
     fails_with(&["train"], "--teacher is required");
     fails_with(
         &["train", "--teacher", "action", "--teacher-noise", "2"],
-        "[0, 1]",
+        "--teacher-noise must be a probability in [0, 1], got 2",
     );
     fails_with(
         &["train", "--teacher", "action", "--gamma", "1.5"],
@@ -33,7 +33,11 @@ fn bad_input_is_a_one_line_error() {
     );
     fails_with(
         &["train", "--teacher", "action", "--buffer", "0"],
-        "--buffer",
+        "--buffer must be in 1..=16384, got 0",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--buffer", "16385"],
+        "--buffer must be in 1..=16384, got 16385",
     );
     fails_with(
         &["train", "--teacher", "action", "--world", "builtin:9"],
@@ -44,10 +48,15 @@ fn bad_input_is_a_one_line_error() {
         "human teacher",
     );
     fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
-    fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
+    let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
+    assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
     fails_with(
         &["experiment", "--seeds", "0"],
         "--seeds must be at least 1",
+    );
+    fails_with(
+        &["experiment", "--episodes", "0"],
+        "--episodes must be at least 1",
     );
     fails_with(
         &["experiment", "--config", "/nonexistent.toml"],
@@ -155,9 +164,23 @@ fn human_session_logs_and_replays_exactly() {
     let mut args: Vec<&str> = common.to_vec();
     args[6] = "3";
     args.extend(["--replay", log_s]);
-    let bad = host_sim(&args);
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("recorded for another run"));
+    let e = fails_with(&args, "recorded for another run");
+    // It names the option that differs, as the flag that sets it, and nothing else.
+    assert!(
+        e.contains(": --seed 2 in the log, 3 in this run (replay with the log's options)"),
+        "{e}"
+    );
+
+    // A log edited to another state is not this run: the replay says what differs.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut entry: serde_json::Value = serde_json::from_str(&lines[2]).unwrap();
+    entry["state"] = (entry["state"].as_u64().unwrap() + 1).into();
+    lines[2] = entry.to_string();
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let mut args: Vec<&str> = common.to_vec();
+    args.extend(["--replay", log_s]);
+    fails_with(&args, "replay diverged at line 3: the state differs (");
 }
 
 #[test]

@@ -167,6 +167,26 @@ fn a_robot_with_a_flash_restarts_where_it_was() {
 }
 
 #[test]
+fn what_the_link_cannot_carry_is_named_by_its_flag() {
+    let robot = robot_with(&[]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let pendant = |extra: &[&str], want: &str| {
+        let mut args = vec!["pendant", "--link", &link, "--teacher", "action"];
+        args.extend(["--episodes", "1"]);
+        args.extend(extra);
+        fails_with(&args, want)
+    };
+    pendant(
+        &["--max-steps", "70000"],
+        "error: --max-steps 70000 is too long for the wire (at most 65535)",
+    );
+    pendant(
+        &["--prepopulate"],
+        "--prepopulate is not available over a link",
+    );
+}
+
+#[test]
 fn a_missing_robot_is_a_clear_error() {
     let e = fails_with(
         &[

@@ -1,9 +1,9 @@
 //! Runs, sweeps, shards and merges end to end (small sizes).
 
 use host_sim::HostGrid;
-use host_sim::experiment::shard::{Shard, merge};
+use host_sim::experiment::shard::{Shard, ShardError, merge};
 use host_sim::experiment::sweep::{Curve, Sweep};
-use host_sim::experiment::{Exec, experiment, run_sweep};
+use host_sim::experiment::{Exec, ExperimentError, experiment, run_sweep};
 use host_sim::run::{RunOptions, run};
 use host_sim::teacher::{SimTeacher, Strategy, TeacherSpec};
 use std::path::PathBuf;
@@ -165,12 +165,21 @@ fn shards_merge_into_the_unsharded_result() {
     assert_eq!(c["goal_success"]["mean"].as_array().unwrap().len(), 3);
     assert_eq!(c["violations"]["std"].as_array().unwrap().len(), 3);
     // A missing or repeated shard is refused.
-    let e = merge(&refs[..2], &tmp("m2")).unwrap_err().to_string();
-    assert!(e.contains("shards missing: 3/3"), "{e}");
-    let e = merge(&[refs[0], refs[0]], &tmp("m3"))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("given twice"), "{e}");
+    let e = merge(&refs[..2], &tmp("m2")).unwrap_err();
+    assert!(
+        matches!(&e, ExperimentError::Shard(ShardError::Missing { missing, n: 3 }) if missing == &[3]),
+        "{e}"
+    );
+    assert!(e.to_string().contains("shards missing: 3/3"), "{e}");
+    let e = merge(&[refs[0], refs[0]], &tmp("m3")).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ExperimentError::Shard(ShardError::Twice { k: 1, n: 3, .. })
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("given twice"), "{e}");
     // The plot has a legend and axis labels.
     let svg = std::fs::read_to_string(whole.join("panel-x.svg")).unwrap();
     for text in ["noisy ranked", "episode", "goal success", "violations"] {

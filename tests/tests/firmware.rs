@@ -6,7 +6,7 @@
 
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
-use host_sim::pendant::{Next, RemoteAgent, RemoteRobot};
+use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot};
 use host_sim::run::{self, Agent, Outcome, RunOptions};
 use host_sim::teacher::{SimTeacher, TeacherSpec};
 use std::io::{self, Read, Write};
@@ -445,7 +445,7 @@ struct Restarting<'a> {
 }
 
 impl Restarting<'_> {
-    fn crash_and_boot(&mut self, start: usize) -> anyhow::Result<()> {
+    fn crash_and_boot(&mut self, start: usize) -> Result<(), PendantError> {
         let done = self.expected.episodes.get(self.episode - 2).unwrap();
         let robot = self.agent.robot();
         let Next::Proposal { seq, .. } = robot.start_episode(start)? else {
@@ -490,14 +490,15 @@ impl Restarting<'_> {
 }
 
 impl Agent for Restarting<'_> {
-    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()> {
+    type Error = PendantError;
+    fn begin_episode(&mut self, start: usize) -> Result<(), PendantError> {
         self.episode += 1;
         if self.episode == self.crash_before {
             self.crash_and_boot(start)?;
         }
         self.agent.begin_episode(start)
     }
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
+    fn announce(&mut self, s: usize) -> Result<Action, PendantError> {
         self.agent.announce(s)
     }
     fn learn(
@@ -506,10 +507,10 @@ impl Agent for Restarting<'_> {
         announced: Action,
         feedback: Option<host_sim::teacher::Feedback>,
         last: bool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), PendantError> {
         self.agent.learn(s, announced, feedback, last)
     }
-    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()> {
+    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), PendantError> {
         self.agent.prepopulate(s, a)
     }
     fn policy(&self) -> &tutelage_core::plan::Planner<f32, { host_sim::CELLS }> {
@@ -576,13 +577,23 @@ fn an_authenticated_firmware_learns_from_its_pendant_only() {
     let vm = qemu(&binary, &flash);
     // Strangers first: a plain pendant and one with another key get no answer they can use.
     let mut plain = connect(&vm, Duration::from_millis(500), 1);
-    let e = plain.hello().unwrap_err().to_string();
-    assert!(e.contains("no answer"), "{e}");
+    let e = plain.hello().unwrap_err();
+    assert!(
+        matches!(e, PendantError::NoAnswer { rejected: 0, .. }),
+        "{e}"
+    );
     drop(plain);
     let mut stranger = connect(&vm, Duration::from_millis(500), 1)
         .with_key(Key::new([0x5a; tutelage_core::wire::auth::KEY_LEN]));
-    let e = stranger.hello().unwrap_err().to_string();
-    assert!(e.contains("does it have this pairing key?"), "{e}");
+    let e = stranger.hello().unwrap_err();
+    assert!(
+        matches!(e, PendantError::NoAnswer { rejected, .. } if rejected > 0),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("does it have this pairing key?"),
+        "{e}"
+    );
     drop(stranger);
 
     let (opts, mut teacher) = mixed_run();

@@ -17,14 +17,63 @@ pub mod shard;
 pub mod summary;
 pub mod sweep;
 
-use crate::run::{self, EpisodeRecord};
-use crate::teacher::SimTeacher;
-use anyhow::Context;
+use crate::run::{self, EpisodeRecord, RunError};
+use crate::teacher::{SimTeacher, TeachError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
-use shard::Shard;
-use std::path::Path;
-use sweep::Sweep;
+use shard::{Shard, ShardError};
+use std::path::{Path, PathBuf};
+use summary::SummaryError;
+use sweep::{Sweep, SweepError};
+
+/// Why an experiment (or a merge) failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The sweep is invalid.
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+    /// A curve's teacher could not be built.
+    #[error("curve {label:?}")]
+    Teacher {
+        /// The curve.
+        label: String,
+        /// Why.
+        #[source]
+        source: TeachError,
+    },
+    /// A run failed.
+    #[error("curve {label:?}, seed {seed}")]
+    Run {
+        /// The curve.
+        label: String,
+        /// The seed.
+        seed: u64,
+        /// Why.
+        #[source]
+        source: RunError,
+    },
+    /// The worker threads could not be started.
+    #[error("cannot start the worker threads")]
+    Threads(#[source] rayon::ThreadPoolBuildError),
+    /// A shard's files could not be written or read, or the shards do not make a sweep.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// The results do not cover the sweep.
+    #[error(transparent)]
+    Summary(#[from] SummaryError),
+    /// A plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    /// The summary could not be written.
+    #[error("cannot write {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// The episodes of one run.
 #[derive(Clone, Debug, PartialEq)]
@@ -38,13 +87,19 @@ pub struct RunResult {
 }
 
 /// Runs one curve for one seed.
-pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> anyhow::Result<RunResult> {
+pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> Result<RunResult, ExperimentError> {
     let c = &sweep.curves[curve];
     let opts = c.options(seed, sweep.episodes)?;
-    let mut teacher =
-        SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)?;
-    let out = run::run(&opts, &mut teacher, |_| {})
-        .with_context(|| format!("curve {:?}, seed {seed}", c.label))?;
+    let mut teacher = SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)
+        .map_err(|source| ExperimentError::Teacher {
+            label: c.label.clone(),
+            source,
+        })?;
+    let out = run::run(&opts, &mut teacher, |_| {}).map_err(|source| ExperimentError::Run {
+        label: c.label.clone(),
+        seed,
+        source,
+    })?;
     Ok(RunResult {
         curve,
         seed,
@@ -62,7 +117,11 @@ pub struct Exec {
 }
 
 /// Runs this shard's runs of `sweep` in parallel; results in run order.
-pub fn run_sweep(sweep: &Sweep, shard: Shard, exec: Exec) -> anyhow::Result<Vec<RunResult>> {
+pub fn run_sweep(
+    sweep: &Sweep,
+    shard: Shard,
+    exec: Exec,
+) -> Result<Vec<RunResult>, ExperimentError> {
     sweep.check()?;
     let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
     let bar = if exec.quiet {
@@ -88,14 +147,15 @@ pub fn run_sweep(sweep: &Sweep, shard: Shard, exec: Exec) -> anyhow::Result<Vec<
                 bar.inc(1);
                 r
             })
-            .collect::<anyhow::Result<Vec<_>>>()
+            .collect::<Result<Vec<_>, _>>()
     };
     let results = if exec.threads == 0 {
         work()
     } else {
         rayon::ThreadPoolBuilder::new()
             .num_threads(exec.threads)
-            .build()?
+            .build()
+            .map_err(ExperimentError::Threads)?
             .install(work)
     };
     bar.finish_and_clear();
@@ -109,7 +169,7 @@ pub fn experiment(
     shard: Shard,
     exec: Exec,
     out: &Path,
-) -> anyhow::Result<Option<Vec<summary::CurveSummary>>> {
+) -> Result<Option<Vec<summary::CurveSummary>>, ExperimentError> {
     let results = run_sweep(sweep, shard, exec)?;
     shard::write_shard(out, sweep, shard, &results)?;
     if shard.is_whole() {
@@ -124,11 +184,15 @@ pub fn finish(
     out: &Path,
     sweep: &Sweep,
     results: &[RunResult],
-) -> anyhow::Result<Vec<summary::CurveSummary>> {
+) -> Result<Vec<summary::CurveSummary>, ExperimentError> {
     let curves = summary::summarise(sweep, results)?;
     let path = out.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&curves)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let write = |source| ExperimentError::Write {
+        path: path.clone(),
+        source,
+    };
+    let json = serde_json::to_string_pretty(&curves).map_err(|e| write(e.into()))?;
+    std::fs::write(&path, json + "\n").map_err(write)?;
     plot::plot_all(out, &curves)?;
     Ok(curves)
 }

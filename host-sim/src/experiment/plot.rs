@@ -4,9 +4,18 @@
 //! SVG `<text>` elements (no font files needed; sizes are estimated for layout).
 
 use super::summary::{Band, CurveSummary};
-use anyhow::Context;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
+
+/// A panel that could not be plotted.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot plot {}: {message}", path.display())]
+pub struct PlotError {
+    /// The SVG file.
+    pub path: PathBuf,
+    /// What plotters said.
+    pub message: String,
+}
 
 /// The half-width of the shaded band in standard deviations (the paper's 0.25).
 pub const BAND: f64 = 0.25;
@@ -48,7 +57,7 @@ pub fn panel_file(dir: &Path, panel: &str) -> PathBuf {
 }
 
 /// Plots every panel of `curves` into `dir`; returns the files written.
-pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> anyhow::Result<Vec<PathBuf>> {
+pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> Result<Vec<PathBuf>, PlotError> {
     let mut panels: Vec<&str> = Vec::new();
     for c in curves {
         if !panels.contains(&c.panel.as_str()) {
@@ -59,19 +68,22 @@ pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> anyhow::Result<Vec<PathB
     for p in panels {
         let of: Vec<&CurveSummary> = curves.iter().filter(|c| c.panel == p).collect();
         let file = panel_file(dir, p);
-        plot_panel(&file, &panel_title(p), &of)
-            .with_context(|| format!("cannot plot {}", file.display()))?;
+        plot_panel(&file, &panel_title(p), &of).map_err(|message| PlotError {
+            path: file.clone(),
+            message,
+        })?;
         files.push(file);
     }
     Ok(files)
 }
 
-fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> anyhow::Result<()> {
+/// Plots one panel; an error is plotters' message (the caller adds the file).
+fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), String> {
     let root = SVGBackend::new(file, (1100, 420)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
         .titled(title, ("sans-serif", 20))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(|e| e.to_string())?;
     let halves = root.split_evenly((1, 2));
     let vmax = curves
         .iter()
@@ -97,7 +109,7 @@ fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> anyhow::Res
         curves,
         &pick_vi,
     )?;
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    root.present().map_err(|e| e.to_string())?;
     Ok(())
 }
 
@@ -108,8 +120,8 @@ fn draw_chart(
     ymax: f64,
     curves: &[&CurveSummary],
     pick: &dyn Fn(&CurveSummary) -> Band,
-) -> anyhow::Result<()> {
-    let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("{e}");
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
     let episodes = curves.iter().map(|c| c.episodes).max().unwrap_or(1).max(2);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 16))

@@ -9,13 +9,148 @@
 //! shortest round-trip form, so reading them back gives the same bits.
 
 use super::sweep::Sweep;
-use super::{RunResult, finish, summary::CurveSummary};
+use super::{ExperimentError, RunResult, finish, summary::CurveSummary};
 use crate::run::EpisodeRecord;
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::path::Path;
+use std::io;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+
+/// A shard that does not parse, a shard folder that cannot be written or read, or shards that
+/// do not make up their sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum ShardError {
+    /// Not `K/N` with `1 <= K <= N`.
+    #[error("a shard is K/N with 1 <= K <= N, e.g. 3/10; got {text:?}")]
+    Parse {
+        /// The text.
+        text: String,
+    },
+    /// The output folder could not be created.
+    #[error("cannot create {}", path.display())]
+    CreateDir {
+        /// The folder.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// A file could not be written.
+    #[error("cannot write {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The folder has no manifest.
+    #[error("cannot read {} (not an experiment output?)", path.display())]
+    NoManifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The manifest is not a manifest.
+    #[error("{}: {error}", path.display())]
+    Manifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// What the JSON parser said.
+        error: serde_json::Error,
+    },
+    /// A file could not be read.
+    #[error("cannot read {}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The CSV file does not start with the header of `runs.csv`.
+    #[error("{}: not a runs.csv (unexpected header)", path.display())]
+    Header {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A row of the CSV file is not a run's episode.
+    #[error("{}, line {line}: {reason}", path.display())]
+    Row {
+        /// The file.
+        path: PathBuf,
+        /// The line, from 1.
+        line: usize,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// `merge` without folders.
+    #[error("merge needs at least one shard folder")]
+    NoFolders,
+    /// A folder of another sweep.
+    #[error("{}: holds a different sweep than {}", dir.display(), first.display())]
+    DifferentSweep {
+        /// The folder.
+        dir: PathBuf,
+        /// The first folder.
+        first: PathBuf,
+    },
+    /// A shard of another split.
+    #[error("{}: shard {k}/{n} does not belong to a split into {split}", dir.display())]
+    OtherSplit {
+        /// The folder.
+        dir: PathBuf,
+        /// Its shard.
+        k: usize,
+        /// Its number of shards.
+        n: usize,
+        /// The first folder's number of shards.
+        split: usize,
+    },
+    /// A shard given twice.
+    #[error("{}: shard {k}/{n} is given twice", dir.display())]
+    Twice {
+        /// The folder.
+        dir: PathBuf,
+        /// The shard.
+        k: usize,
+        /// The number of shards.
+        n: usize,
+    },
+    /// A run that its folder's shard does not own.
+    #[error("{}: run (curve {curve}, seed {seed}) is not shard {k}/{n}'s", dir.display())]
+    NotTheShards {
+        /// The folder.
+        dir: PathBuf,
+        /// The run's curve.
+        curve: usize,
+        /// The run's seed.
+        seed: u64,
+        /// The folder's shard.
+        k: usize,
+        /// The number of shards.
+        n: usize,
+    },
+    /// Shards not given.
+    #[error("shards missing: {}", missing.iter().map(|k| format!("{k}/{n}")).collect::<Vec<_>>().join(", "))]
+    Missing {
+        /// The missing shards' `K`.
+        missing: Vec<usize>,
+        /// The number of shards.
+        n: usize,
+    },
+    /// The shards hold another number of runs than the sweep has.
+    #[error("the shards hold {held} runs, the sweep has {runs}")]
+    RunCount {
+        /// Runs in the shards.
+        held: usize,
+        /// Runs of the sweep.
+        runs: usize,
+    },
+}
 
 /// Shard `k` of `n` (1-based).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -42,9 +177,11 @@ impl Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        let bad = || format!("--shard takes K/N with 1 <= K <= N, e.g. 3/10; got {text:?}");
+    type Err = ShardError;
+    fn from_str(text: &str) -> Result<Self, ShardError> {
+        let bad = || ShardError::Parse {
+            text: text.to_string(),
+        };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -95,35 +232,35 @@ pub fn to_csv(results: &[RunResult]) -> String {
     out
 }
 
-/// Parses [`to_csv`]'s text back.
-pub fn from_csv(text: &str, name: &str) -> anyhow::Result<Vec<RunResult>> {
+/// Parses [`to_csv`]'s text back; `path` names it in errors.
+pub fn from_csv(text: &str, path: &Path) -> Result<Vec<RunResult>, ShardError> {
     let mut lines = text.lines().enumerate();
     match lines.next() {
         Some((_, h)) if h.trim() == CSV_HEADER => {}
-        _ => bail!("{name}: not a runs.csv (unexpected header)"),
+        _ => {
+            return Err(ShardError::Header {
+                path: path.to_path_buf(),
+            });
+        }
     }
     let mut out: Vec<RunResult> = Vec::new();
     for (i, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
-        let row = || format!("{name}, line {}", i + 1);
+        let row = |reason: String| ShardError::Row {
+            path: path.to_path_buf(),
+            line: i + 1,
+            reason,
+        };
         let f: Vec<&str> = line.split(',').collect();
         if f.len() != 17 {
-            bail!("{}: expected 17 fields, found {}", row(), f.len());
+            return Err(row(format!("expected 17 fields, found {}", f.len())));
         }
-        let num = |j: usize| -> anyhow::Result<f64> {
-            f[j].parse::<f64>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a number", row(), j + 1, f[j]))
-        };
-        let int = |j: usize| -> anyhow::Result<usize> {
-            f[j].parse::<usize>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a count", row(), j + 1, f[j]))
-        };
-        let f32_at = |j: usize| -> anyhow::Result<f32> {
-            f[j].parse::<f32>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a number", row(), j + 1, f[j]))
-        };
+        let bad = |j: usize, what: &str| row(format!("field {} ({:?}) is not {what}", j + 1, f[j]));
+        let num = |j: usize| f[j].parse::<f64>().map_err(|_| bad(j, "a number"));
+        let int = |j: usize| f[j].parse::<usize>().map_err(|_| bad(j, "a count"));
+        let f32_at = |j: usize| f[j].parse::<f32>().map_err(|_| bad(j, "a number"));
         let curve = int(0)?;
         let seed = int(1)? as u64;
         let mut weights = [0.0f32; 5];
@@ -161,38 +298,51 @@ pub fn write_shard(
     sweep: &Sweep,
     shard: Shard,
     results: &[RunResult],
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+) -> Result<(), ShardError> {
+    std::fs::create_dir_all(dir).map_err(|source| ShardError::CreateDir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let manifest = Manifest {
         sweep: sweep.clone(),
         shard,
     };
     let m = dir.join("manifest.json");
-    std::fs::write(&m, serde_json::to_string_pretty(&manifest)? + "\n")
-        .with_context(|| format!("cannot write {}", m.display()))?;
+    let write = |path: &Path, source| ShardError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let json = serde_json::to_string_pretty(&manifest).map_err(|e| write(&m, e.into()))?;
+    std::fs::write(&m, json + "\n").map_err(|e| write(&m, e))?;
     let c = dir.join("runs.csv");
-    std::fs::write(&c, to_csv(results)).with_context(|| format!("cannot write {}", c.display()))?;
+    std::fs::write(&c, to_csv(results)).map_err(|e| write(&c, e))?;
     Ok(())
 }
 
-fn read_dir(dir: &Path) -> anyhow::Result<(Manifest, Vec<RunResult>)> {
+fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
     let m = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&m)
-        .with_context(|| format!("cannot read {} (not an experiment output?)", m.display()))?;
-    let manifest: Manifest =
-        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", m.display()))?;
+    let text = std::fs::read_to_string(&m).map_err(|source| ShardError::NoManifest {
+        path: m.clone(),
+        source,
+    })?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|error| ShardError::Manifest {
+        path: m.clone(),
+        error,
+    })?;
     let c = dir.join("runs.csv");
-    let text =
-        std::fs::read_to_string(&c).with_context(|| format!("cannot read {}", c.display()))?;
-    let results = from_csv(&text, &c.display().to_string())?;
+    let text = std::fs::read_to_string(&c).map_err(|source| ShardError::Read {
+        path: c.clone(),
+        source,
+    })?;
+    let results = from_csv(&text, &c)?;
     Ok((manifest, results))
 }
 
 /// Merges shard folders into `out`: the sweep's `manifest.json`, `runs.csv`, `summary.json`
 /// and plots, as an unsharded run would have written them.
-pub fn merge(dirs: &[&Path], out: &Path) -> anyhow::Result<(Sweep, Vec<CurveSummary>)> {
+pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), ExperimentError> {
     if dirs.is_empty() {
-        bail!("merge needs at least one shard folder");
+        return Err(ShardError::NoFolders.into());
     }
     let mut sweep: Option<Sweep> = None;
     let mut n = 0;
@@ -200,6 +350,7 @@ pub fn merge(dirs: &[&Path], out: &Path) -> anyhow::Result<(Sweep, Vec<CurveSumm
     let mut all: Vec<RunResult> = Vec::new();
     for dir in dirs {
         let (m, results) = read_dir(dir)?;
+        let at = dir.to_path_buf();
         match &sweep {
             None => {
                 n = m.shard.n;
@@ -207,56 +358,60 @@ pub fn merge(dirs: &[&Path], out: &Path) -> anyhow::Result<(Sweep, Vec<CurveSumm
             }
             Some(s) => {
                 if *s != m.sweep {
-                    bail!(
-                        "{}: holds a different sweep than {}",
-                        dir.display(),
-                        dirs[0].display()
-                    );
+                    return Err(ShardError::DifferentSweep {
+                        dir: at,
+                        first: dirs[0].to_path_buf(),
+                    }
+                    .into());
                 }
                 if m.shard.n != n {
-                    bail!(
-                        "{}: shard {}/{} does not belong to a split into {n}",
-                        dir.display(),
-                        m.shard.k,
-                        m.shard.n
-                    );
+                    return Err(ShardError::OtherSplit {
+                        dir: at,
+                        k: m.shard.k,
+                        n: m.shard.n,
+                        split: n,
+                    }
+                    .into());
                 }
             }
         }
         if seen.contains(&m.shard.k) {
-            bail!("{}: shard {}/{n} is given twice", dir.display(), m.shard.k);
+            return Err(ShardError::Twice {
+                dir: at,
+                k: m.shard.k,
+                n,
+            }
+            .into());
         }
         seen.push(m.shard.k);
         let s = sweep.as_ref().unwrap_or_else(|| unreachable!());
         for r in &results {
             let i = r.curve * s.seeds as usize + r.seed as usize;
             if r.curve >= s.curves.len() || r.seed >= s.seeds || !m.shard.owns(i) {
-                bail!(
-                    "{}: run (curve {}, seed {}) is not shard {}/{n}'s",
-                    dir.display(),
-                    r.curve,
-                    r.seed,
-                    m.shard.k
-                );
+                return Err(ShardError::NotTheShards {
+                    dir: at,
+                    curve: r.curve,
+                    seed: r.seed,
+                    k: m.shard.k,
+                    n,
+                }
+                .into());
             }
         }
         all.extend(results);
     }
     let sweep = sweep.unwrap_or_else(|| unreachable!());
-    let missing: Vec<String> = (1..=n)
-        .filter(|k| !seen.contains(k))
-        .map(|k| format!("{k}/{n}"))
-        .collect();
+    let missing: Vec<usize> = (1..=n).filter(|k| !seen.contains(k)).collect();
     if !missing.is_empty() {
-        bail!("shards missing: {}", missing.join(", "));
+        return Err(ShardError::Missing { missing, n }.into());
     }
     all.sort_by_key(|r| (r.curve, r.seed));
     if all.len() != sweep.runs() {
-        bail!(
-            "the shards hold {} runs, the sweep has {}",
-            all.len(),
-            sweep.runs()
-        );
+        return Err(ShardError::RunCount {
+            held: all.len(),
+            runs: sweep.runs(),
+        }
+        .into());
     }
     write_shard(out, &sweep, Shard::WHOLE, &all)?;
     let curves = finish(out, &sweep, &all)?;
@@ -269,10 +424,14 @@ mod tests {
 
     #[test]
     fn shards_parse_and_partition() {
-        assert_eq!("3/10".parse::<Shard>(), Ok(Shard { k: 3, n: 10 }));
+        assert_eq!("3/10".parse::<Shard>().unwrap(), Shard { k: 3, n: 10 });
         for bad in ["0/3", "4/3", "3", "a/b", "1/0", ""] {
             let e = bad.parse::<Shard>().unwrap_err();
-            assert!(e.contains("K/N"), "{bad}: {e}");
+            assert!(
+                matches!(&e, ShardError::Parse { text } if text == bad),
+                "{bad}: {e}"
+            );
+            assert!(e.to_string().contains("K/N"), "{bad}: {e}");
         }
         let shards: Vec<Shard> = (1..=3).map(|k| Shard { k, n: 3 }).collect();
         for i in 0..20 {
@@ -301,14 +460,12 @@ mod tests {
             episodes: vec![rec.clone(), EpisodeRecord { episode: 2, ..rec }],
         }];
         let text = to_csv(&results);
-        assert_eq!(from_csv(&text, "t").unwrap(), results);
-        assert!(from_csv("x\n", "t").is_err());
+        let t = Path::new("t");
+        assert_eq!(from_csv(&text, t).unwrap(), results);
+        assert!(matches!(from_csv("x\n", t), Err(ShardError::Header { .. })));
         let bad = format!("{CSV_HEADER}\n1,2,3\n");
-        assert!(
-            from_csv(&bad, "t")
-                .unwrap_err()
-                .to_string()
-                .contains("line 2")
-        );
+        let e = from_csv(&bad, t).unwrap_err();
+        assert!(matches!(e, ShardError::Row { line: 2, .. }), "{e}");
+        assert_eq!(e.to_string(), "t, line 2: expected 17 fields, found 3");
     }
 }

@@ -4,8 +4,34 @@
 
 use super::RunResult;
 use super::sweep::Sweep;
-use anyhow::bail;
 use serde::{Deserialize, Serialize};
+
+/// Results that do not cover their sweep.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SummaryError {
+    /// A curve has another number of runs than the sweep has seeds.
+    #[error("curve {label:?} has {runs} runs, expected {expected}")]
+    Runs {
+        /// The curve.
+        label: String,
+        /// Its runs.
+        runs: usize,
+        /// The sweep's seeds.
+        expected: u64,
+    },
+    /// A run has another number of episodes than the sweep.
+    #[error("curve {label:?}, seed {seed}: {episodes} episodes, expected {expected}")]
+    Episodes {
+        /// The curve.
+        label: String,
+        /// The run's seed.
+        seed: u64,
+        /// Its episodes.
+        episodes: usize,
+        /// The sweep's.
+        expected: usize,
+    },
+}
 
 /// Per-episode mean and standard deviation over seeds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,26 +92,24 @@ fn band(values: &[Vec<f64>]) -> Band {
 }
 
 /// Summarises complete results of `sweep` (every curve, every seed, every episode).
-pub fn summarise(sweep: &Sweep, results: &[RunResult]) -> anyhow::Result<Vec<CurveSummary>> {
+pub fn summarise(sweep: &Sweep, results: &[RunResult]) -> Result<Vec<CurveSummary>, SummaryError> {
     let mut out = Vec::with_capacity(sweep.curves.len());
     for (ci, c) in sweep.curves.iter().enumerate() {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.curve == ci).collect();
         if runs.len() != sweep.seeds as usize {
-            bail!(
-                "curve {:?} has {} runs, expected {}",
-                c.label,
-                runs.len(),
-                sweep.seeds
-            );
+            return Err(SummaryError::Runs {
+                label: c.label.clone(),
+                runs: runs.len(),
+                expected: sweep.seeds,
+            });
         }
         if let Some(r) = runs.iter().find(|r| r.episodes.len() != sweep.episodes) {
-            bail!(
-                "curve {:?}, seed {}: {} episodes, expected {}",
-                c.label,
-                r.seed,
-                r.episodes.len(),
-                sweep.episodes
-            );
+            return Err(SummaryError::Episodes {
+                label: c.label.clone(),
+                seed: r.seed,
+                episodes: r.episodes.len(),
+                expected: sweep.episodes,
+            });
         }
         let gs: Vec<Vec<f64>> = runs
             .iter()

@@ -21,10 +21,90 @@
 //! ```
 
 use crate::run::{BUFFER_CAPACITY, RunOptions};
-use crate::teacher::{TeacherSpec, check_noise};
-use crate::world_spec::load_world;
-use anyhow::{Context, bail};
+use crate::teacher::{SpecError, TeacherSpec, check_noise};
+use crate::world_spec::{WorldError, load_world};
 use serde::{Deserialize, Serialize};
+use tutelage_core::plan::ConfigError;
+
+/// A sweep that cannot be read or cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The TOML text does not describe a sweep.
+    #[error("{}", one_line(.0))]
+    Toml(toml::de::Error),
+    /// The TOML text lists no curve.
+    #[error("the sweep lists no [[curve]]")]
+    NoCurveListed,
+    /// Zero seeds.
+    #[error("a sweep needs at least 1 seed")]
+    NoSeeds,
+    /// Zero episodes.
+    #[error("a run needs at least 1 episode")]
+    NoEpisodes,
+    /// No curves.
+    #[error("the sweep has no curves")]
+    NoCurves,
+    /// A panel of Figure 1 that does not exist.
+    #[error("unknown panel {panel:?}: use a, b, c or all")]
+    UnknownPanel {
+        /// The name.
+        panel: String,
+    },
+    /// A curve's teacher does not parse.
+    #[error("curve {label:?}: {error}")]
+    Teacher {
+        /// The curve.
+        label: String,
+        /// Why.
+        error: SpecError,
+    },
+    /// A curve names the human teacher.
+    #[error("curve {label:?}: a sweep cannot use the human teacher")]
+    HumanTeacher {
+        /// The curve.
+        label: String,
+    },
+    /// A curve's world cannot be loaded.
+    #[error("curve {label:?}")]
+    World {
+        /// The curve.
+        label: String,
+        /// Why.
+        #[source]
+        source: WorldError,
+    },
+    /// A curve's discount is out of range.
+    #[error("curve {label:?}: {error}")]
+    Gamma {
+        /// The curve.
+        label: String,
+        /// Why.
+        error: ConfigError,
+    },
+    /// A curve's noise is not a probability.
+    #[error("curve {label:?}: the teacher's noise must be a probability in [0, 1], got {noise}")]
+    Noise {
+        /// The curve.
+        label: String,
+        /// The noise.
+        noise: f64,
+    },
+    /// A curve's buffer limit is out of range.
+    #[error("curve {label:?}: buffer must be in 1..={max}, got {buffer}")]
+    Buffer {
+        /// The curve.
+        label: String,
+        /// The limit.
+        buffer: usize,
+        /// The largest limit.
+        max: usize,
+    },
+}
+
+/// A TOML error as one line.
+fn one_line(e: &toml::de::Error) -> String {
+    e.to_string().trim().replace('\n', " ").replace("  ", " ")
+}
 
 /// One curve: a teacher and learner set-up, run for every seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -84,26 +164,31 @@ impl Curve {
     }
 
     /// The parsed teacher (never human).
-    pub fn teacher_spec(&self) -> anyhow::Result<TeacherSpec> {
-        let spec: TeacherSpec = self
-            .teacher
-            .parse()
-            .map_err(|e: String| anyhow::anyhow!("curve {:?}: {e}", self.label))?;
+    pub fn teacher_spec(&self) -> Result<TeacherSpec, SweepError> {
+        let spec: TeacherSpec = self.teacher.parse().map_err(|error| SweepError::Teacher {
+            label: self.label.clone(),
+            error,
+        })?;
         if spec == TeacherSpec::Human {
-            bail!(
-                "curve {:?}: a sweep cannot use the human teacher",
-                self.label
-            );
+            return Err(SweepError::HumanTeacher {
+                label: self.label.clone(),
+            });
         }
         Ok(spec)
     }
 
     /// The run options of this curve for `seed` over `episodes`.
-    pub fn options(&self, seed: u64, episodes: usize) -> anyhow::Result<RunOptions> {
-        let grid = load_world(&self.world).with_context(|| format!("curve {:?}", self.label))?;
+    pub fn options(&self, seed: u64, episodes: usize) -> Result<RunOptions, SweepError> {
+        let grid = load_world(&self.world).map_err(|source| SweepError::World {
+            label: self.label.clone(),
+            source,
+        })?;
         let mut o = RunOptions::paper(grid)
             .with_gamma(self.gamma)
-            .map_err(|e| anyhow::anyhow!("curve {:?}: {e}", self.label))?;
+            .map_err(|error| SweepError::Gamma {
+                label: self.label.clone(),
+                error,
+            })?;
         o.seed = seed;
         o.episodes = episodes;
         o.request_feedback = self.request_feedback;
@@ -113,16 +198,19 @@ impl Curve {
     }
 
     /// Checks everything that can be checked before running.
-    pub fn check(&self) -> anyhow::Result<()> {
+    pub fn check(&self) -> Result<(), SweepError> {
         self.teacher_spec()?;
-        check_noise(self.noise).with_context(|| format!("curve {:?}", self.label))?;
+        check_noise(self.noise).map_err(|_| SweepError::Noise {
+            label: self.label.clone(),
+            noise: self.noise,
+        })?;
         self.options(0, 1)?;
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
-            bail!(
-                "curve {:?}: buffer must be in 1..={BUFFER_CAPACITY}, got {}",
-                self.label,
-                self.buffer
-            );
+            return Err(SweepError::Buffer {
+                label: self.label.clone(),
+                buffer: self.buffer,
+                max: BUFFER_CAPACITY,
+            });
         }
         Ok(())
     }
@@ -157,15 +245,10 @@ struct SweepFile {
 
 impl Sweep {
     /// Parses a TOML sweep file's text.
-    pub fn from_toml(text: &str) -> anyhow::Result<Self> {
-        let f: SweepFile = toml::from_str(text).map_err(|e| {
-            anyhow::anyhow!(
-                "{}",
-                e.to_string().trim().replace('\n', " ").replace("  ", " ")
-            )
-        })?;
+    pub fn from_toml(text: &str) -> Result<Self, SweepError> {
+        let f: SweepFile = toml::from_str(text).map_err(SweepError::Toml)?;
         if f.curve.is_empty() {
-            bail!("the sweep lists no [[curve]]");
+            return Err(SweepError::NoCurveListed);
         }
         Ok(Sweep {
             seeds: f.seeds.unwrap_or(DEFAULT_SEEDS),
@@ -175,15 +258,15 @@ impl Sweep {
     }
 
     /// Checks every curve and the sizes.
-    pub fn check(&self) -> anyhow::Result<()> {
+    pub fn check(&self) -> Result<(), SweepError> {
         if self.seeds == 0 {
-            bail!("--seeds must be at least 1");
+            return Err(SweepError::NoSeeds);
         }
         if self.episodes == 0 {
-            bail!("--episodes must be at least 1");
+            return Err(SweepError::NoEpisodes);
         }
         if self.curves.is_empty() {
-            bail!("the sweep has no curves");
+            return Err(SweepError::NoCurves);
         }
         for c in &self.curves {
             c.check()?;
@@ -214,11 +297,13 @@ pub fn panel_c_label(p: f64) -> String {
 }
 
 /// The curves of Figure 1's panels: `"a"`, `"b"`, `"c"` or `"all"`.
-pub fn panels(which: &str) -> anyhow::Result<Vec<Curve>> {
+pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
     if !all && !["a", "b", "c"].contains(&which) {
-        bail!("unknown panel {which:?}: use a, b, c or all");
+        return Err(SweepError::UnknownPanel {
+            panel: which.to_string(),
+        });
     }
     if all || which == "a" {
         for g in PANEL_GAMMAS {
@@ -271,12 +356,12 @@ mod tests {
         assert_eq!(c[3].label, "A=0.7, E=0.3");
         assert_eq!(c[0].teacher, "path-cost");
         assert_eq!(c[4].teacher, "action");
+        let e = panels("d").unwrap_err();
         assert!(
-            panels("d")
-                .unwrap_err()
-                .to_string()
-                .contains("use a, b, c or all")
+            matches!(&e, SweepError::UnknownPanel { panel } if panel == "d"),
+            "{e}"
         );
+        assert!(e.to_string().contains("use a, b, c or all"));
     }
 
     #[test]
@@ -293,25 +378,37 @@ mod tests {
         assert_eq!(s.curves[0].noise, 0.1);
         s.check().unwrap();
         let e = Sweep::from_toml("[[curve]]\npanel = \"x\"\nlabel = \"l\"\nteacher = \"action\"\ngamma = 0.5\ncolour = 1\n")
-            .unwrap_err()
-            .to_string();
+            .unwrap_err();
+        assert!(matches!(e, SweepError::Toml(_)), "{e}");
+        let e = e.to_string();
         assert!(e.contains("colour"), "{e}");
         assert!(!e.contains('\n'));
-        assert!(
-            Sweep::from_toml("seeds = 3\n")
-                .unwrap_err()
-                .to_string()
-                .contains("no [[curve]]")
-        );
+        assert!(matches!(
+            Sweep::from_toml("seeds = 3\n"),
+            Err(SweepError::NoCurveListed)
+        ));
         let bad = Sweep::from_toml(
             "[[curve]]\npanel = \"x\"\nlabel = \"l\"\nteacher = \"fly\"\ngamma = 0.5\n",
         )
         .unwrap();
+        let e = bad.check().unwrap_err();
         assert!(
-            bad.check()
-                .unwrap_err()
-                .to_string()
-                .contains("unknown teacher strategy")
+            matches!(
+                &e,
+                SweepError::Teacher { label, error: SpecError::UnknownTeacher { name, .. } }
+                    if label == "l" && name == "fly"
+            ),
+            "{e}"
         );
+        assert!(e.to_string().contains("unknown teacher strategy"));
+        let mut zero = s.clone();
+        zero.seeds = 0;
+        assert!(matches!(zero.check(), Err(SweepError::NoSeeds)));
+        zero.seeds = 1;
+        zero.curves[0].noise = 1.5;
+        assert!(matches!(
+            zero.check(),
+            Err(SweepError::Noise { noise: 1.5, .. })
+        ));
     }
 }

@@ -16,7 +16,7 @@
 
 use super::path_cost::ranked_ascending;
 use crate::{CELLS, HostGrid};
-use tutelage_core::plan::{Config, Planner};
+use tutelage_core::plan::{Config, PlanError, Planner};
 use tutelage_core::world::{Action, NUM_ACTIONS};
 
 /// Discount of the forward-looking teacher's policy evaluation.
@@ -45,7 +45,7 @@ pub struct Myopic {
 impl Myopic {
     /// Solves `grid` for the true reward `w` with the paper's defaults (gamma 0.9, beta 10,
     /// H 50).
-    pub fn new(grid: &HostGrid, w: &[f64; 5]) -> anyhow::Result<Self> {
+    pub fn new(grid: &HostGrid, w: &[f64; 5]) -> Result<Self, PlanError> {
         let mut planner: Box<Planner<f64, CELLS>> = Box::default();
         planner.solve(grid, w, &Config::default())?;
         let mut advantage = Vec::with_capacity(grid.len());
@@ -124,7 +124,7 @@ pub fn policy_ranked(adv: &[f64; NUM_ACTIONS]) -> [i8; NUM_ACTIONS] {
 pub fn policy_rows(
     grid: &HostGrid,
     planner: &Planner<f32, CELLS>,
-) -> anyhow::Result<Vec<[f64; NUM_ACTIONS]>> {
+) -> Result<Vec<[f64; NUM_ACTIONS]>, PlanError> {
     (0..grid.len())
         .map(|s| Ok(planner.pi(s)?.map(f64::from)))
         .collect()

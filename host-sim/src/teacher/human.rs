@@ -14,15 +14,224 @@
 //! actions, which a seeded run does bit for bit; any difference is an error naming the line.
 //! The human teacher draws no random numbers.
 
-use super::{Feedback, Reply, Teach, View, action_name};
+use super::{Feedback, Reply, Teach, TeachError, View, action_name};
 use crate::HostGrid;
-use anyhow::{Context, bail};
 use rand_core::Rng;
 use serde::{Deserialize, Serialize};
+use std::fmt;
 use std::fs::File;
-use std::io::{BufRead, BufWriter, Write};
-use std::path::Path;
+use std::io::{self, BufRead, BufWriter, Write};
+use std::path::{Path, PathBuf};
 use tutelage_core::world::{Action, Colour};
+
+/// The widest grid the terminal teacher draws.
+pub const MAX_COLUMNS: usize = 200;
+
+/// Why the person at the terminal, the log or its replay failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HumanError {
+    /// Drawing on or reading from the terminal failed.
+    #[error("cannot talk to the terminal")]
+    Terminal(#[source] io::Error),
+    /// The log file could not be created.
+    #[error("cannot create log {}", path.display())]
+    CreateLog {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The log file could not be written.
+    #[error("cannot write log {}", path.display())]
+    WriteLog {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The replay log could not be read.
+    #[error("cannot read replay log {}", path.display())]
+    ReadReplay {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The replay log holds nothing.
+    #[error("{}: the replay log is empty", path.display())]
+    EmptyReplay {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The replay log's first line is not a header.
+    #[error("{}, line 1: not a log header ({error})", path.display())]
+    NotAHeader {
+        /// The file.
+        path: PathBuf,
+        /// What the JSON parser said.
+        error: serde_json::Error,
+    },
+    /// The replay log was recorded for a run with other options.
+    #[error(
+        "{}: the log was recorded for another run: {} (replay with the log's options)",
+        path.display(),
+        join(differences)
+    )]
+    OtherRun {
+        /// The file.
+        path: PathBuf,
+        /// The header entries that differ, in key order.
+        differences: Vec<HeaderDifference>,
+    },
+    /// A line of the replay log is not a logged step.
+    #[error("{}, line {line}: {error}", path.display())]
+    BadEntry {
+        /// The file.
+        path: PathBuf,
+        /// The line, from 1.
+        line: usize,
+        /// What the JSON parser said.
+        error: serde_json::Error,
+    },
+    /// The run is not where the log was: it is not the recorded run.
+    #[error(
+        "replay diverged at line {line}: {} (the log has {logged}, the run is at {run})",
+        logged.differences(run)
+    )]
+    Diverged {
+        /// The log's line, from 1.
+        line: usize,
+        /// Where the log was.
+        logged: Step,
+        /// Where the run is.
+        run: Step,
+    },
+    /// The grid is too wide for a terminal line.
+    #[error("the human teacher draws at most {MAX_COLUMNS} columns, the world has {cols}")]
+    TooWide {
+        /// The grid's columns.
+        cols: usize,
+    },
+}
+
+/// One entry of a run's header (`RunOptions::header`) that differs between a log and the run
+/// replaying it (`None`: the entry is missing on that side).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeaderDifference {
+    /// The header's key (e.g. `seed`).
+    pub key: String,
+    /// The log's value.
+    pub logged: Option<serde_json::Value>,
+    /// The run's value.
+    pub run: Option<serde_json::Value>,
+}
+
+impl fmt::Display for HeaderDifference {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let show = |v: &Option<serde_json::Value>| {
+            v.as_ref()
+                .map_or_else(|| "nothing".to_string(), ToString::to_string)
+        };
+        write!(
+            f,
+            "{} {} in the log, {} in this run",
+            self.key,
+            show(&self.logged),
+            show(&self.run)
+        )
+    }
+}
+
+fn join(differences: &[HeaderDifference]) -> String {
+    differences
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The entries in which the headers `logged` and `run` differ, in key order. Headers that
+/// are not JSON objects differ as a whole, under the key `header`.
+pub fn header_differences(
+    logged: &serde_json::Value,
+    run: &serde_json::Value,
+) -> Vec<HeaderDifference> {
+    let (Some(a), Some(b)) = (logged.as_object(), run.as_object()) else {
+        return if logged == run {
+            Vec::new()
+        } else {
+            vec![HeaderDifference {
+                key: "header".into(),
+                logged: Some(logged.clone()),
+                run: Some(run.clone()),
+            }]
+        };
+    };
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| HeaderDifference {
+            key: k.clone(),
+            logged: a.get(k).cloned(),
+            run: b.get(k).cloned(),
+        })
+        .collect()
+}
+
+/// Where a run is, or a log was, when the teacher is asked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Step {
+    /// Episode, from 0.
+    pub episode: usize,
+    /// Step within the episode, from 0.
+    pub step: usize,
+    /// The robot's state.
+    pub state: usize,
+    /// The action it announced.
+    pub announced: Action,
+}
+
+impl Step {
+    /// The names of the fields in which `self` and `other` differ, as a clause.
+    pub fn differences(&self, other: &Step) -> String {
+        let mut names = Vec::new();
+        if self.episode != other.episode {
+            names.push("the episode");
+        }
+        if self.step != other.step {
+            names.push("the step");
+        }
+        if self.state != other.state {
+            names.push("the state");
+        }
+        if self.announced != other.announced {
+            names.push("the announced action");
+        }
+        match names.as_slice() {
+            [] => "nothing differs".into(),
+            [one] => format!("{one} differs"),
+            [init @ .., last] => format!("{} and {last} differ", init.join(", ")),
+        }
+    }
+}
+
+impl fmt::Display for Step {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "episode {} step {} state {} {}",
+            self.episode + 1,
+            self.step + 1,
+            self.state,
+            action_name(self.announced)
+        )
+    }
+}
 
 /// One logged step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,7 +264,7 @@ const HINT: &str = "w a s d x instruct, a number scores, Enter skips, ? help, q 
 pub struct Human<I: BufRead, O: Write> {
     input: I,
     output: O,
-    log: Option<BufWriter<File>>,
+    log: Option<(PathBuf, BufWriter<File>)>,
 }
 
 impl<I: BufRead, O: Write> Human<I, O> {
@@ -66,21 +275,22 @@ impl<I: BufRead, O: Write> Human<I, O> {
         output: O,
         log: Option<&Path>,
         header: &serde_json::Value,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, HumanError> {
         let log = match log {
             Some(path) => {
-                let file = File::create(path)
-                    .with_context(|| format!("cannot create log {}", path.display()))?;
+                let file = File::create(path).map_err(|source| HumanError::CreateLog {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
                 let mut w = BufWriter::new(file);
-                serde_json::to_writer(
-                    &mut w,
-                    &Header {
-                        header: header.clone(),
-                    },
-                )?;
-                writeln!(w)?;
-                w.flush()?;
-                Some(w)
+                let header = Header {
+                    header: header.clone(),
+                };
+                write_line(&mut w, &header).map_err(|source| HumanError::WriteLog {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+                Some((path.to_path_buf(), w))
             }
             None => None,
         };
@@ -115,8 +325,8 @@ impl<I: BufRead, O: Write> Human<I, O> {
         )
     }
 
-    fn log(&mut self, view: &View<'_>, feedback: Option<Feedback>) -> anyhow::Result<()> {
-        if let Some(w) = &mut self.log {
+    fn log(&mut self, view: &View<'_>, feedback: Option<Feedback>) -> Result<(), HumanError> {
+        if let Some((path, w)) = &mut self.log {
             let entry = LogEntry {
                 episode: view.episode,
                 step: view.step,
@@ -124,12 +334,20 @@ impl<I: BufRead, O: Write> Human<I, O> {
                 announced: super::ActionName(view.announced),
                 feedback,
             };
-            serde_json::to_writer(&mut *w, &entry)?;
-            writeln!(w)?;
-            w.flush()?;
+            write_line(w, &entry).map_err(|source| HumanError::WriteLog {
+                path: path.clone(),
+                source,
+            })?;
         }
         Ok(())
     }
+}
+
+/// Appends `value` as one JSON line and flushes, so that a session cut off keeps its log.
+fn write_line(w: &mut impl Write, value: &impl Serialize) -> io::Result<()> {
+    serde_json::to_writer(&mut *w, value)?;
+    writeln!(w)?;
+    w.flush()
 }
 
 /// The letter a grid cell is drawn with.
@@ -176,30 +394,37 @@ pub fn parse_key(line: &str) -> Key {
     }
 }
 
-impl<I: BufRead, O: Write> Teach for Human<I, O> {
-    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> anyhow::Result<Reply> {
+impl<I: BufRead, O: Write> Human<I, O> {
+    /// Asks until a line is understood.
+    fn ask(&mut self, view: &View<'_>) -> io::Result<Key> {
         self.show(view)?;
         loop {
             write!(self.output, "feedback (? for help): ")?;
             self.output.flush()?;
             let mut line = String::new();
-            let key = if self.input.read_line(&mut line)? == 0 {
+            if self.input.read_line(&mut line)? == 0 {
                 writeln!(self.output)?;
-                Key::Quit
-            } else {
-                parse_key(&line)
-            };
-            match key {
-                Key::Give(f) => {
-                    self.log(view, Some(f))?;
-                    return Ok(Reply::Give(f));
-                }
-                Key::Quit => {
-                    self.log(view, None)?;
-                    return Ok(Reply::Quit);
-                }
+                return Ok(Key::Quit);
+            }
+            match parse_key(&line) {
                 Key::Help => writeln!(self.output, "{HELP}")?,
                 Key::Bad => writeln!(self.output, "not understood: {:?} ({HINT})", line.trim())?,
+                key => return Ok(key),
+            }
+        }
+    }
+}
+
+impl<I: BufRead, O: Write> Teach for Human<I, O> {
+    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+        match self.ask(view).map_err(HumanError::Terminal)? {
+            Key::Give(f) => {
+                self.log(view, Some(f))?;
+                Ok(Reply::Give(f))
+            }
+            _ => {
+                self.log(view, None)?;
+                Ok(Reply::Quit)
             }
         }
     }
@@ -213,30 +438,38 @@ pub struct Replay {
 
 impl Replay {
     /// Reads the log at `path` and checks that it was recorded for a run with `header`.
-    pub fn open(path: &Path, header: &serde_json::Value) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read replay log {}", path.display()))?;
-        let name = path.display();
+    pub fn open(path: &Path, header: &serde_json::Value) -> Result<Self, HumanError> {
+        let text = std::fs::read_to_string(path).map_err(|source| HumanError::ReadReplay {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let mut lines = text
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty());
         let Some((_, first)) = lines.next() else {
-            bail!("{name}: the replay log is empty");
+            return Err(HumanError::EmptyReplay {
+                path: path.to_path_buf(),
+            });
         };
-        let logged: Header = serde_json::from_str(first)
-            .map_err(|e| anyhow::anyhow!("{name}, line 1: not a log header ({e})"))?;
+        let logged: Header =
+            serde_json::from_str(first).map_err(|error| HumanError::NotAHeader {
+                path: path.to_path_buf(),
+                error,
+            })?;
         if &logged.header != header {
-            bail!(
-                "{name}: the log was recorded for another run: {} (this run: {}); use the same options",
-                logged.header,
-                header
-            );
+            return Err(HumanError::OtherRun {
+                path: path.to_path_buf(),
+                differences: header_differences(&logged.header, header),
+            });
         }
         let mut entries = Vec::new();
         for (i, line) in lines {
-            let e: LogEntry = serde_json::from_str(line)
-                .map_err(|e| anyhow::anyhow!("{name}, line {}: {e}", i + 1))?;
+            let e: LogEntry = serde_json::from_str(line).map_err(|error| HumanError::BadEntry {
+                path: path.to_path_buf(),
+                line: i + 1,
+                error,
+            })?;
             entries.push((i + 1, e));
         }
         Ok(Replay { entries, next: 0 })
@@ -244,26 +477,31 @@ impl Replay {
 }
 
 impl Teach for Replay {
-    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> anyhow::Result<Reply> {
+    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> Result<Reply, TeachError> {
         let Some((line, e)) = self.entries.get(self.next) else {
             // The log ends here: the recorded session ended (or was cut off) at this point.
             return Ok(Reply::Quit);
         };
         self.next += 1;
-        if (e.episode, e.step, e.state, e.announced.0)
-            != (view.episode, view.step, view.state, view.announced)
-        {
-            bail!(
-                "replay diverged at line {line}: the log has episode {} step {} state {} {}, the run is at episode {} step {} state {} {}",
-                e.episode + 1,
-                e.step + 1,
-                e.state,
-                action_name(e.announced.0),
-                view.episode + 1,
-                view.step + 1,
-                view.state,
-                action_name(view.announced)
-            );
+        let logged = Step {
+            episode: e.episode,
+            step: e.step,
+            state: e.state,
+            announced: e.announced.0,
+        };
+        let run = Step {
+            episode: view.episode,
+            step: view.step,
+            state: view.state,
+            announced: view.announced,
+        };
+        if logged != run {
+            return Err(HumanError::Diverged {
+                line: *line,
+                logged,
+                run,
+            }
+            .into());
         }
         Ok(match e.feedback {
             Some(f) => Reply::Give(f),
@@ -273,12 +511,9 @@ impl Teach for Replay {
 }
 
 /// Checks that a grid can be drawn on a terminal line (at most 200 columns).
-pub fn check_drawable(grid: &HostGrid) -> anyhow::Result<()> {
-    if grid.cols() > 200 {
-        bail!(
-            "the human teacher draws at most 200 columns, the world has {}",
-            grid.cols()
-        );
+pub fn check_drawable(grid: &HostGrid) -> Result<(), HumanError> {
+    if grid.cols() > MAX_COLUMNS {
+        return Err(HumanError::TooWide { cols: grid.cols() });
     }
     Ok(())
 }
@@ -302,6 +537,72 @@ mod tests {
         assert_eq!(parse_key("inf"), Key::Bad);
         assert_eq!(parse_key("NaN"), Key::Bad);
         assert_eq!(parse_key("jump"), Key::Bad);
+    }
+
+    #[test]
+    fn a_replay_says_what_differs() {
+        let log = std::env::temp_dir().join(format!("tutelage-replay-{}", std::process::id()));
+        let header = serde_json::json!({"seed": 1, "episodes": 2});
+        std::fs::write(
+            &log,
+            format!(
+                "{}\n{}\n",
+                serde_json::json!({ "header": header }),
+                r#"{"episode":0,"step":0,"state":12,"announced":"right","feedback":null}"#
+            ),
+        )
+        .unwrap();
+        let other = serde_json::json!({"seed": 2, "episodes": 2, "buffer": 5});
+        let Err(HumanError::OtherRun { differences, .. }) = Replay::open(&log, &other) else {
+            panic!("another run's log is refused");
+        };
+        assert_eq!(
+            differences,
+            [
+                HeaderDifference {
+                    key: "buffer".into(),
+                    logged: None,
+                    run: Some(5.into()),
+                },
+                HeaderDifference {
+                    key: "seed".into(),
+                    logged: Some(1.into()),
+                    run: Some(2.into()),
+                },
+            ]
+        );
+        let mut replay = Replay::open(&log, &header).unwrap();
+        std::fs::remove_file(&log).unwrap();
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy: Box<tutelage_core::plan::Planner<f32, { crate::CELLS }>> = Box::default();
+        let view = View {
+            grid: &grid,
+            state: 13,
+            announced: Action::Right,
+            policy: &policy,
+            episode: 0,
+            step: 0,
+        };
+        let mut rng = tutelage_core::random::stream_rng(0, tutelage_core::random::Stream::World);
+        let e = replay.reply(&view, &mut rng).unwrap_err();
+        let TeachError::Human(HumanError::Diverged { line, logged, run }) = &e else {
+            panic!("{e}");
+        };
+        assert_eq!((*line, logged.state, run.state), (2, 12, 13));
+        assert!(
+            e.to_string()
+                .starts_with("replay diverged at line 2: the state differs ("),
+            "{e}"
+        );
+        let moved = Step {
+            step: 4,
+            announced: Action::Up,
+            ..*logged
+        };
+        assert_eq!(
+            logged.differences(&moved),
+            "the step and the announced action differ"
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! strategy whose cumulative probability exceeds `u` (the last one if rounding leaves `u`
 //! beyond them all).
 
-use super::Strategy;
+use super::{SpecError, Strategy};
 use std::fmt;
 
 /// How far the probabilities of a mixture may sum away from 1.
@@ -19,45 +19,46 @@ pub struct Mixture {
 
 impl Mixture {
     /// Parses the text after `mix:`.
-    pub fn parse(body: &str) -> Result<Self, String> {
+    pub fn parse(body: &str) -> Result<Self, SpecError> {
         let body = body.trim();
         if body.is_empty() {
-            return Err(
-                "a mixture lists strategies with probabilities, e.g. mix:action=0.7,path-cost=0.3"
-                    .into(),
-            );
+            return Err(SpecError::EmptyMixture);
         }
         let mut parts: Vec<(Strategy, f64)> = Vec::new();
         for item in body.split(',') {
             let item = item.trim();
             let Some((name, p)) = item.split_once('=') else {
-                return Err(format!(
-                    "mixture part {item:?} needs the form STRATEGY=PROBABILITY, e.g. action=0.7"
-                ));
+                return Err(SpecError::MixturePart {
+                    part: item.to_string(),
+                });
             };
             let strategy: Strategy = name.trim().parse()?;
             let p: f64 = p
                 .trim()
                 .parse()
-                .map_err(|_| format!("the probability of {name:?} ({p:?}) is not a number"))?;
+                .map_err(|_| SpecError::ProbabilityNotNumber {
+                    name: name.to_string(),
+                    text: p.to_string(),
+                })?;
             if !(0.0..=1.0).contains(&p) {
-                return Err(format!(
-                    "the probability of {name:?} must be in [0, 1], got {p}"
-                ));
+                return Err(SpecError::ProbabilityRange {
+                    name: name.to_string(),
+                    p,
+                });
             }
             if parts.iter().any(|(s, _)| *s == strategy) {
-                return Err(format!("{name:?} is listed twice in the mixture"));
+                return Err(SpecError::ListedTwice {
+                    name: name.to_string(),
+                });
             }
             parts.push((strategy, p));
         }
         if parts.len() < 2 {
-            return Err("a mixture needs at least two strategies".into());
+            return Err(SpecError::TooFewStrategies);
         }
         let sum: f64 = parts.iter().map(|(_, p)| p).sum();
         if (sum - 1.0).abs() > SUM_TOLERANCE {
-            return Err(format!(
-                "the mixture's probabilities must sum to 1, they sum to {sum}"
-            ));
+            return Err(SpecError::Sum { sum });
         }
         Ok(Mixture { parts })
     }
@@ -123,21 +124,62 @@ mod tests {
 
     #[test]
     fn errors_say_what_is_wrong() {
+        let s = String::from;
         let cases = [
-            ("", "e.g. mix:"),
-            ("action", "STRATEGY=PROBABILITY"),
-            ("action=0.7", "at least two"),
-            ("action=0.7,path-cost=0.2", "sum to 1, they sum to 0.8999"),
-            ("action=x,path-cost=0.3", "is not a number"),
-            ("action=1.5,path-cost=-0.5", "must be in [0, 1]"),
-            ("action=0.5,action=0.5", "listed twice"),
-            ("action=0.5,walk=0.5", "unknown teacher strategy \"walk\""),
-            ("action=0.5,human=0.5", "cannot be mixed"),
+            ("", SpecError::EmptyMixture, "e.g. mix:"),
+            (
+                "action",
+                SpecError::MixturePart { part: s("action") },
+                "STRATEGY=PROBABILITY",
+            ),
+            ("action=0.7", SpecError::TooFewStrategies, "at least two"),
+            (
+                "action=x,path-cost=0.3",
+                SpecError::ProbabilityNotNumber {
+                    name: s("action"),
+                    text: s("x"),
+                },
+                "is not a number",
+            ),
+            (
+                "action=1.5,path-cost=-0.5",
+                SpecError::ProbabilityRange {
+                    name: s("action"),
+                    p: 1.5,
+                },
+                "must be in [0, 1]",
+            ),
+            (
+                "action=0.5,action=0.5",
+                SpecError::ListedTwice { name: s("action") },
+                "listed twice",
+            ),
+            (
+                "action=0.5,walk=0.5",
+                SpecError::UnknownStrategy { name: s("walk") },
+                "unknown teacher strategy \"walk\"",
+            ),
+            (
+                "action=0.5,human=0.5",
+                SpecError::HumanInMixture,
+                "cannot be mixed",
+            ),
         ];
-        for (text, want) in cases {
+        for (text, want, words) in cases {
             let e = Mixture::parse(text).unwrap_err();
-            assert!(e.contains(want), "{text:?}: {e}");
+            assert_eq!(e, want, "{text:?}");
+            let e = e.to_string();
+            assert!(e.contains(words), "{text:?}: {e}");
             assert!(!e.contains('\n'));
         }
+        let e = Mixture::parse("action=0.7,path-cost=0.2").unwrap_err();
+        assert!(
+            matches!(e, SpecError::Sum { sum } if (sum - 0.9).abs() < 1e-9),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("sum to 1, they sum to 0.8999"),
+            "{e}"
+        );
     }
 }

@@ -33,9 +33,106 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 use tutelage_core::learn::Weights;
-use tutelage_core::plan::Planner;
+use tutelage_core::plan::{PlanError, Planner};
 use tutelage_core::random::below;
 use tutelage_core::world::{Action, NUM_ACTIONS};
+
+/// A teacher spec (`--teacher`, a sweep's `teacher`, a mixture) that does not parse.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    /// `human` inside a mixture.
+    #[error("the human teacher cannot be mixed with simulated ones")]
+    HumanInMixture,
+    /// A strategy name that names none.
+    #[error("unknown teacher strategy {name:?}: use one of {}", strategy_names())]
+    UnknownStrategy {
+        /// The name.
+        name: String,
+    },
+    /// A teacher that names none; `mixture_like` if it looks like a mixture without `mix:`.
+    #[error(
+        "unknown teacher strategy {name:?}: use one of {}{}",
+        strategy_names(),
+        if *mixture_like {
+            " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
+        } else {
+            ", human, or mix:A=P,B=Q"
+        }
+    )]
+    UnknownTeacher {
+        /// The text.
+        name: String,
+        /// Whether it holds `=` or `,`.
+        mixture_like: bool,
+    },
+    /// `mix:` with nothing after it.
+    #[error("a mixture lists strategies with probabilities, e.g. mix:action=0.7,path-cost=0.3")]
+    EmptyMixture,
+    /// A mixture part without `=`.
+    #[error("mixture part {part:?} needs the form STRATEGY=PROBABILITY, e.g. action=0.7")]
+    MixturePart {
+        /// The part.
+        part: String,
+    },
+    /// A probability that is not a number.
+    #[error("the probability of {name:?} ({text:?}) is not a number")]
+    ProbabilityNotNumber {
+        /// The strategy as written.
+        name: String,
+        /// The probability as written.
+        text: String,
+    },
+    /// A probability outside `[0, 1]`.
+    #[error("the probability of {name:?} must be in [0, 1], got {p}")]
+    ProbabilityRange {
+        /// The strategy as written.
+        name: String,
+        /// The probability.
+        p: f64,
+    },
+    /// A strategy listed twice.
+    #[error("{name:?} is listed twice in the mixture")]
+    ListedTwice {
+        /// The strategy as written.
+        name: String,
+    },
+    /// Fewer than two strategies.
+    #[error("a mixture needs at least two strategies")]
+    TooFewStrategies,
+    /// Probabilities that do not sum to 1.
+    #[error("the mixture's probabilities must sum to 1, they sum to {sum}")]
+    Sum {
+        /// Their sum.
+        sum: f64,
+    },
+}
+
+fn strategy_names() -> String {
+    Strategy::ALL.map(|s| s.name()).join(", ")
+}
+
+/// Why a teacher could not be built or could not answer.
+#[derive(Debug, thiserror::Error)]
+pub enum TeachError {
+    /// The human spec where a simulated teacher is needed.
+    #[error("the human teacher is not simulated")]
+    NotSimulated,
+    /// A noise probability outside `[0, 1]`.
+    #[error("the teacher's noise must be a probability in [0, 1], got {noise}")]
+    Noise {
+        /// The noise.
+        noise: f64,
+    },
+    /// The true reward's tables could not be solved.
+    #[error("cannot solve the true reward for the teacher's tables")]
+    Tables(#[source] PlanError),
+    /// The learner's policy could not be read.
+    #[error("the teacher cannot read the learner's policy")]
+    Policy(#[source] PlanError),
+    /// The person at the terminal, the log or the replay.
+    #[error(transparent)]
+    Human(#[from] human::HumanError),
+}
 
 /// The ground-truth reward `w* = normalise(g - g[0] - 0.01)` with
 /// `g = [0.5631, -0.4677, -0.4628, -0.7351, 1.1025]` (unit L2 norm), computed in f64.
@@ -193,19 +290,16 @@ impl fmt::Display for Strategy {
 }
 
 impl FromStr for Strategy {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    fn from_str(text: &str) -> Result<Self, SpecError> {
         if text == "human" {
-            return Err("the human teacher cannot be mixed with simulated ones".into());
+            return Err(SpecError::HumanInMixture);
         }
         Strategy::ALL
             .into_iter()
             .find(|s| s.name() == text)
-            .ok_or_else(|| {
-                format!(
-                    "unknown teacher strategy {text:?}: use one of {}",
-                    Strategy::ALL.map(|s| s.name()).join(", ")
-                )
+            .ok_or_else(|| SpecError::UnknownStrategy {
+                name: text.to_string(),
             })
     }
 }
@@ -233,8 +327,8 @@ impl TeacherSpec {
 }
 
 impl FromStr for TeacherSpec {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    fn from_str(text: &str) -> Result<Self, SpecError> {
         let text = text.trim();
         if text == "human" {
             return Ok(TeacherSpec::Human);
@@ -244,12 +338,9 @@ impl FromStr for TeacherSpec {
         }
         text.parse::<Strategy>()
             .map(TeacherSpec::Single)
-            .map_err(|e| {
-                if text.contains('=') || text.contains(',') {
-                    format!("{e} (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)")
-                } else {
-                    format!("{e}, human, or mix:A=P,B=Q")
-                }
+            .map_err(|_| SpecError::UnknownTeacher {
+                name: text.to_string(),
+                mixture_like: text.contains('=') || text.contains(','),
             })
     }
 }
@@ -292,7 +383,7 @@ pub enum Reply {
 /// Anything that teaches: simulated strategies, a person, a replayed log.
 pub trait Teach {
     /// The teacher's reply on one step. `rng` is the world-and-teacher stream.
-    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> anyhow::Result<Reply>;
+    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError>;
 }
 
 /// A uniform number in `[0, 1)` from one `next_u64`.
@@ -313,11 +404,11 @@ pub struct Tables {
 
 impl Tables {
     /// Computes the tables of `grid` for the true reward.
-    pub fn new(grid: &HostGrid) -> anyhow::Result<Self> {
+    pub fn new(grid: &HostGrid) -> Result<Self, TeachError> {
         let w = true_weights_f64();
         Ok(Tables {
             path: PathCosts::new(grid),
-            myopic: Myopic::new(grid, &w)?,
+            myopic: Myopic::new(grid, &w).map_err(TeachError::Tables)?,
             r_star: grid.cells().iter().map(|c| w[c.index()]).collect(),
         })
     }
@@ -338,9 +429,9 @@ impl SimTeacher {
         spec: TeacherSpec,
         noise: f64,
         compat: bool,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, TeachError> {
         if spec == TeacherSpec::Human {
-            anyhow::bail!("the human teacher is not simulated");
+            return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
         Ok(SimTeacher {
@@ -363,7 +454,7 @@ impl SimTeacher {
         strategy: Strategy,
         view: &View<'_>,
         about: Action,
-    ) -> anyhow::Result<Feedback> {
+    ) -> Result<Feedback, TeachError> {
         let s = view.state;
         let a = about.index();
         let looked = lookup_state(view.grid, s, self.compat);
@@ -375,7 +466,7 @@ impl SimTeacher {
                 Feedback::score(f32::from(self.tables.myopic.ranked(looked)[a]))
             }
             Strategy::PolicyAdvantage | Strategy::PolicyRankedAdvantage => {
-                let pi = policy_rows(view.grid, view.policy)?;
+                let pi = policy_rows(view.grid, view.policy).map_err(TeachError::Policy)?;
                 let adv = policy_advantages(view.grid, &self.tables.r_star, &pi);
                 let row = adv.get(looked).copied().unwrap_or([0.0; NUM_ACTIONS]);
                 if strategy == Strategy::PolicyAdvantage {
@@ -389,19 +480,19 @@ impl SimTeacher {
 }
 
 /// Checks a noise probability.
-pub fn check_noise(noise: f64) -> anyhow::Result<()> {
+pub fn check_noise(noise: f64) -> Result<(), TeachError> {
     if !(0.0..=1.0).contains(&noise) {
-        anyhow::bail!("--teacher-noise must be a probability in [0, 1], got {noise}");
+        return Err(TeachError::Noise { noise });
     }
     Ok(())
 }
 
 impl Teach for SimTeacher {
-    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> anyhow::Result<Reply> {
+    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError> {
         let strategy = match &self.spec {
             TeacherSpec::Single(s) => *s,
             TeacherSpec::Mix(m) => m.pick(unit(rng)),
-            TeacherSpec::Human => anyhow::bail!("the human teacher is not simulated"),
+            TeacherSpec::Human => return Err(TeachError::NotSimulated),
         };
         let noisy = self.noise > 0.0 && unit(rng) < self.noise;
         let feedback = if noisy {
@@ -464,11 +555,30 @@ mod tests {
         }
         assert_eq!("human".parse::<TeacherSpec>(), Ok(TeacherSpec::Human));
         let e = "walk".parse::<TeacherSpec>().unwrap_err();
+        assert_eq!(
+            e,
+            SpecError::UnknownTeacher {
+                name: "walk".into(),
+                mixture_like: false
+            }
+        );
+        let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
+        assert!(e.ends_with(", human, or mix:A=P,B=Q"), "{e}");
         let e = "action=0.7,path-cost=0.3"
             .parse::<TeacherSpec>()
             .unwrap_err();
-        assert!(e.contains("starts with mix:"), "{e}");
+        assert!(
+            matches!(
+                e,
+                SpecError::UnknownTeacher {
+                    mixture_like: true,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("starts with mix:"), "{e}");
         let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
         assert_eq!(spec.to_string(), "mix:action=0.7,path-cost=0.3");
     }
