@@ -11,9 +11,9 @@
 use super::sweep::Sweep;
 use super::{ExperimentError, RunResult, finish, summary::CurveSummary};
 use crate::run::EpisodeRecord;
-use serde::{Deserialize, Serialize};
-use std::fmt::Write as _;
-use std::io;
+use serde::{Deserialize, Serialize, Serializer};
+use std::fmt::Display;
+use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
@@ -77,15 +77,15 @@ pub enum ShardError {
         /// The file.
         path: PathBuf,
     },
-    /// A row of the CSV file is not a run's episode.
-    #[error("{}, line {line}: {reason}", path.display())]
+    /// A row of the CSV file is not a run's episode (`line` from 1, when known).
+    #[error("{}{}: {}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default(), csv_reason(error))]
     Row {
         /// The file.
         path: PathBuf,
-        /// The line, from 1.
-        line: usize,
-        /// What is wrong with it.
-        reason: String,
+        /// The line.
+        line: Option<u64>,
+        /// What the CSV reader said.
+        error: csv::Error,
     },
     /// `merge` without folders.
     #[error("merge needs at least one shard folder")]
@@ -152,6 +152,25 @@ pub enum ShardError {
     },
 }
 
+/// What a CSV error says, without the reader's own position (the caller gives the line).
+fn csv_reason(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!("expected {expected_len} fields, found {len}"),
+        csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+            Some(j) => format!(
+                "field {} ({}): {}",
+                j + 1,
+                CSV_FIELDS.get(j as usize).unwrap_or(&"?"),
+                err.kind()
+            ),
+            None => err.kind().to_string(),
+        },
+        _ => e.to_string(),
+    }
+}
+
 /// Shard `k` of `n` (1-based).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -198,93 +217,152 @@ struct Manifest {
     shard: Shard,
 }
 
-/// The CSV header.
-pub const CSV_HEADER: &str = "curve,seed,episode,steps,reached_goal,goal_success,violations,instructions,scores,asked,epic,nll,w_white,w_blue,w_orange,w_yellow,w_green";
+/// The columns of `runs.csv`, in order (the fields of its rows).
+pub const CSV_FIELDS: [&str; 17] = [
+    "curve",
+    "seed",
+    "episode",
+    "steps",
+    "reached_goal",
+    "goal_success",
+    "violations",
+    "instructions",
+    "scores",
+    "asked",
+    "epic",
+    "nll",
+    "w_white",
+    "w_blue",
+    "w_orange",
+    "w_yellow",
+    "w_green",
+];
 
-/// The CSV text of `results`.
-pub fn to_csv(results: &[RunResult]) -> String {
-    let mut out = String::from(CSV_HEADER);
-    out.push('\n');
-    for r in results {
-        for e in &r.episodes {
-            let _ = write!(
-                out,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.curve,
-                r.seed,
-                e.episode,
-                e.steps,
-                u8::from(e.reached_goal),
-                e.goal_success,
-                e.violations,
-                e.instructions,
-                e.scores,
-                e.asked,
-                e.epic,
-                e.nll
-            );
-            for w in e.weights {
-                let _ = write!(out, ",{w}");
-            }
-            out.push('\n');
-        }
-    }
-    out
+/// One row of `runs.csv`: one episode of one run. Floats are written as Rust's `{}` writes
+/// them (the shortest text that reads back to the same bits, never in exponent form), as every
+/// `runs.csv` so far has them; the csv crate's own float format would write `1.0` and `1e-7`.
+/// `reached_goal` is 0 or 1.
+#[derive(Debug, Serialize, Deserialize)]
+struct Row {
+    curve: usize,
+    seed: u64,
+    episode: usize,
+    steps: usize,
+    reached_goal: u8,
+    #[serde(serialize_with = "display")]
+    goal_success: f32,
+    #[serde(serialize_with = "display")]
+    violations: f32,
+    instructions: usize,
+    scores: usize,
+    asked: usize,
+    #[serde(serialize_with = "display")]
+    epic: f64,
+    #[serde(serialize_with = "display")]
+    nll: f32,
+    #[serde(serialize_with = "display")]
+    w_white: f32,
+    #[serde(serialize_with = "display")]
+    w_blue: f32,
+    #[serde(serialize_with = "display")]
+    w_orange: f32,
+    #[serde(serialize_with = "display")]
+    w_yellow: f32,
+    #[serde(serialize_with = "display")]
+    w_green: f32,
 }
 
-/// Parses [`to_csv`]'s text back; `path` names it in errors.
-pub fn from_csv(text: &str, path: &Path) -> Result<Vec<RunResult>, ShardError> {
-    let mut lines = text.lines().enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == CSV_HEADER => {}
-        _ => {
-            return Err(ShardError::Header {
-                path: path.to_path_buf(),
-            });
+fn display<S: Serializer, T: Display>(x: &T, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(x)
+}
+
+impl Row {
+    fn new(r: &RunResult, e: &EpisodeRecord) -> Self {
+        let [w_white, w_blue, w_orange, w_yellow, w_green] = e.weights;
+        Row {
+            curve: r.curve,
+            seed: r.seed,
+            episode: e.episode,
+            steps: e.steps,
+            reached_goal: u8::from(e.reached_goal),
+            goal_success: e.goal_success,
+            violations: e.violations,
+            instructions: e.instructions,
+            scores: e.scores,
+            asked: e.asked,
+            epic: e.epic,
+            nll: e.nll,
+            w_white,
+            w_blue,
+            w_orange,
+            w_yellow,
+            w_green,
         }
     }
-    let mut out: Vec<RunResult> = Vec::new();
-    for (i, line) in lines {
-        if line.trim().is_empty() {
-            continue;
+
+    fn episode(&self) -> EpisodeRecord {
+        EpisodeRecord {
+            episode: self.episode,
+            steps: self.steps,
+            reached_goal: self.reached_goal != 0,
+            goal_success: self.goal_success,
+            violations: self.violations,
+            instructions: self.instructions,
+            scores: self.scores,
+            asked: self.asked,
+            weights: [
+                self.w_white,
+                self.w_blue,
+                self.w_orange,
+                self.w_yellow,
+                self.w_green,
+            ],
+            epic: self.epic,
+            nll: self.nll,
         }
-        let row = |reason: String| ShardError::Row {
+    }
+}
+
+/// Writes `results` as `runs.csv` to `out`: the header (also when there are no results), then
+/// one row per run and episode in the order given.
+pub fn write_csv(out: impl Write, results: &[RunResult]) -> Result<(), csv::Error> {
+    // The header is written by hand: the crate writes it only with a first row.
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(out);
+    w.write_record(CSV_FIELDS)?;
+    for r in results {
+        for e in &r.episodes {
+            w.serialize(Row::new(r, e))?;
+        }
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Reads [`write_csv`]'s text back; `path` names it in errors.
+pub fn read_csv(input: impl Read, path: &Path) -> Result<Vec<RunResult>, ShardError> {
+    let row_error = |error: csv::Error| ShardError::Row {
+        path: path.to_path_buf(),
+        line: error.position().map(csv::Position::line),
+        error,
+    };
+    let mut reader = csv::Reader::from_reader(input);
+    let header = reader.headers().map_err(row_error)?;
+    if !header.iter().eq(CSV_FIELDS) {
+        return Err(ShardError::Header {
             path: path.to_path_buf(),
-            line: i + 1,
-            reason,
-        };
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 17 {
-            return Err(row(format!("expected 17 fields, found {}", f.len())));
-        }
-        let bad = |j: usize, what: &str| row(format!("field {} ({:?}) is not {what}", j + 1, f[j]));
-        let num = |j: usize| f[j].parse::<f64>().map_err(|_| bad(j, "a number"));
-        let int = |j: usize| f[j].parse::<usize>().map_err(|_| bad(j, "a count"));
-        let f32_at = |j: usize| f[j].parse::<f32>().map_err(|_| bad(j, "a number"));
-        let curve = int(0)?;
-        let seed = int(1)? as u64;
-        let mut weights = [0.0f32; 5];
-        for (k, w) in weights.iter_mut().enumerate() {
-            *w = f32_at(12 + k)?;
-        }
-        let rec = EpisodeRecord {
-            episode: int(2)?,
-            steps: int(3)?,
-            reached_goal: int(4)? != 0,
-            goal_success: f32_at(5)?,
-            violations: f32_at(6)?,
-            instructions: int(7)?,
-            scores: int(8)?,
-            asked: int(9)?,
-            epic: num(10)?,
-            nll: f32_at(11)?,
-            weights,
-        };
+        });
+    }
+    let mut out: Vec<RunResult> = Vec::new();
+    for row in reader.deserialize::<Row>() {
+        let row = row.map_err(row_error)?;
+        let rec = row.episode();
         match out.last_mut() {
-            Some(r) if r.curve == curve && r.seed == seed => r.episodes.push(rec),
+            Some(r) if r.curve == row.curve && r.seed == row.seed => r.episodes.push(rec),
             _ => out.push(RunResult {
-                curve,
-                seed,
+                curve: row.curve,
+                seed: row.seed,
                 episodes: vec![rec],
             }),
         }
@@ -315,7 +393,8 @@ pub fn write_shard(
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| write(&m, e.into()))?;
     std::fs::write(&m, json + "\n").map_err(|e| write(&m, e))?;
     let c = dir.join("runs.csv");
-    std::fs::write(&c, to_csv(results)).map_err(|e| write(&c, e))?;
+    let file = std::fs::File::create(&c).map_err(|e| write(&c, e))?;
+    write_csv(BufWriter::new(file), results).map_err(|e| write(&c, e.into()))?;
     Ok(())
 }
 
@@ -330,11 +409,11 @@ fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
         error,
     })?;
     let c = dir.join("runs.csv");
-    let text = std::fs::read_to_string(&c).map_err(|source| ShardError::Read {
+    let file = std::fs::File::open(&c).map_err(|source| ShardError::Read {
         path: c.clone(),
         source,
     })?;
-    let results = from_csv(&text, &c)?;
+    let results = read_csv(io::BufReader::new(file), &c)?;
     Ok((manifest, results))
 }
 
@@ -459,13 +538,77 @@ mod tests {
             seed: 7,
             episodes: vec![rec.clone(), EpisodeRecord { episode: 2, ..rec }],
         }];
-        let text = to_csv(&results);
+        let mut text = Vec::new();
+        write_csv(&mut text, &results).unwrap();
         let t = Path::new("t");
-        assert_eq!(from_csv(&text, t).unwrap(), results);
-        assert!(matches!(from_csv("x\n", t), Err(ShardError::Header { .. })));
-        let bad = format!("{CSV_HEADER}\n1,2,3\n");
-        let e = from_csv(&bad, t).unwrap_err();
-        assert!(matches!(e, ShardError::Row { line: 2, .. }), "{e}");
+        assert_eq!(read_csv(&text[..], t).unwrap(), results);
+        // The format every runs.csv so far has, byte for byte: `{}` floats, 0/1 for the goal.
+        let header = CSV_FIELDS.join(",");
+        let rows: Vec<String> = results[0]
+            .episodes
+            .iter()
+            .map(|e| {
+                let w = e.weights.map(|w| w.to_string()).join(",");
+                format!(
+                    "2,7,{},17,1,{},{},4,2,17,{},{},{w}",
+                    e.episode, e.goal_success, e.violations, e.epic, e.nll
+                )
+            })
+            .collect();
+        assert_eq!(
+            String::from_utf8(text).unwrap(),
+            format!("{header}\n{}\n{}\n", rows[0], rows[1])
+        );
+        // Not the crate's own `0.1,-1e-8,3.3333333,0.0,-0.0`.
+        assert!(
+            rows[0].ends_with(",0.1,-0.00000001,3.3333333,0,-0"),
+            "{}",
+            rows[0]
+        );
+        let mut empty = Vec::new();
+        write_csv(&mut empty, &[]).unwrap();
+        assert_eq!(empty, format!("{header}\n").into_bytes());
+        assert!(read_csv(&empty[..], t).unwrap().is_empty());
+        assert!(matches!(
+            read_csv(&b"x\n"[..], t),
+            Err(ShardError::Header { .. })
+        ));
+        let bad = format!("{header}\n1,2,3\n");
+        let e = read_csv(bad.as_bytes(), t).unwrap_err();
+        assert!(matches!(e, ShardError::Row { line: Some(2), .. }), "{e}");
         assert_eq!(e.to_string(), "t, line 2: expected 17 fields, found 3");
+        let bad = format!("{header}\n{}\n", rows[0].replacen("2,7", "2,x", 1));
+        let e = read_csv(bad.as_bytes(), t).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t, line 2: field 2 (seed): "),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_header_is_the_rows_fields() {
+        // The crate's own header for a row (its field names) is the one written by hand.
+        let rec = EpisodeRecord {
+            episode: 1,
+            steps: 1,
+            reached_goal: false,
+            goal_success: 0.0,
+            violations: 0.0,
+            instructions: 0,
+            scores: 0,
+            asked: 0,
+            weights: [0.0; 5],
+            epic: 0.0,
+            nll: 0.0,
+        };
+        let r = RunResult {
+            curve: 0,
+            seed: 0,
+            episodes: vec![],
+        };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(Row::new(&r, &rec)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next(), Some(CSV_FIELDS.join(",").as_str()));
     }
 }
