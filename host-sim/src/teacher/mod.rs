@@ -212,7 +212,7 @@ impl<'de> Deserialize<'de> for ActionName {
     }
 }
 
-/// A simulated teaching strategy of SPEC.md.
+/// A simulated teaching strategy (docs/model.md, "The teachers").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Strategy {
     /// `action`: instructs the cheapest action by path cost.
@@ -241,7 +241,7 @@ pub enum Kind {
 }
 
 impl Strategy {
-    /// Every strategy, in the order of SPEC.md.
+    /// Every strategy, in the order of docs/model.md's table ("The teachers").
     pub const ALL: [Strategy; 6] = [
         Strategy::Action,
         Strategy::PathCost,
@@ -447,8 +447,9 @@ impl SimTeacher {
         &self.tables
     }
 
-    /// The noiseless answer of `strategy` for `view`, and the answer it would give about
-    /// another action `other` at the same state (used by raw-score noise).
+    /// The noiseless answer of `strategy` at `view`'s state about the action `about`: the
+    /// announced action, or (for the noise of the raw-score strategies) another action at the
+    /// same state.
     fn answer(
         &self,
         strategy: Strategy,
