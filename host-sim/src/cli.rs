@@ -75,14 +75,30 @@ struct PendantArgs {
     baud: u32,
     /// Inject faults into the link: drop=P,corrupt=P,dup=P,delay=P,delay-ms=MS,seed=S.
     #[arg(long, value_name = "FAULTS")]
-    link_faults: Option<String>,
-    /// How long to wait for the robot's answer before sending again, in milliseconds (the
-    /// robot's instruction update must fit in it).
+    link_faults: Option<crate::faults::Faults>,
+    /// The longest wait for the robot's answer before a request is sent again, in
+    /// milliseconds. The wait itself adapts to the measured round trip (as TCP's does), from
+    /// milliseconds on a fast link up to this after repeated losses.
     #[arg(long, default_value_t = 5_000)]
     timeout_ms: u64,
-    /// How many times a request is sent again before giving up.
+    /// How many times a request is sent again after a timeout before giving up.
     #[arg(long, default_value_t = 20)]
     retries: u32,
+    /// Start the robot over: erase the episodes, instructions and weights it holds (Reset),
+    /// then set up this run's world and settings. Without it, a robot that holds teaching is
+    /// continued from where it is (its settings must be this run's). Use it to compare with
+    /// `train` bit for bit.
+    #[arg(long)]
+    reset: bool,
+    /// If the robot goes away in the middle of the run (it restarted, the link broke), wait
+    /// this many seconds for it to come back, then teach on from where it had saved (0: give
+    /// up at once). Not with --link stdio.
+    #[arg(long, default_value_t = 30, value_name = "SECONDS")]
+    reconnect: u64,
+    /// Write the results (the table, or the JSON with --json) to this file instead of
+    /// standard output (with --link stdio they go to standard error by default).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
     /// Tell the robot to end its session when the run is over (a firmware then exits).
     #[arg(long)]
     shutdown: bool,
@@ -134,6 +150,10 @@ struct RobotArgs {
     /// Erase the --flash file first: everything the robot learnt is lost, and it starts new.
     #[arg(long, requires = "flash")]
     flash_reset: bool,
+    /// For tests of what survives a power cut: the process dies, without saving or answering,
+    /// after answering this many frames.
+    #[arg(long, hide = true, value_name = "FRAMES")]
+    crash_after_frames: Option<u64>,
     /// Accept only frames authenticated with the pairing key in this file (64 hex digits);
     /// needs --flash, where the robot keeps its session numbers so that they never repeat.
     #[arg(long, value_name = "FILE", requires = "flash")]
@@ -230,6 +250,8 @@ impl<E: Explain> Explain for RunError<E> {
             RunError::BufferLimit { limit, max } => {
                 anyhow!("--buffer must be in 1..={max}, got {limit}")
             }
+            RunError::NoEpisodes => anyhow!("--episodes must be at least 1"),
+            RunError::NoSteps => anyhow!("--max-steps must be at least 1"),
             RunError::Prepopulate { cell, source } => source
                 .explain()
                 .context(format!("prepopulating cell {cell}")),
@@ -331,6 +353,25 @@ impl Explain for PendantError {
                 "--prepopulate is not available over a link (the protocol instructs only in episodes)"
             ),
             PendantError::Options(e) => e.explain(),
+            PendantError::Unreachable(e) => anyhow::Error::new(e),
+            PendantError::RobotNeedsKey => anyhow!(
+                "the robot authenticates its frames: give this pendant its pairing key \
+                 (--key-file)"
+            ),
+            PendantError::RobotHasNoKey => anyhow!(
+                "the robot does not authenticate its frames: leave out --key-file, or start \
+                 the robot with the key"
+            ),
+            PendantError::WrongKey => anyhow!(
+                "the robot refused this pendant's frames as unauthenticated: does it have the \
+                 pairing key of --key-file?"
+            ),
+            PendantError::SettingsDiffer { robot, run } => anyhow!(
+                "the robot was taught with other settings ({}) than this run's ({}): give the \
+                 same options, or --reset to start it over (erasing what it learnt)",
+                describe(&robot),
+                describe(&run)
+            ),
             other => anyhow::Error::new(other),
         }
     }
@@ -353,6 +394,15 @@ impl Explain for ExperimentError {
             other => anyhow::Error::new(other),
         }
     }
+}
+
+/// A robot's settings in the words of the flags that set them.
+fn describe(h: &tutelage_core::wire::WireHyper) -> String {
+    format!(
+        "--gamma {} --beta {} --horizon {} --alpha {} --gradient-steps {} --batch {} --buffer {} \
+         --max-steps {}",
+        h.gamma, h.beta, h.horizon, h.alpha, h.gradient_steps, h.batch, h.buffer_limit, h.max_steps
+    )
 }
 
 /// Runs the command line and returns the process exit code.
@@ -562,13 +612,24 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         session.require_key(key);
     }
     let mut frames = 0;
+    let mut volatile = tutelage_core::serve::Volatile;
+    let mut cut;
+    let persist: &mut dyn tutelage_core::serve::Persist<_, _> =
+        match (args.crash_after_frames, store.as_mut()) {
+            (Some(frames), store) => {
+                cut = robot::PowerCut { frames, store };
+                &mut cut
+            }
+            (None, Some(store)) => store,
+            (None, None) => &mut volatile,
+        };
     match &args.link {
         LinkSpec::Listen(addr) if !args.once => {
             let listener = crate::link::Listener::bind(addr)?;
             loop {
                 let mut link = listener.accept()?;
                 let Served { stopped, frames: n } =
-                    robot::serve(link.as_mut(), &mut session, store.as_mut())?;
+                    robot::serve_with(link.as_mut(), &mut session, persist)?;
                 frames += n;
                 if stopped == Stopped::Shutdown {
                     break;
@@ -578,7 +639,7 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         }
         spec => {
             let mut link = crate::link::open(spec, args.baud)?;
-            frames = robot::serve(link.as_mut(), &mut session, store.as_mut())?.frames;
+            frames = robot::serve_with(link.as_mut(), &mut session, persist)?.frames;
         }
     }
     eprintln!(
@@ -713,39 +774,100 @@ struct MergeArgs {
 
 fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let opts = run_options(args)?;
+    let mut teacher = make_teacher(args, &opts)?;
     let mut agent = run::LocalAgent::new(&opts).map_err(Explain::explain)?;
-    teach(args, &opts, &mut agent)
+    teach(
+        args,
+        &opts,
+        &mut agent,
+        teacher.as_mut(),
+        &mut std::io::stdout(),
+    )
 }
 
 fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
-    let opts = run_options(&args.train)?;
+    use crate::pendant::{Connected, Reconnect, RemoteAgent, RemoteRobot, Start};
+    use std::time::Duration;
+    // Everything that can be checked is checked before the link is opened: a robot that
+    // serves one connection must not be used up by a pendant that then fails on its options.
+    let mut opts = run_options(&args.train)?;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
-    let mut link = crate::link::open(&args.link, args.baud)?;
-    if let Some(spec) = &args.link_faults {
-        let faults: crate::faults::Faults = spec.parse().context("--link-faults")?;
-        link = Box::new(crate::faults::FaultyLink::new(link, faults));
+    let stdio = args.link == LinkSpec::Stdio;
+    if stdio && (args.train.teacher == Some(TeacherSpec::Human) && args.train.replay.is_none()) {
+        bail!("--teacher human reads standard input, which --link stdio uses for the robot");
     }
-    let mut robot = crate::pendant::RemoteRobot::new(
-        link,
-        std::time::Duration::from_millis(args.timeout_ms),
-        args.retries,
-    );
-    if let Some(key) = key {
-        robot = robot.with_key(key);
-    }
-    let mut agent = crate::pendant::RemoteAgent::connect(robot, &opts).map_err(Explain::explain)?;
+    let mut teacher = make_teacher(&args.train, &opts)?;
+    let mut out: Box<dyn std::io::Write> = match (&args.out, stdio) {
+        (Some(path), _) => Box::new(
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot create --out {}", path.display()))?,
+        ),
+        (None, true) => Box::new(std::io::stderr()),
+        (None, false) => Box::new(std::io::stdout()),
+    };
+    let timeout = Duration::from_millis(args.timeout_ms);
+    let (spec, baud, faults, retries) =
+        (args.link.clone(), args.baud, args.link_faults, args.retries);
+    let open = move |key: Option<tutelage_core::wire::auth::Key>| {
+        let mut link =
+            crate::link::open(&spec, baud).map_err(crate::pendant::PendantError::Unreachable)?;
+        if let Some(faults) = faults {
+            link = Box::new(crate::faults::FaultyLink::new(link, faults));
+        }
+        let robot = RemoteRobot::new(link, timeout, retries);
+        Ok(match key {
+            Some(key) => robot.with_key(key),
+            None => robot,
+        })
+    };
+    let robot = open(key.clone()).map_err(Explain::explain)?;
+    let start = if args.reset {
+        Start::Reset
+    } else {
+        Start::Continue
+    };
+    let (mut agent, found) = RemoteAgent::connect(robot, &opts, start).map_err(Explain::explain)?;
     if let Some(session) = agent.robot().session() {
         eprintln!("authenticated session {session}");
     }
-    let result = teach(&args.train, &opts, &mut agent);
+    let Connected {
+        episodes, buffered, ..
+    } = found;
+    match (found.held_teaching(), found.continued) {
+        (false, _) => eprintln!("a new robot: teaching it from scratch"),
+        (true, true) => eprintln!(
+            "the robot holds {episodes} episodes and {buffered} instructions: continuing from \
+             them (--reset starts over)"
+        ),
+        (true, false) => eprintln!(
+            "--reset: erased the robot's {episodes} episodes, {buffered} instructions and \
+             weights"
+        ),
+    }
+    opts.first_episode = usize::try_from(agent.episodes()).unwrap_or(usize::MAX);
+    if args.reconnect > 0 && !stdio {
+        agent = agent.with_reconnect(Reconnect {
+            open: Box::new(move || open(key.clone())),
+            within: Duration::from_secs(args.reconnect),
+        });
+    }
+    let result = teach(
+        &args.train,
+        &opts,
+        &mut agent,
+        teacher.as_mut(),
+        out.as_mut(),
+    );
+    let reconnections = agent.reconnections;
     let robot = agent.robot();
     if args.shutdown {
         robot.shutdown().map_err(Explain::explain)?;
     }
-    if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 {
+    if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 || reconnections > 0 {
         eprintln!(
-            "link: {} retransmissions, {} error answers, {} frames failed authentication",
-            robot.retransmissions, robot.errors, robot.rejected
+            "link: {} retransmissions, {} error answers, {} frames failed authentication, {} \
+             reconnections",
+            robot.retransmissions, robot.errors, robot.rejected, reconnections
         );
     }
     result
@@ -770,17 +892,15 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         request_feedback: args.request_feedback,
         prepopulate: args.prepopulate,
         buffer: args.buffer,
+        first_episode: 0,
     };
     opts.check().map_err(Explain::explain)?;
     Ok(opts)
 }
 
-/// Runs `opts` with `agent` and the teacher `args` name, printing per-episode rows or JSON.
-fn teach<A>(args: &TrainArgs, opts: &RunOptions, agent: &mut A) -> anyhow::Result<()>
-where
-    A: run::Agent,
-    A::Error: Explain,
-{
+/// The teacher `args` name for the run `opts`: checked (and, for a human, its log created)
+/// before anything else happens.
+fn make_teacher(args: &TrainArgs, opts: &RunOptions) -> anyhow::Result<Box<dyn Teach>> {
     teacher::check_noise(args.teacher_noise).map_err(Explain::explain)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
         (Some(t), _) => t.clone(),
@@ -794,7 +914,7 @@ where
     if human && args.teacher_noise > 0.0 {
         bail!("--teacher-noise applies to simulated teachers, not to a human");
     }
-    let mut teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
+    Ok(if let Some(path) = &args.replay {
         Box::new(Replay::open(path, &opts.header()).map_err(Explain::explain)?)
     } else if human {
         check_drawable(&opts.grid)?;
@@ -814,22 +934,51 @@ where
             )
             .map_err(Explain::explain)?,
         )
-    };
+    })
+}
+
+/// Runs `opts` with `agent` and `teacher`, writing per-episode rows (or the JSON at the end)
+/// to `out`; a remote agent's link status goes with each row, or to standard error with
+/// `--json`.
+fn teach<A>(
+    args: &TrainArgs,
+    opts: &RunOptions,
+    agent: &mut A,
+    teacher: &mut dyn Teach,
+    out: &mut dyn std::io::Write,
+) -> anyhow::Result<()>
+where
+    A: run::Agent,
+    A::Error: Explain,
+{
+    let spec = args.teacher.clone().unwrap_or(TeacherSpec::Human);
     if !args.json {
-        println!(
+        writeln!(
+            out,
             "teacher {spec}, world {}, gamma {}, seed {}",
             args.world, args.learner.plan.gamma, args.seed
-        );
-        println!(
+        )?;
+        writeln!(
+            out,
             "{:>4} {:>5} {:>4} {:>6} {:>6} {:>5} {:>6} {:>6} {:>7}  weights (white blue orange yellow green)",
             "ep", "steps", "goal", "succ", "viol", "instr", "scores", "epic", "nll"
-        );
+        )?;
     }
     let json = args.json;
-    let out = run::run_with(opts, agent, teacher.as_mut(), |e| {
-        if !json {
-            println!(
-                "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]",
+    let mut written = Ok(());
+    let outcome = run::run_with(opts, agent, teacher, |e, agent| {
+        let status = agent.status();
+        if json {
+            if let Some(status) = status {
+                eprintln!(
+                    "episode {}: {} steps, {} instructions, {} scores; {status}",
+                    e.episode, e.steps, e.instructions, e.scores
+                );
+            }
+        } else if written.is_ok() {
+            written = writeln!(
+                out,
+                "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]{}",
                 e.episode,
                 e.steps,
                 if e.reached_goal { "yes" } else { "no" },
@@ -839,32 +988,43 @@ where
                 e.scores,
                 e.epic,
                 e.nll,
-                e.weights.map(|w| format!("{w:.3}")).join(", ")
+                e.weights.map(|w| format!("{w:.3}")).join(", "),
+                status.map(|s| format!("  {s}")).unwrap_or_default()
             );
         }
     })
     .map_err(Explain::explain)?;
+    written?;
     if json {
-        println!("{}", serde_json::to_string(&out)?);
+        writeln!(out, "{}", serde_json::to_string(&outcome)?)?;
     } else {
-        let instr: usize = out.episodes.iter().map(|e| e.instructions).sum();
-        let scores: usize = out.episodes.iter().map(|e| e.scores).sum();
-        let asked: usize = out.episodes.iter().map(|e| e.asked).sum();
-        println!(
-            "effort: {instr} instructions, {scores} non-zero scores, asked on {asked} steps{}",
-            if out.prepopulated > 0 {
-                format!(", plus {} prepopulated instructions", out.prepopulated)
+        let effort = outcome.effort();
+        writeln!(
+            out,
+            "effort: {} instructions, {} non-zero scores, asked on {} steps{}",
+            effort.instructions,
+            effort.scores,
+            effort.asked,
+            if outcome.prepopulated > 0 {
+                format!(", plus {} prepopulated instructions", outcome.prepopulated)
             } else {
                 String::new()
             }
-        );
-        if out.quit {
-            println!(
-                "session ended by the teacher after {} episodes",
-                out.episodes.len()
-            );
+        )?;
+        if outcome.quit {
+            writeln!(
+                out,
+                "session ended by the teacher after {} episodes{}",
+                outcome.episodes.len(),
+                if outcome.unfinished.is_some() {
+                    " and part of another"
+                } else {
+                    ""
+                }
+            )?;
         }
     }
+    out.flush()?;
     Ok(())
 }
 

@@ -9,7 +9,7 @@ use crate::flash::{FileFlash, FlashError};
 use crate::link::Link;
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
-use tutelage_core::serve::{self, ServeError, Stopped, Volatile};
+use tutelage_core::serve::{self, Persist, ServeError, Stopped, Volatile};
 use tutelage_core::session::Session;
 use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
 use tutelage_core::wire::{self, WireError};
@@ -165,18 +165,23 @@ pub fn serve(
     session: &mut HostSession,
     store: Option<&mut Store>,
 ) -> Result<Served, RobotError> {
-    link.set_timeout(None).map_err(RobotError::Link)?;
-    let link = Blocking(link);
-    let (result, frames) = match store {
-        Some(store) => {
-            let mut robot = serve::Robot::new(session, link, store);
-            (robot.serve(), robot.frames())
-        }
-        None => {
-            let mut robot = serve::Robot::new(session, link, Volatile);
-            (robot.serve(), robot.frames())
-        }
+    let mut volatile = Volatile;
+    let persist: &mut dyn Persist<ROBOT_CELLS, ROBOT_BUFFER> = match store {
+        Some(store) => store,
+        None => &mut volatile,
     };
+    serve_with(link, session, persist)
+}
+
+/// [`serve`] with any persistence (e.g. a [`PowerCut`] around a store).
+pub fn serve_with(
+    link: &mut dyn Link,
+    session: &mut HostSession,
+    persist: &mut dyn Persist<ROBOT_CELLS, ROBOT_BUFFER>,
+) -> Result<Served, RobotError> {
+    link.set_timeout(None).map_err(RobotError::Link)?;
+    let mut robot = serve::Robot::new(session, Blocking(link), persist);
+    let (result, frames) = (robot.serve(), robot.frames());
     let stopped = match result {
         Ok(stopped) => stopped,
         Err(ServeError::Link(e)) if gone(&e) => Stopped::LinkClosed,
@@ -185,6 +190,30 @@ pub fn serve(
         Err(ServeError::Reply(e)) => return Err(RobotError::Reply(e)),
     };
     Ok(Served { stopped, frames })
+}
+
+/// A power cut for tests: after `frames` frames the robot process dies on the spot, at the
+/// moment it has handled the next frame in RAM and has neither saved nor answered it (the
+/// worst moment for what it was taught). What it saved before is in its flash.
+pub struct PowerCut<'a> {
+    /// Frames to survive.
+    pub frames: u64,
+    /// The store it saves in until then.
+    pub store: Option<&'a mut Store>,
+}
+
+impl Persist<ROBOT_CELLS, ROBOT_BUFFER> for PowerCut<'_> {
+    fn persist(&mut self, session: &HostSession) -> Result<(), SnapshotError> {
+        if self.frames == 0 {
+            // 137: what a shell reports for a process killed by SIGKILL.
+            std::process::exit(137);
+        }
+        self.frames -= 1;
+        match self.store.as_deref_mut() {
+            Some(store) => store.persist(session),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Whether a link error means the other end went away.

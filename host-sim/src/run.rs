@@ -72,6 +72,12 @@ pub enum RunError<E = LearnError> {
     /// No episode can start.
     #[error("the world has no white cell to start an episode on")]
     NoWhiteCell,
+    /// A run of no episodes.
+    #[error("a run needs at least one episode")]
+    NoEpisodes,
+    /// Episodes of no steps.
+    #[error("an episode needs at least one step")]
+    NoSteps,
     /// The agent failed while being prepopulated.
     #[error("prepopulating cell {cell}")]
     Prepopulate {
@@ -145,6 +151,9 @@ pub struct RunOptions {
     pub prepopulate: bool,
     /// Instruction buffer limit, `1..=BUFFER_CAPACITY`.
     pub buffer: usize,
+    /// Episodes the learner completed before this run (a robot that is continued): the run's
+    /// episodes are numbered from `first_episode + 1`. 0 for a run from scratch.
+    pub first_episode: usize,
 }
 
 impl RunOptions {
@@ -160,6 +169,7 @@ impl RunOptions {
             request_feedback: false,
             prepopulate: false,
             buffer: BUFFER_CAPACITY,
+            first_episode: 0,
         }
     }
 
@@ -174,6 +184,12 @@ impl RunOptions {
 
     /// Checks what the learner does not check itself: the buffer limit.
     pub fn check(&self) -> Result<(), RunError> {
+        if self.episodes == 0 {
+            return Err(RunError::NoEpisodes);
+        }
+        if self.max_steps == 0 {
+            return Err(RunError::NoSteps);
+        }
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             return Err(RunError::BufferLimit {
                 limit: self.buffer,
@@ -188,7 +204,7 @@ impl RunOptions {
     /// every log ever written still replays.
     pub fn header(&self) -> serde_json::Value {
         let (h, plan) = (&self.hyper, self.hyper.plan());
-        serde_json::json!({
+        let mut header = serde_json::json!({
             "world": self.grid.to_string(),
             "seed": self.seed,
             "gamma": plan.gamma(),
@@ -202,7 +218,14 @@ impl RunOptions {
             "request_feedback": self.request_feedback,
             "prepopulate": self.prepopulate,
             "buffer": self.buffer,
-        })
+        });
+        // Only for a continued learner, so that every earlier log still matches.
+        if self.first_episode > 0
+            && let Some(map) = header.as_object_mut()
+        {
+            map.insert("first_episode".into(), self.first_episode.into());
+        }
+        header
     }
 }
 
@@ -242,6 +265,37 @@ pub struct Outcome {
     pub prepopulated: usize,
     /// Whether the teacher ended the session early (the human's `q`).
     pub quit: bool,
+    /// What was given in the episode the teacher quit, if it had begun (not a completed
+    /// episode: no metrics). Absent from the JSON when there is none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unfinished: Option<Effort>,
+}
+
+/// The teaching effort of (part of) an episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Effort {
+    /// Steps taken.
+    pub steps: usize,
+    /// Action instructions received.
+    pub instructions: usize,
+    /// Non-zero scores received.
+    pub scores: usize,
+    /// Steps on which the teacher was asked.
+    pub asked: usize,
+}
+
+impl Outcome {
+    /// The effort of the whole run: every completed episode and the one the teacher quit.
+    pub fn effort(&self) -> Effort {
+        let mut sum = self.unfinished.unwrap_or_default();
+        for e in &self.episodes {
+            sum.steps += e.steps;
+            sum.instructions += e.instructions;
+            sum.scores += e.scores;
+            sum.asked += e.asked;
+        }
+        sum
+    }
 }
 
 /// The learner's side of a run: a [`Learner`] in this process ([`LocalAgent`]), or a robot
@@ -271,6 +325,11 @@ pub trait Agent {
     fn weights(&self) -> Weights;
     /// Mean negative log-likelihood of the buffered instructions.
     fn instruction_nll(&self) -> f32;
+    /// A short line on how the learner is reached, for progress reports (a robot across a
+    /// link: retransmissions, reconnections); `None` for a learner in this process.
+    fn status(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A learner in this process.
@@ -349,18 +408,19 @@ impl Agent for LocalAgent {
 pub fn run(
     opts: &RunOptions,
     teacher: &mut dyn Teach,
-    on_episode: impl FnMut(&EpisodeRecord),
+    mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<Outcome, RunError> {
     let mut agent = LocalAgent::new(opts)?;
-    run_with(opts, &mut agent, teacher, on_episode)
+    run_with(opts, &mut agent, teacher, |record, _| on_episode(record))
 }
 
-/// Runs `opts` with `teacher` and any agent, calling `on_episode` after each episode.
+/// Runs `opts` with `teacher` and any agent, calling `on_episode` with the record and the agent
+/// after each episode.
 pub fn run_with<A: Agent + ?Sized>(
     opts: &RunOptions,
     agent: &mut A,
     teacher: &mut dyn Teach,
-    mut on_episode: impl FnMut(&EpisodeRecord),
+    mut on_episode: impl FnMut(&EpisodeRecord, &A),
 ) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
@@ -383,7 +443,8 @@ pub fn run_with<A: Agent + ?Sized>(
 
     let mut episodes = Vec::with_capacity(opts.episodes);
     let mut quit = false;
-    'episodes: for episode in 0..opts.episodes {
+    let mut unfinished = None;
+    'episodes: for episode in opts.first_episode..opts.first_episode + opts.episodes {
         let mut s = whites[below(&mut world, whites.len() as u32) as usize];
         agent.begin_episode(s).map_err(|source| RunError::Begin {
             episode: episode + 1,
@@ -440,6 +501,12 @@ pub fn run_with<A: Agent + ?Sized>(
                 match reply {
                     Reply::Quit => {
                         quit = true;
+                        unfinished = Some(Effort {
+                            steps: rec.steps,
+                            instructions: rec.instructions,
+                            scores: rec.scores,
+                            asked: rec.asked,
+                        });
                         break 'episodes;
                     }
                     Reply::Give(f) => {
@@ -474,12 +541,13 @@ pub fn run_with<A: Agent + ?Sized>(
         rec.weights = agent.weights();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
-        on_episode(&rec);
+        on_episode(&rec, agent);
         episodes.push(rec);
     }
     Ok(Outcome {
         episodes,
         prepopulated,
         quit,
+        unfinished,
     })
 }

@@ -23,8 +23,13 @@ impl Drop for Robot {
 }
 
 fn robot_with(extra: &[&str]) -> Robot {
+    robot_on("listen:127.0.0.1:0", extra)
+}
+
+/// A `host-sim robot` on the link `link` (e.g. `listen:127.0.0.1:PORT`).
+fn robot_on(link: &str, extra: &[&str]) -> Robot {
     let mut child = Command::new(BIN)
-        .args(["robot", "--link", "listen:127.0.0.1:0"])
+        .args(["robot", "--link", link])
         .args(extra)
         .stderr(Stdio::piped())
         .spawn()
@@ -84,18 +89,215 @@ fn policy_dependent_teacher_sees_the_robots_policy() {
     compare("policy-ranked-advantage", &[]);
 }
 
+/// With the pendant's default waits: each lost frame costs a retransmission timeout that
+/// adapts to the measured round trip (milliseconds on loopback), where a fixed 5-second wait
+/// made such a run take minutes (about one exchange in ten loses a frame here).
 #[test]
 fn a_faulty_link_changes_nothing() {
+    let started = std::time::Instant::now();
     compare(
         "mix:action=0.5,path-cost=0.5",
-        &[
-            "--link-faults",
-            "drop=0.05,corrupt=0.05,dup=0.05,seed=3",
-            "--timeout-ms",
-            "100",
-            "--retries",
-            "50",
-        ],
+        &["--link-faults", "drop=0.05,corrupt=0.05,dup=0.05,seed=3"],
+    );
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(90),
+        "{:?}",
+        started.elapsed()
+    );
+}
+
+/// The pendant's arguments for a short run of the action teacher with `seed`.
+fn lesson(link: &str, episodes: &str, seed: &str) -> Vec<String> {
+    [
+        "pendant",
+        "--link",
+        link,
+        "--teacher",
+        "action",
+        "--episodes",
+        episodes,
+        "--seed",
+        seed,
+        "--json",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn run_pendant(args: &[String]) -> (serde_json::Value, String) {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{args:?}: {err}");
+    (serde_json::from_slice(&o.stdout).unwrap(), err)
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<u64> {
+    v["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["episode"].as_u64().unwrap())
+        .collect()
+}
+
+/// A second pendant goes on from what the robot holds (numbering its episodes after the
+/// robot's), a run with other settings is refused without changing anything, and only
+/// `--reset` starts the robot over (then the run is `train`'s, bit for bit).
+#[test]
+fn a_pendant_continues_what_the_robot_holds_and_resets_only_when_told() {
+    let flash = Temp::new("continue-flash", None);
+    let robot = robot_with(&["--flash", flash.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let (first, said) = run_pendant(&lesson(&link, "3", "2"));
+    assert!(said.contains("a new robot"), "{said}");
+    assert_eq!(numbers(&first), [1, 2, 3]);
+
+    let (second, said) = run_pendant(&lesson(&link, "2", "5"));
+    assert!(
+        said.contains("the robot holds 3 episodes and") && said.contains("continuing"),
+        "{said}"
+    );
+    assert_eq!(numbers(&second), [4, 5]);
+    // It started from the first run's weights, not from zero.
+    let w = |v: &serde_json::Value, i: usize| v["episodes"][i]["weights"].clone();
+    assert_ne!(w(&second, 0), serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0]));
+
+    let mut other = lesson(&link, "1", "5");
+    other.extend(["--gamma".into(), "0.5".into()]);
+    let other: Vec<&str> = other.iter().map(String::as_str).collect();
+    fails_with(&other, "taught with other settings");
+
+    let mut reset = lesson(&link, "3", "2");
+    reset.push("--reset".into());
+    let (again, said) = run_pendant(&reset);
+    assert!(
+        said.contains("--reset: erased the robot's 5 episodes"),
+        "{said}"
+    );
+    assert_eq!(again, first, "after --reset, the first run again");
+    let train = succeeds(&[
+        "train",
+        "--teacher",
+        "action",
+        "--episodes",
+        "3",
+        "--seed",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&train).unwrap(),
+        first
+    );
+}
+
+/// A flash file with no whole snapshot left (cut at 512 or 4,096 bytes) is not taken for a
+/// new robot: it is refused and left as it is, until --flash-reset.
+#[test]
+fn a_damaged_flash_file_is_refused_untouched() {
+    let flash = Temp::new("cut-flash", None);
+    let robot = robot_with(&["--flash", flash.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    // Enough instructions (3 bytes each) for both slots' records to be longer than 4 KiB.
+    run_pendant(&lesson(&link, "20", "1"));
+    drop(robot);
+    let whole = std::fs::read(&flash.0).unwrap();
+    let record_len =
+        |at: usize| 16 + u32::from_le_bytes(whole[at + 8..at + 12].try_into().unwrap());
+    let slot = host_sim::robot::SLOT;
+    assert!(whole.len() > slot, "both slots were written");
+    assert!(
+        record_len(0) > 4096 && record_len(slot) > 4096,
+        "the cuts leave no whole record"
+    );
+    for cut in [512, 4096] {
+        std::fs::write(&flash.0, &whole[..cut]).unwrap();
+        fails_with(
+            &[
+                "robot",
+                "--link",
+                "listen:127.0.0.1:0",
+                "--flash",
+                flash.arg(),
+            ],
+            "nothing was changed; to start a new robot, delete the file or use --flash-reset",
+        );
+        assert_eq!(std::fs::read(&flash.0).unwrap(), &whole[..cut], "untouched");
+    }
+    let reset = robot_with(&["--flash", flash.arg(), "--flash-reset"]);
+    assert!(
+        reset.said.iter().any(|l| l.contains("no snapshot in")),
+        "{:?}",
+        reset.said
+    );
+}
+
+/// A free loopback port (there is a small chance that another process takes it first).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The robot dies in the middle of the run (a power cut after 60 frames, in the third episode:
+/// its running episode is lost) and is started again on its flash; the pendant waits for it, checks what it
+/// restored, teaches the lost episode again, and its run equals `train`'s, bit for bit.
+#[test]
+fn a_robot_that_restarts_mid_run_is_waited_for() {
+    let flash = Temp::new("restart-flash", None);
+    let listen = format!("listen:127.0.0.1:{}", free_port());
+    let link = listen.replace("listen:", "tcp:");
+    let mut first = robot_on(
+        &listen,
+        &["--flash", flash.arg(), "--crash-after-frames", "60"],
+    );
+    let mut args = lesson(&link, "6", "4");
+    args.push("--reset".into());
+    let mut pendant = Command::new(BIN)
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let cut = loop {
+        if let Some(status) = first.child.try_wait().unwrap() {
+            break status;
+        }
+        if let Some(status) = pendant.try_wait().unwrap() {
+            panic!("the pendant ended ({status}) before the robot's power cut");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert_eq!(cut.code(), Some(137), "the power cut");
+    let again = robot_on(&listen, &["--flash", flash.arg()]);
+    assert!(
+        again
+            .said
+            .iter()
+            .any(|l| l.starts_with("restored snapshot ")),
+        "{:?}",
+        again.said
+    );
+    let out = pendant.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("1 reconnections"), "{err}");
+    let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let train = succeeds(&[
+        "train",
+        "--teacher",
+        "action",
+        "--episodes",
+        "6",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&train).unwrap(),
+        got
     );
 }
 
@@ -244,19 +446,30 @@ fn a_pendant_with_another_key_teaches_nothing() {
     let flash = Temp::new("other-flash", None);
     let robot = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);
     let link = format!("tcp:127.0.0.1:{}", robot.port);
-    // A short pendant run that gives up quickly; its standard error.
+    // A short pendant run; its error line.
     let failing = |extra: &[&str], want: &str| {
+        // The default wait and retries: a pendant that only gave up after them took minutes.
         let mut args = vec!["pendant", "--link", &link, "--teacher", "action"];
-        args.extend(["--episodes", "2", "--timeout-ms", "300", "--retries", "1"]);
+        args.extend(["--episodes", "2"]);
         args.extend(extra);
         fails_with(&args, want)
     };
+    // Both are told at the first refusal, not after minutes of retries.
+    let started = std::time::Instant::now();
     failing(
         &["--key-file", other.arg()],
-        "failed authentication: does it have this pairing key?",
+        "refused this pendant's frames as unauthenticated: does it have the pairing key",
     );
-    // A plain pendant is refused too.
-    failing(&[], "");
+    // A plain pendant is refused too, and told why.
+    failing(
+        &[],
+        "the robot authenticates its frames: give this pendant its pairing key",
+    );
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(30),
+        "{:?}",
+        started.elapsed()
+    );
     drop(robot);
     // Nothing was learnt or saved: the flash holds no snapshot.
     let again = robot_with(&["--flash", flash.arg(), "--key-file", key.arg()]);

@@ -7,7 +7,7 @@
 
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
-use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot};
+use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot, Start};
 use host_sim::run::{self, Agent, Outcome, RunOptions};
 use host_sim::teacher::{SimTeacher, TeacherSpec};
 use std::io::{self, Read, Write};
@@ -322,9 +322,9 @@ fn teach_firmware(between: Between) -> RemoteRobot {
         }
     };
     let robot = RemoteRobot::new(link, timeout, retries);
-    let mut agent = RemoteAgent::connect(robot, &opts).unwrap();
+    let mut agent = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap().0;
     let (_, mut teacher) = mixed_run();
-    let got = run::run_with(&opts, &mut agent, &mut teacher, |_| {}).unwrap();
+    let got = run::run_with(&opts, &mut agent, &mut teacher, |_, _| {}).unwrap();
     let last = got.episodes.last().unwrap();
     let want = expected.episodes.last().unwrap();
     assert_eq!(
@@ -404,7 +404,10 @@ fn firmware_sections_and_work_match_the_budget() {
 #[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn the_pendant_teaches_the_firmware_what_train_learns() {
     let robot = teach_firmware(Between::Nothing);
-    assert_eq!((robot.errors, robot.retransmissions), (0, 0));
+    // A clean link garbles nothing. (Retransmissions may happen: the pendant's wait adapts to
+    // the measured round trip, and a slow instruction update on a busy host can outlast it;
+    // the robot answers a repeat with the same answers.)
+    assert_eq!(robot.garbled, 0, "{} retransmissions", robot.retransmissions);
 }
 
 #[test]
@@ -428,7 +431,7 @@ fn garbage_mid_session_is_answered_and_changes_nothing() {
     garbage.push(0);
     // Four garbage frames, four error answers.
     let robot = teach_firmware(Between::Garbage(garbage));
-    assert_eq!(robot.errors, 4);
+    assert_eq!(robot.garbled, 4);
 }
 
 /// The pendant's agent for the restart test: before episode `crash_before` it starts that
@@ -541,7 +544,13 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
 
     let flash = Flash::new("restart");
     let vm = qemu(&binary, &flash);
-    let agent = RemoteAgent::connect(connect(&vm, Duration::from_secs(60), 3), &opts).unwrap();
+    let agent = RemoteAgent::connect(
+        connect(&vm, Duration::from_secs(60), 3),
+        &opts,
+        Start::Reset,
+    )
+    .unwrap()
+    .0;
     let mut restarting = Restarting {
         agent,
         vm: Some(vm),
@@ -552,7 +561,7 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
         episode: 0,
     };
     let (_, mut teacher) = mixed_run();
-    let got = run::run_with(&opts, &mut restarting, &mut teacher, |_| {}).unwrap();
+    let got = run::run_with(&opts, &mut restarting, &mut teacher, |_, _| {}).unwrap();
     assert_eq!(restarting.episode, opts.episodes);
     // Losing the running episode and carrying on learns exactly what an unbroken run learns.
     assert_eq!(got, expected);
@@ -600,13 +609,13 @@ fn an_authenticated_firmware_learns_from_its_pendant_only() {
     let (opts, mut teacher) = mixed_run();
     let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
     let robot = connect(&vm, Duration::from_secs(60), 3).with_key(key());
-    let mut agent = RemoteAgent::connect(robot, &opts).unwrap();
+    let mut agent = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap().0;
     assert_eq!(agent.robot().session(), Some(1));
     let (_, mut teacher) = mixed_run();
-    let got = run::run_with(&opts, &mut agent, &mut teacher, |_| {}).unwrap();
+    let got = run::run_with(&opts, &mut agent, &mut teacher, |_, _| {}).unwrap();
     assert_eq!(got, expected, "every episode's record is the same");
     let robot = agent.robot();
-    assert_eq!((robot.errors, robot.rejected), (0, 0));
+    assert_eq!((robot.garbled, robot.rejected), (0, 0));
     robot.shutdown().unwrap();
     let (code, out) = vm.finish();
     assert_eq!(code, Some(0), "{out}");

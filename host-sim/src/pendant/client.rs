@@ -1,0 +1,538 @@
+//! [`RemoteRobot`]: the pendant's client of a robot across a link. It frames (and, with a
+//! key, seals) each request, sends it again when no answer comes within the adaptive
+//! retransmission timeout ([`super::rto`]) or at once when the robot says it could not read
+//! the frame, and keeps the answers that belong to the request. The robot's sequence numbers
+//! make every retransmission safe.
+
+use super::rto::RetransmitTimer;
+use super::{Next, PendantError, to_next};
+use crate::link::Link;
+use std::io::ErrorKind;
+use std::time::{Duration, Instant};
+use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME, TRAILER};
+use tutelage_core::wire::{
+    self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
+};
+
+/// The pendant's view of a robot across a link. Requests are retransmitted when no answer
+/// arrives in time; the robot's sequence numbers make that safe.
+pub struct RemoteRobot {
+    link: Box<dyn Link>,
+    decoder: Decoder<MAX_SEALED_BODY>,
+    /// With a pairing key: the authentication of every frame.
+    channel: Option<Channel>,
+    /// Round trips of instruction updates (the robot learns for a while before it answers)
+    /// and of everything else, measured apart.
+    timers: [RetransmitTimer; 2],
+    retries: u32,
+    /// Frames retransmitted so far.
+    pub retransmissions: u64,
+    /// Error frames received so far (including refused retransmissions).
+    pub errors: u64,
+    /// Of those, the robot's word that it could not read a frame (bad CRC or COBS, oversize,
+    /// malformed, unknown, unauthenticated): what a clean link never gives.
+    pub garbled: u64,
+    /// Frames that failed authentication (another key, tampered, replayed, stale).
+    pub rejected: u64,
+}
+
+impl RemoteRobot {
+    /// Wraps `link`. A request waits for its answer as long as the retransmission timer says
+    /// (measured round trips, doubled after each timeout, at most `max_wait`), and is sent at
+    /// most `1 + retries` times after timeouts.
+    pub fn new(link: Box<dyn Link>, max_wait: Duration, retries: u32) -> Self {
+        RemoteRobot {
+            link,
+            decoder: Decoder::new(),
+            channel: None,
+            timers: [RetransmitTimer::new(max_wait); 2],
+            retries,
+            retransmissions: 0,
+            errors: 0,
+            garbled: 0,
+            rejected: 0,
+        }
+    }
+
+    /// Authenticates every frame with the pairing `key` (the robot must have the same one):
+    /// each [`RemoteRobot::hello`] opens a new session with a fresh random nonce, and frames
+    /// that fail authentication are dropped (counted in `rejected`).
+    pub fn with_key(mut self, key: Key) -> Self {
+        self.channel = Some(Channel::pendant(key));
+        self
+    }
+
+    /// With a key: the authenticated session the robot opened at the last handshake (`None`
+    /// before it, or without a key).
+    pub fn session(&self) -> Option<u32> {
+        self.channel
+            .as_ref()
+            .map(Channel::session)
+            .filter(|&s| s != 0)
+    }
+
+    fn send(&mut self, msg: &ToRobot<'_>) -> Result<(), PendantError> {
+        let mut out = [0u8; MAX_SEALED_FRAME + 1];
+        // A leading delimiter flushes whatever partial frame the robot holds.
+        let len = match self.channel.as_mut() {
+            // Sealed anew on every send: a retransmission gets a new counter.
+            Some(channel) => auth::write_sealed(msg, channel, &mut out[1..]).map_err(|source| {
+                PendantError::Seal {
+                    request: format!("{msg:?}"),
+                    source,
+                }
+            })?,
+            None => {
+                wire::write_message(msg, &mut out[1..]).map_err(|source| PendantError::Encode {
+                    request: format!("{msg:?}"),
+                    source,
+                })?
+            }
+        };
+        self.link
+            .write_all(&out[..len + 1])
+            .and_then(|()| self.link.flush())
+            .map_err(PendantError::Link)
+    }
+
+    /// The link, back (to reconnect through the same kind of link).
+    pub fn into_link(self) -> Box<dyn Link> {
+        self.link
+    }
+
+    /// The smoothed round trip of instruction updates and of other requests, once measured.
+    pub fn round_trips(&self) -> [Option<Duration>; 2] {
+        self.timers.map(|t| t.srtt())
+    }
+
+    /// The next decodable robot message, or `None` at the deadline. A frame that says the two
+    /// ends disagree about authentication is an error at once (the pendant would otherwise
+    /// retry for minutes in silence).
+    fn receive(&mut self, deadline: Instant) -> Result<Option<FromRobot>, PendantError> {
+        let mut byte = [0u8; 1];
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.link
+                .set_timeout(Some(left))
+                .map_err(PendantError::Link)?;
+            match self.link.read(&mut byte) {
+                Ok(0) => return Err(PendantError::LinkClosed),
+                Ok(_) => {}
+                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
+                    return Ok(None);
+                }
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => return Err(PendantError::Link(e)),
+            }
+            let Some(Ok(payload)) = self.decoder.feed(byte[0]) else {
+                continue;
+            };
+            let message = match self.channel.as_mut() {
+                None => {
+                    if wire::decode_from_robot(payload).is_err() && sealed(payload) {
+                        return Err(PendantError::RobotNeedsKey);
+                    }
+                    payload
+                }
+                Some(channel) => match channel.open(payload) {
+                    Ok(opened) => opened.message,
+                    Err(_) => {
+                        self.rejected += 1;
+                        if wire::decode_from_robot(payload).is_ok() {
+                            return Err(PendantError::RobotHasNoKey);
+                        }
+                        // Before a session, a robot refuses a frame it cannot authenticate
+                        // with an error sealed outside any session, which no pendant can
+                        // verify; it means that the robot holds another key.
+                        if channel.session() == 0 && refused_unauthenticated(payload) {
+                            return Err(PendantError::WrongKey);
+                        }
+                        continue;
+                    }
+                },
+            };
+            if let Ok(msg) = wire::decode_from_robot(message) {
+                return Ok(Some(msg));
+            }
+        }
+    }
+
+    /// Sends `msg` and collects answers until `done` says the exchange is complete.
+    /// `done` sees each message with the answers so far and returns `Some(true)` when the
+    /// exchange is complete, `Some(false)` to keep the message and wait for more, `None` to
+    /// ignore it (a stale answer to an earlier retransmission).
+    fn exchange(
+        &mut self,
+        msg: &ToRobot<'_>,
+        mut done: impl FnMut(&FromRobot, &[FromRobot]) -> Option<bool>,
+    ) -> Result<Vec<FromRobot>, PendantError> {
+        // Garbled-frame errors trigger an immediate resend (not waiting for the timeout), at
+        // most this many times per attempt: errors may also answer garbage we never sent.
+        let max_resends = 4;
+        let timer = match msg {
+            ToRobot::Feedback {
+                feedback: WireFeedback::Instruction(_),
+                ..
+            } => 0,
+            _ => 1,
+        };
+        let first_sent = Instant::now();
+        for attempt in 0..=self.retries {
+            if attempt > 0 {
+                self.retransmissions += 1;
+            }
+            self.send(msg)?;
+            let deadline = Instant::now() + self.timers[timer].timeout();
+            let mut got = Vec::new();
+            let mut resends = 0;
+            while let Some(reply) = self.receive(deadline)? {
+                if let FromRobot::Error { code, seq } = reply {
+                    self.errors += 1;
+                    match code {
+                        // The robot could not read a frame (ours, garbled on the way, or
+                        // noise): send again now, and keep listening for the answer.
+                        ErrorCode::BadCrc
+                        | ErrorCode::BadFrame
+                        | ErrorCode::Oversize
+                        | ErrorCode::Malformed
+                        | ErrorCode::UnknownMessage
+                        | ErrorCode::Unauthenticated => {
+                            self.garbled += 1;
+                            if resends < max_resends {
+                                resends += 1;
+                                self.retransmissions += 1;
+                                self.send(msg)?;
+                            }
+                            continue;
+                        }
+                        // A repeated feedback whose answers were already on their way is
+                        // refused as out of sequence: ignore it.
+                        ErrorCode::BadSequence if attempt > 0 || resends > 0 => continue,
+                        // A copy of one of our frames (the link duplicated it) came again.
+                        ErrorCode::Replayed => continue,
+                        _ => {
+                            return Err(PendantError::Refused {
+                                request: format!("{msg:?}"),
+                                code,
+                                seq,
+                            });
+                        }
+                    }
+                }
+                match done(&reply, &got) {
+                    Some(true) => {
+                        got.push(reply);
+                        // Karn's rule: only an exchange whose request went out once measures
+                        // the round trip.
+                        if attempt == 0 && resends == 0 {
+                            self.timers[timer].sample(first_sent.elapsed());
+                        }
+                        return Ok(got);
+                    }
+                    Some(false) => got.push(reply),
+                    None => {}
+                }
+            }
+            self.timers[timer].back_off();
+        }
+        Err(PendantError::NoAnswer {
+            request: format!("{msg:?}"),
+            attempts: self.retries.saturating_add(1),
+            rejected: self.rejected,
+        })
+    }
+
+    /// Handshake (with a key: a new authenticated session). Returns the robot's `Hello`.
+    pub fn hello(&mut self) -> Result<FromRobot, PendantError> {
+        if let Some(channel) = self.channel.as_mut() {
+            use std::hash::{BuildHasher, RandomState};
+            // RandomState is seeded from the OS's random source; the time makes every call
+            // differ within a process.
+            let nonce = RandomState::new().hash_one(std::time::SystemTime::now()) as u32;
+            channel.begin(nonce);
+        }
+        let r = self.exchange(&ToRobot::Hello { version: VERSION }, |m, _| {
+            matches!(m, FromRobot::Hello { .. }).then_some(true)
+        })?;
+        Ok(r[0])
+    }
+
+    fn command(&mut self, msg: &ToRobot<'_>) -> Result<(), PendantError> {
+        self.exchange(msg, |m, _| matches!(m, FromRobot::Done).then_some(true))?;
+        Ok(())
+    }
+
+    /// Resets the robot's learner with `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<(), PendantError> {
+        self.command(&ToRobot::Reset { seed })
+    }
+
+    /// Loads a world given as colour digits.
+    pub fn load_world(&mut self, rows: u8, cols: u8, cells: &[u8]) -> Result<(), PendantError> {
+        self.command(&ToRobot::LoadWorld { rows, cols, cells })
+    }
+
+    /// Sets the hyper-parameters.
+    pub fn set_hyper(&mut self, hyper: WireHyper) -> Result<(), PendantError> {
+        self.command(&ToRobot::SetHyper(hyper))
+    }
+
+    /// Reads the robot's settings.
+    pub fn hyper(&mut self) -> Result<WireHyper, PendantError> {
+        let r = self.exchange(&ToRobot::GetHyper, |m, _| {
+            matches!(m, FromRobot::Hyper(_)).then_some(true)
+        })?;
+        match r[0] {
+            FromRobot::Hyper(h) => Ok(h),
+            answer => Err(PendantError::Unexpected { answer }),
+        }
+    }
+
+    /// Plays out, without feedback, an episode that was left running (by a pendant that went
+    /// away): the robot then takes its announced actions to the episode's end, learning
+    /// nothing. Does nothing if no episode runs.
+    pub fn end_abandoned_episode(&mut self) -> Result<(), PendantError> {
+        // Sequence numbers start at 1: feedback on 0 is answered with the outstanding number,
+        // or NoEpisode.
+        let mut seq = match self.feedback(0, WireFeedback::Nothing) {
+            Err(PendantError::Refused {
+                code: ErrorCode::NoEpisode,
+                ..
+            }) => return Ok(()),
+            Err(PendantError::Refused {
+                code: ErrorCode::BadSequence,
+                seq,
+                ..
+            }) => seq,
+            Err(e) => return Err(e),
+            Ok((_, next)) => return Err(PendantError::EpisodeDisagrees { next }),
+        };
+        loop {
+            match self.feedback(seq, WireFeedback::Nothing)?.1 {
+                Next::Proposal { seq: next, .. } => seq = next,
+                Next::End { .. } => return Ok(()),
+            }
+        }
+    }
+
+    /// Reads the robot's weights.
+    pub fn weights(&mut self) -> Result<[f32; 5], PendantError> {
+        let r = self.exchange(&ToRobot::GetWeights, |m, _| {
+            matches!(m, FromRobot::Weights(_)).then_some(true)
+        })?;
+        match r[0] {
+            FromRobot::Weights(w) => Ok(w),
+            answer => Err(PendantError::Unexpected { answer }),
+        }
+    }
+
+    /// Ends the session: the robot stops serving. A link that closes (or is reset) before the
+    /// answer arrives (the robot stopped after an answer that was lost) counts as done.
+    pub fn shutdown(&mut self) -> Result<(), PendantError> {
+        match self.command(&ToRobot::Shutdown) {
+            Err(e) if e.is_link_closed() => Ok(()),
+            other => other,
+        }
+    }
+
+    /// Starts an episode at `start`; returns the first proposal.
+    pub fn start_episode(&mut self, start: usize) -> Result<Next, PendantError> {
+        let start =
+            u16::try_from(start).map_err(|_| PendantError::StateTooLarge { state: start })?;
+        let r = self.exchange(&ToRobot::StartEpisode { start }, |m, _| match m {
+            FromRobot::Proposal { state, .. } if *state == start => Some(true),
+            _ => None,
+        })?;
+        to_next(&r[0])
+    }
+
+    /// Sends feedback on proposal `seq`; returns the weights after it and what follows.
+    pub fn feedback(
+        &mut self,
+        seq: u32,
+        feedback: WireFeedback,
+    ) -> Result<([f32; 5], Next), PendantError> {
+        let r = self.exchange(&ToRobot::Feedback { seq, feedback }, |m, got| match m {
+            FromRobot::Ack { seq: s, .. } if *s == seq && got.is_empty() => Some(false),
+            FromRobot::Proposal { seq: s, .. } if *s == seq.wrapping_add(1) && !got.is_empty() => {
+                Some(true)
+            }
+            FromRobot::EpisodeEnd { .. } if !got.is_empty() => Some(true),
+            _ => None,
+        })?;
+        let FromRobot::Ack { weights, .. } = r[0] else {
+            return Err(PendantError::Unexpected { answer: r[0] });
+        };
+        Ok((weights, to_next(&r[1])?))
+    }
+}
+
+/// Whether `payload` is a sealed robot frame: a message followed by exactly an
+/// authentication trailer.
+fn sealed(payload: &[u8]) -> bool {
+    payload
+        .len()
+        .checked_sub(TRAILER)
+        .and_then(|n| payload.get(..n))
+        .is_some_and(|message| wire::decode_from_robot(message).is_ok())
+}
+
+/// Whether `payload` is a sealed robot frame refusing a frame as unauthenticated.
+fn refused_unauthenticated(payload: &[u8]) -> bool {
+    payload
+        .len()
+        .checked_sub(TRAILER)
+        .and_then(|n| payload.get(..n))
+        .is_some_and(|message| {
+            matches!(
+                wire::decode_from_robot(message),
+                Ok(FromRobot::Error {
+                    code: ErrorCode::Unauthenticated,
+                    ..
+                })
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::{HostSession, serve};
+    use std::net::{TcpListener, TcpStream};
+    use tutelage_core::learn::Hyper;
+    use tutelage_core::session::Settings;
+    use tutelage_core::world::Action;
+    use tutelage_core::world::Grid;
+
+    #[test]
+    fn a_reset_or_closed_link_counts_as_the_robot_gone() {
+        let io = |kind| PendantError::Link(std::io::Error::from(kind));
+        assert!(io(ErrorKind::ConnectionReset).is_link_closed());
+        assert!(io(ErrorKind::BrokenPipe).is_link_closed());
+        assert!(PendantError::LinkClosed.is_link_closed());
+        // Another failure of the link, or words that say it closed, are not the robot gone.
+        assert!(!io(ErrorKind::PermissionDenied).is_link_closed());
+        let said = PendantError::Refused {
+            request: "the robot closed the link".into(),
+            code: ErrorCode::BadSequence,
+            seq: 0,
+        };
+        assert!(!said.is_link_closed());
+    }
+
+    fn pair() -> (RemoteRobot, std::thread::JoinHandle<Box<HostSession>>) {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let robot = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            let mut link: Box<dyn Link> = Box::new(stream);
+            let mut session = Box::new(HostSession::new(
+                Grid::builtin(1).unwrap(),
+                Hyper::default(),
+                0,
+            ));
+            serve(link.as_mut(), &mut session, None).unwrap();
+            session
+        });
+        let link = Box::new(TcpStream::connect(addr).unwrap());
+        (RemoteRobot::new(link, Duration::from_secs(10), 2), robot)
+    }
+
+    #[test]
+    fn a_pendant_teaches_a_robot_over_tcp() {
+        let (mut remote, robot) = pair();
+        assert!(matches!(
+            remote.hello().unwrap(),
+            FromRobot::Hello {
+                version: VERSION,
+                ..
+            }
+        ));
+        remote.reset(3).unwrap();
+        let Next::Proposal { seq, state, .. } = remote.start_episode(40).unwrap() else {
+            panic!("no proposal")
+        };
+        assert_eq!(state, 40);
+        let (w, next) = remote
+            .feedback(seq, WireFeedback::Instruction(Action::Up as u8))
+            .unwrap();
+        assert!(matches!(next, Next::Proposal { .. }));
+        assert_ne!(w, [0.0; 5]);
+        assert_eq!(remote.weights().unwrap(), w);
+        // Out-of-sequence feedback is a clear error.
+        let e = remote.feedback(seq + 5, WireFeedback::Nothing).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                PendantError::Refused {
+                    code: ErrorCode::BadSequence,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("BadSequence"), "{e}");
+        remote.shutdown().unwrap();
+        let session = robot.join().unwrap();
+        assert!(session.is_shut_down());
+        assert_eq!(session.learner().weights(), &w);
+    }
+
+    /// Teaches two episodes through `remote`; returns the weights after every feedback.
+    fn lesson(remote: &mut RemoteRobot) -> Vec<[u32; 5]> {
+        remote.hello().unwrap();
+        remote.reset(11).unwrap();
+        remote
+            .set_hyper(Settings::new(Hyper::PAPER, 10_000, 20).unwrap().into())
+            .unwrap();
+        let mut trace = Vec::new();
+        for (episode, start) in [40usize, 41].into_iter().enumerate() {
+            let mut next = remote.start_episode(start).unwrap();
+            let mut i = 0u32;
+            while let Next::Proposal { seq, .. } = next {
+                let fb = match (i + episode as u32) % 3 {
+                    0 => WireFeedback::Instruction((i % 4) as u8),
+                    1 => WireFeedback::Score(1.0),
+                    _ => WireFeedback::Nothing,
+                };
+                let (w, n) = remote.feedback(seq, fb).unwrap();
+                trace.push(w.map(f32::to_bits));
+                next = n;
+                i += 1;
+                if i == 12 {
+                    break;
+                }
+            }
+            // Run the episode out without feedback.
+            while let Next::Proposal { seq, .. } = next {
+                next = remote.feedback(seq, WireFeedback::Nothing).unwrap().1;
+            }
+        }
+        remote.shutdown().unwrap();
+        trace
+    }
+
+    #[test]
+    fn a_faulty_link_teaches_the_same_bits() {
+        use crate::faults::{Faults, FaultyLink};
+        let (mut clean, robot) = pair();
+        let want = lesson(&mut clean);
+        robot.join().unwrap();
+
+        // The pendant's link drops, corrupts and duplicates 5% of the frames each, both ways.
+        let (remote, robot) = pair();
+        let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=1".parse().unwrap();
+        let mut remote = RemoteRobot::new(
+            Box::new(FaultyLink::new(remote.link, faults)),
+            Duration::from_millis(200),
+            50,
+        );
+        let got = lesson(&mut remote);
+        assert_eq!(got, want);
+        assert!(remote.retransmissions > 0, "the faults did something");
+        robot.join().unwrap();
+    }
+}
