@@ -8,17 +8,18 @@
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
 use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot, Start};
-use host_sim::run::{self, Agent, Outcome, RunOptions};
+use host_sim::run::{self, RunOptions};
 use host_sim::teacher::{SimTeacher, TeacherSpec};
 use std::io::{self, Read, Write};
 use std::net::TcpListener;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tutelage_core::learn::Hyper;
 use tutelage_core::session::Session;
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
-use tutelage_core::world::{Action, Grid};
+use tutelage_core::world::Grid;
 
 /// The firmware binary.
 fn firmware() -> PathBuf {
@@ -112,12 +113,17 @@ impl Drop for Flash {
 
 /// QEMU with UART0 on a fresh TCP port and the snapshot flash in `flash`.
 fn qemu(binary: &PathBuf, flash: &Flash) -> Qemu {
+    qemu_on(binary, &flash.0)
+}
+
+/// [`qemu`] with the flash file at `flash`.
+fn qemu_on(binary: &PathBuf, flash: &std::path::Path) -> Qemu {
     let port = free_port();
     let child = qemu_command(binary)
         .arg("-serial")
         .arg(format!("tcp:127.0.0.1:{port},server=on,wait=on"))
         .arg("-append")
-        .arg(format!("flash={}", flash.0.display()))
+        .arg(format!("flash={}", flash.display()))
         .spawn()
         .expect("qemu-system-arm runs (apt-get install qemu-system-arm)");
     Qemu { child, port }
@@ -407,7 +413,11 @@ fn the_pendant_teaches_the_firmware_what_train_learns() {
     // A clean link garbles nothing. (Retransmissions may happen: the pendant's wait adapts to
     // the measured round trip, and a slow instruction update on a busy host can outlast it;
     // the robot answers a repeat with the same answers.)
-    assert_eq!(robot.garbled, 0, "{} retransmissions", robot.retransmissions);
+    assert_eq!(
+        robot.garbled, 0,
+        "{} retransmissions",
+        robot.retransmissions
+    );
 }
 
 #[test]
@@ -434,145 +444,103 @@ fn garbage_mid_session_is_answered_and_changes_nothing() {
     assert_eq!(robot.garbled, 4);
 }
 
-/// The pendant's agent for the restart test: before episode `crash_before` it starts that
-/// episode on the robot, teaches it one instruction (so the robot's weights move), kills QEMU
-/// mid-episode, boots it again on the same flash and checks the robot resumed from the snapshot
-/// of the last whole episode before the run carries on.
-struct Restarting<'a> {
-    agent: RemoteAgent,
-    vm: Option<Qemu>,
-    binary: PathBuf,
-    flash: &'a Flash,
-    expected: &'a Outcome,
-    crash_before: usize,
-    episode: usize,
+/// The pendant's link to the firmware that kills QEMU (SIGKILL: no shutdown, no last save)
+/// when the pendant sends its `left`-th frame: a power cut in the middle of the run.
+struct PowerCut {
+    inner: Box<dyn Link>,
+    left: u64,
+    vm: Arc<Mutex<Option<Qemu>>>,
 }
 
-impl Restarting<'_> {
-    fn crash_and_boot(&mut self, start: usize) -> Result<(), PendantError> {
-        let done = self.expected.episodes.get(self.episode - 2).unwrap();
-        let robot = self.agent.robot();
-        let Next::Proposal { seq, .. } = robot.start_episode(start)? else {
-            panic!("no proposal at {start}");
-        };
-        let (moved, _) = robot.feedback(seq, WireFeedback::Instruction(Action::Up as u8))?;
-        assert_ne!(
-            moved, done.weights,
-            "the lost instruction changed the weights"
-        );
-        drop(self.vm.take()); // SIGKILL: no shutdown, no last save.
-
-        let vm = qemu(&self.binary, self.flash);
-        let mut robot = connect(&vm, Duration::from_secs(60), 3);
-        let buffered: usize = self.expected.episodes[..self.episode - 1]
-            .iter()
-            .map(|e| e.instructions)
-            .sum();
-        let Ok(FromRobot::Hello {
-            episodes,
-            buffered: restored,
-            ..
-        }) = robot.hello()
-        else {
-            panic!("no handshake after the restart");
-        };
-        assert_eq!(
-            (episodes as usize, restored as usize),
-            (self.episode - 1, buffered),
-            "the handshake reports the snapshot of the last whole episode"
-        );
-        assert_eq!(
-            robot.weights()?.map(f32::to_bits),
-            done.weights.map(f32::to_bits),
-            "the weights after episode {} are restored, not the mid-episode ones",
-            self.episode - 1
-        );
-        self.agent.reconnect(robot)?;
-        self.vm = Some(vm);
-        Ok(())
+impl Read for PowerCut {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        self.inner.read(buf)
     }
 }
 
-impl Agent for Restarting<'_> {
-    type Error = PendantError;
-    fn begin_episode(&mut self, start: usize) -> Result<(), PendantError> {
-        self.episode += 1;
-        if self.episode == self.crash_before {
-            self.crash_and_boot(start)?;
+impl Write for PowerCut {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        if buf.last() == Some(&0) {
+            self.left = self.left.saturating_sub(1);
+            if self.left == 0 {
+                drop(self.vm.lock().unwrap().take());
+            }
         }
-        self.agent.begin_episode(start)
+        self.inner.write(buf)
     }
-    fn announce(&mut self, s: usize) -> Result<Action, PendantError> {
-        self.agent.announce(s)
-    }
-    fn learn(
-        &mut self,
-        s: usize,
-        announced: Action,
-        feedback: Option<host_sim::teacher::Feedback>,
-        last: bool,
-    ) -> Result<(), PendantError> {
-        self.agent.learn(s, announced, feedback, last)
-    }
-    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), PendantError> {
-        self.agent.prepopulate(s, a)
-    }
-    fn policy(&self) -> &tutelage_core::plan::Planner<f32, { host_sim::CELLS }> {
-        self.agent.policy()
-    }
-    fn weights(&self) -> [f32; 5] {
-        self.agent.weights()
-    }
-    fn instruction_nll(&self) -> f32 {
-        self.agent.instruction_nll()
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
     }
 }
 
+impl Link for PowerCut {
+    fn set_timeout(&mut self, timeout: Option<Duration>) -> io::Result<()> {
+        self.inner.set_timeout(timeout)
+    }
+}
+
+/// QEMU dies in the middle of an episode, after several whole episodes; the pendant waits for
+/// the robot to come back (here: it boots the firmware again on the same flash), checks that it
+/// restored the last whole episode's snapshot, teaches the lost episode again, and the run
+/// ends with exactly the records of an unbroken `train` run.
 #[test]
 #[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn a_killed_firmware_resumes_from_its_last_snapshot() {
+    use host_sim::pendant::Reconnect;
     let binary = firmware();
     let (opts, mut teacher) = mixed_run();
     let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
-    let crash_before = 9;
-    assert!(
-        expected.episodes[..crash_before - 1]
-            .iter()
-            .any(|e| e.instructions > 0),
-        "the snapshot holds instructions"
-    );
 
     let flash = Flash::new("restart");
-    let vm = qemu(&binary, &flash);
-    let agent = RemoteAgent::connect(
-        connect(&vm, Duration::from_secs(60), 3),
-        &opts,
-        Start::Reset,
-    )
-    .unwrap()
-    .0;
-    let mut restarting = Restarting {
-        agent,
-        vm: Some(vm),
-        binary,
-        flash: &flash,
-        expected: &expected,
-        crash_before,
-        episode: 0,
+    let vm = Arc::new(Mutex::new(Some(qemu(&binary, &flash))));
+    let port = vm.lock().unwrap().as_ref().unwrap().port;
+    let tcp = |port: u16| link::open(&link::LinkSpec::Tcp(format!("127.0.0.1:{port}")), 0);
+    // The cut comes at the pendant's frame halfway through the run (one frame per step, one
+    // per episode's start, a few to set the robot up): several whole episodes are in the flash
+    // by then.
+    let frames: usize = expected.episodes.iter().map(|e| e.steps + 1).sum();
+    let cut = PowerCut {
+        inner: tcp(port).unwrap(),
+        left: frames as u64 / 2,
+        vm: Arc::clone(&vm),
     };
+    let robot = RemoteRobot::new(Box::new(cut), Duration::from_secs(60), 3);
+    let (agent, _) = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap();
+    let (booted, binary_again, flash_path) = (Arc::clone(&vm), binary.clone(), flash.0.clone());
+    let mut agent = agent.with_reconnect(Reconnect {
+        open: Box::new(move || {
+            let mut slot = booted.lock().unwrap();
+            if slot.is_none() {
+                *slot = Some(qemu_on(&binary_again, &flash_path));
+            }
+            let port = slot.as_ref().map(|vm| vm.port).unwrap_or(0);
+            drop(slot);
+            let link = tcp(port).map_err(host_sim::pendant::PendantError::Unreachable)?;
+            Ok(RemoteRobot::new(link, Duration::from_secs(60), 3))
+        }),
+        within: Duration::from_secs(120),
+    });
     let (_, mut teacher) = mixed_run();
-    let got = run::run_with(&opts, &mut restarting, &mut teacher, |_, _| {}).unwrap();
-    assert_eq!(restarting.episode, opts.episodes);
+    let got = run::run_with(&opts, &mut agent, &mut teacher, |_, _| {}).unwrap();
+    assert_eq!(agent.reconnections, 1, "QEMU was cut off once");
     // Losing the running episode and carrying on learns exactly what an unbroken run learns.
     assert_eq!(got, expected);
 
-    restarting.agent.robot().shutdown().unwrap();
-    let (code, out) = restarting.vm.take().unwrap().finish();
+    agent.robot().shutdown().unwrap();
+    let vm = vm.lock().unwrap().take().expect("the second QEMU");
+    let (code, out) = vm.finish();
     assert_eq!(code, Some(0), "{out}");
-    // Saved after the reset, the world and the hyper-parameters, then after every episode.
+    // The second boot restored what the first had saved: whole episodes and their
+    // instructions, at most as many as the run has.
+    let episodes = printed(&out, "restored episodes:");
+    assert!((1..opts.episodes as u64).contains(&episodes), "{out}");
+    let buffered: usize = expected.episodes[..episodes as usize]
+        .iter()
+        .map(|e| e.instructions)
+        .sum();
     assert_eq!(
-        printed(&out, "snapshot restored, generation:"),
-        3 + (crash_before as u64 - 1),
+        printed(&out, "restored buffered:"),
+        buffered as u64,
         "{out}"
     );
 }
@@ -588,22 +556,13 @@ fn an_authenticated_firmware_learns_from_its_pendant_only() {
     // Strangers first: a plain pendant and one with another key get no answer they can use.
     let mut plain = connect(&vm, Duration::from_millis(500), 1);
     let e = plain.hello().unwrap_err();
-    assert!(
-        matches!(e, PendantError::NoAnswer { rejected: 0, .. }),
-        "{e}"
-    );
+    assert!(matches!(e, PendantError::RobotNeedsKey), "{e}");
     drop(plain);
     let mut stranger = connect(&vm, Duration::from_millis(500), 1)
         .with_key(Key::new([0x5a; tutelage_core::wire::auth::KEY_LEN]));
     let e = stranger.hello().unwrap_err();
-    assert!(
-        matches!(e, PendantError::NoAnswer { rejected, .. } if rejected > 0),
-        "{e}"
-    );
-    assert!(
-        e.to_string().contains("does it have this pairing key?"),
-        "{e}"
-    );
+    assert!(matches!(e, PendantError::WrongKey), "{e}");
+    assert!(stranger.rejected > 0);
     drop(stranger);
 
     let (opts, mut teacher) = mixed_run();

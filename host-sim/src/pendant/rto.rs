@@ -6,7 +6,9 @@
 //! is `RTO = SRTT + 4 RTTVAR`, kept within `[min, max]`. Karn's rule: a request that had to be
 //! sent again gives no sample (its answer may belong to either sending). Each timeout doubles
 //! the RTO until an answer to a request sent once comes back. Before the first sample the RTO
-//! is `initial` (RFC 6298: one second).
+//! is the longest wait allowed (RFC 6298 starts at one second): the first request is often the
+//! handshake with a robot that is still booting, and a robot is better not flooded with
+//! requests it cannot answer yet.
 //!
 //! Unlike the RFC's one-second floor, meant for the Internet, the floor here is 50 ms: a robot
 //! on a serial line or loopback answers in microseconds to milliseconds, and the floor only has
@@ -30,19 +32,17 @@ pub struct RetransmitTimer {
 }
 
 impl RetransmitTimer {
-    /// The RTO before any sample.
-    pub const INITIAL: Duration = Duration::from_secs(1);
     /// The smallest RTO: above the scheduling delays of a busy host, so that a robot that
     /// answers in microseconds is not sent every request twice.
     pub const MIN: Duration = Duration::from_millis(50);
 
-    /// A timer whose RTO never exceeds `max` (and starts at `INITIAL`, or `max` if smaller).
+    /// A timer whose RTO never exceeds `max`, and is `max` until the first sample.
     pub fn new(max: Duration) -> Self {
         let max = max.max(Self::MIN);
         RetransmitTimer {
             srtt: None,
             rttvar: Duration::ZERO,
-            rto: Self::INITIAL.min(max),
+            rto: max,
             min: Self::MIN,
             max,
             backoff: 0,
@@ -90,7 +90,7 @@ mod tests {
     #[test]
     fn follows_rfc_6298() {
         let mut t = RetransmitTimer::new(5000 * MS);
-        assert_eq!(t.timeout(), 1000 * MS);
+        assert_eq!(t.timeout(), 5000 * MS);
         t.sample(100 * MS);
         // SRTT 100, RTTVAR 50: RTO 300.
         assert_eq!(t.timeout(), 300 * MS);
@@ -119,7 +119,7 @@ mod tests {
         // An answer to a request sent once resets the backoff.
         t.sample(Duration::from_micros(50));
         assert_eq!(t.timeout(), RetransmitTimer::MIN);
-        // A maximum below the initial RTO bounds the first wait too.
+        // The first wait is the longest allowed.
         assert_eq!(RetransmitTimer::new(200 * MS).timeout(), 200 * MS);
     }
 }
