@@ -357,3 +357,41 @@ fn help_lists_the_commands() {
         assert!(text.contains(cmd), "{text}");
     }
 }
+
+/// A reader that goes away (`host-sim ... | head`) ends the command quietly, as Unix tools
+/// end: by SIGPIPE (status 141 in a shell) or with success, never with a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_a_command_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    for args in [
+        &["train", "--teacher", "path-cost", "--episodes", "40"][..],
+        &["train", "--teacher", "path-cost", "--episodes", "40", "--json"][..],
+        &["solve", "--weights", "0,-1,-1,-1,1"][..],
+    ] {
+        let mut child = Command::new(common::BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = [0u8; 40];
+        child
+            .stdout
+            .take()
+            .unwrap()
+            .read_exact(&mut first)
+            .unwrap();
+        // The pipe's reading end is dropped here: later writes find no reader.
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            out.status.success() || out.status.signal() == Some(13),
+            "{args:?}: {} {err}",
+            out.status
+        );
+    }
+}
