@@ -395,3 +395,39 @@ fn a_closed_pipe_ends_a_command_quietly() {
         );
     }
 }
+
+/// The human teacher's help says what an instruction does (it teaches; the robot still takes
+/// the step it announced), and quitting mid-episode counts what was given in that episode.
+#[test]
+fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
+    let mut child = Command::new(common::BIN)
+        .args(["train", "--teacher", "human", "--episodes", "3", "--seed", "2"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Help, one instruction, two scores, quit.
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"?\nd\n1\n-1\nq\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    assert!(
+        screen.contains("still takes the step it announced"),
+        "{screen}"
+    );
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        printed.contains("effort: 1 instructions, 2 non-zero scores, asked on 4 steps"),
+        "{printed}"
+    );
+    assert!(
+        printed.contains("session ended by the teacher after 0 episodes and part of another"),
+        "{printed}"
+    );
+}

@@ -254,9 +254,10 @@ struct Header {
 }
 
 const HELP: &str = "\
-keys: w up, a left, s down, d right, x stay (instruct the robot to do that instead)
-      a number such as -2, -1, 0, 1, 2 (score the action the robot plans)
-      Enter (no feedback: the robot just moves), ? (this help), q (end the session)";
+keys: w up, a left, s down, d right, x stay: teach that this action is the right one here
+      (the robot learns from it, but still takes the step it announced)
+      a number such as -2, -1, 0, 1, 2: score the action the robot announced
+      Enter: no feedback (the robot just takes its step), ? this help, q end the session";
 
 const HINT: &str = "w a s d x instruct, a number scores, Enter skips, ? help, q quits";
 
