@@ -367,7 +367,14 @@ fn a_closed_pipe_ends_a_command_quietly() {
     use std::os::unix::process::ExitStatusExt;
     for args in [
         &["train", "--teacher", "path-cost", "--episodes", "40"][..],
-        &["train", "--teacher", "path-cost", "--episodes", "40", "--json"][..],
+        &[
+            "train",
+            "--teacher",
+            "path-cost",
+            "--episodes",
+            "40",
+            "--json",
+        ][..],
         &["solve", "--weights", "0,-1,-1,-1,1"][..],
     ] {
         let mut child = Command::new(common::BIN)
@@ -378,12 +385,7 @@ fn a_closed_pipe_ends_a_command_quietly() {
             .spawn()
             .unwrap();
         let mut first = [0u8; 40];
-        child
-            .stdout
-            .take()
-            .unwrap()
-            .read_exact(&mut first)
-            .unwrap();
+        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
         // The pipe's reading end is dropped here: later writes find no reader.
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -401,7 +403,15 @@ fn a_closed_pipe_ends_a_command_quietly() {
 #[test]
 fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
     let mut child = Command::new(common::BIN)
-        .args(["train", "--teacher", "human", "--episodes", "3", "--seed", "2"])
+        .args([
+            "train",
+            "--teacher",
+            "human",
+            "--episodes",
+            "3",
+            "--seed",
+            "2",
+        ])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -22,10 +22,83 @@ fn vi(c: &CurveSummary) -> f64 {
 pub struct Claim {
     /// The paper's claim.
     pub claim: &'static str,
-    /// The criterion applied and the numbers it saw.
+    /// The comparisons made, each as the relation that holds between the numbers printed,
+    /// and the verdict they give.
     pub check: String,
     /// Whether the numbers meet the criterion.
     pub supported: bool,
+}
+
+/// `a` and `b` with as many decimals as it takes (2 to 4) for unequal numbers to print
+/// unequal, so that the relation printed between them is the true one.
+fn pair(a: f64, b: f64) -> (String, String) {
+    for d in 2..=4 {
+        let (x, y) = (format!("{a:.d$}"), format!("{b:.d$}"));
+        if x != y || a == b || d == 4 {
+            return (x, y);
+        }
+    }
+    unreachable!("the loop returns at d = 4")
+}
+
+/// The relation that holds between `a` and `b`.
+fn relation(a: f64, b: f64) -> &'static str {
+    if a > b {
+        ">"
+    } else if a < b {
+        "<"
+    } else {
+        "="
+    }
+}
+
+/// One comparison of a claim's criterion: its text and whether it holds.
+struct Test {
+    text: String,
+    holds: bool,
+}
+
+/// The criterion `a > b` on `what`.
+fn above(what: &str, a: f64, b: f64) -> Test {
+    let (x, y) = pair(a, b);
+    Test {
+        text: format!("{what} {x} {} {y}", relation(a, b)),
+        holds: a > b,
+    }
+}
+
+/// The criterion `a <= bound` (or `a >= bound` with `at_least`) on `what`.
+fn bounded(what: &str, a: f64, bound: f64, at_least: bool) -> Test {
+    let (x, y) = pair(a, bound);
+    let holds = if at_least { a >= bound } else { a <= bound };
+    let rel = match (relation(a, bound), at_least) {
+        ("=", false) => "<=",
+        ("=", true) => ">=",
+        (r, _) => r,
+    };
+    Test {
+        text: format!("{what} {x} {rel} {y}"),
+        holds,
+    }
+}
+
+/// The comparisons, and the verdict that all hold (`so supported`) or not.
+fn verdict(claim: &'static str, tests: &[Test]) -> Claim {
+    let supported = tests.iter().all(|t| t.holds);
+    let parts: Vec<&str> = tests.iter().map(|t| t.text.as_str()).collect();
+    Claim {
+        claim,
+        check: format!(
+            "{}, so {}",
+            parts.join("; "),
+            if supported {
+                "supported"
+            } else {
+                "not supported"
+            }
+        ),
+        supported,
+    }
 }
 
 /// The claims whose curves are in `curves` (panels `a`, `b`, `c` with the standard labels).
@@ -33,42 +106,43 @@ pub fn claims(curves: &[CurveSummary]) -> Vec<Claim> {
     let mut out = Vec::new();
     let g = |p: &str, gamma: &str| find(curves, p, &format!("gamma {gamma}"));
     if let (Some(lo), Some(hi)) = (g("a", "0.1"), g("a", "0.99")) {
-        out.push(Claim {
-            claim: "A: a forward-looking agent (high gamma) reaches the goal but violates more; a myopic one violates less but rarely reaches the goal",
-            check: format!(
-                "gamma 0.99 vs 0.1: goal success {:.2} > {:.2} and violations {:.2} > {:.2}",
-                gs(hi), gs(lo), vi(hi), vi(lo)
-            ),
-            supported: gs(hi) > gs(lo) && vi(hi) > vi(lo),
-        });
+        out.push(verdict(
+            "A: a forward-looking agent (high gamma) reaches the goal but violates more; a myopic one violates less but rarely reaches the goal",
+            &[
+                above("gamma 0.99 vs 0.1: goal success", gs(hi), gs(lo)),
+                above("violations", vi(hi), vi(lo)),
+            ],
+        ));
     }
     let b: Vec<&CurveSummary> = ["0.1", "0.5", "0.9", "0.99"]
         .iter()
         .filter_map(|x| g("b", x))
         .collect();
     if b.len() == 4 {
-        out.push(Claim {
-            claim: "B: forward-looking agents (high gamma) learn to reach the goal, myopic ones less",
-            check: format!(
-                "goal success gamma 0.99 {:.2}, 0.9 {:.2} > gamma 0.1 {:.2}",
-                gs(b[3]), gs(b[2]), gs(b[0])
-            ),
-            supported: gs(b[3]) > gs(b[0]) && gs(b[2]) > gs(b[0]),
-        });
+        out.push(verdict(
+            "B: forward-looking agents (high gamma) learn to reach the goal, myopic ones less",
+            &[
+                above("goal success gamma 0.99 vs 0.1", gs(b[3]), gs(b[0])),
+                above("gamma 0.9 vs 0.1", gs(b[2]), gs(b[0])),
+            ],
+        ));
         let vs: Vec<f64> = b.iter().map(|c| vi(c)).collect();
         let spread = vs.iter().cloned().fold(f64::MIN, f64::max)
             - vs.iter().cloned().fold(f64::MAX, f64::min);
-        out.push(Claim {
-            claim: "B: the low violations are not affected by gamma",
-            check: format!(
-                "violations over gamma 0.1..0.99: {} (spread {spread:.2} <= 0.25)",
-                vs.iter()
-                    .map(|v| format!("{v:.2}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-            supported: spread <= 0.25,
-        });
+        let listed = vs
+            .iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        out.push(verdict(
+            "B: the low violations are not affected by gamma",
+            &[bounded(
+                &format!("violations over gamma 0.1..0.99 {listed}: spread"),
+                spread,
+                0.25,
+                false,
+            )],
+        ));
         let a: Vec<&CurveSummary> = ["0.1", "0.5", "0.9", "0.99"]
             .iter()
             .filter_map(|x| g("a", x))
@@ -77,15 +151,14 @@ pub fn claims(curves: &[CurveSummary]) -> Vec<Claim> {
             let score = |cs: &[&CurveSummary]| {
                 cs.iter().map(|c| gs(c) - vi(c)).sum::<f64>() / cs.len() as f64
             };
-            out.push(Claim {
-                claim: "A vs B: ranked path-cost feedback is more effective than policy-dependent ranked advantage",
-                check: format!(
-                    "mean over gamma of (goal success - violations): B {:.2} > A {:.2}",
+            out.push(verdict(
+                "A vs B: ranked path-cost feedback is more effective than policy-dependent ranked advantage",
+                &[above(
+                    "mean over gamma of (goal success - violations), B vs A:",
                     score(&b),
-                    score(&a)
-                ),
-                supported: score(&b) > score(&a),
-            });
+                    score(&a),
+                )],
+            ));
         }
     }
     let c: Vec<(f64, &CurveSummary)> = super::sweep::PANEL_C_P
@@ -96,47 +169,48 @@ pub fn claims(curves: &[CurveSummary]) -> Vec<Claim> {
         let mixed = &c[1..4];
         let mgs = mixed.iter().map(|(_, x)| gs(x)).sum::<f64>() / 3.0;
         let mvi = mixed.iter().map(|(_, x)| vi(x)).sum::<f64>() / 3.0;
-        out.push(Claim {
-            claim: "C: mixtures reach considerable goal success with very few violations",
-            check: format!(
-                "mixtures 0.3/0.5/0.7: mean goal success {mgs:.2} >= 0.5 and violations {mvi:.2} <= 0.25"
-            ),
-            supported: mgs >= 0.5 && mvi <= 0.25,
-        });
+        out.push(verdict(
+            "C: mixtures reach considerable goal success with very few violations",
+            &[
+                bounded("mixtures 0.3/0.5/0.7: mean goal success", mgs, 0.5, true),
+                bounded("mean violations", mvi, 0.25, false),
+            ],
+        ));
         let (p0, p1) = (c[0].1, c[4].1);
-        out.push(Claim {
-            claim: "C: more action feedback, fewer violations",
-            check: format!(
-                "violations pure action {:.2} < pure evaluative {:.2}",
+        out.push(verdict(
+            "C: more action feedback, fewer violations",
+            &[above(
+                "violations pure evaluative vs pure action",
+                vi(p0),
                 vi(p1),
-                vi(p0)
-            ),
-            supported: vi(p1) < vi(p0),
-        });
-        out.push(Claim {
-            claim: "C: more evaluative feedback, more goal success",
-            check: format!(
-                "goal success pure evaluative {:.2} > pure action {:.2}",
+            )],
+        ));
+        out.push(verdict(
+            "C: more evaluative feedback, more goal success",
+            &[above(
+                "goal success pure evaluative vs pure action",
                 gs(p0),
-                gs(p1)
-            ),
-            supported: gs(p0) > gs(p1),
-        });
+                gs(p1),
+            )],
+        ));
         let best = c
             .iter()
             .max_by(|a, b| (gs(a.1) - vi(a.1)).total_cmp(&(gs(b.1) - vi(b.1))))
             .map_or(f64::NAN, |x| x.0);
-        out.push(Claim {
-            claim: "C: 70% action + 30% evaluation is the best compromise",
-            check: format!(
-                "goal success - violations: {}; best p(action) = {best}",
-                c.iter()
-                    .map(|(p, x)| format!("{p}: {:.2}", gs(x) - vi(x)))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-            supported: best == 0.7,
-        });
+        let listed = c
+            .iter()
+            .map(|(p, x)| format!("{p}: {:.2}", gs(x) - vi(x)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        out.push(verdict(
+            "C: 70% action + 30% evaluation is the best compromise",
+            &[Test {
+                text: format!(
+                    "goal success - violations by p(action): {listed}; the best is p = {best}"
+                ),
+                holds: best == 0.7,
+            }],
+        ));
     }
     out
 }
@@ -187,4 +261,75 @@ pub fn table(curves: &[CurveSummary]) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::summary::Band;
+
+    fn curve(panel: &str, label: &str, goal: f64, violations: f64) -> CurveSummary {
+        let band = |x: f64| Band {
+            mean: vec![x],
+            std: vec![0.0],
+        };
+        CurveSummary {
+            panel: panel.into(),
+            label: label.into(),
+            teacher: "t".into(),
+            gamma: 0.9,
+            seeds: 1,
+            episodes: 1,
+            goal_success: band(goal),
+            violations: band(violations),
+        }
+    }
+
+    #[test]
+    fn the_printed_comparisons_are_the_true_ones() {
+        // Panel A: more goal success at gamma 0.99, but fewer violations: not supported, and
+        // the text says 0.94 < 1.04, not "0.94 > 1.04".
+        let a = [
+            curve("a", "gamma 0.1", 0.32, 1.04),
+            curve("a", "gamma 0.99", 0.94, 0.94),
+        ];
+        let c = &claims(&a)[0];
+        assert!(!c.supported);
+        assert_eq!(
+            c.check,
+            "gamma 0.99 vs 0.1: goal success 0.94 > 0.32; violations 0.94 < 1.04, so not supported"
+        );
+        // Panel B: a spread of 0.46 is above the bound.
+        let b: Vec<CurveSummary> = [("0.1", 0.10), ("0.5", 0.20), ("0.9", 0.56), ("0.99", 0.30)]
+            .iter()
+            .map(|(g, v)| curve("b", &format!("gamma {g}"), 0.5, *v))
+            .collect();
+        let spread = claims(&b)
+            .into_iter()
+            .find(|c| c.claim.contains("not affected by gamma"))
+            .unwrap();
+        assert!(!spread.supported);
+        assert!(
+            spread
+                .check
+                .ends_with("0.10, 0.20, 0.56, 0.30: spread 0.46 > 0.25, so not supported"),
+            "{}",
+            spread.check
+        );
+        // Numbers equal to two decimals are printed with enough decimals to differ.
+        let close = [
+            curve("a", "gamma 0.1", 0.941, 0.2),
+            curve("a", "gamma 0.99", 0.943, 0.3),
+        ];
+        let c = &claims(&close)[0];
+        assert!(c.supported);
+        assert!(
+            c.check.starts_with(
+                "gamma 0.99 vs 0.1: goal success 0.943 > 0.941; violations 0.30 > 0.20"
+            ),
+            "{}",
+            c.check
+        );
+        assert!(c.check.ends_with(", so supported"), "{}", c.check);
+    }
 }
