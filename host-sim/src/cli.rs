@@ -169,8 +169,8 @@ struct PlanArgs {
     /// Inverse temperature of the softmax, > 0.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     beta: f32,
-    /// Number of value iterations, >= 1.
-    #[arg(long, default_value_t = 50)]
+    /// Number of value iterations, 1..=65535.
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u16).range(1..))]
     horizon: u16,
 }
 
@@ -535,17 +535,49 @@ fn solve(args: &SolveArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
-        println!("greedy policy (^ > v < x = up right down left stay):");
-        print!("{}", arrows(&grid, &planner)?);
-        println!("\nV:");
-        for r in 0..grid.rows() {
-            let row: Vec<String> = (0..grid.cols())
-                .map(|c| format!("{:8.3}", out.v[r * grid.cols() + c]))
-                .collect();
-            println!("{}", row.join(""));
-        }
+        print!("{}", solve_text(&grid, &out, &arrows(&grid, &planner)?));
     }
     Ok(())
+}
+
+/// `solve`'s text output: the greedy policy, V as the grid (columns apart at any width),
+/// then per cell pi, Q and d log pi(a|s) / dw.
+fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
+    use std::fmt::Write as _;
+    let mut t = String::new();
+    let _ = writeln!(t, "greedy policy (^ > v < x = up right down left stay):");
+    t.push_str(arrows);
+    let cells: Vec<String> = out.v.iter().map(|v| format!("{v:.3}")).collect();
+    let width = cells.iter().map(String::len).max().unwrap_or(0);
+    let _ = writeln!(t, "\nV:");
+    for row in cells.chunks(grid.cols().max(1)) {
+        let row: Vec<String> = row.iter().map(|v| format!("{v:>width$}")).collect();
+        let _ = writeln!(t, "{}", row.join(" "));
+    }
+    let list = |xs: &[f32]| {
+        xs.iter()
+            .map(|x| format!("{x:9.4}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let _ = writeln!(
+        t,
+        "\nper cell: pi and Q over up right down left stay; d log pi(a|s) / dw over white blue \
+         orange yellow green"
+    );
+    for s in 0..grid.len() {
+        let (r, c) = grid.position(s);
+        let _ = writeln!(t, "({r},{c})  pi {}", list(&out.pi[s]));
+        let _ = writeln!(t, "       Q  {}", list(&out.q[s]));
+        for a in Action::ALL {
+            let _ = writeln!(
+                t,
+                "   dlogpi({a:?}) {}",
+                list(&out.grad_log_pi[s][a.index()])
+            );
+        }
+    }
+    t
 }
 
 #[derive(Serialize)]

@@ -47,6 +47,23 @@ fn bad_input_is_a_one_line_error() {
         &["train", "--teacher", "action", "--log", "x.jsonl"],
         "human teacher",
     );
+    fails_with(
+        &["train", "--teacher", "action", "--episodes", "0"],
+        "--episodes must be at least 1",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--max-steps", "0"],
+        "--max-steps must be at least 1",
+    );
+    // A negative number is a value (out of range), not an unknown flag.
+    fails_with(
+        &["train", "--teacher", "action", "--gamma", "-0.1"],
+        "--gamma: gamma must be in [0, 1]",
+    );
+    fails_with(
+        &["solve", "--weights", "0,0,0,0,1", "--horizon", "70000"],
+        "70000 is not in 1..=65535",
+    );
     fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
@@ -440,4 +457,28 @@ fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
         printed.contains("session ended by the teacher after 0 episodes and part of another"),
         "{printed}"
     );
+}
+
+/// `solve`'s text keeps V's columns apart at any width and prints what its help promises: Q and
+/// d log pi / dw of every cell.
+#[test]
+fn solve_text_shows_v_q_and_the_gradient() {
+    let text = common::succeeds(&["solve", "--weights", "1000,-1,-1,-1,1"]);
+    let v: Vec<&str> = text
+        .split("V:\n")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .take(5)
+        .collect();
+    for row in &v {
+        let numbers: Vec<f64> = row
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        assert_eq!(numbers.len(), 10, "{row}");
+        assert!(numbers.iter().all(|&x| x > 1000.0), "{row}");
+    }
+    assert_eq!(text.matches("       Q ").count(), 50, "{text}");
+    assert_eq!(text.matches("dlogpi(").count(), 250);
 }

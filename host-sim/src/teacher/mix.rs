@@ -177,9 +177,8 @@ mod tests {
             matches!(e, SpecError::Sum { sum } if (sum - 0.9).abs() < 1e-9),
             "{e}"
         );
-        assert!(
-            e.to_string().contains("sum to 1, they sum to 0.8999"),
-            "{e}"
-        );
+        assert!(e.to_string().ends_with("sum to 1, they sum to 0.9"), "{e}");
+        let e = Mixture::parse("action=0.25,path-cost=0.5").unwrap_err();
+        assert!(e.to_string().ends_with("they sum to 0.75"), "{e}");
     }
 }

@@ -100,11 +100,19 @@ pub enum SpecError {
     #[error("a mixture needs at least two strategies")]
     TooFewStrategies,
     /// Probabilities that do not sum to 1.
-    #[error("the mixture's probabilities must sum to 1, they sum to {sum}")]
+    #[error("the mixture's probabilities must sum to 1, they sum to {}", tidy(*sum))]
     Sum {
         /// Their sum.
         sum: f64,
     },
+}
+
+/// `x` to at most six decimals, without trailing zeros: a sum of decimal probabilities as the
+/// user wrote them (0.9, not 0.8999999999999999).
+fn tidy(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0');
+    s.strip_suffix('.').unwrap_or(s).to_string()
 }
 
 fn strategy_names() -> String {
