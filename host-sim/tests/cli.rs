@@ -464,18 +464,9 @@ fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
 #[test]
 fn solve_text_shows_v_q_and_the_gradient() {
     let text = common::succeeds(&["solve", "--weights", "1000,-1,-1,-1,1"]);
-    let v: Vec<&str> = text
-        .split("V:\n")
-        .nth(1)
-        .unwrap()
-        .lines()
-        .take(5)
-        .collect();
+    let v: Vec<&str> = text.split("V:\n").nth(1).unwrap().lines().take(5).collect();
     for row in &v {
-        let numbers: Vec<f64> = row
-            .split_whitespace()
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let numbers: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
         assert_eq!(numbers.len(), 10, "{row}");
         assert!(numbers.iter().all(|&x| x > 1000.0), "{row}");
     }

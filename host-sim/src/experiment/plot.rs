@@ -79,12 +79,16 @@ pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> Result<Vec<PathBuf>, Plo
 
 /// Plots one panel; an error is plotters' message (the caller adds the file).
 fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), String> {
-    let root = SVGBackend::new(file, (1100, 420)).into_drawing_area();
+    let root = SVGBackend::new(file, (1100, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
         .titled(title, ("sans-serif", 20))
         .map_err(|e| e.to_string())?;
-    let halves = root.split_evenly((1, 2));
+    // One legend for both charts, in a strip of its own below them: inside a chart it covered
+    // curves (panel C's rise into every corner).
+    let (charts, legend) = root.split_vertically(root.dim_in_pixel().1.saturating_sub(40));
+    draw_legend(&legend, curves)?;
+    let halves = charts.split_evenly((1, 2));
     let vmax = curves
         .iter()
         .flat_map(|c| c.violations.mean.iter().zip(&c.violations.std))
@@ -166,19 +170,99 @@ fn draw_chart(
                 xs.zip(b.mean.iter().copied()),
                 colour.stroke_width(2),
             ))
-            .map_err(err)?
-            .label(c.label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+            .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
     Ok(())
+}
+
+/// The curves' colours and labels in a row, centred in `area`.
+fn draw_legend(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    curves: &[&CurveSummary],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let font = ("sans-serif", 13).into_font();
+    // About 7 pixels a character at 13 px, a 20-pixel line and gaps per entry.
+    let widths: Vec<i32> = curves
+        .iter()
+        .map(|c| 20 + 6 + 7 * c.label.chars().count() as i32 + 24)
+        .collect();
+    let (w, h) = area.dim_in_pixel();
+    let mut x = (w as i32 - widths.iter().sum::<i32>()).max(0) / 2;
+    let y = h as i32 / 2;
+    for (i, (c, width)) in curves.iter().zip(&widths).enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        area.draw(&PathElement::new(
+            vec![(x, y), (x + 20, y)],
+            colour.stroke_width(3),
+        ))
+        .map_err(err)?;
+        area.draw_text(&c.label, &font.color(&BLACK), (x + 26, y - 7))
+            .map_err(err)?;
+        x += width;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every `<text>` of an SVG: its y and its content.
+    fn texts(svg: &str) -> Vec<(f64, String)> {
+        svg.split("<text ")
+            .skip(1)
+            .filter_map(|t| {
+                let y = t.split("y=\"").nth(1)?.split('"').next()?.parse().ok()?;
+                let body = t.split('>').nth(1)?.split("</text").next()?.trim();
+                Some((y, body.to_string()))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_legend_is_below_the_charts_and_episodes_are_whole_numbers() {
+        let curve = |label: &str, x: f64| CurveSummary {
+            panel: "c".into(),
+            label: label.into(),
+            teacher: "t".into(),
+            gamma: 0.9,
+            seeds: 1,
+            episodes: 30,
+            goal_success: Band {
+                mean: vec![x; 30],
+                std: vec![0.1; 30],
+            },
+            violations: Band {
+                mean: vec![x / 2.0; 30],
+                std: vec![0.1; 30],
+            },
+        };
+        let dir = std::env::temp_dir().join(format!("tutelage-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = plot_all(&dir, &[curve("A=1, E=0", 0.9), curve("A=0, E=1", 0.1)]).unwrap();
+        let svg = std::fs::read_to_string(&files[0]).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        let t = texts(&svg);
+        let axis_bottom = t
+            .iter()
+            .filter(|(_, s)| s == "episode")
+            .map(|(y, _)| *y)
+            .fold(f64::MIN, f64::max);
+        for label in ["A=1, E=0", "A=0, E=1"] {
+            let (y, _) = t.iter().find(|(_, s)| s == label).expect(label);
+            assert!(
+                *y > axis_bottom,
+                "{label} at y {y}, above the axes' {axis_bottom}"
+            );
+        }
+        // The episode axis (the tick labels on the row of "10"): whole numbers, never "10.0".
+        let (row, _) = t
+            .iter()
+            .find(|(_, s)| s == "10")
+            .expect("a tick at episode 10");
+        let ticks: Vec<&String> = t.iter().filter(|(y, _)| y == row).map(|(_, s)| s).collect();
+        assert!(ticks.len() >= 5, "{ticks:?}");
+        assert!(ticks.iter().all(|s| s.parse::<u32>().is_ok()), "{ticks:?}");
+    }
 }
