@@ -473,3 +473,28 @@ fn solve_text_shows_v_q_and_the_gradient() {
     assert_eq!(text.matches("       Q ").count(), 50, "{text}");
     assert_eq!(text.matches("dlogpi(").count(), 250);
 }
+
+/// The example sweep of docs/sweeps.md runs as documented (here with fewer seeds and
+/// episodes), and its curves land in the panels it names.
+#[test]
+fn the_documented_example_sweep_runs() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/examples/noise-sweep.toml");
+    let out = Temp::new("example-sweep", None);
+    let printed = common::succeeds(&[
+        "experiment",
+        "--config",
+        config,
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--out",
+        out.arg(),
+    ]);
+    for label in ["no noise", "10% noise", "30% noise", "path-cost on world 2"] {
+        assert!(printed.contains(label), "{printed}");
+    }
+    assert!(out.0.join("panel-noise.svg").exists());
+    assert!(out.0.join("panel-world_2.svg").exists());
+}

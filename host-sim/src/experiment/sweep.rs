@@ -1,6 +1,7 @@
 //! What a sweep runs: curves (teacher, gamma, world, noise, ...) times seeds.
 //!
-//! The paper's Figure 1 panels come from [`panels`]; custom sweeps from a TOML file
+//! The paper's Figure 1 panels come from [`panels`]; custom sweeps from a TOML file (docs/sweeps.md,
+//! with an example file)
 //! ([`Sweep::from_toml`]):
 //!
 //! ```toml
