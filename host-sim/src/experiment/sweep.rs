@@ -1,8 +1,7 @@
 //! What a sweep runs: curves (teacher, gamma, world, noise, ...) times seeds.
 //!
-//! The paper's Figure 1 panels come from [`panels`]; custom sweeps from a TOML file (docs/sweeps.md,
-//! with an example file)
-//! ([`Sweep::from_toml`]):
+//! The paper's Figure 1 panels come from [`panels`]; custom sweeps from a TOML file
+//! ([`Sweep::from_toml`]; for users: docs/sweeps.md and its example file):
 //!
 //! ```toml
 //! seeds = 10          # optional (default 50; --seeds overrides)
