@@ -1102,8 +1102,9 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         Some(curves) => {
             print!("{}", report::table(&curves));
             println!(
-                "\n{} runs in {secs:.1} s; wrote {}",
+                "\n{} runs in {secs:.1} s by {}; wrote {}",
                 sweep.runs(),
+                crate::experiment::shard::Build::this(),
                 args.out.display()
             );
         }

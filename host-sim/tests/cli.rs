@@ -478,7 +478,10 @@ fn solve_text_shows_v_q_and_the_gradient() {
 /// episodes), and its curves land in the panels it names.
 #[test]
 fn the_documented_example_sweep_runs() {
-    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/examples/noise-sweep.toml");
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/examples/noise-sweep.toml"
+    );
     let out = Temp::new("example-sweep", None);
     let printed = common::succeeds(&[
         "experiment",
@@ -497,4 +500,50 @@ fn the_documented_example_sweep_runs() {
     }
     assert!(out.0.join("panel-noise.svg").exists());
     assert!(out.0.join("panel-world_2.svg").exists());
+}
+
+/// An experiment's manifest says which build made it, and shards of different builds are not
+/// merged (their bits may differ).
+#[test]
+fn outputs_name_their_build_and_merge_refuses_to_mix_builds() {
+    let dir = Temp::new("builds", None);
+    let (a, b) = (dir.0.join("a"), dir.0.join("b"));
+    for (k, d) in [("1/2", &a), ("2/2", &b)] {
+        common::succeeds(&[
+            "experiment",
+            "--panel",
+            "b",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--shard",
+            k,
+            "--quiet",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+    }
+    let manifest = std::fs::read_to_string(a.join("manifest.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    assert_eq!(v["made_by"]["version"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        v["made_by"]["commit"]
+            .as_str()
+            .is_some_and(|c| !c.is_empty())
+    );
+    // Another build's shard.
+    let other = manifest.replace(v["made_by"]["commit"].as_str().unwrap(), "0123456789ab");
+    std::fs::write(b.join("manifest.json"), other).unwrap();
+    let merged = dir.0.join("m");
+    fails_with(
+        &[
+            "merge",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        "shards of one sweep must come from one build",
+    );
 }

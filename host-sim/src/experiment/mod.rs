@@ -171,7 +171,7 @@ pub fn experiment(
     out: &Path,
 ) -> Result<Option<Vec<summary::CurveSummary>>, ExperimentError> {
     let results = run_sweep(sweep, shard, exec)?;
-    shard::write_shard(out, sweep, shard, &results)?;
+    shard::write_shard(out, sweep, shard, Some(&shard::Build::this()), &results)?;
     if shard.is_whole() {
         Ok(Some(finish(out, sweep, &results)?))
     } else {

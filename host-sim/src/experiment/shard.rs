@@ -98,6 +98,21 @@ pub enum ShardError {
         /// The first folder.
         first: PathBuf,
     },
+    /// Shards made by different builds (their bits may differ).
+    #[error(
+        "{}: made by {}, but {} was made by {} (shards of one sweep must come from one build)",
+        dir.display(), describe(theirs), first.display(), describe(ours)
+    )]
+    OtherBuild {
+        /// The folder.
+        dir: PathBuf,
+        /// Its build.
+        theirs: Box<Option<Build>>,
+        /// The first folder.
+        first: PathBuf,
+        /// The first folder's build.
+        ours: Box<Option<Build>>,
+    },
     /// A shard of another split.
     #[error("{}: shard {k}/{n} does not belong to a split into {split}", dir.display())]
     OtherSplit {
@@ -215,6 +230,34 @@ impl FromStr for Shard {
 struct Manifest {
     sweep: Sweep,
     shard: Shard,
+    /// Which build made the results (absent in outputs of earlier releases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    made_by: Option<Build>,
+}
+
+/// The build that produced an output: host-sim's version and the commit it was built from.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Build {
+    /// host-sim's package version.
+    pub version: String,
+    /// The commit (`-modified` if the sources differed from it).
+    pub commit: String,
+}
+
+impl Build {
+    /// This build.
+    pub fn this() -> Self {
+        Build {
+            version: env!("CARGO_PKG_VERSION").into(),
+            commit: env!("TUTELAGE_COMMIT").into(),
+        }
+    }
+}
+
+impl std::fmt::Display for Build {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "host-sim {} (commit {})", self.version, self.commit)
+    }
 }
 
 /// The columns of `runs.csv`, in order (the fields of its rows).
@@ -375,6 +418,7 @@ pub fn write_shard(
     dir: &Path,
     sweep: &Sweep,
     shard: Shard,
+    made_by: Option<&Build>,
     results: &[RunResult],
 ) -> Result<(), ShardError> {
     std::fs::create_dir_all(dir).map_err(|source| ShardError::CreateDir {
@@ -384,6 +428,7 @@ pub fn write_shard(
     let manifest = Manifest {
         sweep: sweep.clone(),
         shard,
+        made_by: made_by.cloned(),
     };
     let m = dir.join("manifest.json");
     let write = |path: &Path, source| ShardError::Write {
@@ -424,6 +469,7 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), E
         return Err(ShardError::NoFolders.into());
     }
     let mut sweep: Option<Sweep> = None;
+    let mut made_by: Option<Build> = None;
     let mut n = 0;
     let mut seen: Vec<usize> = Vec::new();
     let mut all: Vec<RunResult> = Vec::new();
@@ -434,8 +480,18 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), E
             None => {
                 n = m.shard.n;
                 sweep = Some(m.sweep);
+                made_by = m.made_by;
             }
             Some(s) => {
+                if m.made_by != made_by {
+                    return Err(ShardError::OtherBuild {
+                        dir: at,
+                        theirs: Box::new(m.made_by),
+                        first: dirs[0].to_path_buf(),
+                        ours: Box::new(made_by),
+                    }
+                    .into());
+                }
                 if *s != m.sweep {
                     return Err(ShardError::DifferentSweep {
                         dir: at,
@@ -492,9 +548,16 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), E
         }
         .into());
     }
-    write_shard(out, &sweep, Shard::WHOLE, &all)?;
+    // Stamped with the shards' build: an unsharded run by that build writes the same.
+    write_shard(out, &sweep, Shard::WHOLE, made_by.as_ref(), &all)?;
     let curves = finish(out, &sweep, &all)?;
     Ok((sweep, curves))
+}
+
+fn describe(build: &Option<Build>) -> String {
+    build
+        .as_ref()
+        .map_or_else(|| "an earlier release".to_string(), Build::to_string)
 }
 
 #[cfg(test)]
