@@ -230,7 +230,7 @@ impl RunOptions {
 }
 
 /// What one episode did and where it left the learner.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct EpisodeRecord {
     /// Episode number, from 1.
     pub episode: usize,
@@ -453,16 +453,7 @@ pub fn run_with<A: Agent + ?Sized>(
         })?;
         let mut rec = EpisodeRecord {
             episode: episode + 1,
-            steps: 0,
-            reached_goal: false,
-            goal_success: 0.0,
-            violations: 0.0,
-            instructions: 0,
-            scores: 0,
-            asked: 0,
-            weights: [0.0; 5],
-            epic: 0.0,
-            nll: 0.0,
+            ..EpisodeRecord::default()
         };
         for step in 0..opts.max_steps {
             let agent_error = |source| RunError::Agent {

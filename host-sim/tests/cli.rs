@@ -4,7 +4,6 @@
 mod common;
 
 use common::{Temp, fails_with, host_sim, stderr};
-use std::io::Write;
 use std::process::{Command, Stdio};
 
 #[test]
@@ -144,21 +143,8 @@ fn human_session_logs_and_replays_exactly() {
     ];
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--log", log_s]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(&args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     // A bad key, help, an instruction, a score, no feedback, a few more, then quit.
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n")
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = common::with_input(&args, b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n");
     assert!(out.status.success(), "{}", stderr(&out));
     let screen = String::from_utf8_lossy(&out.stderr);
     assert!(screen.contains("not understood: \"jump\""), "{screen}");
@@ -419,8 +405,9 @@ fn a_closed_pipe_ends_a_command_quietly() {
 /// the step it announced), and quitting mid-episode counts what was given in that episode.
 #[test]
 fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
-    let mut child = Command::new(common::BIN)
-        .args([
+    // Help, one instruction, two scores, quit.
+    let out = common::with_input(
+        &[
             "train",
             "--teacher",
             "human",
@@ -428,20 +415,9 @@ fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
             "3",
             "--seed",
             "2",
-        ])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Help, one instruction, two scores, quit.
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"?\nd\n1\n-1\nq\n")
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+        ],
+        b"?\nd\n1\n-1\nq\n",
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let screen = stderr(&out);
     assert!(

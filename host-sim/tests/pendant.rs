@@ -124,6 +124,21 @@ fn lesson(link: &str, episodes: &str, seed: &str) -> Vec<String> {
     .to_vec()
 }
 
+/// What `train` prints as JSON for the action teacher over `episodes` with `seed`.
+fn train_action(episodes: &str, seed: &str) -> serde_json::Value {
+    let out = succeeds(&[
+        "train",
+        "--teacher",
+        "action",
+        "--episodes",
+        episodes,
+        "--seed",
+        seed,
+        "--json",
+    ]);
+    serde_json::from_str(&out).unwrap()
+}
+
 fn run_pendant(args: &[String]) -> (serde_json::Value, String) {
     let o = Command::new(BIN).args(args).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -175,20 +190,7 @@ fn a_pendant_continues_what_the_robot_holds_and_resets_only_when_told() {
         "{said}"
     );
     assert_eq!(again, first, "after --reset, the first run again");
-    let train = succeeds(&[
-        "train",
-        "--teacher",
-        "action",
-        "--episodes",
-        "3",
-        "--seed",
-        "2",
-        "--json",
-    ]);
-    assert_eq!(
-        serde_json::from_str::<serde_json::Value>(&train).unwrap(),
-        first
-    );
+    assert_eq!(train_action("3", "2"), first);
 }
 
 /// A flash file with no whole snapshot left (cut at 512 or 4,096 bytes) is not taken for a
@@ -285,20 +287,7 @@ fn a_robot_that_restarts_mid_run_is_waited_for() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("1 reconnections"), "{err}");
     let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let train = succeeds(&[
-        "train",
-        "--teacher",
-        "action",
-        "--episodes",
-        "6",
-        "--seed",
-        "4",
-        "--json",
-    ]);
-    assert_eq!(
-        serde_json::from_str::<serde_json::Value>(&train).unwrap(),
-        got
-    );
+    assert_eq!(train_action("6", "4"), got);
 }
 
 #[test]

@@ -16,29 +16,10 @@ use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
 use tutelage_core::real::Real;
 
-/// The golden values, one `[title]` section each (the file the script must print).
-const GOLDEN: &str = include_str!("../independent/model_golden.txt");
+#[path = "../independent/golden_file.rs"]
+mod golden_file;
 
-/// The lines of the golden file's section `[title]`.
-fn golden(title: &str) -> Vec<&'static str> {
-    let head = format!("[{title}]");
-    let mut lines = GOLDEN.lines().skip_while(|l| *l != head);
-    assert!(
-        lines.next().is_some(),
-        "model_golden.txt has no section {head}"
-    );
-    lines.take_while(|l| !l.starts_with('[')).collect()
-}
-
-/// `k / n` from the section line `LABEL k/n`, computed as the metrics compute it.
-fn fraction(lines: &[&str], label: &str) -> f32 {
-    let line = lines
-        .iter()
-        .find_map(|l| l.strip_prefix(label))
-        .unwrap_or_else(|| panic!("no line {label:?} in {lines:?}"));
-    let (k, n) = line.trim().split_once('/').expect("k/n");
-    k.parse::<u32>().unwrap() as f32 / n.parse::<u32>().unwrap() as f32
-}
+use golden_file::{GOLDEN, fraction, golden};
 
 fn world1() -> HostGrid {
     HostGrid::builtin(1).unwrap()

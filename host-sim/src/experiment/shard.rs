@@ -654,15 +654,7 @@ mod tests {
         let rec = EpisodeRecord {
             episode: 1,
             steps: 1,
-            reached_goal: false,
-            goal_success: 0.0,
-            violations: 0.0,
-            instructions: 0,
-            scores: 0,
-            asked: 0,
-            weights: [0.0; 5],
-            epic: 0.0,
-            nll: 0.0,
+            ..EpisodeRecord::default()
         };
         let r = RunResult {
             curve: 0,

@@ -16,6 +16,25 @@ pub fn host_sim(args: &[&str]) -> Output {
         .expect("host-sim runs")
 }
 
+/// Runs `host-sim` with `args`, typing `input` on its standard input (then closing it).
+pub fn with_input(args: &[&str], input: &[u8]) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("host-sim runs");
+    child
+        .stdin
+        .take()
+        .expect("piped")
+        .write_all(input)
+        .expect("host-sim reads its input");
+    child.wait_with_output().expect("host-sim ends")
+}
+
 /// Runs `host-sim` with `args`, which must succeed; its standard output.
 pub fn succeeds(args: &[&str]) -> String {
     let o = host_sim(args);
