@@ -173,7 +173,7 @@ pub fn serve(
     serve_with(link, session, persist)
 }
 
-/// [`serve`] with any persistence (e.g. a [`PowerCut`] around a store).
+/// [`serve()`] with any persistence (e.g. a [`PowerCut`] around a store).
 pub fn serve_with(
     link: &mut dyn Link,
     session: &mut HostSession,
