@@ -779,7 +779,7 @@ struct ExperimentArgs {
     /// Output folder.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// No progress bar.
+    /// No progress (a bar on a terminal; otherwise a line at least every 30 s and at the end).
     #[arg(long)]
     quiet: bool,
     /// Run only shard K of N (runs i with i mod N = K-1); merge the outputs with `merge`.

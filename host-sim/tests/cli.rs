@@ -201,21 +201,28 @@ fn experiment_and_merge_from_the_command_line() {
     let s1 = dir.join("s1");
     let s2 = dir.join("s2");
     let m = dir.join("m");
-    for (k, d) in [("1/2", &s1), ("2/2", &s2)] {
-        let out = host_sim(&[
+    for (k, d, quiet) in [("1/2", &s1, false), ("2/2", &s2, true)] {
+        let mut args = vec![
             "experiment",
             "--config",
             cfg_s,
             "--shard",
             k,
-            "--quiet",
             "--out",
             d.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let out = host_sim(&args);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{err}");
+        // stderr is a pipe here, not a terminal: progress comes as plain lines, the last one
+        // when the shard's one run (of the sweep's 2) is done; --quiet prints none.
+        assert_eq!(
+            err.contains("runs 1/1 done, "),
+            !quiet,
+            "shard {k}, quiet {quiet}: {err}"
         );
     }
     let out = host_sim(&[

@@ -6,12 +6,14 @@
 //!   manifest, and `merge` of shard outputs;
 //! * [`summary`]: per-curve, per-episode mean and std over seeds (`summary.json`);
 //! * [`plot`]: SVG plots like the paper's Figure 1;
+//! * [`progress`]: a bar on a terminal, plain lines in a log;
 //! * [`report`]: the final-episode table next to the paper's claims.
 //!
 //! Every run is independent and seeded, runs go to a rayon pool in any order, and results are
 //! put back in run order, so the output does not depend on the number of threads or shards.
 
 pub mod plot;
+pub mod progress;
 pub mod report;
 pub mod shard;
 pub mod summary;
@@ -19,7 +21,7 @@ pub mod sweep;
 
 use crate::run::{self, EpisodeRecord, RunError};
 use crate::teacher::{SimTeacher, TeachError};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use progress::Progress;
 use rayon::prelude::*;
 use shard::{Shard, ShardError};
 use std::path::{Path, PathBuf};
@@ -112,7 +114,7 @@ pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> Result<RunResult, Expe
 pub struct Exec {
     /// Worker threads (0: all cores).
     pub threads: usize,
-    /// No progress bar.
+    /// No progress shown.
     pub quiet: bool,
 }
 
@@ -124,27 +126,17 @@ pub fn run_sweep(
 ) -> Result<Vec<RunResult>, ExperimentError> {
     sweep.check()?;
     let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
-    let bar = if exec.quiet {
-        ProgressBar::hidden()
+    let progress = if exec.quiet {
+        Progress::hidden()
     } else {
-        let b = ProgressBar::with_draw_target(
-            Some(mine.len() as u64),
-            ProgressDrawTarget::stderr_with_hz(2),
-        );
-        b.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{wide_bar}] {pos}/{len} runs, ETA {eta_precise}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
+        Progress::stderr(mine.len() as u64)
     };
     let work = || {
         mine.par_iter()
             .map(|&i| {
                 let (curve, seed) = sweep.run_at(i);
                 let r = run_one(sweep, curve, seed);
-                bar.inc(1);
+                progress.inc();
                 r
             })
             .collect::<Result<Vec<_>, _>>()
@@ -158,7 +150,7 @@ pub fn run_sweep(
             .map_err(ExperimentError::Threads)?
             .install(work)
     };
-    bar.finish_and_clear();
+    progress.finish();
     results
 }
 
