@@ -6,7 +6,7 @@
 
 use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, Sweep, SweepError};
-use crate::experiment::{self as exp, Exec, ExperimentError, report};
+use crate::experiment::{self as exp, Exec, ExperimentError};
 use crate::link::LinkSpec;
 use crate::pendant::PendantError;
 use crate::run::{self, BUFFER_CAPACITY, RunError, RunOptions};
@@ -309,6 +309,7 @@ fn header_flag(key: &str) -> Option<&'static str> {
         "request_feedback" => "--request-feedback",
         "prepopulate" => "--prepopulate",
         "buffer" => "--buffer",
+        "follow_instructions" => "--follow-instructions",
         _ => return None,
     })
 }
@@ -747,6 +748,11 @@ struct TrainArgs {
     /// Before the first episode, the action teacher instructs once in every cell.
     #[arg(long)]
     prepopulate: bool,
+    /// After an action instruction, take the instructed action instead of the announced one
+    /// (by default an instruction only teaches: the robot still moves as it announced). Not
+    /// with `pendant`: a robot always takes its announced action.
+    #[arg(long)]
+    follow_instructions: bool,
     /// Instruction-buffer limit (oldest evicted beyond it), 1..=16384.
     #[arg(long, default_value_t = BUFFER_CAPACITY)]
     buffer: usize,
@@ -764,7 +770,8 @@ struct TrainArgs {
 /// Options of `experiment`.
 #[derive(Args, Debug)]
 struct ExperimentArgs {
-    /// Which panels of Figure 1: a, b, c or all (ignored with --config).
+    /// Which panels: a, b, c or all (Figure 1), or follow (panel C with and without
+    /// --follow-instructions, beyond the paper). Ignored with --config.
     #[arg(long, default_value = "all")]
     panel: String,
     /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).
@@ -823,6 +830,12 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
     // Everything that can be checked is checked before the link is opened: a robot that
     // serves one connection must not be used up by a pendant that then fails on its options.
     let mut opts = run_options(&args.train)?;
+    if opts.follow_instructions {
+        bail!(
+            "--follow-instructions is for train and experiment: a robot takes its own announced \
+             action (its protocol has no setting to follow instructions)"
+        );
+    }
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let stdio = args.link == LinkSpec::Stdio;
     if stdio && (args.train.teacher == Some(TeacherSpec::Human) && args.train.replay.is_none()) {
@@ -925,6 +938,7 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         prepopulate: args.prepopulate,
         buffer: args.buffer,
         first_episode: 0,
+        follow_instructions: args.follow_instructions,
     };
     opts.check().map_err(Explain::explain)?;
     Ok(opts)
@@ -1099,8 +1113,8 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let summary = exp::experiment(&sweep, shard, exec, &args.out).map_err(Explain::explain)?;
     let secs = start.elapsed().as_secs_f64();
     match summary {
-        Some(curves) => {
-            print!("{}", report::table(&curves));
+        Some(report) => {
+            print!("{}", report.text());
             println!(
                 "\n{} runs in {secs:.1} s by {}; wrote {}",
                 sweep.runs(),
@@ -1122,9 +1136,9 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
 
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let dirs: Vec<&Path> = args.dirs.iter().map(PathBuf::as_path).collect();
-    let (sweep, curves) =
+    let (sweep, report) =
         crate::experiment::shard::merge(&dirs, &args.out).map_err(Explain::explain)?;
-    print!("{}", report::table(&curves));
+    print!("{}", report.text());
     println!(
         "\nmerged {} runs from {} folders into {}",
         sweep.runs(),

@@ -5,7 +5,8 @@
 //! ties to the lowest index); the teacher is asked about it (always, or with
 //! `request_feedback` only while the learner's own deterministic goal success is below 1 or
 //! its violations above 0.02); an instruction is learnt with `Learner::instruct`, a score with
-//! `Learner::score` (of the announced action); then the agent takes the *announced* action.
+//! `Learner::score` (of the announced action); then the agent takes the *announced* action
+//! (with [`RunOptions::follow_instructions`], the instructed one after an instruction).
 //! An episode ends on entering a goal cell or after `max_steps` (100) steps; the metrics, the
 //! EPIC distance to the true reward and the mean NLL of the buffered instructions are recorded
 //! after every episode. The buffer persists across episodes.
@@ -154,6 +155,11 @@ pub struct RunOptions {
     /// Episodes the learner completed before this run (a robot that is continued): the run's
     /// episodes are numbered from `first_episode + 1`. 0 for a run from scratch.
     pub first_episode: usize,
+    /// After an action instruction the agent takes the instructed action instead of its
+    /// announced one (the paper's agent, and the default, takes the announced action). The
+    /// learner, the teachers and the metrics are the same either way; only where the agent
+    /// goes next changes.
+    pub follow_instructions: bool,
 }
 
 impl RunOptions {
@@ -170,6 +176,7 @@ impl RunOptions {
             prepopulate: false,
             buffer: BUFFER_CAPACITY,
             first_episode: 0,
+            follow_instructions: false,
         }
     }
 
@@ -219,11 +226,15 @@ impl RunOptions {
             "prepopulate": self.prepopulate,
             "buffer": self.buffer,
         });
-        // Only for a continued learner, so that every earlier log still matches.
-        if self.first_episode > 0
-            && let Some(map) = header.as_object_mut()
-        {
-            map.insert("first_episode".into(), self.first_episode.into());
+        // Only when they differ from what every earlier log's run did, so that those logs
+        // still match.
+        if let Some(map) = header.as_object_mut() {
+            if self.first_episode > 0 {
+                map.insert("first_episode".into(), self.first_episode.into());
+            }
+            if self.follow_instructions {
+                map.insert("follow_instructions".into(), true.into());
+            }
         }
         header
     }
@@ -510,7 +521,11 @@ pub fn run_with<A: Agent + ?Sized>(
                     }
                 }
             }
-            let next = grid.next(s, announced);
+            let taken = match feedback {
+                Some(Feedback::Instruction { action }) if opts.follow_instructions => action.0,
+                _ => announced,
+            };
+            let next = grid.next(s, taken);
             let reached_goal = grid.colour(next).is_some_and(|c| c.is_goal());
             let last = reached_goal || step + 1 == opts.max_steps;
             agent

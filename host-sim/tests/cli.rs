@@ -63,7 +63,10 @@ fn bad_input_is_a_one_line_error() {
         &["solve", "--weights", "0,0,0,0,1", "--horizon", "70000"],
         "70000 is not in 1..=65535",
     );
-    fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
+    fails_with(
+        &["experiment", "--panel", "d"],
+        "use a, b, c, all (Figure 1) or follow",
+    );
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
     fails_with(
@@ -79,6 +82,18 @@ fn bad_input_is_a_one_line_error() {
         "cannot read config",
     );
     fails_with(&["merge", "/nonexistent-dir"], "not an experiment output");
+    // Refused before the link is opened (nothing listens on port 1).
+    fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+            "--follow-instructions",
+        ],
+        "--follow-instructions is for train and experiment",
+    );
     fails_with(
         &[
             "train",
@@ -173,6 +188,12 @@ fn human_session_logs_and_replays_exactly() {
         e.contains(": --seed 2 in the log, 3 in this run (replay with the log's options)"),
         "{e}"
     );
+
+    // So is one that follows instructions (a key only such runs write in their header).
+    let mut args: Vec<&str> = common.to_vec();
+    args.extend(["--follow-instructions", "--replay", log_s]);
+    let e = fails_with(&args, "recorded for another run");
+    assert!(e.contains("--follow-instructions"), "{e}");
 
     // A log edited to another state is not this run: the replay says what differs.
     let text = std::fs::read_to_string(&log).unwrap();

@@ -217,3 +217,60 @@ fn shards_merge_into_the_unsharded_result() {
         assert!(svg.contains(text), "{text}");
     }
 }
+
+/// A teacher that instructs the path-cost teacher's best action on every step and records
+/// each step's `(episode, state, announced)`.
+struct Recorder {
+    best: host_sim::teacher::path_cost::PathCosts,
+    seen: Vec<(usize, usize, tutelage_core::world::Action)>,
+}
+
+impl host_sim::teacher::Teach for Recorder {
+    fn reply(
+        &mut self,
+        view: &host_sim::teacher::View<'_>,
+        _rng: &mut dyn rand_core::Rng,
+    ) -> Result<host_sim::teacher::Reply, host_sim::teacher::TeachError> {
+        self.seen.push((view.episode, view.state, view.announced));
+        Ok(host_sim::teacher::Reply::Give(
+            host_sim::teacher::Feedback::instruct(self.best.best_action(view.state)),
+        ))
+    }
+}
+
+#[test]
+fn an_agent_that_follows_instructions_goes_where_it_is_told() {
+    let grid = HostGrid::builtin(1).unwrap();
+    let mut o = RunOptions::paper(grid);
+    o.episodes = 3;
+    let walk = |follow: bool| {
+        let mut o = o.clone();
+        o.follow_instructions = follow;
+        let mut t = Recorder {
+            best: host_sim::teacher::path_cost::PathCosts::new(&grid),
+            seen: Vec::new(),
+        };
+        let out = run(&o, &mut t, |_| {}).unwrap();
+        (out, t.seen)
+    };
+    for follow in [false, true] {
+        let (out, seen) = walk(follow);
+        let best = host_sim::teacher::path_cost::PathCosts::new(&grid);
+        for pair in seen.windows(2) {
+            let ((e0, s0, a0), (e1, s1, _)) = (pair[0], pair[1]);
+            if e0 == e1 {
+                // Within an episode, the next state is where the action taken leads.
+                let taken = if follow { best.best_action(s0) } else { a0 };
+                assert_eq!(s1, grid.next(s0, taken), "follow {follow}: {pair:?}");
+            }
+        }
+        if follow {
+            // Told the best action on every step, it walks the best path to the goal at once.
+            for e in &out.episodes {
+                assert!(e.reached_goal && e.steps < 100, "{e:?}");
+            }
+        }
+    }
+    // Following changes only where the agent goes: same options otherwise, different runs.
+    assert_ne!(walk(false).0, walk(true).0);
+}

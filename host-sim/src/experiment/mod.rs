@@ -154,14 +154,31 @@ pub fn run_sweep(
     results
 }
 
+/// What a whole sweep found: the per-episode summary of each curve and, per seed, when the
+/// runs escaped a policy that rarely reaches the goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    /// Per curve, per episode: mean and std over seeds (`summary.json`).
+    pub curves: Vec<summary::CurveSummary>,
+    /// Per curve: the seeds that end stuck and when the others escaped.
+    pub escapes: Vec<report::Escapes>,
+}
+
+impl Report {
+    /// The final-episode table, the paper's claims and the escapes, as text.
+    pub fn text(&self) -> String {
+        report::table(&self.curves) + &report::escape_table(&self.escapes)
+    }
+}
+
 /// Runs a sweep (or one shard of it) into `out`: always `manifest.json` and `runs.csv`; for a
-/// whole sweep also `summary.json` and the plots. Returns the summary for a whole sweep.
+/// whole sweep also `summary.json` and the plots. Returns the report of a whole sweep.
 pub fn experiment(
     sweep: &Sweep,
     shard: Shard,
     exec: Exec,
     out: &Path,
-) -> Result<Option<Vec<summary::CurveSummary>>, ExperimentError> {
+) -> Result<Option<Report>, ExperimentError> {
     let results = run_sweep(sweep, shard, exec)?;
     shard::write_shard(out, sweep, shard, Some(&shard::Build::this()), &results)?;
     if shard.is_whole() {
@@ -171,12 +188,8 @@ pub fn experiment(
     }
 }
 
-/// Writes `summary.json` and the plots of complete results.
-pub fn finish(
-    out: &Path,
-    sweep: &Sweep,
-    results: &[RunResult],
-) -> Result<Vec<summary::CurveSummary>, ExperimentError> {
+/// Writes `summary.json` and the plots of complete results; returns their report.
+pub fn finish(out: &Path, sweep: &Sweep, results: &[RunResult]) -> Result<Report, ExperimentError> {
     let curves = summary::summarise(sweep, results)?;
     let path = out.join("summary.json");
     let write = |source| ExperimentError::Write {
@@ -186,5 +199,8 @@ pub fn finish(
     let json = serde_json::to_string_pretty(&curves).map_err(|e| write(e.into()))?;
     std::fs::write(&path, json + "\n").map_err(write)?;
     plot::plot_all(out, &curves)?;
-    Ok(curves)
+    Ok(Report {
+        escapes: report::escapes(sweep, results),
+        curves,
+    })
 }

@@ -1,8 +1,10 @@
 //! The final-episode table of a summary and the paper's qualitative claims, each checked
 //! against the numbers by a stated, simple criterion (final-episode means over seeds).
 
+use super::RunResult;
 use super::plot::panel_title;
 use super::summary::CurveSummary;
+use super::sweep::Sweep;
 use std::fmt::Write as _;
 
 fn find<'a>(curves: &'a [CurveSummary], panel: &str, label: &str) -> Option<&'a CurveSummary> {
@@ -219,20 +221,21 @@ pub fn claims(curves: &[CurveSummary]) -> Vec<Claim> {
 pub fn table(curves: &[CurveSummary]) -> String {
     let mut out = String::new();
     let mut panel = "";
+    let w = label_width(curves.iter().map(|c| c.label.as_str()));
     for c in curves {
         if c.panel != panel {
             panel = &c.panel;
             let _ = writeln!(out, "\n{}", panel_title(panel));
             let _ = writeln!(
                 out,
-                "  {:<16} {:<34} {:>16} {:>16}",
+                "  {:<w$} {:<34} {:>16} {:>16}",
                 "curve", "teacher", "goal success", "violations"
             );
         }
         let (g, gsd, v, vsd) = c.last();
         let _ = writeln!(
             out,
-            "  {:<16} {:<34} {:>7.2} +- {:<5.2} {:>7.2} +- {:<5.2}",
+            "  {:<w$} {:<34} {:>7.2} +- {:<5.2} {:>7.2} +- {:<5.2}",
             c.label, c.teacher, g, gsd, v, vsd
         );
     }
@@ -259,6 +262,101 @@ pub fn table(curves: &[CurveSummary]) -> String {
                 c.check
             );
         }
+    }
+    out
+}
+
+/// The width of the label column: Figure 1's 16, or the longest label.
+fn label_width<'a>(labels: impl Iterator<Item = &'a str>) -> usize {
+    labels.map(str::len).fold(16, usize::max)
+}
+
+/// The goal success below which a run counts as stuck.
+pub const STUCK_BELOW: f32 = 0.5;
+
+/// How the seeds of one curve escaped (or not) from a policy that rarely reaches the goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Escapes {
+    /// The curve's panel.
+    pub panel: String,
+    /// The curve's label.
+    pub label: String,
+    /// Seeds run.
+    pub seeds: usize,
+    /// Seeds whose final goal success is below [`STUCK_BELOW`].
+    pub stuck: usize,
+    /// For the other seeds: the first episode (from 1) after which the goal success never
+    /// again fell below [`STUCK_BELOW`], sorted.
+    pub escaped_at: Vec<usize>,
+}
+
+impl Escapes {
+    /// The median of `escaped_at` (the lower middle one for an even count), if any escaped.
+    pub fn median(&self) -> Option<usize> {
+        let n = self.escaped_at.len();
+        (n > 0).then(|| self.escaped_at[(n - 1) / 2])
+    }
+}
+
+/// Per curve, in sweep order: how many seeds end stuck, and when the others escaped.
+pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
+    sweep
+        .curves
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let mut e = Escapes {
+                panel: c.panel.clone(),
+                label: c.label.clone(),
+                seeds: 0,
+                stuck: 0,
+                escaped_at: Vec::new(),
+            };
+            for r in results.iter().filter(|r| r.curve == i) {
+                e.seeds += 1;
+                match r.episodes.last() {
+                    Some(last) if last.goal_success >= STUCK_BELOW => {
+                        let below = r
+                            .episodes
+                            .iter()
+                            .rposition(|ep| ep.goal_success < STUCK_BELOW);
+                        e.escaped_at
+                            .push(below.map_or(1, |k| r.episodes[k].episode + 1));
+                    }
+                    _ => e.stuck += 1,
+                }
+            }
+            e.escaped_at.sort_unstable();
+            e
+        })
+        .collect()
+}
+
+/// The [`escapes`] as a table.
+pub fn escape_table(escapes: &[Escapes]) -> String {
+    let mut out = String::new();
+    let w = label_width(escapes.iter().map(|e| e.label.as_str()));
+    let _ = writeln!(
+        out,
+        "\nper seed: stuck = final goal success below {STUCK_BELOW}; escaped = the first episode \
+         after which it never fell below again"
+    );
+    let _ = writeln!(
+        out,
+        "  {:<8} {:<w$} {:>8} {:>15} {:>14}",
+        "panel", "curve", "stuck", "median escape", "latest escape"
+    );
+    for e in escapes {
+        let ep = |x: Option<usize>| x.map_or("-".to_string(), |x| format!("episode {x}"));
+        let _ = writeln!(
+            out,
+            "  {:<8} {:<w$} {:>8} {:>15} {:>14}",
+            e.panel,
+            e.label,
+            format!("{}/{}", e.stuck, e.seeds),
+            ep(e.median()),
+            ep(e.escaped_at.last().copied())
+        );
     }
     out
 }
@@ -331,5 +429,44 @@ mod tests {
             c.check
         );
         assert!(c.check.ends_with(", so supported"), "{}", c.check);
+    }
+
+    #[test]
+    fn escapes_count_the_stuck_seeds_and_the_last_fall() {
+        use crate::experiment::sweep::Curve;
+        use crate::run::EpisodeRecord;
+        let sweep = Sweep {
+            seeds: 3,
+            episodes: 4,
+            curves: vec![Curve::new("x", "one", "action", 0.9)],
+        };
+        let run = |seed, goals: [f32; 4]| RunResult {
+            curve: 0,
+            seed,
+            episodes: goals
+                .iter()
+                .enumerate()
+                .map(|(i, &g)| EpisodeRecord {
+                    episode: i + 1,
+                    goal_success: g,
+                    ..EpisodeRecord::default()
+                })
+                .collect(),
+        };
+        let results = [
+            // Escapes in episode 2, falls back in 3, escapes for good in 4.
+            run(0, [0.0, 0.9, 0.2, 0.5]),
+            // Never below: escaped from the first episode.
+            run(1, [1.0, 1.0, 0.6, 1.0]),
+            // Ends stuck although it was up once.
+            run(2, [0.0, 1.0, 1.0, 0.49]),
+        ];
+        let e = escapes(&sweep, &results);
+        assert_eq!(e.len(), 1);
+        assert_eq!((e[0].seeds, e[0].stuck), (3, 1));
+        assert_eq!(e[0].escaped_at, vec![1, 4]);
+        assert_eq!(e[0].median(), Some(1));
+        let text = escape_table(&e);
+        assert!(text.contains("1/3") && text.contains("episode 4"), "{text}");
     }
 }

@@ -9,7 +9,7 @@
 //! shortest round-trip form, so reading them back gives the same bits.
 
 use super::sweep::Sweep;
-use super::{ExperimentError, RunResult, finish, summary::CurveSummary};
+use super::{ExperimentError, Report, RunResult, finish};
 use crate::run::EpisodeRecord;
 use serde::{Deserialize, Serialize, Serializer};
 use std::fmt::Display;
@@ -464,7 +464,7 @@ fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
 
 /// Merges shard folders into `out`: the sweep's `manifest.json`, `runs.csv`, `summary.json`
 /// and plots, as an unsharded run would have written them.
-pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), ExperimentError> {
+pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Report), ExperimentError> {
     if dirs.is_empty() {
         return Err(ShardError::NoFolders.into());
     }
@@ -550,8 +550,8 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Vec<CurveSummary>), E
     }
     // Stamped with the shards' build: an unsharded run by that build writes the same.
     write_shard(out, &sweep, Shard::WHOLE, made_by.as_ref(), &all)?;
-    let curves = finish(out, &sweep, &all)?;
-    Ok((sweep, curves))
+    let report = finish(out, &sweep, &all)?;
+    Ok((sweep, report))
 }
 
 fn describe(build: &Option<Build>) -> String {

@@ -17,6 +17,7 @@
 //! compat_state_index = false    # optional
 //! request_feedback = false      # optional
 //! prepopulate = false           # optional
+//! follow_instructions = false   # optional: take the instructed action after an instruction
 //! buffer = 16384                # optional instruction-buffer limit
 //! ```
 
@@ -45,7 +46,7 @@ pub enum SweepError {
     #[error("the sweep has no curves")]
     NoCurves,
     /// A panel of Figure 1 that does not exist.
-    #[error("unknown panel {panel:?}: use a, b, c or all")]
+    #[error("unknown panel {panel:?}: use {PANELS}")]
     UnknownPanel {
         /// The name.
         panel: String,
@@ -136,6 +137,9 @@ pub struct Curve {
     /// Instruction-buffer limit.
     #[serde(default = "default_buffer")]
     pub buffer: usize,
+    /// Take the instructed action after an instruction ([`RunOptions::follow_instructions`]).
+    #[serde(default)]
+    pub follow_instructions: bool,
 }
 
 fn default_world() -> String {
@@ -160,6 +164,7 @@ impl Curve {
             request_feedback: false,
             prepopulate: false,
             buffer: BUFFER_CAPACITY,
+            follow_instructions: false,
         }
     }
 
@@ -194,6 +199,7 @@ impl Curve {
         o.request_feedback = self.request_feedback;
         o.prepopulate = self.prepopulate;
         o.buffer = self.buffer;
+        o.follow_instructions = self.follow_instructions;
         Ok(o)
     }
 
@@ -296,11 +302,32 @@ pub fn panel_c_label(p: f64) -> String {
     format!("A={p}, E={}", ((1.0 - p) * 10.0).round() / 10.0)
 }
 
-/// The curves of Figure 1's panels: `"a"`, `"b"`, `"c"` or `"all"`.
+/// The teacher of a panel-C curve: action feedback with probability `p`, else path-cost
+/// scores. The pure cases are the plain teachers (no mixing draws), so p = 0 is panel B's
+/// gamma-0.9 curve run for run.
+fn panel_c_teacher(p: f64) -> String {
+    if p == 0.0 {
+        "path-cost".to_string()
+    } else if p == 1.0 {
+        "action".to_string()
+    } else {
+        format!(
+            "mix:action={p},path-cost={}",
+            ((1.0 - p) * 10.0).round() / 10.0
+        )
+    }
+}
+
+/// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
+pub const PANELS: &str = "a, b, c, all (Figure 1) or follow";
+
+/// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
+/// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
+/// takes its announced action) and with [`Curve::follow_instructions`].
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
-    if !all && !["a", "b", "c"].contains(&which) {
+    if !all && !["a", "b", "c", "follow"].contains(&which) {
         return Err(SweepError::UnknownPanel {
             panel: which.to_string(),
         });
@@ -322,19 +349,18 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     }
     if all || which == "c" {
         for p in PANEL_C_P {
-            // The pure cases are the plain teachers (no mixing draws), so p = 0 is panel B's
-            // gamma-0.9 curve run for run.
-            let teacher = if p == 0.0 {
-                "path-cost".to_string()
-            } else if p == 1.0 {
-                "action".to_string()
-            } else {
-                format!(
-                    "mix:action={p},path-cost={}",
-                    ((1.0 - p) * 10.0).round() / 10.0
-                )
-            };
-            curves.push(Curve::new("c", &panel_c_label(p), &teacher, 0.9));
+            curves.push(Curve::new("c", &panel_c_label(p), &panel_c_teacher(p), 0.9));
+        }
+    }
+    if which == "follow" {
+        for p in PANEL_C_P.into_iter().filter(|&p| p > 0.0) {
+            for follow in [false, true] {
+                let how = if follow { "follows" } else { "announced" };
+                let label = format!("{}, {how}", panel_c_label(p));
+                let mut c = Curve::new("follow", &label, &panel_c_teacher(p), 0.9);
+                c.follow_instructions = follow;
+                curves.push(c);
+            }
         }
     }
     Ok(curves)
@@ -356,12 +382,29 @@ mod tests {
         assert_eq!(c[3].label, "A=0.7, E=0.3");
         assert_eq!(c[0].teacher, "path-cost");
         assert_eq!(c[4].teacher, "action");
+        for c in panels("all").unwrap() {
+            assert!(!c.follow_instructions, "{c:?}");
+        }
+        let follow = panels("follow").unwrap();
+        assert_eq!(follow.len(), 8);
+        for pair in follow.chunks(2) {
+            // Each of panel C's instructed curves twice: as the paper runs it, then following.
+            assert_eq!(pair[0].teacher, pair[1].teacher);
+            assert!(!pair[0].follow_instructions && pair[1].follow_instructions);
+            assert!(
+                c.iter()
+                    .any(|c| c.teacher == pair[0].teacher && c.teacher != "path-cost")
+            );
+        }
         let e = panels("d").unwrap_err();
         assert!(
             matches!(&e, SweepError::UnknownPanel { panel } if panel == "d"),
             "{e}"
         );
-        assert!(e.to_string().contains("use a, b, c or all"));
+        assert!(
+            e.to_string()
+                .contains("use a, b, c, all (Figure 1) or follow")
+        );
     }
 
     #[test]
