@@ -715,8 +715,9 @@ fn overview() -> anyhow::Result<()> {
 #[derive(Args, Debug)]
 struct TrainArgs {
     /// The teacher: action, path-cost, advantage, ranked-advantage, policy-advantage,
-    /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, or human
-    /// (you, at the terminal).
+    /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, a rule that
+    /// chooses between instructing and scoring (correct-mistakes, instruct-first:K,
+    /// evaluate-then-instruct), or human (you, at the terminal).
     #[arg(long)]
     teacher: Option<TeacherSpec>,
     /// `builtin:1`, `builtin:2`, `builtin:3`, or a world file (rows of colour digits 0-4).
@@ -770,8 +771,9 @@ struct TrainArgs {
 /// Options of `experiment`.
 #[derive(Args, Debug)]
 struct ExperimentArgs {
-    /// Which panels: a, b, c or all (Figure 1), or follow (panel C with and without
-    /// --follow-instructions, beyond the paper). Ignored with --config.
+    /// Which panels: a, b, c or all (Figure 1); beyond the paper, follow (panel C with and
+    /// without --follow-instructions) or systematic (rules that choose the kind of feedback,
+    /// beside random mixtures). Ignored with --config.
     #[arg(long, default_value = "all")]
     panel: String,
     /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).

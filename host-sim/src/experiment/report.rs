@@ -288,6 +288,10 @@ pub struct Escapes {
     /// For the other seeds: the first episode (from 1) after which the goal success never
     /// again fell below [`STUCK_BELOW`], sorted.
     pub escaped_at: Vec<usize>,
+    /// Action instructions per run, mean over seeds (the teaching effort).
+    pub instructions: f64,
+    /// Non-zero scores per run, mean over seeds.
+    pub scores: f64,
 }
 
 impl Escapes {
@@ -311,9 +315,15 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 seeds: 0,
                 stuck: 0,
                 escaped_at: Vec::new(),
+                instructions: 0.0,
+                scores: 0.0,
             };
             for r in results.iter().filter(|r| r.curve == i) {
                 e.seeds += 1;
+                for ep in &r.episodes {
+                    e.instructions += ep.instructions as f64;
+                    e.scores += ep.scores as f64;
+                }
                 match r.episodes.last() {
                     Some(last) if last.goal_success >= STUCK_BELOW => {
                         let below = r
@@ -327,6 +337,10 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 }
             }
             e.escaped_at.sort_unstable();
+            if e.seeds > 0 {
+                e.instructions /= e.seeds as f64;
+                e.scores /= e.seeds as f64;
+            }
             e
         })
         .collect()
@@ -339,23 +353,25 @@ pub fn escape_table(escapes: &[Escapes]) -> String {
     let _ = writeln!(
         out,
         "\nper seed: stuck = final goal success below {STUCK_BELOW}; escaped = the first episode \
-         after which it never fell below again"
+         after which it never fell below again; effort = instructions and non-zero scores per run"
     );
     let _ = writeln!(
         out,
-        "  {:<8} {:<w$} {:>8} {:>15} {:>14}",
-        "panel", "curve", "stuck", "median escape", "latest escape"
+        "  {:<10} {:<w$} {:>8} {:>15} {:>14} {:>13} {:>8}",
+        "panel", "curve", "stuck", "median escape", "latest escape", "instructions", "scores"
     );
     for e in escapes {
         let ep = |x: Option<usize>| x.map_or("-".to_string(), |x| format!("episode {x}"));
         let _ = writeln!(
             out,
-            "  {:<8} {:<w$} {:>8} {:>15} {:>14}",
+            "  {:<10} {:<w$} {:>8} {:>15} {:>14} {:>13.1} {:>8.1}",
             e.panel,
             e.label,
             format!("{}/{}", e.stuck, e.seeds),
             ep(e.median()),
-            ep(e.escaped_at.last().copied())
+            ep(e.escaped_at.last().copied()),
+            e.instructions,
+            e.scores
         );
     }
     out
@@ -449,6 +465,8 @@ mod tests {
                 .map(|(i, &g)| EpisodeRecord {
                     episode: i + 1,
                     goal_success: g,
+                    instructions: i,
+                    scores: 1,
                     ..EpisodeRecord::default()
                 })
                 .collect(),
@@ -466,6 +484,8 @@ mod tests {
         assert_eq!((e[0].seeds, e[0].stuck), (3, 1));
         assert_eq!(e[0].escaped_at, vec![1, 4]);
         assert_eq!(e[0].median(), Some(1));
+        // 0 + 1 + 2 + 3 instructions and 4 scores in each run.
+        assert_eq!((e[0].instructions, e[0].scores), (6.0, 4.0));
         let text = escape_table(&e);
         assert!(text.contains("1/3") && text.contains("episode 4"), "{text}");
     }

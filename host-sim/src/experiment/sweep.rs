@@ -319,15 +319,17 @@ fn panel_c_teacher(p: f64) -> String {
 }
 
 /// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
-pub const PANELS: &str = "a, b, c, all (Figure 1) or follow";
+pub const PANELS: &str = "a, b, c, all (Figure 1), follow or systematic";
 
 /// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
 /// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
-/// takes its announced action) and with [`Curve::follow_instructions`].
+/// takes its announced action) and with [`Curve::follow_instructions`]; or `"systematic"`:
+/// the rule-based teachers ([`crate::teacher::systematic`]) beside random mixtures of the same
+/// two strategies.
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
-    if !all && !["a", "b", "c", "follow"].contains(&which) {
+    if !all && !["a", "b", "c", "follow", "systematic"].contains(&which) {
         return Err(SweepError::UnknownPanel {
             panel: which.to_string(),
         });
@@ -361,6 +363,19 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
                 c.follow_instructions = follow;
                 curves.push(c);
             }
+        }
+    }
+    if which == "systematic" {
+        for p in [0.3, 0.5] {
+            let label = format!("random {}", panel_c_label(p));
+            curves.push(Curve::new("systematic", &label, &panel_c_teacher(p), 0.9));
+        }
+        for rule in [
+            "correct-mistakes",
+            "instruct-first:10",
+            "evaluate-then-instruct",
+        ] {
+            curves.push(Curve::new("systematic", rule, rule, 0.9));
         }
     }
     Ok(curves)
@@ -403,8 +418,13 @@ mod tests {
         );
         assert!(
             e.to_string()
-                .contains("use a, b, c, all (Figure 1) or follow")
+                .contains("use a, b, c, all (Figure 1), follow or systematic")
         );
+        let systematic = panels("systematic").unwrap();
+        assert_eq!(systematic.len(), 5);
+        for c in &systematic {
+            c.check().unwrap();
+        }
     }
 
     #[test]

@@ -2,8 +2,10 @@
 //! learner's weights.
 //!
 //! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
-//! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures) and
-//! [`human`] (a person at the terminal, with a log and its replay).
+//! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures),
+//! [`systematic`] (`correct-mistakes`, `instruct-first:K`, `evaluate-then-instruct`: the kind
+//! of feedback chosen by rule) and [`human`] (a person at the terminal, with a log and its
+//! replay).
 //!
 //! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
 //! per run, never per step) plus noise:
@@ -15,7 +17,7 @@
 //!   (the same scale as its real answers).
 //! * **Random draws** (all from the world-and-teacher stream, never the learner's), in this
 //!   order on every step the teacher is asked: a mixture draws one `next_u64` to pick the
-//!   strategy; then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
+//!   strategy (a systematic rule draws nothing); then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
 //!   answer then draws one `below(5)` ([`tutelage_core::random::below`]). A plain strategy
 //!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
@@ -23,6 +25,7 @@ pub mod advantage;
 pub mod human;
 pub mod mix;
 pub mod path_cost;
+pub mod systematic;
 
 use crate::{CELLS, HostGrid};
 use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_rows};
@@ -32,6 +35,7 @@ use rand_core::Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+use systematic::{Chooser, RULE_NAMES, Rule};
 use tutelage_core::learn::Weights;
 use tutelage_core::plan::{PlanError, Planner};
 use tutelage_core::random::below;
@@ -51,13 +55,14 @@ pub enum SpecError {
     },
     /// A teacher that names none; `mixture_like` if it looks like a mixture without `mix:`.
     #[error(
-        "unknown teacher strategy {name:?}: use one of {}{}",
+        "unknown teacher strategy {name:?}: use one of {}{}{}",
         strategy_names(),
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, or mix:A=P,B=Q"
-        }
+            ", human, mix:A=P,B=Q, or a rule: "
+        },
+        if *mixture_like { "" } else { RULE_NAMES }
     )]
     UnknownTeacher {
         /// The text.
@@ -104,6 +109,12 @@ pub enum SpecError {
     Sum {
         /// Their sum.
         sum: f64,
+    },
+    /// `instruct-first:K` with a `K` that is not a whole number.
+    #[error("instruct-first:K needs a whole number of episodes K, got {text:?}")]
+    InstructFirst {
+        /// What stood for `K`.
+        text: String,
     },
 }
 
@@ -319,6 +330,8 @@ pub enum TeacherSpec {
     Single(Strategy),
     /// A random mixture of simulated strategies, chosen anew on every step.
     Mix(Mixture),
+    /// Instructions or scores chosen by a rule (see [`systematic`]).
+    Systematic(Rule),
     /// A person at the terminal (see [`human`]).
     Human,
 }
@@ -329,7 +342,7 @@ impl TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
-            TeacherSpec::Human => false,
+            TeacherSpec::Systematic(_) | TeacherSpec::Human => false,
         }
     }
 }
@@ -343,6 +356,9 @@ impl FromStr for TeacherSpec {
         }
         if let Some(body) = text.strip_prefix("mix:") {
             return Ok(TeacherSpec::Mix(Mixture::parse(body)?));
+        }
+        if let Some(rule) = Rule::parse(text)? {
+            return Ok(TeacherSpec::Systematic(rule));
         }
         text.parse::<Strategy>()
             .map(TeacherSpec::Single)
@@ -358,6 +374,7 @@ impl fmt::Display for TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.fmt(f),
             TeacherSpec::Mix(m) => m.fmt(f),
+            TeacherSpec::Systematic(r) => r.fmt(f),
             TeacherSpec::Human => f.write_str("human"),
         }
     }
@@ -422,12 +439,13 @@ impl Tables {
     }
 }
 
-/// A simulated teacher: a strategy or mixture, noise, and the compatibility switch.
+/// A simulated teacher: a strategy, mixture or rule, noise, and the compatibility switch.
 pub struct SimTeacher {
     spec: TeacherSpec,
     tables: Tables,
     noise: f64,
     compat: bool,
+    chooser: Option<Chooser>,
 }
 
 impl SimTeacher {
@@ -442,11 +460,16 @@ impl SimTeacher {
             return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
+        let chooser = match spec {
+            TeacherSpec::Systematic(rule) => Some(Chooser::new(rule)),
+            _ => None,
+        };
         Ok(SimTeacher {
             spec,
             tables: Tables::new(grid)?,
             noise,
             compat,
+            chooser,
         })
     }
 
@@ -498,10 +521,13 @@ pub fn check_noise(noise: f64) -> Result<(), TeachError> {
 
 impl Teach for SimTeacher {
     fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError> {
-        let strategy = match &self.spec {
-            TeacherSpec::Single(s) => *s,
-            TeacherSpec::Mix(m) => m.pick(unit(rng)),
-            TeacherSpec::Human => return Err(TeachError::NotSimulated),
+        let strategy = match (&self.spec, &self.chooser) {
+            (TeacherSpec::Single(s), _) => *s,
+            (TeacherSpec::Mix(m), _) => m.pick(unit(rng)),
+            (TeacherSpec::Systematic(_), Some(c)) => c.pick(view, &self.tables.path),
+            (TeacherSpec::Systematic(_) | TeacherSpec::Human, _) => {
+                return Err(TeachError::NotSimulated);
+            }
         };
         let noisy = self.noise > 0.0 && unit(rng) < self.noise;
         let feedback = if noisy {
@@ -514,6 +540,9 @@ impl Teach for SimTeacher {
         } else {
             self.answer(strategy, view, view.announced)?
         };
+        if let Some(c) = &mut self.chooser {
+            c.gave(view.state, feedback);
+        }
         Ok(Reply::Give(feedback))
     }
 }
@@ -573,7 +602,10 @@ mod tests {
         );
         let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
-        assert!(e.ends_with(", human, or mix:A=P,B=Q"), "{e}");
+        assert!(
+            e.ends_with(", human, mix:A=P,B=Q, or a rule: correct-mistakes, instruct-first:K, evaluate-then-instruct"),
+            "{e}"
+        );
         let e = "action=0.7,path-cost=0.3"
             .parse::<TeacherSpec>()
             .unwrap_err();
@@ -635,6 +667,55 @@ mod tests {
             .reply(&view(&grid, &policy, 0, Action::Up), &mut rng)
             .unwrap();
         assert_eq!(r, Reply::Give(Feedback::instruct(Action::Right)));
+    }
+
+    #[test]
+    fn systematic_teachers_follow_their_rules_and_draw_nothing() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy = zero_policy(&grid);
+        let mut rng = XorShiftRng::seed_from_u64(5);
+        let untouched = rng.clone();
+        let teacher = |text: &str| SimTeacher::new(&grid, text.parse().unwrap(), 0.0, false);
+        // Cell (0,1) again: down is the cheapest action (score 2), right costs most (-2).
+        let best = Reply::Give(Feedback::instruct(Action::Down));
+
+        let mut t = teacher("correct-mistakes").unwrap();
+        let at = |a| view(&grid, &policy, 1, a);
+        assert_eq!(
+            t.reply(&at(Action::Down), &mut rng).unwrap(),
+            Reply::Give(Feedback::score(2.0))
+        );
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), best);
+
+        let mut t = teacher("instruct-first:2").unwrap();
+        for (episode, want) in [
+            (0, best),
+            (1, best),
+            (2, Reply::Give(Feedback::score(-2.0))),
+        ] {
+            let v = View {
+                episode,
+                ..at(Action::Right)
+            };
+            assert_eq!(t.reply(&v, &mut rng).unwrap(), want, "episode {episode}");
+        }
+
+        let mut t = teacher("evaluate-then-instruct").unwrap();
+        let scold = Reply::Give(Feedback::score(-2.0));
+        // A negative score, then an instruction at the same state, then scores again; another
+        // state's memory is its own.
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), scold);
+        assert_eq!(
+            t.reply(&view(&grid, &policy, 0, Action::Right), &mut rng)
+                .unwrap(),
+            Reply::Give(Feedback::score(2.0))
+        );
+        assert_eq!(t.reply(&at(Action::Down), &mut rng).unwrap(), best);
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), scold);
+        assert_eq!(rng, untouched);
+
+        let e = "instruct-first:x".parse::<TeacherSpec>().unwrap_err();
+        assert!(e.to_string().contains("whole number"), "{e}");
     }
 
     #[test]
