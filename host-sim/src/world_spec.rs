@@ -1,5 +1,6 @@
-//! Worlds and weights named on the command line: `builtin:1`, `builtin:2`, `builtin:3`, or the
-//! path of a text file in the format of [`tutelage_core::world::Grid::parse`].
+//! Worlds and weights named on the command line: `builtin:1`, `builtin:2`, `builtin:3`, a
+//! generated `random:RxC:SEED` ([`crate::world_gen`]), or the path of a text file in the format
+//! of [`tutelage_core::world::Grid::parse`].
 
 use crate::HostGrid;
 use tutelage_core::learn::Weights;
@@ -14,6 +15,9 @@ pub enum WorldError {
         /// The spec.
         spec: String,
     },
+    /// A `random:` world that cannot be generated.
+    #[error(transparent)]
+    Random(#[from] crate::world_gen::GenError),
     /// The world file cannot be read.
     #[error("cannot read world {path}")]
     Read {
@@ -63,6 +67,9 @@ pub fn load_world(spec: &str) -> Result<HostGrid, WorldError> {
         };
         let n: usize = n.parse().map_err(|_| unknown())?;
         return HostGrid::builtin(n).ok_or_else(unknown);
+    }
+    if let Some(body) = spec.strip_prefix("random:") {
+        return Ok(crate::world_gen::parse_and_generate(body)?);
     }
     let text = std::fs::read_to_string(spec).map_err(|source| WorldError::Read {
         path: spec.to_string(),

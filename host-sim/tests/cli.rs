@@ -65,7 +65,7 @@ fn bad_input_is_a_one_line_error() {
     );
     fails_with(
         &["experiment", "--panel", "d"],
-        "use a, b, c, all (Figure 1), follow or systematic",
+        "use a, b, c, all (Figure 1), follow, systematic or size",
     );
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
@@ -550,4 +550,35 @@ fn outputs_name_their_build_and_merge_refuses_to_mix_builds() {
         ],
         "shards of one sweep must come from one build",
     );
+}
+
+#[test]
+fn a_generated_world_is_written_out_as_a_world_file_that_loads_back() {
+    let out = host_sim(&["world", "random:10x10:3"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let grid = host_sim::HostGrid::parse(&text).unwrap();
+    assert_eq!(grid, host_sim::world_gen::generate(10, 10, 3).unwrap());
+    // A run on the file is the run on the spec.
+    let tmp = Temp::new("world-file", None);
+    std::fs::create_dir_all(&tmp.0).unwrap();
+    let file = tmp.0.join("w.txt");
+    std::fs::write(&file, &text).unwrap();
+    let train = |world: &str| {
+        let out = host_sim(&[
+            "train",
+            "--teacher",
+            "path-cost",
+            "--world",
+            world,
+            "--episodes",
+            "2",
+            "--json",
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        out.stdout
+    };
+    assert_eq!(train("random:10x10:3"), train(file.to_str().unwrap()));
+    fails_with(&["world", "random:10x10"], "random:RxC:SEED");
+    fails_with(&["world", "random:1x5:0"], "at least 2 rows");
 }

@@ -319,17 +319,18 @@ fn panel_c_teacher(p: f64) -> String {
 }
 
 /// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
-pub const PANELS: &str = "a, b, c, all (Figure 1), follow or systematic";
+pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic or size";
 
 /// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
 /// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
 /// takes its announced action) and with [`Curve::follow_instructions`]; or `"systematic"`:
 /// the rule-based teachers ([`crate::teacher::systematic`]) beside random mixtures of the same
-/// two strategies.
+/// two strategies; or `"size"`: `path-cost` and an even mixture on generated worlds
+/// ([`crate::world_gen`], seed 1) of [`SIZE_PANEL`]'s sizes.
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
-    if !all && !["a", "b", "c", "follow", "systematic"].contains(&which) {
+    if !all && !["a", "b", "c", "follow", "systematic", "size"].contains(&which) {
         return Err(SweepError::UnknownPanel {
             panel: which.to_string(),
         });
@@ -378,8 +379,23 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
             curves.push(Curve::new("systematic", rule, rule, 0.9));
         }
     }
+    if which == "size" {
+        for (rows, cols) in SIZE_PANEL {
+            for (name, teacher) in [
+                ("path-cost", "path-cost".to_string()),
+                ("A=0.5, E=0.5", panel_c_teacher(0.5)),
+            ] {
+                let mut c = Curve::new("size", &format!("{rows}x{cols} {name}"), &teacher, 0.9);
+                c.world = format!("random:{rows}x{cols}:1");
+                curves.push(c);
+            }
+        }
+    }
     Ok(curves)
 }
+
+/// The world sizes of the `size` panel.
+pub const SIZE_PANEL: [(usize, usize); 3] = [(5, 10), (10, 10), (16, 16)];
 
 #[cfg(test)]
 mod tests {
@@ -418,8 +434,13 @@ mod tests {
         );
         assert!(
             e.to_string()
-                .contains("use a, b, c, all (Figure 1), follow or systematic")
+                .contains("use a, b, c, all (Figure 1), follow, systematic or size")
         );
+        let size = panels("size").unwrap();
+        assert_eq!(size.len(), 6);
+        for c in &size {
+            c.check().unwrap();
+        }
         let systematic = panels("systematic").unwrap();
         assert_eq!(systematic.len(), 5);
         for c in &systematic {
