@@ -5,7 +5,9 @@
 //!   on the batch's mean negative log-likelihood `-(1/|b|) sum log pi(a_f|s; w)`, re-solving the
 //!   MDP before each step.
 //! * **Evaluation** `f` of the announced action `a` at `s`: one step
-//!   `w <- w + alpha * clip(f / pi(a|s), -1, 1) * grad log pi(a|s; w)`.
+//!   `w <- w + alpha * clip(f / pi(a|s), -1, 1) * grad log pi(a|s; w)`; with an eligibility
+//!   [`Trace`] (off by default) the same step also credits the episode's earlier steps
+//!   ([`crate::trace`]), which the caller reports with [`Learner::took`].
 //!
 //! After every change of the weights the learner re-solves, so [`Learner::policy`] is always the
 //! policy of [`Learner::weights`]. A failed call changes nothing (weights, buffer and random
@@ -13,6 +15,7 @@
 
 use crate::buffer::{InstructionBuffer, LimitError, MAX_BATCH};
 use crate::plan::{Config, ConfigError, PlanError, Planner};
+use crate::trace::{Recent, Trace};
 use crate::world::{Action, Grid, NUM_FEATURES};
 use core::fmt;
 use rand_core::Rng;
@@ -211,6 +214,8 @@ pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng>
     buffer: InstructionBuffer<B>,
     rng: R,
     batch: [u16; MAX_BATCH],
+    trace: Trace,
+    recent: Recent,
 }
 
 impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
@@ -224,6 +229,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
             buffer: InstructionBuffer::new(),
             rng,
             batch: [0; MAX_BATCH],
+            trace: Trace::OFF,
+            recent: Recent::new(),
         };
         // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
         // accessors report as an error rather than a panic.
@@ -243,6 +250,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
             buffer: InstructionBuffer::new(),
             rng,
             batch: [0; MAX_BATCH],
+            trace: Trace::OFF,
+            recent: Recent::new(),
         }
     }
 
@@ -465,10 +474,61 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         for (wk, gk) in self.weights.iter_mut().zip(g) {
             *wk += step * gk;
         }
+        if !self.trace.is_off() {
+            self.credit_earlier(f)?;
+        }
         if !self.weights.iter().all(|w| w.is_finite()) {
             return Err(LearnError::Diverged);
         }
         self.resolve()?;
+        Ok(())
+    }
+
+    /// The eligibility trace of evaluative updates ([`Trace::OFF`] unless set).
+    pub fn trace(&self) -> Trace {
+        self.trace
+    }
+
+    /// Sets the eligibility trace of evaluative updates; forgets the steps recorded so far.
+    pub fn set_trace(&mut self, trace: Trace) {
+        self.trace = trace;
+        self.recent.clear();
+    }
+
+    /// Records that the agent took `a` at `s` (after any feedback on that step): the step a
+    /// later score's trace reaches back to. Does nothing while the trace is off.
+    pub fn took(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
+        let s = self.check_state(s)?;
+        if !self.trace.is_off() {
+            self.recent.push(s, a);
+        }
+        Ok(())
+    }
+
+    /// Forgets the recorded steps: a new episode's first score reaches back to nothing.
+    pub fn begin_episode(&mut self) {
+        self.recent.clear();
+    }
+
+    /// The trace's terms for the steps before the scored one, on the solve `ascend` made.
+    // Not inlined: a robot without a trace would otherwise pay its frame on the stack of every
+    // score.
+    #[inline(never)]
+    fn credit_earlier(&mut self, f: f32) -> Result<(), LearnError> {
+        let mut decay = 1.0f32;
+        for (sk, ak) in self.recent.iter().take(self.trace.earlier()) {
+            decay *= self.trace.lambda();
+            if decay == 0.0 {
+                break;
+            }
+            let p = self.planner.pi(sk)?[ak.index()];
+            let ratio = (f / p).clamp(-1.0, 1.0);
+            let g = self.planner.grad_log_pi(sk, ak)?;
+            let step = self.hyper.alpha() * (decay * ratio);
+            for (wk, gk) in self.weights.iter_mut().zip(g) {
+                *wk += step * gk;
+            }
+        }
         Ok(())
     }
 
@@ -492,6 +552,88 @@ mod tests {
             Hyper::default(),
             XorShiftRng::seed_from_u64(3),
         )
+    }
+
+    /// A learner with a few instructions learnt, so that its weights are not all zero.
+    fn taught() -> L {
+        let mut l = learner();
+        for (s, a) in [(18, Action::Right), (19, Action::Right), (9, Action::Down)] {
+            l.instruct(s, a).unwrap();
+        }
+        l
+    }
+
+    /// The earlier steps of an episode on world 1, most recent last.
+    const STEPS: [(usize, Action); 4] = [
+        (10, Action::Right),
+        (11, Action::Right),
+        (12, Action::Down),
+        (22, Action::Right),
+    ];
+
+    fn scored_after_steps(trace: Trace, steps: &[(usize, Action)]) -> Weights {
+        let mut l = taught();
+        l.set_trace(trace);
+        for &(s, a) in steps {
+            l.took(s, a).unwrap();
+        }
+        l.score(23, Action::Down, -2.0).unwrap();
+        *l.weights()
+    }
+
+    #[test]
+    fn a_trace_that_reaches_nothing_is_the_plain_update_bit_for_bit() {
+        let plain = scored_after_steps(Trace::OFF, &STEPS);
+        let bits = |w: Weights| w.map(f32::to_bits);
+        for trace in [Trace::new(0.0, 16).unwrap(), Trace::new(0.9, 1).unwrap()] {
+            assert_eq!(bits(scored_after_steps(trace, &STEPS)), bits(plain));
+        }
+        // Nor does a trace at the start of an episode: nothing came before.
+        let mut l = taught();
+        l.set_trace(Trace::new(0.9, 8).unwrap());
+        for &(s, a) in &STEPS {
+            l.took(s, a).unwrap();
+        }
+        l.begin_episode();
+        l.score(23, Action::Down, -2.0).unwrap();
+        assert_eq!(bits(*l.weights()), bits(plain));
+        // The plain update does not depend on the steps reported.
+        assert_eq!(bits(scored_after_steps(Trace::OFF, &[])), bits(plain));
+    }
+
+    #[test]
+    fn a_trace_credits_the_steps_before_with_decaying_weight() {
+        // Three steps: the scored one and the last two before it, on one solve of the weights
+        // before the update.
+        let lambda = 0.5f32;
+        let got = scored_after_steps(Trace::new(lambda, 3).unwrap(), &STEPS);
+        let l = taught();
+        let mut p: Planner<f32, 64> = Planner::new();
+        p.solve_with_gradients(l.grid(), l.weights(), l.hyper().plan())
+            .unwrap();
+        let mut want = *l.weights();
+        let f = -2.0f32;
+        for (k, (s, a)) in [(23, Action::Down), STEPS[3], STEPS[2]]
+            .into_iter()
+            .enumerate()
+        {
+            let ratio = (f / p.pi(s).unwrap()[a.index()]).clamp(-1.0, 1.0);
+            let g = p.grad_log_pi(s, a).unwrap();
+            let decay = [1.0, lambda, lambda * lambda][k];
+            let step = if k == 0 {
+                l.hyper().alpha() * ratio
+            } else {
+                l.hyper().alpha() * (decay * ratio)
+            };
+            for (w, gk) in want.iter_mut().zip(g) {
+                *w += step * gk;
+            }
+        }
+        assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits));
+        assert_ne!(got, scored_after_steps(Trace::OFF, &STEPS));
+        // A bad state is refused and recorded nowhere.
+        let mut l = taught();
+        assert_eq!(l.took(50, Action::Up), Err(LearnError::StateOutOfRange));
     }
 
     #[test]

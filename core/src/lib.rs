@@ -19,6 +19,7 @@
 //! random    the run's two seeded streams and the one way numbers are drawn from them
 //! plan      soft value iteration + forward-mode gradients: weights -> Planner (pi, Q, V, ...)
 //! buffer    the instruction ring and batch sampling without replacement
+//! trace     eligibility traces: the decay and length, and the ring of an episode's last steps
 //! learn     Learner: weights, Hyper, the two updates (instruct, score), the greedy action
 //! metrics   the paper's goal success and violations of a solved policy
 //! wire      the pendant <-> robot messages and frames (postcard, CRC-32, COBS; auth)
@@ -95,6 +96,7 @@ pub mod real;
 pub mod serve;
 pub mod session;
 pub mod snapshot;
+pub mod trace;
 pub mod wire;
 pub mod world;
 
@@ -106,4 +108,5 @@ pub use random::{Stream, StreamRng, stream_rng};
 pub use serve::{Persist, Robot, ServeError, Stopped, Volatile};
 pub use session::{Session, Settings, SettingsError, State, StaticSession};
 pub use snapshot::{Autosave, Restored, Slots, SnapshotError};
+pub use trace::{Trace, TraceError};
 pub use world::{Action, Colour, Grid, GridError, ParseError};

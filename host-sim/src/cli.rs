@@ -23,6 +23,7 @@ use std::time::Instant;
 use tutelage_core::learn::{Hyper, LearnError, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, Planner};
+use tutelage_core::trace::Trace;
 use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
 
 /// tutelage: a robot learns what its teacher wants from action instructions and evaluative
@@ -315,6 +316,8 @@ fn header_flag(key: &str) -> Option<&'static str> {
         "prepopulate" => "--prepopulate",
         "buffer" => "--buffer",
         "follow_instructions" => "--follow-instructions",
+        "trace_lambda" => "--trace-lambda",
+        "trace_len" => "--trace-len",
         _ => return None,
     })
 }
@@ -775,6 +778,18 @@ struct TrainArgs {
     /// with `pendant`: a robot always takes its announced action.
     #[arg(long)]
     follow_instructions: bool,
+    /// Eligibility trace of scores: a score also credits the episode's earlier steps, the k-th
+    /// before it with weight LAMBDA^k (0: only the scored step, the paper's update).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "LAMBDA",
+        allow_negative_numbers = true
+    )]
+    trace_lambda: f32,
+    /// How many steps a score's trace reaches, the scored one included, 1..=16.
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    trace_len: usize,
     /// Instruction-buffer limit (oldest evicted beyond it), 1..=16384.
     #[arg(long, default_value_t = BUFFER_CAPACITY)]
     buffer: usize,
@@ -794,8 +809,8 @@ struct TrainArgs {
 struct ExperimentArgs {
     /// Which panels: a, b, c or all (Figure 1); beyond the paper, follow (panel C with and
     /// without --follow-instructions), systematic (rules that choose the kind of feedback,
-    /// beside random mixtures) or size (generated worlds of 5x10, 10x10 and 16x16). Ignored
-    /// with --config.
+    /// beside random mixtures), traces (panels A and B with score traces) or size (generated
+    /// worlds of 5x10, 10x10 and 16x16). Ignored with --config.
     #[arg(long, default_value = "all")]
     panel: String,
     /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).
@@ -858,6 +873,12 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         bail!(
             "--follow-instructions is for train and experiment: a robot takes its own announced \
              action (its protocol has no setting to follow instructions)"
+        );
+    }
+    if opts.trace != Trace::OFF {
+        bail!(
+            "--trace-lambda and --trace-len are for train and experiment: the robot's protocol \
+             cannot set a trace yet"
         );
     }
     let key = args.key_file.as_deref().map(read_key).transpose()?;
@@ -963,6 +984,13 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         buffer: args.buffer,
         first_episode: 0,
         follow_instructions: args.follow_instructions,
+        trace: Trace::new(args.trace_lambda, args.trace_len).map_err(|e| {
+            anyhow::anyhow!(
+                "--trace-lambda {} --trace-len {}: {e}",
+                args.trace_lambda,
+                args.trace_len
+            )
+        })?,
     };
     opts.check().map_err(Explain::explain)?;
     Ok(opts)

@@ -42,6 +42,7 @@ use tutelage_core::learn::{Hyper, LearnError, Learner, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, PlanError, Planner};
 use tutelage_core::random::{Stream, below, stream_rng};
+use tutelage_core::trace::Trace;
 use tutelage_core::world::{Action, Colour};
 
 /// Capacity of the host's instruction buffer: a 100 x 100-step run (10,000 instructions) plus
@@ -160,6 +161,9 @@ pub struct RunOptions {
     /// learner, the teachers and the metrics are the same either way; only where the agent
     /// goes next changes.
     pub follow_instructions: bool,
+    /// The eligibility trace of scores ([`Trace::OFF`]: a score credits only its own step).
+    /// The trace holds the announced actions of the episode's steps.
+    pub trace: Trace,
 }
 
 impl RunOptions {
@@ -177,6 +181,7 @@ impl RunOptions {
             buffer: BUFFER_CAPACITY,
             first_episode: 0,
             follow_instructions: false,
+            trace: Trace::OFF,
         }
     }
 
@@ -234,6 +239,10 @@ impl RunOptions {
             }
             if self.follow_instructions {
                 map.insert("follow_instructions".into(), true.into());
+            }
+            if self.trace != Trace::OFF {
+                map.insert("trace_lambda".into(), self.trace.lambda().into());
+                map.insert("trace_len".into(), self.trace.steps().into());
             }
         }
         header
@@ -363,6 +372,7 @@ impl LocalAgent {
                 limit: opts.buffer,
                 max: BUFFER_CAPACITY,
             })?;
+        learner.set_trace(opts.trace);
         Ok(LocalAgent { learner })
     }
 
@@ -376,6 +386,7 @@ impl Agent for LocalAgent {
     type Error = LearnError;
 
     fn begin_episode(&mut self, _start: usize) -> Result<(), LearnError> {
+        self.learner.begin_episode();
         Ok(())
     }
 
@@ -395,7 +406,7 @@ impl Agent for LocalAgent {
             Some(Feedback::Score { value }) => self.learner.score(s, announced, value)?,
             Some(Feedback::None) | None => {}
         }
-        Ok(())
+        self.learner.took(s, announced)
     }
 
     fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), LearnError> {

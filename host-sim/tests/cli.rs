@@ -65,7 +65,7 @@ fn bad_input_is_a_one_line_error() {
     );
     fails_with(
         &["experiment", "--panel", "d"],
-        "use a, b, c, all (Figure 1), follow, systematic or size",
+        "use a, b, c, all (Figure 1), follow, systematic, traces or size",
     );
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
@@ -93,6 +93,28 @@ fn bad_input_is_a_one_line_error() {
             "--follow-instructions",
         ],
         "--follow-instructions is for train and experiment",
+    );
+    fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "path-cost",
+            "--trace-lambda",
+            "0.5",
+            "--trace-len",
+            "4",
+        ],
+        "cannot set a trace yet",
+    );
+    fails_with(
+        &["train", "--teacher", "path-cost", "--trace-lambda", "1.5"],
+        "--trace-lambda 1.5 --trace-len 1: the trace decay lambda must be in [0, 1]",
+    );
+    fails_with(
+        &["train", "--teacher", "path-cost", "--trace-len", "17"],
+        "the trace length must be between 1 and 16",
     );
     fails_with(
         &[

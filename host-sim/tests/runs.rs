@@ -274,3 +274,21 @@ fn an_agent_that_follows_instructions_goes_where_it_is_told() {
     // Following changes only where the agent goes: same options otherwise, different runs.
     assert_ne!(walk(false).0, walk(true).0);
 }
+
+#[test]
+fn a_trace_of_decay_zero_keeps_every_bit_and_a_real_one_changes_the_run() {
+    use tutelage_core::trace::Trace;
+    let grid = HostGrid::builtin(1).unwrap();
+    let mut o = RunOptions::paper(grid);
+    o.episodes = 3;
+    let go = |trace: Trace| {
+        let mut o = o.clone();
+        o.trace = trace;
+        let mut t = SimTeacher::new(&o.grid, "path-cost".parse().unwrap(), 0.0, false).unwrap();
+        run(&o, &mut t, |_| {}).unwrap()
+    };
+    let plain = go(Trace::OFF);
+    assert_eq!(go(Trace::new(0.0, 16).unwrap()), plain);
+    assert_eq!(go(Trace::new(0.9, 1).unwrap()), plain);
+    assert_ne!(go(Trace::new(0.9, 8).unwrap()), plain);
+}

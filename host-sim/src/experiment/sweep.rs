@@ -18,6 +18,8 @@
 //! request_feedback = false      # optional
 //! prepopulate = false           # optional
 //! follow_instructions = false   # optional: take the instructed action after an instruction
+//! trace_lambda = 0.0            # optional: a score's eligibility-trace decay, [0, 1]
+//! trace_len = 1                 # optional: steps a score's trace reaches, 1..=16
 //! buffer = 16384                # optional instruction-buffer limit
 //! ```
 
@@ -26,6 +28,7 @@ use crate::teacher::{SpecError, TeacherSpec, check_noise};
 use crate::world_spec::{WorldError, load_world};
 use serde::{Deserialize, Serialize};
 use tutelage_core::plan::ConfigError;
+use tutelage_core::trace::{Trace, TraceError};
 
 /// A sweep that cannot be read or cannot run.
 #[derive(Debug, thiserror::Error)]
@@ -100,6 +103,14 @@ pub enum SweepError {
         /// The largest limit.
         max: usize,
     },
+    /// A curve's trace is out of range.
+    #[error("curve {label:?}: {error}")]
+    Trace {
+        /// The curve.
+        label: String,
+        /// What is wrong.
+        error: TraceError,
+    },
 }
 
 /// A TOML error as one line.
@@ -140,6 +151,16 @@ pub struct Curve {
     /// Take the instructed action after an instruction ([`RunOptions::follow_instructions`]).
     #[serde(default)]
     pub follow_instructions: bool,
+    /// The decay of a score's eligibility trace ([`RunOptions::trace`]).
+    #[serde(default)]
+    pub trace_lambda: f32,
+    /// The steps a score's trace reaches, the scored one included.
+    #[serde(default = "default_trace_len")]
+    pub trace_len: usize,
+}
+
+fn default_trace_len() -> usize {
+    1
 }
 
 fn default_world() -> String {
@@ -165,6 +186,8 @@ impl Curve {
             prepopulate: false,
             buffer: BUFFER_CAPACITY,
             follow_instructions: false,
+            trace_lambda: 0.0,
+            trace_len: 1,
         }
     }
 
@@ -200,6 +223,11 @@ impl Curve {
         o.prepopulate = self.prepopulate;
         o.buffer = self.buffer;
         o.follow_instructions = self.follow_instructions;
+        o.trace =
+            Trace::new(self.trace_lambda, self.trace_len).map_err(|error| SweepError::Trace {
+                label: self.label.clone(),
+                error,
+            })?;
         Ok(o)
     }
 
@@ -319,18 +347,19 @@ fn panel_c_teacher(p: f64) -> String {
 }
 
 /// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
-pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic or size";
+pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic, traces or size";
 
 /// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
 /// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
 /// takes its announced action) and with [`Curve::follow_instructions`]; or `"systematic"`:
 /// the rule-based teachers ([`crate::teacher::systematic`]) beside random mixtures of the same
-/// two strategies; or `"size"`: `path-cost` and an even mixture on generated worlds
+/// two strategies; `"traces"`: panels A and B (gamma 0.9) with score traces of
+/// [`TRACE_LEN`] steps and each decay of [`TRACE_LAMBDAS`]; or `"size"`: `path-cost` and an even mixture on generated worlds
 /// ([`crate::world_gen`], seed 1) of [`SIZE_PANEL`]'s sizes.
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
-    if !all && !["a", "b", "c", "follow", "systematic", "size"].contains(&which) {
+    if !all && !["a", "b", "c", "follow", "systematic", "traces", "size"].contains(&which) {
         return Err(SweepError::UnknownPanel {
             panel: which.to_string(),
         });
@@ -379,6 +408,19 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
             curves.push(Curve::new("systematic", rule, rule, 0.9));
         }
     }
+    if which == "traces" {
+        for (panel, teacher) in [("A", "policy-ranked-advantage"), ("B", "path-cost")] {
+            for lambda in TRACE_LAMBDAS {
+                let label = format!("{panel}, lambda {lambda}");
+                let mut c = Curve::new("traces", &label, teacher, 0.9);
+                if lambda > 0.0 {
+                    c.trace_lambda = lambda;
+                    c.trace_len = TRACE_LEN;
+                }
+                curves.push(c);
+            }
+        }
+    }
     if which == "size" {
         for (rows, cols) in SIZE_PANEL {
             for (name, teacher) in [
@@ -393,6 +435,11 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     }
     Ok(curves)
 }
+
+/// The trace decays of the `traces` panel.
+pub const TRACE_LAMBDAS: [f32; 3] = [0.0, 0.5, 0.9];
+/// The trace length of the `traces` panel's curves with a decay above 0.
+pub const TRACE_LEN: usize = 8;
 
 /// The world sizes of the `size` panel.
 pub const SIZE_PANEL: [(usize, usize); 3] = [(5, 10), (10, 10), (16, 16)];
@@ -434,8 +481,15 @@ mod tests {
         );
         assert!(
             e.to_string()
-                .contains("use a, b, c, all (Figure 1), follow, systematic or size")
+                .contains("use a, b, c, all (Figure 1), follow, systematic, traces or size")
         );
+        let traces = panels("traces").unwrap();
+        assert_eq!(traces.len(), 6);
+        for c in &traces {
+            c.check().unwrap();
+        }
+        // lambda 0 is the paper's update: no trace at all, so those runs are panel A's and B's.
+        assert_eq!((traces[0].trace_lambda, traces[0].trace_len), (0.0, 1));
         let size = panels("size").unwrap();
         assert_eq!(size.len(), 6);
         for c in &size {
