@@ -11,7 +11,7 @@ use crate::link::LinkSpec;
 use crate::pendant::PendantError;
 use crate::run::{self, BUFFER_CAPACITY, RunError, RunOptions};
 use crate::teacher::human::{HeaderDifference, Human, HumanError, Replay, check_drawable};
-use crate::teacher::{self, SimTeacher, Teach, TeachError, TeacherSpec};
+use crate::teacher::{self, Teach, TeachError, TeacherSpec};
 use crate::world_spec::{load_world, parse_weights};
 use crate::{CELLS, HostGrid};
 use anyhow::{Context, anyhow, bail};
@@ -740,7 +740,9 @@ struct TrainArgs {
     /// The teacher: action, path-cost, advantage, ranked-advantage, policy-advantage,
     /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, a rule that
     /// chooses between instructing and scoring (correct-mistakes, instruct-first:K,
-    /// evaluate-then-instruct), or human (you, at the terminal).
+    /// evaluate-then-instruct), teachers with different norms taking turns
+    /// (disagree:orange/blue+yellow:path-cost: each forbids the rooms it lists), or human (you,
+    /// at the terminal).
     #[arg(long)]
     teacher: Option<TeacherSpec>,
     /// `builtin:1`, `builtin:2`, `builtin:3`, random:RxC:SEED (a generated world, see
@@ -809,8 +811,9 @@ struct TrainArgs {
 struct ExperimentArgs {
     /// Which panels: a, b, c or all (Figure 1); beyond the paper, follow (panel C with and
     /// without --follow-instructions), systematic (rules that choose the kind of feedback,
-    /// beside random mixtures), traces (panels A and B with score traces) or size (generated
-    /// worlds of 5x10, 10x10 and 16x16). Ignored with --config.
+    /// beside random mixtures), traces (panels A and B with score traces), disagree (two
+    /// teachers with the same or different norms) or size (generated worlds of 5x10, 10x10
+    /// and 16x16). Ignored with --config.
     #[arg(long, default_value = "all")]
     panel: String,
     /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).
@@ -1023,15 +1026,13 @@ fn make_teacher(args: &TrainArgs, opts: &RunOptions) -> anyhow::Result<Box<dyn T
             &opts.header(),
         )?)
     } else {
-        Box::new(
-            SimTeacher::new(
-                &opts.grid,
-                spec.clone(),
-                args.teacher_noise,
-                args.compat_state_index,
-            )
-            .map_err(Explain::explain)?,
+        teacher::simulated(
+            &opts.grid,
+            spec.clone(),
+            args.teacher_noise,
+            args.compat_state_index,
         )
+        .map_err(Explain::explain)?
     })
 }
 
@@ -1089,6 +1090,22 @@ where
                 e.weights.map(|w| format!("{w:.3}")).join(", "),
                 status.map(|s| format!("  {s}")).unwrap_or_default()
             );
+            if let (Some(apart), [a, b, ..], true) = (e.fits_apart, &e.fits[..], written.is_ok()) {
+                let on: Vec<&str> = teacher::disagree::disagreements(a, b)
+                    .into_iter()
+                    .map(teacher::disagree::colour_name)
+                    .collect();
+                written = writeln!(
+                    out,
+                    "     teachers' fits: {} apart (EPIC); the first two disagree on {}",
+                    format_args!("{apart:.3}"),
+                    if on.is_empty() {
+                        "nothing".to_string()
+                    } else {
+                        on.join(", ")
+                    }
+                );
+            }
         }
     })
     .map_err(Explain::explain)?;

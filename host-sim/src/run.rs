@@ -122,6 +122,15 @@ pub enum RunError<E = LearnError> {
         #[source]
         source: TeachError,
     },
+    /// A teacher's fit could not learn (or, in episode 0, be made).
+    #[error("episode {episode}: a teacher's fit")]
+    Fit {
+        /// The episode (0: before the first).
+        episode: usize,
+        /// Why.
+        #[source]
+        source: LearnError,
+    },
     /// The agent's policy could not be measured.
     #[error("episode {episode}: cannot measure the agent's policy")]
     Metrics {
@@ -274,6 +283,13 @@ pub struct EpisodeRecord {
     pub epic: f64,
     /// Mean negative log-likelihood of the buffered instructions (0 while there are none).
     pub nll: f32,
+    /// With several teachers ([`crate::teacher::disagree`]): each one's fit, the weights of a
+    /// learner fed only that teacher's feedback. Empty (and absent from the JSON) otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fits: Vec<Weights>,
+    /// The largest EPIC distance between two teachers' fits (`None` with one teacher).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fits_apart: Option<f64>,
 }
 
 /// A finished (or ended) run.
@@ -361,17 +377,20 @@ impl LocalAgent {
     /// The learner of `opts`: its hyper-parameters, buffer limit and learner stream.
     pub fn new(opts: &RunOptions) -> Result<Self, RunError> {
         opts.check()?;
+        Self::unchecked(opts).map_err(|_| RunError::BufferLimit {
+            limit: opts.buffer,
+            max: BUFFER_CAPACITY,
+        })
+    }
+
+    /// [`LocalAgent::new`] for options already checked (only the buffer limit can fail).
+    fn unchecked(opts: &RunOptions) -> Result<Self, LearnError> {
         let mut learner = Box::new(HostLearner::new(
             opts.grid,
             opts.hyper,
             stream_rng(opts.seed, Stream::Learner),
         ));
-        learner
-            .set_buffer_limit(opts.buffer)
-            .map_err(|_| RunError::BufferLimit {
-                limit: opts.buffer,
-                max: BUFFER_CAPACITY,
-            })?;
+        learner.set_buffer_limit(opts.buffer)?;
         learner.set_trace(opts.trace);
         Ok(LocalAgent { learner })
     }
@@ -463,6 +482,16 @@ pub fn run_with<A: Agent + ?Sized>(
         }
     }
 
+    // One fit per teacher when several teach: a learner of its own, fed only that teacher's
+    // feedback (it never acts; it learns about the agent's steps).
+    let mut fits: Vec<LocalAgent> = if teacher.teachers() > 1 {
+        (0..teacher.teachers())
+            .map(|_| LocalAgent::unchecked(opts))
+            .collect::<Result<_, _>>()
+            .map_err(|source| RunError::Fit { episode: 0, source })?
+    } else {
+        Vec::new()
+    };
     let mut episodes = Vec::with_capacity(opts.episodes);
     let mut quit = false;
     let mut unfinished = None;
@@ -477,6 +506,12 @@ pub fn run_with<A: Agent + ?Sized>(
             episode: episode + 1,
             ..EpisodeRecord::default()
         };
+        for fit in &mut fits {
+            fit.begin_episode(s).map_err(|source| RunError::Fit {
+                episode: episode + 1,
+                source,
+            })?;
+        }
         for step in 0..opts.max_steps {
             let agent_error = |source| RunError::Agent {
                 episode: episode + 1,
@@ -542,6 +577,15 @@ pub fn run_with<A: Agent + ?Sized>(
             agent
                 .learn(s, announced, feedback, last)
                 .map_err(agent_error)?;
+            let speaker = teacher.last_teacher();
+            for (t, fit) in fits.iter_mut().enumerate() {
+                let theirs = if t == speaker { feedback } else { None };
+                fit.learn(s, announced, theirs, last)
+                    .map_err(|source| RunError::Fit {
+                        episode: episode + 1,
+                        source,
+                    })?;
+            }
             s = next;
             rec.steps += 1;
             if reached_goal {
@@ -558,6 +602,16 @@ pub fn run_with<A: Agent + ?Sized>(
         rec.weights = agent.weights();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
+        if !fits.is_empty() {
+            rec.fits = fits.iter().map(|f| f.weights()).collect();
+            let mut apart = 0.0f64;
+            for (i, a) in rec.fits.iter().enumerate() {
+                for b in &rec.fits[i + 1..] {
+                    apart = apart.max(epic::distance(grid, a, b));
+                }
+            }
+            rec.fits_apart = Some(apart);
+        }
         on_episode(&rec, agent);
         episodes.push(rec);
     }

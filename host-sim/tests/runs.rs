@@ -292,3 +292,37 @@ fn a_trace_of_decay_zero_keeps_every_bit_and_a_real_one_changes_the_run() {
     assert_eq!(go(Trace::new(0.9, 1).unwrap()), plain);
     assert_ne!(go(Trace::new(0.9, 8).unwrap()), plain);
 }
+
+#[test]
+fn two_teachers_of_one_norm_teach_what_one_does_and_each_gets_a_fit() {
+    let grid = HostGrid::builtin(1).unwrap();
+    let mut o = RunOptions::paper(grid);
+    o.episodes = 3;
+    let go = |spec: &str| {
+        let mut t =
+            host_sim::teacher::simulated(&o.grid, spec.parse().unwrap(), 0.0, false).unwrap();
+        run(&o, t.as_mut(), |_| {}).unwrap()
+    };
+    let one = go("path-cost");
+    let two = go("disagree:blue+orange+yellow/blue+orange+yellow:path-cost");
+    for (a, b) in one.episodes.iter().zip(&two.episodes) {
+        // The learner hears the same answers, whoever gives them.
+        let without_fits = host_sim::run::EpisodeRecord {
+            fits: Vec::new(),
+            fits_apart: None,
+            ..b.clone()
+        };
+        assert_eq!(*a, without_fits);
+        assert!(a.fits.is_empty() && a.fits_apart.is_none());
+        // Each fit heard every other answer: neither is the learner.
+        assert_eq!(b.fits.len(), 2);
+        assert!(b.fits.iter().all(|f| *f != b.weights), "{b:?}");
+        assert!(
+            b.fits_apart.is_some_and(|x| (0.0..=1.0).contains(&x)),
+            "{b:?}"
+        );
+    }
+    // Teachers of different norms give other answers: another run.
+    let differ = go("disagree:orange/blue+yellow:path-cost");
+    assert_ne!(differ.episodes[0].weights, two.episodes[0].weights);
+}

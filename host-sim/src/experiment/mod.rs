@@ -20,7 +20,7 @@ pub mod summary;
 pub mod sweep;
 
 use crate::run::{self, EpisodeRecord, RunError};
-use crate::teacher::{SimTeacher, TeachError};
+use crate::teacher::{self, TeachError};
 use progress::Progress;
 use rayon::prelude::*;
 use shard::{Shard, ShardError};
@@ -92,12 +92,14 @@ pub struct RunResult {
 pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> Result<RunResult, ExperimentError> {
     let c = &sweep.curves[curve];
     let opts = c.options(seed, sweep.episodes)?;
-    let mut teacher = SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)
-        .map_err(|source| ExperimentError::Teacher {
-            label: c.label.clone(),
-            source,
-        })?;
-    let out = run::run(&opts, &mut teacher, |_| {}).map_err(|source| ExperimentError::Run {
+    let mut teacher =
+        teacher::simulated(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index).map_err(
+            |source| ExperimentError::Teacher {
+                label: c.label.clone(),
+                source,
+            },
+        )?;
+    let out = run::run(&opts, teacher.as_mut(), |_| {}).map_err(|source| ExperimentError::Run {
         label: c.label.clone(),
         seed,
         source,

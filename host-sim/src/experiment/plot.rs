@@ -39,6 +39,7 @@ pub fn panel_title(panel: &str) -> String {
         "c" => "C. Mixed policy-independent action-based and myopic ranked path-cost".into(),
         "systematic" => "Feedback kind chosen by rule, beside random mixtures".into(),
         "traces" => "Panels A and B (gamma 0.9) with eligibility traces of scores (8 steps)".into(),
+        "disagree" => "Two teachers taking turns, with the same or with different norms".into(),
         "size" => "Generated worlds of growing size (random:RxC:1)".into(),
         "follow" => {
             "Panel C's instructed curves: the agent takes its announced or the instructed action"

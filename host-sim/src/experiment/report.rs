@@ -274,6 +274,9 @@ fn label_width<'a>(labels: impl Iterator<Item = &'a str>) -> usize {
 /// The goal success below which a run counts as stuck.
 pub const STUCK_BELOW: f32 = 0.5;
 
+/// The EPIC distance between two teachers' fits above which they are taken to disagree.
+pub const APART_ABOVE: f64 = 0.2;
+
 /// How the seeds of one curve escaped (or not) from a policy that rarely reaches the goal.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Escapes {
@@ -292,6 +295,12 @@ pub struct Escapes {
     pub instructions: f64,
     /// Non-zero scores per run, mean over seeds.
     pub scores: f64,
+    /// With several teachers: per seed, the first episode after which the fits stayed more
+    /// than [`APART_ABOVE`] apart to the end (seeds whose fits end closer are not listed),
+    /// sorted.
+    pub apart_from: Vec<usize>,
+    /// With several teachers: the final episode's fits' distance per seed, sorted.
+    pub apart_final: Vec<f64>,
 }
 
 impl Escapes {
@@ -317,12 +326,25 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 escaped_at: Vec::new(),
                 instructions: 0.0,
                 scores: 0.0,
+                apart_from: Vec::new(),
+                apart_final: Vec::new(),
             };
             for r in results.iter().filter(|r| r.curve == i) {
                 e.seeds += 1;
                 for ep in &r.episodes {
                     e.instructions += ep.instructions as f64;
                     e.scores += ep.scores as f64;
+                }
+                if let Some(last) = r.episodes.last().and_then(|ep| ep.fits_apart) {
+                    e.apart_final.push(last);
+                    if last > APART_ABOVE {
+                        let close = r
+                            .episodes
+                            .iter()
+                            .rposition(|ep| ep.fits_apart.is_some_and(|x| x <= APART_ABOVE));
+                        e.apart_from
+                            .push(close.map_or(1, |k| r.episodes[k].episode + 1));
+                    }
                 }
                 match r.episodes.last() {
                     Some(last) if last.goal_success >= STUCK_BELOW => {
@@ -337,6 +359,8 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 }
             }
             e.escaped_at.sort_unstable();
+            e.apart_from.sort_unstable();
+            e.apart_final.sort_by(f64::total_cmp);
             if e.seeds > 0 {
                 e.instructions /= e.seeds as f64;
                 e.scores /= e.seeds as f64;
@@ -373,6 +397,31 @@ pub fn escape_table(escapes: &[Escapes]) -> String {
             e.instructions,
             e.scores
         );
+    }
+    if escapes.iter().any(|e| !e.apart_final.is_empty()) {
+        let _ = writeln!(
+            out,
+            "\nteachers' fits: apart = their EPIC distance above {APART_ABOVE} at the end; since = the \
+             first episode after which it stayed above"
+        );
+        let _ = writeln!(
+            out,
+            "  {:<10} {:<w$} {:>8} {:>15} {:>15}",
+            "panel", "curve", "apart", "median since", "median final"
+        );
+        for e in escapes.iter().filter(|e| !e.apart_final.is_empty()) {
+            let since = e.apart_from.get((e.apart_from.len().max(1) - 1) / 2);
+            let fin = e.apart_final[(e.apart_final.len() - 1) / 2];
+            let _ = writeln!(
+                out,
+                "  {:<10} {:<w$} {:>8} {:>15} {:>15.3}",
+                e.panel,
+                e.label,
+                format!("{}/{}", e.apart_from.len(), e.apart_final.len()),
+                since.map_or("-".to_string(), |x| format!("episode {x}")),
+                fin
+            );
+        }
     }
     out
 }
@@ -488,5 +537,28 @@ mod tests {
         assert_eq!((e[0].instructions, e[0].scores), (6.0, 4.0));
         let text = escape_table(&e);
         assert!(text.contains("1/3") && text.contains("episode 4"), "{text}");
+        assert!(!text.contains("teachers' fits"), "{text}");
+
+        // Two teachers: apart since the last episode at or below the threshold.
+        let apart = |seed, xs: [f64; 4]| {
+            let mut r = run(seed, [1.0; 4]);
+            for (ep, x) in r.episodes.iter_mut().zip(xs) {
+                ep.fits_apart = Some(x);
+            }
+            r
+        };
+        let results = [
+            apart(0, [0.9, 0.1, 0.5, 0.6]),
+            apart(1, [0.9, 0.8, 0.7, 0.6]),
+            apart(2, [0.9, 0.5, 0.3, 0.1]),
+        ];
+        let e = escapes(&sweep, &results);
+        assert_eq!(e[0].apart_from, vec![1, 3]);
+        assert_eq!(e[0].apart_final, vec![0.1, 0.6, 0.6]);
+        let text = escape_table(&e);
+        assert!(
+            text.contains("teachers' fits") && text.contains("2/3"),
+            "{text}"
+        );
     }
 }

@@ -261,7 +261,7 @@ impl std::fmt::Display for Build {
 }
 
 /// The columns of `runs.csv`, in order (the fields of its rows).
-pub const CSV_FIELDS: [&str; 17] = [
+pub const CSV_FIELDS: [&str; 18] = [
     "curve",
     "seed",
     "episode",
@@ -279,12 +279,13 @@ pub const CSV_FIELDS: [&str; 17] = [
     "w_orange",
     "w_yellow",
     "w_green",
+    "fits_apart",
 ];
 
 /// One row of `runs.csv`: one episode of one run. Floats are written as Rust's `{}` writes
 /// them (the shortest text that reads back to the same bits, never in exponent form), as every
 /// `runs.csv` so far has them; the csv crate's own float format would write `1.0` and `1e-7`.
-/// `reached_goal` is 0 or 1.
+/// `reached_goal` is 0 or 1; `fits_apart` is empty for a run with one teacher.
 #[derive(Debug, Serialize, Deserialize)]
 struct Row {
     curve: usize,
@@ -313,10 +314,19 @@ struct Row {
     w_yellow: f32,
     #[serde(serialize_with = "display")]
     w_green: f32,
+    #[serde(serialize_with = "display_some")]
+    fits_apart: Option<f64>,
 }
 
 fn display<S: Serializer, T: Display>(x: &T, s: S) -> Result<S::Ok, S::Error> {
     s.collect_str(x)
+}
+
+fn display_some<S: Serializer, T: Display>(x: &Option<T>, s: S) -> Result<S::Ok, S::Error> {
+    match x {
+        Some(x) => s.collect_str(x),
+        None => s.serialize_str(""),
+    }
 }
 
 impl Row {
@@ -340,6 +350,7 @@ impl Row {
             w_orange,
             w_yellow,
             w_green,
+            fits_apart: e.fits_apart,
         }
     }
 
@@ -362,6 +373,9 @@ impl Row {
             ],
             epic: self.epic,
             nll: self.nll,
+            // The fits' own weights are not in runs.csv, only how far apart they are.
+            fits: Vec::new(),
+            fits_apart: self.fits_apart,
         }
     }
 }
@@ -595,11 +609,20 @@ mod tests {
             weights: [0.1, -1.0e-8, 3.3333333, 0.0, -0.0],
             epic: std::f64::consts::PI / 7.0,
             nll: 1.2345679,
+            fits: Vec::new(),
+            fits_apart: None,
         };
         let results = vec![RunResult {
             curve: 2,
             seed: 7,
-            episodes: vec![rec.clone(), EpisodeRecord { episode: 2, ..rec }],
+            episodes: vec![
+                rec.clone(),
+                EpisodeRecord {
+                    episode: 2,
+                    fits_apart: Some(0.1 + 0.7),
+                    ..rec
+                },
+            ],
         }];
         let mut text = Vec::new();
         write_csv(&mut text, &results).unwrap();
@@ -612,8 +635,10 @@ mod tests {
             .iter()
             .map(|e| {
                 let w = e.weights.map(|w| w.to_string()).join(",");
+                // Empty for one teacher.
+                let apart = e.fits_apart.map_or(String::new(), |x| x.to_string());
                 format!(
-                    "2,7,{},17,1,{},{},4,2,17,{},{},{w}",
+                    "2,7,{},17,1,{},{},4,2,17,{},{},{w},{apart}",
                     e.episode, e.goal_success, e.violations, e.epic, e.nll
                 )
             })
@@ -624,7 +649,7 @@ mod tests {
         );
         // Not the crate's own `0.1,-1e-8,3.3333333,0.0,-0.0`.
         assert!(
-            rows[0].ends_with(",0.1,-0.00000001,3.3333333,0,-0"),
+            rows[0].ends_with(",0.1,-0.00000001,3.3333333,0,-0,"),
             "{}",
             rows[0]
         );
@@ -639,7 +664,7 @@ mod tests {
         let bad = format!("{header}\n1,2,3\n");
         let e = read_csv(bad.as_bytes(), t).unwrap_err();
         assert!(matches!(e, ShardError::Row { line: Some(2), .. }), "{e}");
-        assert_eq!(e.to_string(), "t, line 2: expected 17 fields, found 3");
+        assert_eq!(e.to_string(), "t, line 2: expected 18 fields, found 3");
         let bad = format!("{header}\n{}\n", rows[0].replacen("2,7", "2,x", 1));
         let e = read_csv(bad.as_bytes(), t).unwrap_err();
         assert!(

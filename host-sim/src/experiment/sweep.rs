@@ -347,19 +347,33 @@ fn panel_c_teacher(p: f64) -> String {
 }
 
 /// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
-pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic, traces or size";
+pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic, traces, disagree or size";
 
 /// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
 /// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
 /// takes its announced action) and with [`Curve::follow_instructions`]; or `"systematic"`:
 /// the rule-based teachers ([`crate::teacher::systematic`]) beside random mixtures of the same
-/// two strategies; `"traces"`: panels A and B (gamma 0.9) with score traces of
+/// two strategies; `"disagree"`: two teachers taking turns, with the same norm or with
+/// different ones ([`crate::teacher::disagree`]), scoring by path cost or mixing in
+/// instructions; `"traces"`: panels A and B (gamma 0.9) with score traces of
 /// [`TRACE_LEN`] steps and each decay of [`TRACE_LAMBDAS`]; or `"size"`: `path-cost` and an even mixture on generated worlds
 /// ([`crate::world_gen`], seed 1) of [`SIZE_PANEL`]'s sizes.
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
-    if !all && !["a", "b", "c", "follow", "systematic", "traces", "size"].contains(&which) {
+    if !all
+        && ![
+            "a",
+            "b",
+            "c",
+            "follow",
+            "systematic",
+            "traces",
+            "disagree",
+            "size",
+        ]
+        .contains(&which)
+    {
         return Err(SweepError::UnknownPanel {
             panel: which.to_string(),
         });
@@ -417,6 +431,21 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
                     c.trace_lambda = lambda;
                     c.trace_len = TRACE_LEN;
                 }
+                curves.push(c);
+            }
+        }
+    }
+    if which == "disagree" {
+        for (norms, label) in [
+            ("blue+orange+yellow/blue+orange+yellow", "agree"),
+            ("orange/blue+yellow", "orange | blue+yellow"),
+        ] {
+            for (name, teacher) in [
+                ("path-cost", "path-cost".to_string()),
+                ("A=0.5, E=0.5", panel_c_teacher(0.5)),
+            ] {
+                let spec = format!("disagree:{norms}:{teacher}");
+                let c = Curve::new("disagree", &format!("{label}, {name}"), &spec, 0.9);
                 curves.push(c);
             }
         }
@@ -480,8 +509,9 @@ mod tests {
             "{e}"
         );
         assert!(
-            e.to_string()
-                .contains("use a, b, c, all (Figure 1), follow, systematic, traces or size")
+            e.to_string().contains(
+                "use a, b, c, all (Figure 1), follow, systematic, traces, disagree or size"
+            )
         );
         let traces = panels("traces").unwrap();
         assert_eq!(traces.len(), 6);
@@ -490,6 +520,11 @@ mod tests {
         }
         // lambda 0 is the paper's update: no trace at all, so those runs are panel A's and B's.
         assert_eq!((traces[0].trace_lambda, traces[0].trace_len), (0.0, 1));
+        let disagree = panels("disagree").unwrap();
+        assert_eq!(disagree.len(), 4);
+        for c in &disagree {
+            c.check().unwrap();
+        }
         let size = panels("size").unwrap();
         assert_eq!(size.len(), 6);
         for c in &size {

@@ -4,7 +4,8 @@
 //! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
 //! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures),
 //! [`systematic`] (`correct-mistakes`, `instruct-first:K`, `evaluate-then-instruct`: the kind
-//! of feedback chosen by rule) and [`human`] (a person at the terminal, with a log and its
+//! of feedback chosen by rule), [`disagree`] (teachers with different norms taking turns) and
+//! [`human`] (a person at the terminal, with a log and its
 //! replay).
 //!
 //! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
@@ -22,6 +23,7 @@
 //!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
 pub mod advantage;
+pub mod disagree;
 pub mod human;
 pub mod mix;
 pub mod path_cost;
@@ -110,6 +112,9 @@ pub enum SpecError {
         /// Their sum.
         sum: f64,
     },
+    /// A `disagree:` teacher that does not parse.
+    #[error(transparent)]
+    Norm(#[from] disagree::NormError),
     /// `instruct-first:K` with a `K` that is not a whole number.
     #[error("instruct-first:K needs a whole number of episodes K, got {text:?}")]
     InstructFirst {
@@ -332,6 +337,13 @@ pub enum TeacherSpec {
     Mix(Mixture),
     /// Instructions or scores chosen by a rule (see [`systematic`]).
     Systematic(Rule),
+    /// Teachers with different norms taking turns (see [`disagree`]).
+    Disagree {
+        /// One norm per teacher.
+        norms: Vec<disagree::Norm>,
+        /// The teacher each of them is.
+        inner: Box<TeacherSpec>,
+    },
     /// A person at the terminal (see [`human`]).
     Human,
 }
@@ -342,6 +354,7 @@ impl TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
+            TeacherSpec::Disagree { inner, .. } => inner.needs_policy(),
             TeacherSpec::Systematic(_) | TeacherSpec::Human => false,
         }
     }
@@ -353,6 +366,13 @@ impl FromStr for TeacherSpec {
         let text = text.trim();
         if text == "human" {
             return Ok(TeacherSpec::Human);
+        }
+        if let Some(body) = text.strip_prefix("disagree:") {
+            let (norms, inner) = disagree::parse(body)?;
+            return Ok(TeacherSpec::Disagree {
+                norms,
+                inner: Box::new(inner),
+            });
         }
         if let Some(body) = text.strip_prefix("mix:") {
             return Ok(TeacherSpec::Mix(Mixture::parse(body)?));
@@ -375,6 +395,10 @@ impl fmt::Display for TeacherSpec {
             TeacherSpec::Single(s) => s.fmt(f),
             TeacherSpec::Mix(m) => m.fmt(f),
             TeacherSpec::Systematic(r) => r.fmt(f),
+            TeacherSpec::Disagree { norms, inner } => {
+                let norms: Vec<String> = norms.iter().map(ToString::to_string).collect();
+                write!(f, "disagree:{}:{inner}", norms.join("/"))
+            }
             TeacherSpec::Human => f.write_str("human"),
         }
     }
@@ -409,6 +433,32 @@ pub enum Reply {
 pub trait Teach {
     /// The teacher's reply on one step. `rng` is the world-and-teacher stream.
     fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError>;
+
+    /// How many teachers speak through it (more than 1: [`disagree`]).
+    fn teachers(&self) -> usize {
+        1
+    }
+
+    /// Which of them gave the last reply, from 0.
+    fn last_teacher(&self) -> usize {
+        0
+    }
+}
+
+/// The simulated teacher `spec` names on `grid`: a [`SimTeacher`], or for `disagree:` one per
+/// norm taking turns.
+pub fn simulated(
+    grid: &HostGrid,
+    spec: TeacherSpec,
+    noise: f64,
+    compat: bool,
+) -> Result<Box<dyn Teach + Send>, TeachError> {
+    Ok(match spec {
+        TeacherSpec::Disagree { norms, inner } => Box::new(disagree::Disagreeing::new(
+            grid, &norms, &inner, noise, compat,
+        )?),
+        spec => Box::new(SimTeacher::new(grid, spec, noise, compat)?),
+    })
 }
 
 /// A uniform number in `[0, 1)` from one `next_u64`.
@@ -456,7 +506,7 @@ impl SimTeacher {
         noise: f64,
         compat: bool,
     ) -> Result<Self, TeachError> {
-        if spec == TeacherSpec::Human {
+        if matches!(spec, TeacherSpec::Human | TeacherSpec::Disagree { .. }) {
             return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
@@ -525,7 +575,7 @@ impl Teach for SimTeacher {
             (TeacherSpec::Single(s), _) => *s,
             (TeacherSpec::Mix(m), _) => m.pick(unit(rng)),
             (TeacherSpec::Systematic(_), Some(c)) => c.pick(view, &self.tables.path),
-            (TeacherSpec::Systematic(_) | TeacherSpec::Human, _) => {
+            (TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Disagree { .. }, _) => {
                 return Err(TeachError::NotSimulated);
             }
         };
