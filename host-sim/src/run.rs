@@ -360,7 +360,101 @@ pub fn run_with<A: Agent + ?Sized>(
     opts: &RunOptions,
     agent: &mut A,
     teacher: &mut dyn Teach,
-    mut on_episode: impl FnMut(&EpisodeRecord),
+    on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<Outcome, RunError<A::Error>> {
+    run_observed(opts, agent, teacher, &mut OnEpisode(on_episode))
+}
+
+/// What a run shows to whoever watches it: the web pendant's screen ([`crate::web`]), or
+/// the per-episode table of `train`. Unlike a [`Teach`]er, an observer sees the learner's
+/// weights (a simulated teacher must never read them; a person's screen may). It cannot
+/// change the run: it gets shared views only, after the run has decided what they show, and
+/// the loop draws no random number for it. Every method has an empty default.
+///
+/// The calls of one step, in order: [`Observe::step`] (before the teacher is asked, if it is),
+/// [`Observe::learnt`] (after the agent learnt the step's feedback, before it moves); after
+/// the last step of an episode, [`Observe::episode`].
+pub trait Observe {
+    /// A step starts: the agent at `seen.state` announced `seen.announced`; its policy and
+    /// weights are those it announced with.
+    fn step(&mut self, _seen: &Seen<'_>) {}
+    /// The agent learnt `feedback` (`None`: the teacher was not asked); `seen` shows its
+    /// weights and policy after the update, and where it was when it got the feedback.
+    fn learnt(&mut self, _seen: &Seen<'_>, _feedback: Option<Feedback>) {}
+    /// An episode ended with `record`.
+    fn episode(&mut self, _record: &EpisodeRecord) {}
+}
+
+/// What an [`Observe`]r is shown on a step.
+pub struct Seen<'a> {
+    /// The world.
+    pub grid: &'a HostGrid,
+    /// Episode, from 0.
+    pub episode: usize,
+    /// Step within the episode, from 0.
+    pub step: usize,
+    /// The agent's state at this step.
+    pub state: usize,
+    /// The action it announced there.
+    pub announced: Action,
+    /// Whether the teacher is asked on this step (always, unless `request_feedback`).
+    pub asked: bool,
+    /// The agent's policy.
+    pub policy: &'a Planner<f32, CELLS>,
+    /// The agent's weights.
+    pub weights: Weights,
+}
+
+/// An [`Observe`]r that only calls a closure after each episode (what [`run_with`] takes).
+pub struct OnEpisode<F>(pub F);
+
+impl<F: FnMut(&EpisodeRecord)> Observe for OnEpisode<F> {
+    fn episode(&mut self, record: &EpisodeRecord) {
+        (self.0)(record);
+    }
+}
+
+/// Both observers, the first one first.
+impl<A: Observe, B: Observe> Observe for (A, B) {
+    fn step(&mut self, seen: &Seen<'_>) {
+        self.0.step(seen);
+        self.1.step(seen);
+    }
+    fn learnt(&mut self, seen: &Seen<'_>, feedback: Option<Feedback>) {
+        self.0.learnt(seen, feedback);
+        self.1.learnt(seen, feedback);
+    }
+    fn episode(&mut self, record: &EpisodeRecord) {
+        self.0.episode(record);
+        self.1.episode(record);
+    }
+}
+
+/// An observer that may be absent.
+impl<O: Observe> Observe for Option<O> {
+    fn step(&mut self, seen: &Seen<'_>) {
+        if let Some(o) = self {
+            o.step(seen);
+        }
+    }
+    fn learnt(&mut self, seen: &Seen<'_>, feedback: Option<Feedback>) {
+        if let Some(o) = self {
+            o.learnt(seen, feedback);
+        }
+    }
+    fn episode(&mut self, record: &EpisodeRecord) {
+        if let Some(o) = self {
+            o.episode(record);
+        }
+    }
+}
+
+/// Runs `opts` with `teacher` and any agent, showing every step and episode to `observer`.
+pub fn run_observed<A: Agent + ?Sized>(
+    opts: &RunOptions,
+    agent: &mut A,
+    teacher: &mut dyn Teach,
+    observer: &mut dyn Observe,
 ) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
@@ -418,6 +512,16 @@ pub fn run_with<A: Agent + ?Sized>(
                     })?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
+            observer.step(&Seen {
+                grid,
+                episode,
+                step,
+                state: s,
+                announced,
+                asked: ask,
+                policy: agent.policy(),
+                weights: agent.weights(),
+            });
             let mut feedback = None;
             if ask {
                 rec.asked += 1;
@@ -458,6 +562,19 @@ pub fn run_with<A: Agent + ?Sized>(
             agent
                 .learn(s, announced, feedback, last)
                 .map_err(agent_error)?;
+            observer.learnt(
+                &Seen {
+                    grid,
+                    episode,
+                    step,
+                    state: s,
+                    announced,
+                    asked: ask,
+                    policy: agent.policy(),
+                    weights: agent.weights(),
+                },
+                feedback,
+            );
             s = next;
             rec.steps += 1;
             if reached_goal {
@@ -474,7 +591,7 @@ pub fn run_with<A: Agent + ?Sized>(
         rec.weights = agent.weights();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
-        on_episode(&rec);
+        observer.episode(&rec);
         episodes.push(rec);
     }
     Ok(Outcome {

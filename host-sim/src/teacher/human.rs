@@ -9,7 +9,10 @@
 //! The log (`--log FILE`) starts with a header line `{"header": {...}}` describing the run
 //! (seed, world, options), then one line per step the teacher was asked:
 //! `{"episode":0,"step":3,"state":12,"announced":"right","feedback":{"kind":"score","value":1.0}}`
-//! (`"feedback":null` marks the `q` that ended the session). `--replay FILE` answers from such
+//! (`"feedback":null` marks the `q` that ended the session). The web teacher
+//! ([`super::web`]) writes the same lines through the same [`Log`], adding
+//! `"ended_episode":true` to the no-feedback lines of an episode its teacher ended; a replay
+//! reads that key and needs it not (older logs have none). `--replay FILE` answers from such
 //! a log: the run must have the same header and reach the same states with the same announced
 //! actions, which a seeded run does bit for bit; any difference is an error naming the line.
 //! The human teacher draws no random numbers.
@@ -246,6 +249,10 @@ pub struct LogEntry {
     pub announced: super::ActionName,
     /// The feedback given, or `null` for the `q` that ended the session.
     pub feedback: Option<Feedback>,
+    /// A no-feedback answer given because the teacher ended the episode (the web teacher's
+    /// "end the episode"); written only when true, absent from older logs.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ended_episode: bool,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -260,11 +267,66 @@ keys: w up, a left, s down, d right, x stay (instruct the robot to do that inste
 
 const HINT: &str = "w a s d x instruct, a number scores, Enter skips, ? help, q quits";
 
+/// A session's JSON-lines log: the header, then one line per step a person was asked. Each
+/// line is flushed as it is written, so that a session cut off keeps what it taught.
+pub struct Log {
+    path: PathBuf,
+    w: BufWriter<File>,
+}
+
+impl Log {
+    /// Creates (or truncates) the log at `path` and writes the run's `header`.
+    pub fn create(path: &Path, header: &serde_json::Value) -> Result<Self, HumanError> {
+        let file = File::create(path).map_err(|source| HumanError::CreateLog {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut log = Log {
+            path: path.to_path_buf(),
+            w: BufWriter::new(file),
+        };
+        let header = Header {
+            header: header.clone(),
+        };
+        log.write(&header)?;
+        Ok(log)
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends the step of `view` with `feedback` (`None`: the session ended there).
+    pub fn step(&mut self, view: &View<'_>, feedback: Option<Feedback>) -> Result<(), HumanError> {
+        self.entry(&LogEntry {
+            episode: view.episode,
+            step: view.step,
+            state: view.state,
+            announced: super::ActionName(view.announced),
+            feedback,
+            ended_episode: false,
+        })
+    }
+
+    /// Appends `entry`.
+    pub fn entry(&mut self, entry: &LogEntry) -> Result<(), HumanError> {
+        self.write(entry)
+    }
+
+    fn write(&mut self, value: &impl Serialize) -> Result<(), HumanError> {
+        write_line(&mut self.w, value).map_err(|source| HumanError::WriteLog {
+            path: self.path.clone(),
+            source,
+        })
+    }
+}
+
 /// The interactive teacher.
 pub struct Human<I: BufRead, O: Write> {
     input: I,
     output: O,
-    log: Option<(PathBuf, BufWriter<File>)>,
+    log: Option<Log>,
 }
 
 impl<I: BufRead, O: Write> Human<I, O> {
@@ -276,24 +338,7 @@ impl<I: BufRead, O: Write> Human<I, O> {
         log: Option<&Path>,
         header: &serde_json::Value,
     ) -> Result<Self, HumanError> {
-        let log = match log {
-            Some(path) => {
-                let file = File::create(path).map_err(|source| HumanError::CreateLog {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
-                let mut w = BufWriter::new(file);
-                let header = Header {
-                    header: header.clone(),
-                };
-                write_line(&mut w, &header).map_err(|source| HumanError::WriteLog {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
-                Some((path.to_path_buf(), w))
-            }
-            None => None,
-        };
+        let log = log.map(|path| Log::create(path, header)).transpose()?;
         Ok(Human { input, output, log })
     }
 
@@ -326,20 +371,10 @@ impl<I: BufRead, O: Write> Human<I, O> {
     }
 
     fn log(&mut self, view: &View<'_>, feedback: Option<Feedback>) -> Result<(), HumanError> {
-        if let Some((path, w)) = &mut self.log {
-            let entry = LogEntry {
-                episode: view.episode,
-                step: view.step,
-                state: view.state,
-                announced: super::ActionName(view.announced),
-                feedback,
-            };
-            write_line(w, &entry).map_err(|source| HumanError::WriteLog {
-                path: path.clone(),
-                source,
-            })?;
+        match &mut self.log {
+            Some(log) => log.step(view, feedback),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 
@@ -603,6 +638,22 @@ mod tests {
             logged.differences(&moved),
             "the step and the announced action differ"
         );
+    }
+
+    #[test]
+    fn log_lines_mark_only_the_ended_episodes_steps() {
+        let old =
+            r#"{"episode":0,"step":3,"state":12,"announced":"right","feedback":{"kind":"none"}}"#;
+        let e: LogEntry = serde_json::from_str(old).unwrap();
+        assert!(!e.ended_episode);
+        assert_eq!(serde_json::to_string(&e).unwrap(), old, "written as before");
+        let ended = LogEntry {
+            ended_episode: true,
+            ..e
+        };
+        let text = serde_json::to_string(&ended).unwrap();
+        assert!(text.ends_with(r#","ended_episode":true}"#), "{text}");
+        assert_eq!(serde_json::from_str::<LogEntry>(&text).unwrap(), ended);
     }
 
     #[test]
