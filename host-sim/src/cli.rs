@@ -621,8 +621,8 @@ fn overview() -> anyhow::Result<()> {
 #[derive(Args, Debug)]
 struct TrainArgs {
     /// The teacher: action, path-cost, advantage, ranked-advantage, policy-advantage,
-    /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, or human
-    /// (you, at the terminal).
+    /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, human
+    /// (you, at the terminal) or web (you, at a browser: see --listen).
     #[arg(long)]
     teacher: Option<TeacherSpec>,
     /// `builtin:1`, `builtin:2`, `builtin:3`, or a world file (rows of colour digits 0-4).
@@ -660,12 +660,32 @@ struct TrainArgs {
     /// Print {"episodes":[...]} as JSON instead of a table.
     #[arg(long)]
     json: bool,
-    /// With --teacher human: append every feedback given to this JSON-lines file.
+    /// With --teacher human or web: append every feedback given to this JSON-lines file.
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
     /// Replay a session logged with --log (same options and seed): the log is the teacher.
+    /// A web session replays with --teacher human.
     #[arg(long, value_name = "FILE", conflicts_with = "log")]
     replay: Option<PathBuf>,
+    #[command(flatten)]
+    web: WebArgs,
+}
+
+/// The web pendant's flags (`--teacher web`).
+#[derive(Args, Debug)]
+struct WebArgs {
+    /// With --teacher web: serve the teaching page on HOST:PORT (port 0 picks a free one)
+    /// [default: 127.0.0.1:8080]. Only this machine can reach the default; an address such
+    /// as 0.0.0.0:8080 lets anyone on the network who has the printed URL teach. On the
+    /// page: click a cell next to the robot (or the robot: stay) or press w a s d x / the
+    /// arrow keys to instruct, 1-5 to score -2..2, Enter for no feedback, e to end the
+    /// episode (no feedback for the rest of it: the robot finishes it on its own), q twice
+    /// to end the session.
+    #[arg(long, value_name = "ADDR")]
+    listen: Option<String>,
+    /// With --teacher web: open the page in the system's browser.
+    #[arg(long)]
+    open: bool,
 }
 
 /// Options of `experiment`.
@@ -788,14 +808,25 @@ where
         (None, None) => bail!("--teacher is required (e.g. --teacher path-cost; see --help)"),
     };
     let human = spec == TeacherSpec::Human;
-    if !human && (args.log.is_some() || args.replay.is_some()) {
-        bail!("--log and --replay are for the human teacher (--teacher human)");
+    if !spec.is_person() && (args.log.is_some() || args.replay.is_some()) {
+        bail!("--log and --replay are for the human teacher (--teacher human or web)");
     }
-    if human && args.teacher_noise > 0.0 {
+    if spec.is_person() && args.teacher_noise > 0.0 {
         bail!("--teacher-noise applies to simulated teachers, not to a human");
     }
+    if spec != TeacherSpec::Web && (args.web.listen.is_some() || args.web.open) {
+        bail!("--listen and --open are for the web teacher (--teacher web)");
+    }
+    if spec == TeacherSpec::Web && args.replay.is_some() {
+        bail!("a web session replays with --teacher human --replay FILE");
+    }
+    let mut web = None;
     let mut teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
         Box::new(Replay::open(path, &opts.header()).map_err(Explain::explain)?)
+    } else if spec == TeacherSpec::Web {
+        let (server, teacher) = web_pendant(args, opts)?;
+        web = Some(server);
+        Box::new(teacher)
     } else if human {
         check_drawable(&opts.grid)?;
         Box::new(Human::new(
@@ -826,7 +857,8 @@ where
         );
     }
     let json = args.json;
-    let out = run::run_with(opts, agent, teacher.as_mut(), |e| {
+    let screen = web.as_ref().map(crate::web::Web::screen);
+    let rows = run::OnEpisode(|e: &run::EpisodeRecord| {
         if !json {
             println!(
                 "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]",
@@ -842,8 +874,21 @@ where
                 e.weights.map(|w| format!("{w:.3}")).join(", ")
             );
         }
-    })
-    .map_err(Explain::explain)?;
+    });
+    let out = run::run_observed(opts, agent, teacher.as_mut(), &mut (rows, screen));
+    drop(teacher);
+    if let Some(web) = &web {
+        web.finish(out.as_ref().map_err(|e| {
+            let mut text = e.to_string();
+            let mut source = std::error::Error::source(e);
+            while let Some(s) = source {
+                text.push_str(&format!(": {s}"));
+                source = s.source();
+            }
+            text
+        }));
+    }
+    let out = out.map_err(Explain::explain)?;
     if json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
@@ -866,6 +911,60 @@ where
         }
     }
     Ok(())
+}
+
+/// `--teacher web`: the server (its URL printed, the browser opened if asked) and the teacher
+/// it feeds.
+fn web_pendant(
+    args: &TrainArgs,
+    opts: &RunOptions,
+) -> anyhow::Result<(crate::web::Web, crate::teacher::web::WebTeacher)> {
+    let listen = args
+        .web
+        .listen
+        .as_deref()
+        .unwrap_or(crate::web::DEFAULT_LISTEN);
+    let web = crate::web::Web::start(listen, opts, args.log.as_deref())
+        .with_context(|| format!("--listen {listen}"))?;
+    // Created once the page can be served: a busy port leaves an earlier log alone.
+    let log = args
+        .log
+        .as_deref()
+        .map(|p| teacher::human::Log::create(p, &opts.header()))
+        .transpose()?;
+    if !web.is_loopback() {
+        eprintln!(
+            "warning: the teaching page listens on {}, beyond this machine: anyone who can reach it and has the URL (its token) can teach the robot",
+            web.local_addr()
+        );
+        let authority = web.url().trim_start_matches("http://");
+        let host = authority
+            .split('/')
+            .next()
+            .and_then(|a| a.rsplit_once(':'))
+            .map_or(authority, |(h, _)| h);
+        eprintln!(
+            "  on another device, open the URL with this machine's network address in place of {host}"
+        );
+    }
+    eprintln!(
+        "teaching page: open {} in a browser (the session is kept here: a reload resumes it; Ctrl-C ends it)",
+        web.url()
+    );
+    if args.web.open {
+        match crate::web::open_browser(web.url()) {
+            Ok(mut child) => {
+                std::thread::spawn(move || {
+                    if !child.wait().is_ok_and(|s| s.success()) {
+                        eprintln!("no system browser took the URL: open it yourself");
+                    }
+                });
+            }
+            Err(e) => eprintln!("cannot start a browser ({e}): open the URL yourself"),
+        }
+    }
+    let teacher = web.teacher(log);
+    Ok((web, teacher))
 }
 
 fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {

@@ -15,6 +15,7 @@ pub mod pendant;
 pub mod robot;
 pub mod run;
 pub mod teacher;
+pub mod web;
 pub mod world_spec;
 
 /// Cell capacity of the host's grids (32 x 32). Results never depend on it: the core only

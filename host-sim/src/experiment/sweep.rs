@@ -58,8 +58,8 @@ pub enum SweepError {
         /// Why.
         error: SpecError,
     },
-    /// A curve names the human teacher.
-    #[error("curve {label:?}: a sweep cannot use the human teacher")]
+    /// A curve names a human teacher (`human` or `web`).
+    #[error("curve {label:?}: a sweep cannot use a human teacher (human, web)")]
     HumanTeacher {
         /// The curve.
         label: String,
@@ -163,13 +163,13 @@ impl Curve {
         }
     }
 
-    /// The parsed teacher (never human).
+    /// The parsed teacher (never a person).
     pub fn teacher_spec(&self) -> Result<TeacherSpec, SweepError> {
         let spec: TeacherSpec = self.teacher.parse().map_err(|error| SweepError::Teacher {
             label: self.label.clone(),
             error,
         })?;
-        if spec == TeacherSpec::Human {
+        if spec.is_person() {
             return Err(SweepError::HumanTeacher {
                 label: self.label.clone(),
             });

@@ -164,6 +164,11 @@ mod tests {
                 SpecError::HumanInMixture,
                 "cannot be mixed",
             ),
+            (
+                "web=0.5,path-cost=0.5",
+                SpecError::HumanInMixture,
+                "cannot be mixed",
+            ),
         ];
         for (text, want, words) in cases {
             let e = Mixture::parse(text).unwrap_err();

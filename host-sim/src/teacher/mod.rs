@@ -2,8 +2,9 @@
 //! learner's weights.
 //!
 //! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
-//! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures) and
-//! [`human`] (a person at the terminal, with a log and its replay).
+//! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures),
+//! [`human`] (a person at the terminal, with a log and its replay) and [`web`] (a person at a
+//! browser: what the page may answer and what it means; the server is [`crate::web`]).
 //!
 //! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
 //! per run, never per step) plus noise:
@@ -23,6 +24,7 @@ pub mod advantage;
 pub mod human;
 pub mod mix;
 pub mod path_cost;
+pub mod web;
 
 use crate::{CELLS, HostGrid};
 use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_rows};
@@ -40,8 +42,8 @@ use tutelage_core::world::{Action, NUM_ACTIONS};
 /// A teacher spec (`--teacher`, a sweep's `teacher`, a mixture) that does not parse.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SpecError {
-    /// `human` inside a mixture.
-    #[error("the human teacher cannot be mixed with simulated ones")]
+    /// `human` or `web` inside a mixture.
+    #[error("a human teacher (human, web) cannot be mixed with simulated ones")]
     HumanInMixture,
     /// A strategy name that names none.
     #[error("unknown teacher strategy {name:?}: use one of {}", strategy_names())]
@@ -56,7 +58,7 @@ pub enum SpecError {
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, or mix:A=P,B=Q"
+            ", human, web, or mix:A=P,B=Q"
         }
     )]
     UnknownTeacher {
@@ -292,7 +294,7 @@ impl fmt::Display for Strategy {
 impl FromStr for Strategy {
     type Err = SpecError;
     fn from_str(text: &str) -> Result<Self, SpecError> {
-        if text == "human" {
+        if text == "human" || text == "web" {
             return Err(SpecError::HumanInMixture);
         }
         Strategy::ALL
@@ -313,6 +315,8 @@ pub enum TeacherSpec {
     Mix(Mixture),
     /// A person at the terminal (see [`human`]).
     Human,
+    /// A person at a browser: the web pendant (see [`web`] and [`crate::web`]).
+    Web,
 }
 
 impl TeacherSpec {
@@ -321,8 +325,13 @@ impl TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
-            TeacherSpec::Human => false,
+            TeacherSpec::Human | TeacherSpec::Web => false,
         }
+    }
+
+    /// Whether a person teaches (`human` or `web`): no simulation, no sweep, no noise.
+    pub fn is_person(&self) -> bool {
+        matches!(self, TeacherSpec::Human | TeacherSpec::Web)
     }
 }
 
@@ -332,6 +341,9 @@ impl FromStr for TeacherSpec {
         let text = text.trim();
         if text == "human" {
             return Ok(TeacherSpec::Human);
+        }
+        if text == "web" {
+            return Ok(TeacherSpec::Web);
         }
         if let Some(body) = text.strip_prefix("mix:") {
             return Ok(TeacherSpec::Mix(Mixture::parse(body)?));
@@ -351,6 +363,7 @@ impl fmt::Display for TeacherSpec {
             TeacherSpec::Single(s) => s.fmt(f),
             TeacherSpec::Mix(m) => m.fmt(f),
             TeacherSpec::Human => f.write_str("human"),
+            TeacherSpec::Web => f.write_str("web"),
         }
     }
 }
@@ -430,7 +443,7 @@ impl SimTeacher {
         noise: f64,
         compat: bool,
     ) -> Result<Self, TeachError> {
-        if spec == TeacherSpec::Human {
+        if spec.is_person() {
             return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
@@ -493,7 +506,7 @@ impl Teach for SimTeacher {
         let strategy = match &self.spec {
             TeacherSpec::Single(s) => *s,
             TeacherSpec::Mix(m) => m.pick(unit(rng)),
-            TeacherSpec::Human => return Err(TeachError::NotSimulated),
+            TeacherSpec::Human | TeacherSpec::Web => return Err(TeachError::NotSimulated),
         };
         let noisy = self.noise > 0.0 && unit(rng) < self.noise;
         let feedback = if noisy {
@@ -555,6 +568,8 @@ mod tests {
             assert_eq!(s.name().parse::<TeacherSpec>(), Ok(TeacherSpec::Single(s)));
         }
         assert_eq!("human".parse::<TeacherSpec>(), Ok(TeacherSpec::Human));
+        assert_eq!("web".parse::<TeacherSpec>(), Ok(TeacherSpec::Web));
+        assert_eq!(TeacherSpec::Web.to_string(), "web");
         let e = "walk".parse::<TeacherSpec>().unwrap_err();
         assert_eq!(
             e,
@@ -565,7 +580,7 @@ mod tests {
         );
         let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
-        assert!(e.ends_with(", human, or mix:A=P,B=Q"), "{e}");
+        assert!(e.ends_with(", human, web, or mix:A=P,B=Q"), "{e}");
         let e = "action=0.7,path-cost=0.3"
             .parse::<TeacherSpec>()
             .unwrap_err();
