@@ -75,14 +75,30 @@ struct PendantArgs {
     baud: u32,
     /// Inject faults into the link: drop=P,corrupt=P,dup=P,delay=P,delay-ms=MS,seed=S.
     #[arg(long, value_name = "FAULTS")]
-    link_faults: Option<String>,
-    /// How long to wait for the robot's answer before sending again, in milliseconds (the
-    /// robot's instruction update must fit in it).
+    link_faults: Option<crate::faults::Faults>,
+    /// The longest wait for the robot's answer before a request is sent again, in
+    /// milliseconds. The wait itself adapts to the measured round trip (as TCP's does), from
+    /// milliseconds on a fast link up to this after repeated losses.
     #[arg(long, default_value_t = 5_000)]
     timeout_ms: u64,
-    /// How many times a request is sent again before giving up.
+    /// How many times a request is sent again after a timeout before giving up.
     #[arg(long, default_value_t = 20)]
     retries: u32,
+    /// Start the robot over: erase the episodes, instructions and weights it holds (Reset),
+    /// then set up this run's world and settings. Without it, a robot that holds teaching is
+    /// continued from where it is (its settings must be this run's). Use it to compare with
+    /// `train` bit for bit.
+    #[arg(long)]
+    reset: bool,
+    /// If the robot goes away in the middle of the run (it restarted, the link broke), wait
+    /// this many seconds for it to come back, then teach on from where it had saved (0: give
+    /// up at once). Not with --link stdio.
+    #[arg(long, default_value_t = 30, value_name = "SECONDS")]
+    reconnect: u64,
+    /// Write the results (the table, or the JSON with --json) to this file instead of
+    /// standard output (with --link stdio they go to standard error by default).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
     /// Tell the robot to end its session when the run is over (a firmware then exits).
     #[arg(long)]
     shutdown: bool,
@@ -134,6 +150,10 @@ struct RobotArgs {
     /// Erase the --flash file first: everything the robot learnt is lost, and it starts new.
     #[arg(long, requires = "flash")]
     flash_reset: bool,
+    /// For tests of what survives a power cut: the process dies, without saving or answering,
+    /// after answering this many frames.
+    #[arg(long, hide = true, value_name = "FRAMES")]
+    crash_after_frames: Option<u64>,
     /// Accept only frames authenticated with the pairing key in this file (64 hex digits);
     /// needs --flash, where the robot keeps its session numbers so that they never repeat.
     #[arg(long, value_name = "FILE", requires = "flash")]
@@ -149,8 +169,8 @@ struct PlanArgs {
     /// Inverse temperature of the softmax, > 0.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     beta: f32,
-    /// Number of value iterations, >= 1.
-    #[arg(long, default_value_t = 50)]
+    /// Number of value iterations, 1..=65535.
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u16).range(1..))]
     horizon: u16,
 }
 
@@ -230,6 +250,8 @@ impl<E: Explain> Explain for RunError<E> {
             RunError::BufferLimit { limit, max } => {
                 anyhow!("--buffer must be in 1..={max}, got {limit}")
             }
+            RunError::NoEpisodes => anyhow!("--episodes must be at least 1"),
+            RunError::NoSteps => anyhow!("--max-steps must be at least 1"),
             RunError::Prepopulate { cell, source } => source
                 .explain()
                 .context(format!("prepopulating cell {cell}")),
@@ -331,6 +353,25 @@ impl Explain for PendantError {
                 "--prepopulate is not available over a link (the protocol instructs only in episodes)"
             ),
             PendantError::Options(e) => e.explain(),
+            PendantError::Unreachable(e) => anyhow::Error::new(e),
+            PendantError::RobotNeedsKey => anyhow!(
+                "the robot authenticates its frames: give this pendant its pairing key \
+                 (--key-file)"
+            ),
+            PendantError::RobotHasNoKey => anyhow!(
+                "the robot does not authenticate its frames: leave out --key-file, or start \
+                 the robot with the key"
+            ),
+            PendantError::WrongKey => anyhow!(
+                "the robot refused this pendant's frames as unauthenticated: does it have the \
+                 pairing key of --key-file?"
+            ),
+            PendantError::SettingsDiffer { robot, run } => anyhow!(
+                "the robot was taught with other settings ({}) than this run's ({}): give the \
+                 same options, or --reset to start it over (erasing what it learnt)",
+                describe(&robot),
+                describe(&run)
+            ),
             other => anyhow::Error::new(other),
         }
     }
@@ -353,6 +394,15 @@ impl Explain for ExperimentError {
             other => anyhow::Error::new(other),
         }
     }
+}
+
+/// A robot's settings in the words of the flags that set them.
+fn describe(h: &tutelage_core::wire::WireHyper) -> String {
+    format!(
+        "--gamma {} --beta {} --horizon {} --alpha {} --gradient-steps {} --batch {} --buffer {} \
+         --max-steps {}",
+        h.gamma, h.beta, h.horizon, h.alpha, h.gradient_steps, h.batch, h.buffer_limit, h.max_steps
+    )
 }
 
 /// Runs the command line and returns the process exit code.
@@ -485,17 +535,49 @@ fn solve(args: &SolveArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
-        println!("greedy policy (^ > v < x = up right down left stay):");
-        print!("{}", arrows(&grid, &planner)?);
-        println!("\nV:");
-        for r in 0..grid.rows() {
-            let row: Vec<String> = (0..grid.cols())
-                .map(|c| format!("{:8.3}", out.v[r * grid.cols() + c]))
-                .collect();
-            println!("{}", row.join(""));
-        }
+        print!("{}", solve_text(&grid, &out, &arrows(&grid, &planner)?));
     }
     Ok(())
+}
+
+/// `solve`'s text output: the greedy policy, V as the grid (columns apart at any width),
+/// then per cell pi, Q and d log pi(a|s) / dw.
+fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
+    use std::fmt::Write as _;
+    let mut t = String::new();
+    let _ = writeln!(t, "greedy policy (^ > v < x = up right down left stay):");
+    t.push_str(arrows);
+    let cells: Vec<String> = out.v.iter().map(|v| format!("{v:.3}")).collect();
+    let width = cells.iter().map(String::len).max().unwrap_or(0);
+    let _ = writeln!(t, "\nV:");
+    for row in cells.chunks(grid.cols().max(1)) {
+        let row: Vec<String> = row.iter().map(|v| format!("{v:>width$}")).collect();
+        let _ = writeln!(t, "{}", row.join(" "));
+    }
+    let list = |xs: &[f32]| {
+        xs.iter()
+            .map(|x| format!("{x:9.4}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let _ = writeln!(
+        t,
+        "\nper cell: pi and Q over up right down left stay; d log pi(a|s) / dw over white blue \
+         orange yellow green"
+    );
+    for s in 0..grid.len() {
+        let (r, c) = grid.position(s);
+        let _ = writeln!(t, "({r},{c})  pi {}", list(&out.pi[s]));
+        let _ = writeln!(t, "       Q  {}", list(&out.q[s]));
+        for a in Action::ALL {
+            let _ = writeln!(
+                t,
+                "   dlogpi({a:?}) {}",
+                list(&out.grad_log_pi[s][a.index()])
+            );
+        }
+    }
+    t
 }
 
 #[derive(Serialize)]
@@ -562,13 +644,24 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         session.require_key(key);
     }
     let mut frames = 0;
+    let mut volatile = tutelage_core::serve::Volatile;
+    let mut cut;
+    let persist: &mut dyn tutelage_core::serve::Persist<_, _> =
+        match (args.crash_after_frames, store.as_mut()) {
+            (Some(frames), store) => {
+                cut = robot::PowerCut { frames, store };
+                &mut cut
+            }
+            (None, Some(store)) => store,
+            (None, None) => &mut volatile,
+        };
     match &args.link {
         LinkSpec::Listen(addr) if !args.once => {
             let listener = crate::link::Listener::bind(addr)?;
             loop {
                 let mut link = listener.accept()?;
                 let Served { stopped, frames: n } =
-                    robot::serve(link.as_mut(), &mut session, store.as_mut())?;
+                    robot::serve_with(link.as_mut(), &mut session, persist)?;
                 frames += n;
                 if stopped == Stopped::Shutdown {
                     break;
@@ -578,7 +671,7 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         }
         spec => {
             let mut link = crate::link::open(spec, args.baud)?;
-            frames = robot::serve(link.as_mut(), &mut session, store.as_mut())?.frames;
+            frames = robot::serve_with(link.as_mut(), &mut session, persist)?.frames;
         }
     }
     eprintln!(
@@ -733,39 +826,102 @@ struct MergeArgs {
 
 fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let opts = run_options(args)?;
+    let (mut teacher, web) = make_teacher(args, &opts)?;
     let mut agent = run::LocalAgent::new(&opts).map_err(Explain::explain)?;
-    teach(args, &opts, &mut agent)
+    teach(
+        args,
+        &opts,
+        &mut agent,
+        teacher.as_mut(),
+        web.as_ref(),
+        &mut std::io::stdout(),
+    )
 }
 
 fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
-    let opts = run_options(&args.train)?;
+    use crate::pendant::{Connected, Reconnect, RemoteAgent, RemoteRobot, Start};
+    use std::time::Duration;
+    // Everything that can be checked is checked before the link is opened: a robot that
+    // serves one connection must not be used up by a pendant that then fails on its options.
+    let mut opts = run_options(&args.train)?;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
-    let mut link = crate::link::open(&args.link, args.baud)?;
-    if let Some(spec) = &args.link_faults {
-        let faults: crate::faults::Faults = spec.parse().context("--link-faults")?;
-        link = Box::new(crate::faults::FaultyLink::new(link, faults));
+    let stdio = args.link == LinkSpec::Stdio;
+    if stdio && (args.train.teacher == Some(TeacherSpec::Human) && args.train.replay.is_none()) {
+        bail!("--teacher human reads standard input, which --link stdio uses for the robot");
     }
-    let mut robot = crate::pendant::RemoteRobot::new(
-        link,
-        std::time::Duration::from_millis(args.timeout_ms),
-        args.retries,
-    );
-    if let Some(key) = key {
-        robot = robot.with_key(key);
-    }
-    let mut agent = crate::pendant::RemoteAgent::connect(robot, &opts).map_err(Explain::explain)?;
+    let (mut teacher, web) = make_teacher(&args.train, &opts)?;
+    let mut out: Box<dyn std::io::Write> = match (&args.out, stdio) {
+        (Some(path), _) => Box::new(
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot create --out {}", path.display()))?,
+        ),
+        (None, true) => Box::new(std::io::stderr()),
+        (None, false) => Box::new(std::io::stdout()),
+    };
+    let timeout = Duration::from_millis(args.timeout_ms);
+    let (spec, baud, faults, retries) =
+        (args.link.clone(), args.baud, args.link_faults, args.retries);
+    let open = move |key: Option<tutelage_core::wire::auth::Key>| {
+        let mut link =
+            crate::link::open(&spec, baud).map_err(crate::pendant::PendantError::Unreachable)?;
+        if let Some(faults) = faults {
+            link = Box::new(crate::faults::FaultyLink::new(link, faults));
+        }
+        let robot = RemoteRobot::new(link, timeout, retries);
+        Ok(match key {
+            Some(key) => robot.with_key(key),
+            None => robot,
+        })
+    };
+    let robot = open(key.clone()).map_err(Explain::explain)?;
+    let start = if args.reset {
+        Start::Reset
+    } else {
+        Start::Continue
+    };
+    let (mut agent, found) = RemoteAgent::connect(robot, &opts, start).map_err(Explain::explain)?;
     if let Some(session) = agent.robot().session() {
         eprintln!("authenticated session {session}");
     }
-    let result = teach(&args.train, &opts, &mut agent);
+    let Connected {
+        episodes, buffered, ..
+    } = found;
+    match (found.held_teaching(), found.continued) {
+        (false, _) => eprintln!("a new robot: teaching it from scratch"),
+        (true, true) => eprintln!(
+            "the robot holds {episodes} episodes and {buffered} instructions: continuing from \
+             them (--reset starts over)"
+        ),
+        (true, false) => eprintln!(
+            "--reset: erased the robot's {episodes} episodes, {buffered} instructions and \
+             weights"
+        ),
+    }
+    opts.first_episode = usize::try_from(agent.episodes()).unwrap_or(usize::MAX);
+    if args.reconnect > 0 && !stdio {
+        agent = agent.with_reconnect(Reconnect {
+            open: Box::new(move || open(key.clone())),
+            within: Duration::from_secs(args.reconnect),
+        });
+    }
+    let result = teach(
+        &args.train,
+        &opts,
+        &mut agent,
+        teacher.as_mut(),
+        web.as_ref(),
+        out.as_mut(),
+    );
+    let reconnections = agent.reconnections;
     let robot = agent.robot();
     if args.shutdown {
         robot.shutdown().map_err(Explain::explain)?;
     }
-    if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 {
+    if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 || reconnections > 0 {
         eprintln!(
-            "link: {} retransmissions, {} error answers, {} frames failed authentication",
-            robot.retransmissions, robot.errors, robot.rejected
+            "link: {} retransmissions, {} error answers, {} frames failed authentication, {} \
+             reconnections",
+            robot.retransmissions, robot.errors, robot.rejected, reconnections
         );
     }
     result
@@ -790,17 +946,19 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
         request_feedback: args.request_feedback,
         prepopulate: args.prepopulate,
         buffer: args.buffer,
+        first_episode: 0,
     };
     opts.check().map_err(Explain::explain)?;
     Ok(opts)
 }
 
-/// Runs `opts` with `agent` and the teacher `args` name, printing per-episode rows or JSON.
-fn teach<A>(args: &TrainArgs, opts: &RunOptions, agent: &mut A) -> anyhow::Result<()>
-where
-    A: run::Agent,
-    A::Error: Explain,
-{
+/// The teacher `args` name for the run `opts`: checked (and, for a human, its log created;
+/// for the web teacher, its page served) before anything else happens. The web teacher comes
+/// with its server, which [`teach`] shows the run to.
+fn make_teacher(
+    args: &TrainArgs,
+    opts: &RunOptions,
+) -> anyhow::Result<(Box<dyn Teach>, Option<crate::web::Web>)> {
     teacher::check_noise(args.teacher_noise).map_err(Explain::explain)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
         (Some(t), _) => t.clone(),
@@ -821,7 +979,7 @@ where
         bail!("a web session replays with --teacher human --replay FILE");
     }
     let mut web = None;
-    let mut teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
+    let teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
         Box::new(Replay::open(path, &opts.header()).map_err(Explain::explain)?)
     } else if spec == TeacherSpec::Web {
         let (server, teacher) = web_pendant(args, opts)?;
@@ -846,22 +1004,53 @@ where
             .map_err(Explain::explain)?,
         )
     };
+    Ok((teacher, web))
+}
+
+/// Runs `opts` with `agent` and `teacher`, writing per-episode rows (or the JSON at the end)
+/// to `out`; a remote agent's link status goes with each row, or to standard error with
+/// `--json`. `web`'s page is shown every step, and told when the run ends.
+fn teach<A>(
+    args: &TrainArgs,
+    opts: &RunOptions,
+    agent: &mut A,
+    teacher: &mut dyn Teach,
+    web: Option<&crate::web::Web>,
+    out: &mut dyn std::io::Write,
+) -> anyhow::Result<()>
+where
+    A: run::Agent,
+    A::Error: Explain,
+{
+    let spec = args.teacher.clone().unwrap_or(TeacherSpec::Human);
     if !args.json {
-        println!(
+        writeln!(
+            out,
             "teacher {spec}, world {}, gamma {}, seed {}",
             args.world, args.learner.plan.gamma, args.seed
-        );
-        println!(
+        )?;
+        writeln!(
+            out,
             "{:>4} {:>5} {:>4} {:>6} {:>6} {:>5} {:>6} {:>6} {:>7}  weights (white blue orange yellow green)",
             "ep", "steps", "goal", "succ", "viol", "instr", "scores", "epic", "nll"
-        );
+        )?;
     }
     let json = args.json;
-    let screen = web.as_ref().map(crate::web::Web::screen);
-    let rows = run::OnEpisode(|e: &run::EpisodeRecord| {
-        if !json {
-            println!(
-                "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]",
+    let screen = web.map(crate::web::Web::screen);
+    let mut written = Ok(());
+    let rows = run::OnEpisode(|e: &run::EpisodeRecord, agent: &A| {
+        let status = agent.status();
+        if json {
+            if let Some(status) = status {
+                eprintln!(
+                    "episode {}: {} steps, {} instructions, {} scores; {status}",
+                    e.episode, e.steps, e.instructions, e.scores
+                );
+            }
+        } else if written.is_ok() {
+            written = writeln!(
+                out,
+                "{:>4} {:>5} {:>4} {:>6.2} {:>6.2} {:>5} {:>6} {:>6.3} {:>7.3}  [{}]{}",
                 e.episode,
                 e.steps,
                 if e.reached_goal { "yes" } else { "no" },
@@ -871,14 +1060,14 @@ where
                 e.scores,
                 e.epic,
                 e.nll,
-                e.weights.map(|w| format!("{w:.3}")).join(", ")
+                e.weights.map(|w| format!("{w:.3}")).join(", "),
+                status.map(|s| format!("  {s}")).unwrap_or_default()
             );
         }
     });
-    let out = run::run_observed(opts, agent, teacher.as_mut(), &mut (rows, screen));
-    drop(teacher);
-    if let Some(web) = &web {
-        web.finish(out.as_ref().map_err(|e| {
+    let outcome = run::run_observed(opts, agent, teacher, &mut (rows, screen));
+    if let Some(web) = web {
+        web.finish(outcome.as_ref().map_err(|e| {
             let mut text = e.to_string();
             let mut source = std::error::Error::source(e);
             while let Some(s) = source {
@@ -888,28 +1077,38 @@ where
             text
         }));
     }
-    let out = out.map_err(Explain::explain)?;
+    let outcome = outcome.map_err(Explain::explain)?;
+    written?;
     if json {
-        println!("{}", serde_json::to_string(&out)?);
+        writeln!(out, "{}", serde_json::to_string(&outcome)?)?;
     } else {
-        let instr: usize = out.episodes.iter().map(|e| e.instructions).sum();
-        let scores: usize = out.episodes.iter().map(|e| e.scores).sum();
-        let asked: usize = out.episodes.iter().map(|e| e.asked).sum();
-        println!(
-            "effort: {instr} instructions, {scores} non-zero scores, asked on {asked} steps{}",
-            if out.prepopulated > 0 {
-                format!(", plus {} prepopulated instructions", out.prepopulated)
+        let effort = outcome.effort();
+        writeln!(
+            out,
+            "effort: {} instructions, {} non-zero scores, asked on {} steps{}",
+            effort.instructions,
+            effort.scores,
+            effort.asked,
+            if outcome.prepopulated > 0 {
+                format!(", plus {} prepopulated instructions", outcome.prepopulated)
             } else {
                 String::new()
             }
-        );
-        if out.quit {
-            println!(
-                "session ended by the teacher after {} episodes",
-                out.episodes.len()
-            );
+        )?;
+        if outcome.quit {
+            writeln!(
+                out,
+                "session ended by the teacher after {} episodes{}",
+                outcome.episodes.len(),
+                if outcome.unfinished.is_some() {
+                    " and part of another"
+                } else {
+                    ""
+                }
+            )?;
         }
     }
+    out.flush()?;
     Ok(())
 }
 
@@ -1009,8 +1208,9 @@ fn experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         Some(curves) => {
             print!("{}", report::table(&curves));
             println!(
-                "\n{} runs in {secs:.1} s; wrote {}",
+                "\n{} runs in {secs:.1} s by {}; wrote {}",
                 sweep.runs(),
+                crate::experiment::shard::Build::this(),
                 args.out.display()
             );
         }

@@ -4,7 +4,6 @@
 mod common;
 
 use common::{Temp, fails_with, host_sim, stderr};
-use std::io::Write;
 use std::process::{Command, Stdio};
 
 #[test]
@@ -46,6 +45,23 @@ fn bad_input_is_a_one_line_error() {
     fails_with(
         &["train", "--teacher", "action", "--log", "x.jsonl"],
         "human teacher",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--episodes", "0"],
+        "--episodes must be at least 1",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--max-steps", "0"],
+        "--max-steps must be at least 1",
+    );
+    // A negative number is a value (out of range), not an unknown flag.
+    fails_with(
+        &["train", "--teacher", "action", "--gamma", "-0.1"],
+        "--gamma: gamma must be in [0, 1]",
+    );
+    fails_with(
+        &["solve", "--weights", "0,0,0,0,1", "--horizon", "70000"],
+        "70000 is not in 1..=65535",
     );
     fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
@@ -127,21 +143,8 @@ fn human_session_logs_and_replays_exactly() {
     ];
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--log", log_s]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(&args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     // A bad key, help, an instruction, a score, no feedback, a few more, then quit.
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n")
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = common::with_input(&args, b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n");
     assert!(out.status.success(), "{}", stderr(&out));
     let screen = String::from_utf8_lossy(&out.stderr);
     assert!(screen.contains("not understood: \"jump\""), "{screen}");
@@ -356,4 +359,167 @@ fn help_lists_the_commands() {
     for cmd in ["solve", "metrics", "robot"] {
         assert!(text.contains(cmd), "{text}");
     }
+}
+
+/// A reader that goes away (`host-sim ... | head`) ends the command quietly, as Unix tools
+/// end: by SIGPIPE (status 141 in a shell) or with success, never with a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_a_command_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    for args in [
+        &["train", "--teacher", "path-cost", "--episodes", "40"][..],
+        &[
+            "train",
+            "--teacher",
+            "path-cost",
+            "--episodes",
+            "40",
+            "--json",
+        ][..],
+        &["solve", "--weights", "0,-1,-1,-1,1"][..],
+    ] {
+        let mut child = Command::new(common::BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = [0u8; 40];
+        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+        // The pipe's reading end is dropped here: later writes find no reader.
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            out.status.success() || out.status.signal() == Some(13),
+            "{args:?}: {} {err}",
+            out.status
+        );
+    }
+}
+
+/// The human teacher's help says what an instruction does (it teaches; the robot still takes
+/// the step it announced), and quitting mid-episode counts what was given in that episode.
+#[test]
+fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
+    // Help, one instruction, two scores, quit.
+    let out = common::with_input(
+        &[
+            "train",
+            "--teacher",
+            "human",
+            "--episodes",
+            "3",
+            "--seed",
+            "2",
+        ],
+        b"?\nd\n1\n-1\nq\n",
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    assert!(
+        screen.contains("still takes the step it announced"),
+        "{screen}"
+    );
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        printed.contains("effort: 1 instructions, 2 non-zero scores, asked on 4 steps"),
+        "{printed}"
+    );
+    assert!(
+        printed.contains("session ended by the teacher after 0 episodes and part of another"),
+        "{printed}"
+    );
+}
+
+/// `solve`'s text keeps V's columns apart at any width and prints what its help promises: Q and
+/// d log pi / dw of every cell.
+#[test]
+fn solve_text_shows_v_q_and_the_gradient() {
+    let text = common::succeeds(&["solve", "--weights", "1000,-1,-1,-1,1"]);
+    let v: Vec<&str> = text.split("V:\n").nth(1).unwrap().lines().take(5).collect();
+    for row in &v {
+        let numbers: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        assert_eq!(numbers.len(), 10, "{row}");
+        assert!(numbers.iter().all(|&x| x > 1000.0), "{row}");
+    }
+    assert_eq!(text.matches("       Q ").count(), 50, "{text}");
+    assert_eq!(text.matches("dlogpi(").count(), 250);
+}
+
+/// The example sweep of docs/sweeps.md runs as documented (here with fewer seeds and
+/// episodes), and its curves land in the panels it names.
+#[test]
+fn the_documented_example_sweep_runs() {
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/examples/noise-sweep.toml"
+    );
+    let out = Temp::new("example-sweep", None);
+    let printed = common::succeeds(&[
+        "experiment",
+        "--config",
+        config,
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--out",
+        out.arg(),
+    ]);
+    for label in ["no noise", "10% noise", "30% noise", "path-cost on world 2"] {
+        assert!(printed.contains(label), "{printed}");
+    }
+    assert!(out.0.join("panel-noise.svg").exists());
+    assert!(out.0.join("panel-world_2.svg").exists());
+}
+
+/// An experiment's manifest says which build made it, and shards of different builds are not
+/// merged (their bits may differ).
+#[test]
+fn outputs_name_their_build_and_merge_refuses_to_mix_builds() {
+    let dir = Temp::new("builds", None);
+    let (a, b) = (dir.0.join("a"), dir.0.join("b"));
+    for (k, d) in [("1/2", &a), ("2/2", &b)] {
+        common::succeeds(&[
+            "experiment",
+            "--panel",
+            "b",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--shard",
+            k,
+            "--quiet",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+    }
+    let manifest = std::fs::read_to_string(a.join("manifest.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    assert_eq!(v["made_by"]["version"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        v["made_by"]["commit"]
+            .as_str()
+            .is_some_and(|c| !c.is_empty())
+    );
+    // Another build's shard.
+    let other = manifest.replace(v["made_by"]["commit"].as_str().unwrap(), "0123456789ab");
+    std::fs::write(b.join("manifest.json"), other).unwrap();
+    let merged = dir.0.join("m");
+    fails_with(
+        &[
+            "merge",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        "shards of one sweep must come from one build",
+    );
 }

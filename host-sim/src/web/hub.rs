@@ -475,7 +475,7 @@ impl Hub {
 /// The run's observer that keeps the page's picture of the learner.
 pub struct Screen(pub Arc<Hub>);
 
-impl Observe for Screen {
+impl<A: ?Sized> Observe<A> for Screen {
     fn step(&mut self, seen: &Seen<'_>) {
         self.0.change(|st| {
             let page = &mut st.page;
@@ -509,7 +509,7 @@ impl Observe for Screen {
         });
     }
 
-    fn episode(&mut self, record: &EpisodeRecord) {
+    fn episode(&mut self, record: &EpisodeRecord, _agent: &A) {
         self.0.change(|st| st.page.history.push(record.clone()));
     }
 }
