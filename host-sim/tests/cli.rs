@@ -63,7 +63,10 @@ fn bad_input_is_a_one_line_error() {
         &["solve", "--weights", "0,0,0,0,1", "--horizon", "70000"],
         "70000 is not in 1..=65535",
     );
-    fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
+    fails_with(
+        &["experiment", "--panel", "d"],
+        "use a, b, c, all (Figure 1) or follow",
+    );
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
     fails_with(
@@ -79,6 +82,18 @@ fn bad_input_is_a_one_line_error() {
         "cannot read config",
     );
     fails_with(&["merge", "/nonexistent-dir"], "not an experiment output");
+    // Refused before the link is opened (nothing listens on port 1).
+    fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+            "--follow-instructions",
+        ],
+        "--follow-instructions is for train and experiment",
+    );
     fails_with(
         &[
             "train",
@@ -174,6 +189,12 @@ fn human_session_logs_and_replays_exactly() {
         "{e}"
     );
 
+    // So is one that follows instructions (a key only such runs write in their header).
+    let mut args: Vec<&str> = common.to_vec();
+    args.extend(["--follow-instructions", "--replay", log_s]);
+    let e = fails_with(&args, "recorded for another run");
+    assert!(e.contains("--follow-instructions"), "{e}");
+
     // A log edited to another state is not this run: the replay says what differs.
     let text = std::fs::read_to_string(&log).unwrap();
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
@@ -201,21 +222,28 @@ fn experiment_and_merge_from_the_command_line() {
     let s1 = dir.join("s1");
     let s2 = dir.join("s2");
     let m = dir.join("m");
-    for (k, d) in [("1/2", &s1), ("2/2", &s2)] {
-        let out = host_sim(&[
+    for (k, d, quiet) in [("1/2", &s1, false), ("2/2", &s2, true)] {
+        let mut args = vec![
             "experiment",
             "--config",
             cfg_s,
             "--shard",
             k,
-            "--quiet",
             "--out",
             d.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let out = host_sim(&args);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{err}");
+        // stderr is a pipe here, not a terminal: progress comes as plain lines, the last one
+        // when the shard's one run (of the sweep's 2) is done; --quiet prints none.
+        assert_eq!(
+            err.contains("runs 1/1 done, "),
+            !quiet,
+            "shard {k}, quiet {quiet}: {err}"
         );
     }
     let out = host_sim(&[
