@@ -911,6 +911,9 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         ),
     }
     opts.first_episode = usize::try_from(agent.episodes()).unwrap_or(usize::MAX);
+    if let Some(web) = &web {
+        web.continues(opts.first_episode);
+    }
     if args.reconnect > 0 && !stdio {
         agent = agent.with_reconnect(Reconnect {
             open: Box::new(move || open(key.clone())),

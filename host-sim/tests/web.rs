@@ -287,27 +287,30 @@ impl Browser {
         }
     }
 
-    /// Sets the page's viewport (not the window) to `w` x `h` CSS pixels.
+    /// Sets the page's viewport (not the window) to `w` x `h` CSS pixels. The window's frame
+    /// is what its outer size has beyond the page's, read in one go; on a loaded machine the
+    /// page may report a resize a moment after the command returns, so the size is set until
+    /// the page reports it (a late reading gives the same frame, so the same command again).
     async fn viewport(&self, w: i64, h: i64) {
-        self.c().set_window_size(w as u32, h as u32).await.unwrap();
-        let inner = self
-            .c()
-            .execute("return [innerWidth, innerHeight];", vec![])
-            .await
-            .unwrap();
-        let (iw, ih) = (inner[0].as_i64().unwrap(), inner[1].as_i64().unwrap());
-        if (iw, ih) != (w, h) {
-            self.c()
-                .set_window_size((2 * w - iw) as u32, (2 * h - ih) as u32)
+        let c = self.c();
+        wait_for(&format!("a {w} x {h} viewport"), || async {
+            let v = c
+                .execute(
+                    "return [innerWidth, innerHeight, outerWidth, outerHeight];",
+                    vec![],
+                )
                 .await
                 .unwrap();
-        }
-        let inner = self
-            .c()
-            .execute("return [innerWidth, innerHeight];", vec![])
-            .await
-            .unwrap();
-        assert_eq!(inner, json!([w, h]));
+            let n: Vec<i64> = (0..4).map(|i| v[i].as_i64().unwrap()).collect();
+            if (n[0], n[1]) == (w, h) {
+                return Some(());
+            }
+            c.set_window_size((w + n[2] - n[0]) as u32, (h + n[3] - n[1]) as u32)
+                .await
+                .unwrap();
+            None
+        })
+        .await;
     }
 
     async fn key(&self, key: char) {
@@ -1001,7 +1004,6 @@ fn the_same_session_teaches_a_robot_over_tcp_what_train_learns_from_its_log() {
         &[
             "--link",
             &link,
-            "--shutdown",
             "--listen",
             "127.0.0.1:0",
             "--log",
@@ -1015,7 +1017,6 @@ fn the_same_session_teaches_a_robot_over_tcp_what_train_learns_from_its_log() {
         let answered = teach_by_script(&b, &served, &log.0, async |_, _: &Value| {}).await;
         assert!(answered >= 12);
     });
-    rt.block_on(b.close());
     let over_tcp = served.output();
     let replay = host_sim(&run_args("train", "human", &["--replay", log.arg()]));
     assert!(replay.status.success(), "{}", stderr(&replay));
@@ -1029,6 +1030,70 @@ fn the_same_session_teaches_a_robot_over_tcp_what_train_learns_from_its_log() {
             .any(|e| e["instructions"].as_u64() > Some(0)),
         "the robot was taught"
     );
+
+    // A second pendant continues what the robot holds: the page numbers its episode 4 (of 4),
+    // and draws its metrics inside the curves' axes.
+    let again = Temp::new("web-c2.jsonl", None);
+    let served = Served::start(&[
+        "pendant",
+        "--teacher",
+        "web",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "8",
+        "--json",
+        "--link",
+        &link,
+        "--shutdown",
+        "--listen",
+        "127.0.0.1:0",
+        "--log",
+        again.arg(),
+    ]);
+    rt.block_on(async {
+        b.c().goto(&served.url).await.unwrap();
+        let st = next_question(&b, &served, 0).await.unwrap();
+        assert_eq!(st["run"]["first_episode"], 3);
+        assert_eq!(st["at"]["episode"], 3);
+        let text = b
+            .c()
+            .find(Locator::Id("episode-count"))
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap();
+        assert_eq!(text, "Episode 4 of 4");
+        // End the episode: the robot plays it out, and the session is over.
+        b.key('e').await;
+        let page = wait_for("the end on the page", || async {
+            let p = b.page().await;
+            (p["phase"] == "finished").then_some(p)
+        })
+        .await;
+        assert_eq!(points(&page["goal"])[0].0, 4);
+        let inside: bool = b
+            .c()
+            .execute(
+                "const c = document.querySelector('#curve-goal circle'); \
+                 const [lo, hi] = [...document.querySelectorAll('#curve-goal line.axis')] \
+                   .map((l) => Number(l.getAttribute('x1'))).concat( \
+                     [...document.querySelectorAll('#curve-goal line.axis')] \
+                       .map((l) => Number(l.getAttribute('x2')))) \
+                   .reduce(([a, b], x) => [Math.min(a, x), Math.max(b, x)], [1e9, -1e9]); \
+                 const x = Number(c.getAttribute('cx')); return lo <= x && x <= hi;",
+                vec![],
+            )
+            .await
+            .unwrap()
+            .as_bool()
+            .unwrap();
+        assert!(inside, "the continued episode's point is inside the chart");
+    });
+    rt.block_on(b.close());
+    let continued = served.output();
+    assert_eq!(continued["episodes"][0]["episode"], 4);
 }
 
 // ---------------------------------------------------------------- without a browser

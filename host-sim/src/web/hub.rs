@@ -43,6 +43,9 @@ pub struct World {
 /// The run's fixed facts.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunInfo {
+    /// Episodes the learner held before this run (a robot that is continued): the run's
+    /// episodes are numbered from `first_episode` (0 for a run from scratch).
+    pub first_episode: usize,
     /// Episodes in the run.
     pub episodes: usize,
     /// Steps per episode at most.
@@ -160,6 +163,7 @@ impl Page {
                 cells: grid.cells().iter().map(|c| c.index()).collect(),
             },
             run: RunInfo {
+                first_episode: opts.first_episode,
                 episodes: opts.episodes,
                 max_steps: opts.max_steps,
                 seed: opts.seed,
@@ -319,6 +323,12 @@ impl Hub {
         st.bump();
         drop(st);
         self.changed.notify_all();
+    }
+
+    /// The run continues a learner that held `first_episode` episodes (known only once a
+    /// robot across a link has said what it holds, after the page is served).
+    pub fn set_first_episode(&self, first_episode: usize) {
+        self.change(|st| st.page.run.first_episode = first_episode);
     }
 
     /// Where answers go from now on.

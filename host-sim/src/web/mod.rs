@@ -176,6 +176,12 @@ impl Web {
         WebTeacher::new(Box::new(HubBoard(self.hub.clone())), rx, log)
     }
 
+    /// The run continues a learner that held `first_episode` episodes (a robot across a
+    /// link, known once it has said what it holds).
+    pub fn continues(&self, first_episode: usize) {
+        self.hub.set_first_episode(first_episode);
+    }
+
     /// The run's observer that keeps the page's picture of the learner.
     pub fn screen(&self) -> Screen {
         Screen(self.hub.clone())

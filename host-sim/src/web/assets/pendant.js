@@ -233,9 +233,11 @@
     svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
     svg.textContent = '';
     const hist = state.history;
+    // A continued robot's episodes are numbered on from those it held.
+    const first = state.run.first_episode;
     const n = Math.max(state.run.episodes, 2);
     const ymax = top === null ? Math.max(1, ...hist.map((h) => h[key])) : top;
-    const X = (e) => L + ((e - 1) / (n - 1)) * (W - L - R);
+    const X = (e) => L + ((e - first - 1) / (n - 1)) * (W - L - R);
     const Y = (v) => H - B - (v / ymax) * (H - B - T);
     const t = el('text', { class: 'title', x: L, y: 14 }, svg);
     t.textContent = title;
@@ -245,7 +247,7 @@
       const l = el('text', { class: 'label', x: L - 4, y: y + 4, 'text-anchor': 'end' }, svg);
       l.textContent = v.toFixed(v === 0 ? 0 : 1);
     }
-    for (const e of [1, n]) {
+    for (const e of [first + 1, first + n]) {
       const l = el('text', { class: 'label', x: X(e), y: H - 8, 'text-anchor': 'middle' }, svg);
       l.textContent = e;
     }
@@ -276,8 +278,8 @@
   function drawText() {
     const at = state.at;
     const run = state.run;
-    const ep = at ? at.episode + 1 : (state.history.length || 1);
-    $('episode-count').textContent = `Episode ${ep} of ${run.episodes}`;
+    const ep = at ? at.episode + 1 : run.first_episode + (state.history.length || 1);
+    $('episode-count').textContent = `Episode ${ep} of ${run.first_episode + run.episodes}`;
     $('episode-count').dataset.episode = at ? at.episode : '';
     $('step-count').textContent = at ? `Step ${at.step + 1} of at most ${run.max_steps}` : 'Step –';
     $('step-count').dataset.step = at ? at.step : '';
