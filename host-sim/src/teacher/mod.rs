@@ -3,8 +3,10 @@
 //!
 //! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
 //! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures),
-//! [`human`] (a person at the terminal, with a log and its replay) and [`web`] (a person at a
-//! browser: what the page may answer and what it means; the server is [`crate::web`]).
+//! [`systematic`] (`correct-mistakes`, `instruct-first:K`, `evaluate-then-instruct`: the kind
+//! of feedback chosen by rule), [`human`] (a person at the terminal, with a log and its
+//! replay) and [`web`] (a person at a browser: what the page may answer and what it means; the
+//! server is [`crate::web`]).
 //!
 //! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
 //! per run, never per step) plus noise:
@@ -16,7 +18,7 @@
 //!   (the same scale as its real answers).
 //! * **Random draws** (all from the world-and-teacher stream, never the learner's), in this
 //!   order on every step the teacher is asked: a mixture draws one `next_u64` to pick the
-//!   strategy; then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
+//!   strategy (a systematic rule draws nothing); then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
 //!   answer then draws one `below(5)` ([`tutelage_core::random::below`]). A plain strategy
 //!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
@@ -24,6 +26,7 @@ pub mod advantage;
 pub mod human;
 pub mod mix;
 pub mod path_cost;
+pub mod systematic;
 pub mod web;
 
 use crate::{CELLS, HostGrid};
@@ -34,6 +37,7 @@ use rand_core::Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+use systematic::{Chooser, RULE_NAMES, Rule};
 use tutelage_core::learn::Weights;
 use tutelage_core::plan::{PlanError, Planner};
 use tutelage_core::random::below;
@@ -53,13 +57,14 @@ pub enum SpecError {
     },
     /// A teacher that names none; `mixture_like` if it looks like a mixture without `mix:`.
     #[error(
-        "unknown teacher strategy {name:?}: use one of {}{}",
+        "unknown teacher strategy {name:?}: use one of {}{}{}",
         strategy_names(),
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, web, or mix:A=P,B=Q"
-        }
+            ", human, web, mix:A=P,B=Q, or a rule: "
+        },
+        if *mixture_like { "" } else { RULE_NAMES }
     )]
     UnknownTeacher {
         /// The text.
@@ -106,6 +111,12 @@ pub enum SpecError {
     Sum {
         /// Their sum.
         sum: f64,
+    },
+    /// `instruct-first:K` with a `K` that is not a whole number.
+    #[error("instruct-first:K needs a whole number of episodes K, got {text:?}")]
+    InstructFirst {
+        /// What stood for `K`.
+        text: String,
     },
 }
 
@@ -321,6 +332,8 @@ pub enum TeacherSpec {
     Single(Strategy),
     /// A random mixture of simulated strategies, chosen anew on every step.
     Mix(Mixture),
+    /// Instructions or scores chosen by a rule (see [`systematic`]).
+    Systematic(Rule),
     /// A person at the terminal (see [`human`]).
     Human,
     /// A person at a browser: the web pendant (see [`web`] and [`crate::web`]).
@@ -333,7 +346,7 @@ impl TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
-            TeacherSpec::Human | TeacherSpec::Web => false,
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
         }
     }
 
@@ -356,6 +369,9 @@ impl FromStr for TeacherSpec {
         if let Some(body) = text.strip_prefix("mix:") {
             return Ok(TeacherSpec::Mix(Mixture::parse(body)?));
         }
+        if let Some(rule) = Rule::parse(text)? {
+            return Ok(TeacherSpec::Systematic(rule));
+        }
         text.parse::<Strategy>()
             .map(TeacherSpec::Single)
             .map_err(|_| SpecError::UnknownTeacher {
@@ -370,6 +386,7 @@ impl fmt::Display for TeacherSpec {
         match self {
             TeacherSpec::Single(s) => s.fmt(f),
             TeacherSpec::Mix(m) => m.fmt(f),
+            TeacherSpec::Systematic(r) => r.fmt(f),
             TeacherSpec::Human => f.write_str("human"),
             TeacherSpec::Web => f.write_str("web"),
         }
@@ -435,12 +452,13 @@ impl Tables {
     }
 }
 
-/// A simulated teacher: a strategy or mixture, noise, and the compatibility switch.
+/// A simulated teacher: a strategy, mixture or rule, noise, and the compatibility switch.
 pub struct SimTeacher {
     spec: TeacherSpec,
     tables: Tables,
     noise: f64,
     compat: bool,
+    chooser: Option<Chooser>,
 }
 
 impl SimTeacher {
@@ -455,11 +473,16 @@ impl SimTeacher {
             return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
+        let chooser = match spec {
+            TeacherSpec::Systematic(rule) => Some(Chooser::new(rule)),
+            _ => None,
+        };
         Ok(SimTeacher {
             spec,
             tables: Tables::new(grid)?,
             noise,
             compat,
+            chooser,
         })
     }
 
@@ -511,10 +534,13 @@ pub fn check_noise(noise: f64) -> Result<(), TeachError> {
 
 impl Teach for SimTeacher {
     fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError> {
-        let strategy = match &self.spec {
-            TeacherSpec::Single(s) => *s,
-            TeacherSpec::Mix(m) => m.pick(unit(rng)),
-            TeacherSpec::Human | TeacherSpec::Web => return Err(TeachError::NotSimulated),
+        let strategy = match (&self.spec, &self.chooser) {
+            (TeacherSpec::Single(s), _) => *s,
+            (TeacherSpec::Mix(m), _) => m.pick(unit(rng)),
+            (TeacherSpec::Systematic(_), Some(c)) => c.pick(view, &self.tables.path),
+            (TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web, _) => {
+                return Err(TeachError::NotSimulated);
+            }
         };
         let noisy = self.noise > 0.0 && unit(rng) < self.noise;
         let feedback = if noisy {
@@ -527,6 +553,9 @@ impl Teach for SimTeacher {
         } else {
             self.answer(strategy, view, view.announced)?
         };
+        if let Some(c) = &mut self.chooser {
+            c.gave(view.state, feedback);
+        }
         Ok(Reply::Give(feedback))
     }
 }
@@ -588,7 +617,10 @@ mod tests {
         );
         let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
-        assert!(e.ends_with(", human, web, or mix:A=P,B=Q"), "{e}");
+        assert!(
+            e.ends_with(", human, web, mix:A=P,B=Q, or a rule: correct-mistakes, instruct-first:K, evaluate-then-instruct"),
+            "{e}"
+        );
         let e = "action=0.7,path-cost=0.3"
             .parse::<TeacherSpec>()
             .unwrap_err();
@@ -650,6 +682,55 @@ mod tests {
             .reply(&view(&grid, &policy, 0, Action::Up), &mut rng)
             .unwrap();
         assert_eq!(r, Reply::Give(Feedback::instruct(Action::Right)));
+    }
+
+    #[test]
+    fn systematic_teachers_follow_their_rules_and_draw_nothing() {
+        let grid = HostGrid::builtin(1).unwrap();
+        let policy = zero_policy(&grid);
+        let mut rng = XorShiftRng::seed_from_u64(5);
+        let untouched = rng.clone();
+        let teacher = |text: &str| SimTeacher::new(&grid, text.parse().unwrap(), 0.0, false);
+        // Cell (0,1) again: down is the cheapest action (score 2), right costs most (-2).
+        let best = Reply::Give(Feedback::instruct(Action::Down));
+
+        let mut t = teacher("correct-mistakes").unwrap();
+        let at = |a| view(&grid, &policy, 1, a);
+        assert_eq!(
+            t.reply(&at(Action::Down), &mut rng).unwrap(),
+            Reply::Give(Feedback::score(2.0))
+        );
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), best);
+
+        let mut t = teacher("instruct-first:2").unwrap();
+        for (episode, want) in [
+            (0, best),
+            (1, best),
+            (2, Reply::Give(Feedback::score(-2.0))),
+        ] {
+            let v = View {
+                episode,
+                ..at(Action::Right)
+            };
+            assert_eq!(t.reply(&v, &mut rng).unwrap(), want, "episode {episode}");
+        }
+
+        let mut t = teacher("evaluate-then-instruct").unwrap();
+        let scold = Reply::Give(Feedback::score(-2.0));
+        // A negative score, then an instruction at the same state, then scores again; another
+        // state's memory is its own.
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), scold);
+        assert_eq!(
+            t.reply(&view(&grid, &policy, 0, Action::Right), &mut rng)
+                .unwrap(),
+            Reply::Give(Feedback::score(2.0))
+        );
+        assert_eq!(t.reply(&at(Action::Down), &mut rng).unwrap(), best);
+        assert_eq!(t.reply(&at(Action::Right), &mut rng).unwrap(), scold);
+        assert_eq!(rng, untouched);
+
+        let e = "instruct-first:x".parse::<TeacherSpec>().unwrap_err();
+        assert!(e.to_string().contains("whole number"), "{e}");
     }
 
     #[test]
