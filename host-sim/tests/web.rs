@@ -363,6 +363,17 @@ return {
             .unwrap()
     }
 
+    /// The note beside the instruct controls: what an instruction does in this run.
+    async fn note(&self) -> String {
+        self.c()
+            .find(Locator::Id("instruct-note"))
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap()
+    }
+
     async fn screenshot(&self, name: &str) {
         let png = self.c().screenshot().await.unwrap();
         assert!(png.starts_with(b"\x89PNG"), "a PNG");
@@ -764,6 +775,9 @@ fn a_browser_teaches_by_clicks_and_keys_and_the_log_replays() {
     rt.block_on(async {
         b.viewport(1280, 800).await;
         b.c().goto(&served.url).await.unwrap();
+        next_question(&b, &served, 0).await.unwrap();
+        let note = b.note().await;
+        assert!(note.starts_with("It still makes the move it announced"), "{note}");
         let answered = teach_by_script(&b, &served, &log.0, async |n, st: &Value| {
             // At the start of the last episode: pictures and layout, both sizes.
             let last = st["run"]["episodes"].as_u64().unwrap() - 1;
@@ -845,7 +859,13 @@ fn a_reload_resumes_and_a_second_tab_only_watches() {
     let served = Served::start(&run_args(
         "train",
         "web",
-        &["--listen", "127.0.0.1:0", "--log", log.arg()],
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--log",
+            log.arg(),
+            "--follow-instructions",
+        ],
     ));
     let rt = runtime();
     let b = rt.block_on(browser("b"));
@@ -853,6 +873,12 @@ fn a_reload_resumes_and_a_second_tab_only_watches() {
         let c = b.c();
         c.goto(&served.url).await.unwrap();
         let first = next_question(&b, &served, 0).await.unwrap();
+        // This run follows instructions, and the page says what an instruction does here.
+        assert!(
+            b.note().await.starts_with("It makes the move you instruct"),
+            "{}",
+            b.note().await
+        );
         b.key('d').await;
         let st = next_question(&b, &served, 1).await.unwrap();
         let me = b.page().await["client"].clone();

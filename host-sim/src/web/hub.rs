@@ -54,6 +54,8 @@ pub struct RunInfo {
     pub seed: u64,
     /// Whether the teacher is asked only while the learner's metrics are not yet good.
     pub request_feedback: bool,
+    /// Whether the robot takes an instructed action instead of the one it announced.
+    pub follow_instructions: bool,
     /// The log file, if any.
     pub log: Option<String>,
 }
@@ -168,6 +170,7 @@ impl Page {
                 max_steps: opts.max_steps,
                 seed: opts.seed,
                 request_feedback: opts.request_feedback,
+                follow_instructions: opts.follow_instructions,
                 log,
             },
             phase: Phase::Starting,

@@ -283,6 +283,13 @@
     $('episode-count').dataset.episode = at ? at.episode : '';
     $('step-count').textContent = at ? `Step ${at.step + 1} of at most ${run.max_steps}` : 'Step –';
     $('step-count').dataset.step = at ? at.step : '';
+    if (run.follow_instructions) {
+      const note = $('instruct-note');
+      if (!note.dataset.follow) {
+        note.dataset.follow = 'yes';
+        note.innerHTML = '<strong>It makes the move you instruct</strong> (this run follows instructions), and learns from it.';
+      }
+    }
     const q = $('question');
     if (state.phase === 'asking' && at) {
       const [r, c] = rowCol(at.state);
