@@ -200,19 +200,21 @@ fn log_entries(path: &std::path::Path) -> Vec<Value> {
 /// chromedriver and the Chromium it drives, with a fresh profile; both end on drop.
 struct Browser {
     client: Option<Client>,
-    driver: Child,
+    _driver: Driver,
     _profile: Temp,
 }
 
-impl Drop for Browser {
+/// chromedriver, in its own process group with the browsers it starts: dropped (a test
+/// that failed, a session that could not be created), they all end.
+struct Driver(Child);
+
+impl Drop for Driver {
     fn drop(&mut self) {
-        // chromedriver runs in its own process group with the browsers it started, so that
-        // a failed test ends them all.
-        let pgid = self.driver.id();
+        let pgid = self.0.id();
         let _ = Command::new("kill")
             .args(["-s", "KILL", "--", &format!("-{pgid}")])
             .status();
-        let _ = self.driver.wait();
+        let _ = self.0.wait();
     }
 }
 
@@ -224,19 +226,22 @@ async fn browser(name: &str) -> Browser {
     use std::os::unix::process::CommandExt;
     let driver_bin = program("TUTELAGE_CHROMEDRIVER", "chromedriver");
     let chromium = program("TUTELAGE_CHROMIUM", "/usr/bin/chromium");
-    let mut driver = Command::new(&driver_bin)
-        .arg("--port=0")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .process_group(0)
-        .spawn()
-        .unwrap_or_else(|e| {
-            panic!(
-                "cannot start {driver_bin} ({e}): install chromium and chromium-driver \
-                 (./run-tests does), or build with TUTELAGE_SKIP_BROWSER=1 to skip these tests"
-            )
-        });
-    let mut lines = BufReader::new(driver.stdout.take().unwrap()).lines();
+    let mut driver = Driver(
+        Command::new(&driver_bin)
+            .arg("--port=0")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .process_group(0)
+            .spawn()
+            .unwrap_or_else(|e| {
+                panic!(
+                    "cannot start {driver_bin} ({e}): install chromium and chromium-driver \
+                     (./run-tests does), or build with TUTELAGE_SKIP_BROWSER=1 to skip these \
+                     tests"
+                )
+            }),
+    );
+    let mut lines = BufReader::new(driver.0.stdout.take().unwrap()).lines();
     let port: u16 = loop {
         let line = lines
             .next()
@@ -271,7 +276,7 @@ async fn browser(name: &str) -> Browser {
         .unwrap_or_else(|e| panic!("no browser session from {driver_bin} / {chromium}: {e}"));
     Browser {
         client: Some(client),
-        driver,
+        _driver: driver,
         _profile: profile,
     }
 }
