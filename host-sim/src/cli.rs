@@ -741,8 +741,8 @@ struct TrainArgs {
     /// policy-ranked-advantage, a mixture such as mix:action=0.7,path-cost=0.3, a rule that
     /// chooses between instructing and scoring (correct-mistakes, instruct-first:K,
     /// evaluate-then-instruct), teachers with different norms taking turns
-    /// (disagree:orange/blue+yellow:path-cost: each forbids the rooms it lists), or human (you,
-    /// at the terminal).
+    /// (disagree:orange/blue+yellow:path-cost: each forbids the rooms it lists), human (you,
+    /// at the terminal) or web (you, at a browser: see --listen).
     #[arg(long)]
     teacher: Option<TeacherSpec>,
     /// `builtin:1`, `builtin:2`, `builtin:3`, random:RxC:SEED (a generated world, see
@@ -798,12 +798,32 @@ struct TrainArgs {
     /// Print {"episodes":[...]} as JSON instead of a table.
     #[arg(long)]
     json: bool,
-    /// With --teacher human: append every feedback given to this JSON-lines file.
+    /// With --teacher human or web: append every feedback given to this JSON-lines file.
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
     /// Replay a session logged with --log (same options and seed): the log is the teacher.
+    /// A web session replays with --teacher human.
     #[arg(long, value_name = "FILE", conflicts_with = "log")]
     replay: Option<PathBuf>,
+    #[command(flatten)]
+    web: WebArgs,
+}
+
+/// The web pendant's flags (`--teacher web`).
+#[derive(Args, Debug)]
+struct WebArgs {
+    /// With --teacher web: serve the teaching page on HOST:PORT (port 0 picks a free one)
+    /// [default: 127.0.0.1:8080]. Only this machine can reach the default; an address such
+    /// as 0.0.0.0:8080 lets anyone on the network who has the printed URL teach. On the
+    /// page: click a cell next to the robot (or the robot: stay) or press w a s d x / the
+    /// arrow keys to instruct, 1-5 to score -2..2, Enter for no feedback, e to end the
+    /// episode (no feedback for the rest of it: the robot finishes it on its own), q twice
+    /// to end the session.
+    #[arg(long, value_name = "ADDR")]
+    listen: Option<String>,
+    /// With --teacher web: open the page in the system's browser.
+    #[arg(long)]
+    open: bool,
 }
 
 /// Options of `experiment`.
@@ -855,13 +875,14 @@ struct MergeArgs {
 
 fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let opts = run_options(args)?;
-    let mut teacher = make_teacher(args, &opts)?;
+    let (mut teacher, web) = make_teacher(args, &opts)?;
     let mut agent = run::LocalAgent::new(&opts).map_err(Explain::explain)?;
     teach(
         args,
         &opts,
         &mut agent,
         teacher.as_mut(),
+        web.as_ref(),
         &mut std::io::stdout(),
     )
 }
@@ -889,7 +910,7 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
     if stdio && (args.train.teacher == Some(TeacherSpec::Human) && args.train.replay.is_none()) {
         bail!("--teacher human reads standard input, which --link stdio uses for the robot");
     }
-    let mut teacher = make_teacher(&args.train, &opts)?;
+    let (mut teacher, web) = make_teacher(&args.train, &opts)?;
     let mut out: Box<dyn std::io::Write> = match (&args.out, stdio) {
         (Some(path), _) => Box::new(
             std::fs::File::create(path)
@@ -938,6 +959,9 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         ),
     }
     opts.first_episode = usize::try_from(agent.episodes()).unwrap_or(usize::MAX);
+    if let Some(web) = &web {
+        web.continues(opts.first_episode);
+    }
     if args.reconnect > 0 && !stdio {
         agent = agent.with_reconnect(Reconnect {
             open: Box::new(move || open(key.clone())),
@@ -949,6 +973,7 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         &opts,
         &mut agent,
         teacher.as_mut(),
+        web.as_ref(),
         out.as_mut(),
     );
     let reconnections = agent.reconnections;
@@ -999,9 +1024,13 @@ fn run_options(args: &TrainArgs) -> anyhow::Result<RunOptions> {
     Ok(opts)
 }
 
-/// The teacher `args` name for the run `opts`: checked (and, for a human, its log created)
-/// before anything else happens.
-fn make_teacher(args: &TrainArgs, opts: &RunOptions) -> anyhow::Result<Box<dyn Teach>> {
+/// The teacher `args` name for the run `opts`: checked (and, for a human, its log created;
+/// for the web teacher, its page served) before anything else happens. The web teacher comes
+/// with its server, which [`teach`] shows the run to.
+fn make_teacher(
+    args: &TrainArgs,
+    opts: &RunOptions,
+) -> anyhow::Result<(Box<dyn Teach>, Option<crate::web::Web>)> {
     teacher::check_noise(args.teacher_noise).map_err(Explain::explain)?;
     let spec: TeacherSpec = match (&args.teacher, &args.replay) {
         (Some(t), _) => t.clone(),
@@ -1009,14 +1038,25 @@ fn make_teacher(args: &TrainArgs, opts: &RunOptions) -> anyhow::Result<Box<dyn T
         (None, None) => bail!("--teacher is required (e.g. --teacher path-cost; see --help)"),
     };
     let human = spec == TeacherSpec::Human;
-    if !human && (args.log.is_some() || args.replay.is_some()) {
-        bail!("--log and --replay are for the human teacher (--teacher human)");
+    if !spec.is_person() && (args.log.is_some() || args.replay.is_some()) {
+        bail!("--log and --replay are for the human teacher (--teacher human or web)");
     }
-    if human && args.teacher_noise > 0.0 {
+    if spec.is_person() && args.teacher_noise > 0.0 {
         bail!("--teacher-noise applies to simulated teachers, not to a human");
     }
-    Ok(if let Some(path) = &args.replay {
+    if spec != TeacherSpec::Web && (args.web.listen.is_some() || args.web.open) {
+        bail!("--listen and --open are for the web teacher (--teacher web)");
+    }
+    if spec == TeacherSpec::Web && args.replay.is_some() {
+        bail!("a web session replays with --teacher human --replay FILE");
+    }
+    let mut web = None;
+    let teacher: Box<dyn Teach> = if let Some(path) = &args.replay {
         Box::new(Replay::open(path, &opts.header()).map_err(Explain::explain)?)
+    } else if spec == TeacherSpec::Web {
+        let (server, teacher) = web_pendant(args, opts)?;
+        web = Some(server);
+        Box::new(teacher)
     } else if human {
         check_drawable(&opts.grid)?;
         Box::new(Human::new(
@@ -1033,17 +1073,19 @@ fn make_teacher(args: &TrainArgs, opts: &RunOptions) -> anyhow::Result<Box<dyn T
             args.compat_state_index,
         )
         .map_err(Explain::explain)?
-    })
+    };
+    Ok((teacher, web))
 }
 
 /// Runs `opts` with `agent` and `teacher`, writing per-episode rows (or the JSON at the end)
 /// to `out`; a remote agent's link status goes with each row, or to standard error with
-/// `--json`.
+/// `--json`. `web`'s page is shown every step, and told when the run ends.
 fn teach<A>(
     args: &TrainArgs,
     opts: &RunOptions,
     agent: &mut A,
     teacher: &mut dyn Teach,
+    web: Option<&crate::web::Web>,
     out: &mut dyn std::io::Write,
 ) -> anyhow::Result<()>
 where
@@ -1064,8 +1106,9 @@ where
         )?;
     }
     let json = args.json;
+    let screen = web.map(crate::web::Web::screen);
     let mut written = Ok(());
-    let outcome = run::run_with(opts, agent, teacher, |e, agent| {
+    let rows = run::OnEpisode(|e: &run::EpisodeRecord, agent: &A| {
         let status = agent.status();
         if json {
             if let Some(status) = status {
@@ -1107,8 +1150,20 @@ where
                 );
             }
         }
-    })
-    .map_err(Explain::explain)?;
+    });
+    let outcome = run::run_observed(opts, agent, teacher, &mut (rows, screen));
+    if let Some(web) = web {
+        web.finish(outcome.as_ref().map_err(|e| {
+            let mut text = e.to_string();
+            let mut source = std::error::Error::source(e);
+            while let Some(s) = source {
+                text.push_str(&format!(": {s}"));
+                source = s.source();
+            }
+            text
+        }));
+    }
+    let outcome = outcome.map_err(Explain::explain)?;
     written?;
     if json {
         writeln!(out, "{}", serde_json::to_string(&outcome)?)?;
@@ -1141,6 +1196,60 @@ where
     }
     out.flush()?;
     Ok(())
+}
+
+/// `--teacher web`: the server (its URL printed, the browser opened if asked) and the teacher
+/// it feeds.
+fn web_pendant(
+    args: &TrainArgs,
+    opts: &RunOptions,
+) -> anyhow::Result<(crate::web::Web, crate::teacher::web::WebTeacher)> {
+    let listen = args
+        .web
+        .listen
+        .as_deref()
+        .unwrap_or(crate::web::DEFAULT_LISTEN);
+    let web = crate::web::Web::start(listen, opts, args.log.as_deref())
+        .with_context(|| format!("--listen {listen}"))?;
+    // Created once the page can be served: a busy port leaves an earlier log alone.
+    let log = args
+        .log
+        .as_deref()
+        .map(|p| teacher::human::Log::create(p, &opts.header()))
+        .transpose()?;
+    if !web.is_loopback() {
+        eprintln!(
+            "warning: the teaching page listens on {}, beyond this machine: anyone who can reach it and has the URL (its token) can teach the robot",
+            web.local_addr()
+        );
+        let authority = web.url().trim_start_matches("http://");
+        let host = authority
+            .split('/')
+            .next()
+            .and_then(|a| a.rsplit_once(':'))
+            .map_or(authority, |(h, _)| h);
+        eprintln!(
+            "  on another device, open the URL with this machine's network address in place of {host}"
+        );
+    }
+    eprintln!(
+        "teaching page: open {} in a browser (the session is kept here: a reload resumes it; Ctrl-C ends it)",
+        web.url()
+    );
+    if args.web.open {
+        match crate::web::open_browser(web.url()) {
+            Ok(mut child) => {
+                std::thread::spawn(move || {
+                    if !child.wait().is_ok_and(|s| s.success()) {
+                        eprintln!("no system browser took the URL: open it yourself");
+                    }
+                });
+            }
+            Err(e) => eprintln!("cannot start a browser ({e}): open the URL yourself"),
+        }
+    }
+    let teacher = web.teacher(log);
+    Ok((web, teacher))
 }
 
 fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {

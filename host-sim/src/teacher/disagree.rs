@@ -150,7 +150,7 @@ pub fn parse(body: &str) -> Result<(Vec<Norm>, TeacherSpec), super::SpecError> {
         return Err(NormError::Count { count: norms.len() }.into());
     }
     let inner: TeacherSpec = inner.parse()?;
-    if matches!(inner, TeacherSpec::Human | TeacherSpec::Disagree { .. }) {
+    if inner.is_person() || matches!(inner, TeacherSpec::Disagree { .. }) {
         return Err(NormError::Inner {
             inner: inner.to_string(),
         }

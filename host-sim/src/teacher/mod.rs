@@ -4,9 +4,9 @@
 //! One file per family: [`path_cost`] (`action`, `path-cost`), [`advantage`] (`advantage`,
 //! `ranked-advantage`, `policy-advantage`, `policy-ranked-advantage`), [`mix`] (mixtures),
 //! [`systematic`] (`correct-mistakes`, `instruct-first:K`, `evaluate-then-instruct`: the kind
-//! of feedback chosen by rule), [`disagree`] (teachers with different norms taking turns) and
-//! [`human`] (a person at the terminal, with a log and its
-//! replay).
+//! of feedback chosen by rule), [`disagree`] (teachers with different norms taking turns),
+//! [`human`] (a person at the terminal, with a log and its replay) and [`web`] (a person at a
+//! browser: what the page may answer and what it means; the server is [`crate::web`]).
 //!
 //! A simulated teacher is a [`TeacherSpec`] plus per-world tables ([`Tables`], computed once
 //! per run, never per step) plus noise:
@@ -28,6 +28,7 @@ pub mod human;
 pub mod mix;
 pub mod path_cost;
 pub mod systematic;
+pub mod web;
 
 use crate::{CELLS, HostGrid};
 use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_rows};
@@ -46,8 +47,8 @@ use tutelage_core::world::{Action, NUM_ACTIONS};
 /// A teacher spec (`--teacher`, a sweep's `teacher`, a mixture) that does not parse.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SpecError {
-    /// `human` inside a mixture.
-    #[error("the human teacher cannot be mixed with simulated ones")]
+    /// `human` or `web` inside a mixture.
+    #[error("a human teacher (human, web) cannot be mixed with simulated ones")]
     HumanInMixture,
     /// A strategy name that names none.
     #[error("unknown teacher strategy {name:?}: use one of {}", strategy_names())]
@@ -62,7 +63,7 @@ pub enum SpecError {
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, mix:A=P,B=Q, or a rule: "
+            ", human, web, mix:A=P,B=Q, or a rule: "
         },
         if *mixture_like { "" } else { RULE_NAMES }
     )]
@@ -316,7 +317,7 @@ impl fmt::Display for Strategy {
 impl FromStr for Strategy {
     type Err = SpecError;
     fn from_str(text: &str) -> Result<Self, SpecError> {
-        if text == "human" {
+        if text == "human" || text == "web" {
             return Err(SpecError::HumanInMixture);
         }
         Strategy::ALL
@@ -346,6 +347,8 @@ pub enum TeacherSpec {
     },
     /// A person at the terminal (see [`human`]).
     Human,
+    /// A person at a browser: the web pendant (see [`web`] and [`crate::web`]).
+    Web,
 }
 
 impl TeacherSpec {
@@ -355,8 +358,13 @@ impl TeacherSpec {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
             TeacherSpec::Disagree { inner, .. } => inner.needs_policy(),
-            TeacherSpec::Systematic(_) | TeacherSpec::Human => false,
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
         }
+    }
+
+    /// Whether a person teaches (`human` or `web`): no simulation, no sweep, no noise.
+    pub fn is_person(&self) -> bool {
+        matches!(self, TeacherSpec::Human | TeacherSpec::Web)
     }
 }
 
@@ -366,6 +374,9 @@ impl FromStr for TeacherSpec {
         let text = text.trim();
         if text == "human" {
             return Ok(TeacherSpec::Human);
+        }
+        if text == "web" {
+            return Ok(TeacherSpec::Web);
         }
         if let Some(body) = text.strip_prefix("disagree:") {
             let (norms, inner) = disagree::parse(body)?;
@@ -400,6 +411,7 @@ impl fmt::Display for TeacherSpec {
                 write!(f, "disagree:{}:{inner}", norms.join("/"))
             }
             TeacherSpec::Human => f.write_str("human"),
+            TeacherSpec::Web => f.write_str("web"),
         }
     }
 }
@@ -506,7 +518,7 @@ impl SimTeacher {
         noise: f64,
         compat: bool,
     ) -> Result<Self, TeachError> {
-        if matches!(spec, TeacherSpec::Human | TeacherSpec::Disagree { .. }) {
+        if spec.is_person() || matches!(spec, TeacherSpec::Disagree { .. }) {
             return Err(TeachError::NotSimulated);
         }
         check_noise(noise)?;
@@ -575,7 +587,13 @@ impl Teach for SimTeacher {
             (TeacherSpec::Single(s), _) => *s,
             (TeacherSpec::Mix(m), _) => m.pick(unit(rng)),
             (TeacherSpec::Systematic(_), Some(c)) => c.pick(view, &self.tables.path),
-            (TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Disagree { .. }, _) => {
+            (
+                TeacherSpec::Systematic(_)
+                | TeacherSpec::Human
+                | TeacherSpec::Web
+                | TeacherSpec::Disagree { .. },
+                _,
+            ) => {
                 return Err(TeachError::NotSimulated);
             }
         };
@@ -642,6 +660,8 @@ mod tests {
             assert_eq!(s.name().parse::<TeacherSpec>(), Ok(TeacherSpec::Single(s)));
         }
         assert_eq!("human".parse::<TeacherSpec>(), Ok(TeacherSpec::Human));
+        assert_eq!("web".parse::<TeacherSpec>(), Ok(TeacherSpec::Web));
+        assert_eq!(TeacherSpec::Web.to_string(), "web");
         let e = "walk".parse::<TeacherSpec>().unwrap_err();
         assert_eq!(
             e,
@@ -653,7 +673,7 @@ mod tests {
         let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
         assert!(
-            e.ends_with(", human, mix:A=P,B=Q, or a rule: correct-mistakes, instruct-first:K, evaluate-then-instruct"),
+            e.ends_with(", human, web, mix:A=P,B=Q, or a rule: correct-mistakes, instruct-first:K, evaluate-then-instruct"),
             "{e}"
         );
         let e = "action=0.7,path-cost=0.3"
