@@ -213,6 +213,17 @@ impl RemoteRobot {
                         ErrorCode::BadSequence if attempt > 0 || resends > 0 => continue,
                         // A copy of one of our frames (the link duplicated it) came again.
                         ErrorCode::Replayed => continue,
+                        // Only a feedback is answered so: a late copy of the answer to an
+                        // earlier feedback (the link duplicated it, or it crossed our resend),
+                        // not this request's answer.
+                        ErrorCode::BadSequence
+                        | ErrorCode::NoEpisode
+                        | ErrorCode::BadAction
+                        | ErrorCode::NonFiniteScore
+                            if !matches!(msg, ToRobot::Feedback { .. }) =>
+                        {
+                            continue;
+                        }
                         _ => {
                             return Err(PendantError::Refused {
                                 request: format!("{msg:?}"),
@@ -534,5 +545,26 @@ mod tests {
         assert_eq!(got, want);
         assert!(remote.retransmissions > 0, "the faults did something");
         robot.join().unwrap();
+    }
+
+    #[test]
+    fn a_late_copy_of_a_feedback_error_is_not_the_answer_to_the_next_command() {
+        use crate::faults::{Faults, FaultyLink};
+        // Every frame arrives twice: the robot answers the feedback on no episode twice, and
+        // the second NoEpisode reaches the pendant while it waits for its Reset's Done.
+        let (remote, robot) = pair();
+        let faults: Faults = "dup=1,seed=3".parse().unwrap();
+        let mut remote = RemoteRobot::new(
+            Box::new(FaultyLink::new(remote.link, faults)),
+            Duration::from_secs(10),
+            2,
+        );
+        remote.hello().unwrap();
+        remote.end_abandoned_episode().unwrap();
+        remote.reset(6).unwrap();
+        remote.load_world(1, 2, &[0, 4]).unwrap();
+        remote.shutdown().unwrap();
+        let session = robot.join().unwrap();
+        assert_eq!(session.learner().grid().len(), 2);
     }
 }
