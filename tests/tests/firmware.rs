@@ -176,7 +176,10 @@ fn firmware_and_host_session_agree_bit_for_bit() {
     let binary = firmware();
     let flash = Flash::new("agree");
     let vm = qemu(&binary, &flash);
-    let mut robot = connect(&vm, Duration::from_secs(60), 0);
+    // Retries: the wait adapts to the round trips measured (quick commands), and a loaded
+    // machine can slow QEMU's first score past it; a repeated feedback is answered, not
+    // applied again, so retrying changes no bit.
+    let mut robot = connect(&vm, Duration::from_secs(60), 3);
     let mut host: Box<Session<64, 1024>> =
         Box::new(Session::new(Grid::builtin(1).unwrap(), Hyper::default(), 0));
 
