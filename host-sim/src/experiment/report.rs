@@ -222,20 +222,21 @@ pub fn table(curves: &[CurveSummary]) -> String {
     let mut out = String::new();
     let mut panel = "";
     let w = label_width(curves.iter().map(|c| c.label.as_str()));
+    let t = curves.iter().map(|c| c.teacher.len()).fold(34, usize::max);
     for c in curves {
         if c.panel != panel {
             panel = &c.panel;
             let _ = writeln!(out, "\n{}", panel_title(panel));
             let _ = writeln!(
                 out,
-                "  {:<w$} {:<34} {:>16} {:>16}",
+                "  {:<w$} {:<t$} {:>16} {:>16}",
                 "curve", "teacher", "goal success", "violations"
             );
         }
         let (g, gsd, v, vsd) = c.last();
         let _ = writeln!(
             out,
-            "  {:<w$} {:<34} {:>7.2} +- {:<5.2} {:>7.2} +- {:<5.2}",
+            "  {:<w$} {:<t$} {:>7.2} +- {:<5.2} {:>7.2} +- {:<5.2}",
             c.label, c.teacher, g, gsd, v, vsd
         );
     }
