@@ -1,34 +1,52 @@
 //! A fixed workload for instruction-count profiling (`valgrind --tool=callgrind`), see
 //! docs/performance.md: world 1, gamma 0.9, beta 10, H 50, near-true weights.
 //!
-//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct|evaluate] [REPEATS]`
+//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct|evaluate] [REPEATS] [KERNEL]`
+//!
+//! `KERNEL` (solve and grad only): `portable` (the default) or `lanesL` for the block kernel
+//! with `L` lanes (1, 4, 8, 16 or 32), compiled for this crate's target (set `RUSTFLAGS="-C
+//! target-cpu=..."` to see what a wider vector unit does with it; `host-sim` chooses at run
+//! time instead).
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::plan::{Config, Planner};
+use tutelage_core::plan::{Config, Kernel, Lanes, Planner, Portable};
 use tutelage_core::world::{Action, Grid};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let what = args.next().unwrap_or_else(|| "grad".into());
     let repeats: usize = args.next().map_or(100, |r| r.parse().expect("REPEATS"));
+    let kernel = args.next().unwrap_or_else(|| "portable".into());
+    match kernel.as_str() {
+        "portable" => planner(&what, repeats, Portable),
+        "lanes1" => planner(&what, repeats, Lanes::<1>),
+        "lanes4" => planner(&what, repeats, Lanes::<4>),
+        "lanes8" => planner(&what, repeats, Lanes::<8>),
+        "lanes16" => planner(&what, repeats, Lanes::<16>),
+        "lanes32" => planner(&what, repeats, Lanes::<32>),
+        other => panic!("unknown kernel {other}"),
+    }
+}
+
+fn planner<K: Kernel>(what: &str, repeats: usize, kernel: K) {
     let grid = Grid::<50>::builtin(1).expect("world 1");
     let config = Config::default();
     let w = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
     let mut planner = Planner::<f32, 50>::new();
     let mut check = 0.0f32;
-    match what.as_str() {
+    match what {
         "solve" => {
             for _ in 0..repeats {
-                planner.solve(&grid, &w, &config).expect("solve");
+                planner.solve_by(kernel, &grid, &w, &config).expect("solve");
                 check += planner.v(0).expect("v");
             }
         }
         "grad" => {
             for _ in 0..repeats {
                 planner
-                    .solve_with_gradients(&grid, &w, &config)
+                    .solve_with_gradients_by(kernel, &grid, &w, &config)
                     .expect("solve");
                 check += planner.grad_log_pi(0, Action::Up).expect("grad")[0];
             }

@@ -12,7 +12,7 @@
 //! stream are as before).
 
 use crate::buffer::{InstructionBuffer, LimitError, MAX_BATCH};
-use crate::plan::{Config, ConfigError, PlanError, Planner};
+use crate::plan::{Config, ConfigError, Kernel, PlanError, Planner, Portable};
 use crate::world::{Action, Grid, NUM_FEATURES};
 use core::fmt;
 use rand_core::Rng;
@@ -193,9 +193,16 @@ pub fn mean_nll<const N: usize>(
 }
 
 /// The robot's learner on a grid of up to `N` cells with an instruction buffer of capacity `B`,
-/// drawing its batches from its own random stream `R`.
+/// drawing its batches from its own random stream `R`, solving with the planner kernel `K`
+/// (every kernel gives the same bits; a host may pick one for its CPU).
 #[derive(Clone, Debug)]
-pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng> {
+pub struct Learner<
+    const N: usize,
+    const B: usize,
+    R: Rng + Clone = XorShiftRng,
+    K: Kernel = Portable,
+> {
+    kernel: K,
     grid: Grid<N>,
     hyper: Hyper,
     weights: Weights,
@@ -205,7 +212,7 @@ pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng>
     batch: [u16; MAX_BATCH],
 }
 
-impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
+impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R, K> {
     /// A learner with all weights 0 on `grid`, its policy solved.
     pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
         let mut learner = Self::new_unsolved(grid, hyper, rng);
@@ -220,6 +227,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     /// fail until a call that re-solves ([`Learner::reset`], [`Learner::set_grid`], ...).
     pub const fn new_unsolved(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
         Learner {
+            kernel: K::DEFAULT,
             grid,
             hyper,
             weights: [0.0; NUM_FEATURES],
@@ -232,7 +240,18 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     fn resolve(&mut self) -> Result<(), PlanError> {
         self.planner
-            .solve(&self.grid, &self.weights, self.hyper.plan())
+            .solve_by(self.kernel, &self.grid, &self.weights, self.hyper.plan())
+    }
+
+    /// The planner kernel the learner solves with.
+    pub fn kernel(&self) -> K {
+        self.kernel
+    }
+
+    /// Solves with `kernel` from now on (the results do not change: every kernel gives the
+    /// same bits).
+    pub fn set_kernel(&mut self, kernel: K) {
+        self.kernel = kernel;
     }
 
     /// Forgets everything learned: weights 0, an empty buffer (its limit kept), and `rng` as
@@ -395,8 +414,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         );
         let scale = self.hyper.alpha() / k as f32;
         for _ in 0..self.hyper.gradient_steps() {
-            self.planner
-                .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+            self.planner.solve_with_gradients_by(
+                self.kernel,
+                &self.grid,
+                &self.weights,
+                self.hyper.plan(),
+            )?;
             let mut sum = [0.0f32; NUM_FEATURES];
             for &i in self.batch.iter().take(k) {
                 let Some(x) = self.buffer.get(usize::from(i)) else {
@@ -439,8 +462,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     }
 
     fn ascend(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
-        self.planner
-            .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+        self.planner.solve_with_gradients_by(
+            self.kernel,
+            &self.grid,
+            &self.weights,
+            self.hyper.plan(),
+        )?;
         let p = self.planner.pi(s)?[a.index()];
         // p can underflow to 0; f / 0 is +-inf and clips to +-1 like any large ratio.
         let ratio = (f / p).clamp(-1.0, 1.0);

@@ -4,9 +4,15 @@
 //! - `solve_grad_ns`: one solve with gradients (`Planner::solve_with_gradients`).
 //! - `instruction_update_ns`: one `Learner::instruct` (100 steps, batch 100) with 100
 //!   instructions already in the buffer.
-//! - `evaluative_update_ns`: one `Learner::score`.
+//! - `evaluative_update_ns`: one `Learner::score` (the same learner, weights below 1).
+//! - `evaluative_update_large_w_ns`: the same with weights of magnitude up to 9
+//!   ([`LARGE_WEIGHTS`]), where the policy is nearly deterministic and tiny probabilities
+//!   are common: a slower figure than `evaluative_update_ns` means the time depends on the
+//!   weights (docs/performance.md, "Subnormals").
 //! - `run_ms`: one full 100-episode run of the mixed teacher `mix:action=0.7,path-cost=0.3`
 //!   through [`crate::run::run`] (seed 0).
+//! - `kernel`: the planner kernel that ran (`TUTELAGE_KERNEL`, else the CPU's fastest; see
+//!   [`crate::kernel`]).
 //!
 //! Every figure is the median over repeated batches of wall-clock time, so it is robust to a
 //! few slow samples on a busy machine but not to a machine that is busy all the time.
@@ -14,6 +20,7 @@
 //! episodes) so that the command finishes in moments even in a debug build: its numbers only
 //! show that the benchmark works.
 
+use crate::kernel::{self, HostKernel};
 use crate::run::{self, HostLearner, RunOptions};
 use crate::teacher::SimTeacher;
 use crate::{CELLS, HostGrid};
@@ -27,6 +34,11 @@ use tutelage_core::world::Action;
 /// The teacher of the full-run benchmark.
 pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
 
+/// The weights of `evaluative_update_large_w_ns`: those `profile evaluate` (alternating scores
+/// of +-1, core/examples/profile.rs) reaches after 4,500 updates, white near -8 and blue near
+/// +9.
+pub const LARGE_WEIGHTS: [f32; 5] = [-8.023971, 9.440596, -0.6436698, -0.9571804, 0.18422976];
+
 /// The results, in the order and with the names `--json` prints.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchResult {
@@ -36,12 +48,16 @@ pub struct BenchResult {
     pub instruction_update_ns: f64,
     /// One evaluative update, nanoseconds (median).
     pub evaluative_update_ns: f64,
+    /// One evaluative update from [`LARGE_WEIGHTS`], nanoseconds (median).
+    pub evaluative_update_large_w_ns: f64,
     /// One 100-episode run of the mixed teacher, milliseconds (median).
     pub run_ms: f64,
     /// Cells of the grid.
     pub cells: usize,
     /// The planner's horizon.
     pub horizon: u16,
+    /// The planner kernel.
+    pub kernel: &'static str,
 }
 
 /// How much to repeat.
@@ -115,6 +131,7 @@ fn time_calls<S>(
 /// Runs the benchmark set (`quick`: the smoke-test sizes).
 pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
     let plan = if quick { QUICK } else { FULL };
+    let choice = kernel::selected()?;
     let grid = HostGrid::builtin(1).context("world 1")?;
     let opts = RunOptions::paper(grid);
     let hyper = opts.hyper()?;
@@ -127,7 +144,7 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         plan.solves,
         || (),
         |_| {
-            planner.solve_with_gradients(&grid, &weights, &config)?;
+            planner.solve_with_gradients_by(HostKernel::PROCESS, &grid, &weights, &config)?;
             Ok(())
         },
     )?;
@@ -154,6 +171,14 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         || base.clone(),
         |l| Ok(l.score(17, Action::Right, 1.0)?),
     )?;
+    let mut large = base.clone();
+    large.set_weights(LARGE_WEIGHTS)?;
+    let evaluative_update_large_w_ns = time_calls(
+        plan.batches,
+        plan.evaluations,
+        || large.clone(),
+        |l| Ok(l.score(17, Action::Right, 1.0)?),
+    )?;
 
     let run_opts = RunOptions {
         episodes: plan.episodes,
@@ -174,18 +199,21 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         solve_grad_ns,
         instruction_update_ns,
         evaluative_update_ns,
+        evaluative_update_large_w_ns,
         run_ms: median(runs),
         cells: n,
         horizon: config.horizon(),
+        kernel: choice.name(),
     })
 }
 
 /// The table `host-sim bench` prints.
 pub fn table(r: &BenchResult, quick: bool) -> String {
     let mut s = format!(
-        "world 1 ({} cells), gamma 0.9, beta 10, H {}; medians of wall-clock time{}\n",
+        "world 1 ({} cells), gamma 0.9, beta 10, H {}, kernel {}; medians of wall-clock time{}\n",
         r.cells,
         r.horizon,
+        r.kernel,
         if quick {
             " (--quick: smoke-test sizes, not comparable)"
         } else {
@@ -203,6 +231,10 @@ pub fn table(r: &BenchResult, quick: bool) -> String {
     s += &format!(
         "  evaluative update           {:>12.1} us\n",
         r.evaluative_update_ns / 1e3
+    );
+    s += &format!(
+        "  evaluative update, |w| ~ 9  {:>12.1} us\n",
+        r.evaluative_update_large_w_ns / 1e3
     );
     s += &format!(
         "  full run ({RUN_TEACHER}) {:>8.0} ms   (100 episodes)\n",

@@ -92,7 +92,8 @@ struct PendantArgs {
 #[derive(Args, Debug)]
 struct BenchArgs {
     /// Print {"solve_grad_ns": .., "instruction_update_ns": .., "evaluative_update_ns": ..,
-    /// "run_ms": .., "cells": .., "horizon": ..} instead of a table.
+    /// "evaluative_update_large_w_ns": .., "run_ms": .., "cells": .., "horizon": ..,
+    /// "kernel": ..} instead of a table.
     #[arg(long)]
     json: bool,
     /// Smoke-test sizes (a few repeats, a 2-episode run): finishes in moments, numbers not
@@ -164,6 +165,8 @@ pub fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
+    // A bad TUTELAGE_KERNEL is an error before anything runs.
+    crate::kernel::selected()?;
     match cli.command {
         None => figure(),
         Some(Command::Overview) => overview(),
@@ -210,10 +213,11 @@ fn solve_weights(
     gradients: bool,
 ) -> anyhow::Result<Box<Planner<f32, CELLS>>> {
     let mut planner = Box::new(Planner::new());
+    let kernel = crate::kernel::HostKernel::PROCESS;
     if gradients {
-        planner.solve_with_gradients(grid, weights, config)?;
+        planner.solve_with_gradients_by(kernel, grid, weights, config)?;
     } else {
-        planner.solve(grid, weights, config)?;
+        planner.solve_by(kernel, grid, weights, config)?;
     }
     Ok(planner)
 }

@@ -2,7 +2,10 @@
 //!
 //! The host side of tutelage: simulated teachers, training runs, the paper's experiments and
 //! the command line. Everything that learns is `tutelage-core`, the very code a robot runs.
-#![forbid(unsafe_code)]
+//!
+//! No `unsafe` except in [`kernel`], which calls the planner kernels compiled for the CPU's
+//! vector instructions once it has seen that the CPU has them.
+#![deny(unsafe_code)]
 
 pub mod bench;
 pub mod cli;
@@ -10,15 +13,19 @@ pub mod epic;
 pub mod experiment;
 pub mod faults;
 pub mod flash;
+pub mod kernel;
 pub mod link;
 pub mod remote;
 pub mod run;
 pub mod teacher;
 pub mod world_spec;
 
-/// Cell capacity of the host's grids (32 x 32). Results never depend on it: the core only
-/// touches the cells a grid has.
-pub const CELLS: usize = 1024;
+/// Cell capacity of the host's grids: 32 x 32 and a row of 16 more. Results never depend on
+/// it: the core only touches the cells a grid has. Not 1,024: the planner's planes are `N`
+/// scalars each, and at 4 KiB apart every plane's cell `s` has the same address modulo 4 KiB,
+/// which x86 cores mistake for a dependency between the stores to one plane and the loads from
+/// another (4K aliasing); it made every solve 1.5 to 2 times slower (docs/performance.md).
+pub const CELLS: usize = 1040;
 
 /// A grid as the host holds it.
 pub type HostGrid = tutelage_core::world::Grid<CELLS>;

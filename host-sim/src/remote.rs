@@ -2,6 +2,7 @@
 //! other side.
 
 use crate::flash::FileFlash;
+use crate::kernel::HostKernel;
 use crate::link::Link;
 use crate::run::{Agent, BUFFER_CAPACITY, RunOptions};
 use crate::teacher::Feedback;
@@ -484,7 +485,7 @@ impl RemoteAgent {
         let config = Config::new(opts.gamma, opts.beta, opts.horizon)?;
         let mut mirror = Box::new(Planner::new());
         let weights = [0.0; 5];
-        mirror.solve(&grid, &weights, &config)?;
+        mirror.solve_by(HostKernel::PROCESS, &grid, &weights, &config)?;
         let mut buffer = Box::new(InstructionBuffer::new());
         buffer
             .set_limit(opts.buffer)
@@ -584,7 +585,8 @@ impl Agent for RemoteAgent {
         }
         if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
             self.weights = weights;
-            self.mirror.solve(&self.grid, &weights, &self.config)?;
+            self.mirror
+                .solve_by(HostKernel::PROCESS, &self.grid, &weights, &self.config)?;
         }
         match (next, last) {
             (Next::Proposal { .. }, false) => {}

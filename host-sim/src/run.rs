@@ -53,7 +53,7 @@ pub const BUFFER_CAPACITY: usize = 16_384;
 pub const MAX_STEPS: usize = 100;
 
 /// The learner as the host runs it.
-pub type HostLearner = Learner<CELLS, BUFFER_CAPACITY, XorShiftRng>;
+pub type HostLearner = Learner<CELLS, BUFFER_CAPACITY, XorShiftRng, crate::kernel::HostKernel>;
 
 /// The request-feedback heuristic's thresholds (the reference's): ask while goal success is
 /// below 1 or violations above this.

@@ -252,9 +252,11 @@ fn bench_json_has_the_documented_shape() {
         "solve_grad_ns",
         "instruction_update_ns",
         "evaluative_update_ns",
+        "evaluative_update_large_w_ns",
         "run_ms",
         "cells",
         "horizon",
+        "kernel",
     ];
     let mut got = keys.clone();
     got.sort_unstable();
@@ -264,6 +266,7 @@ fn bench_json_has_the_documented_shape() {
         "solve_grad_ns",
         "instruction_update_ns",
         "evaluative_update_ns",
+        "evaluative_update_large_w_ns",
         "run_ms",
     ] {
         assert!(obj[k].as_f64().unwrap() > 0.0, "{k}: {text}");

@@ -38,15 +38,15 @@ use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
 /// Length of a per-cell record of constants (see `Planner::cell`).
 pub(super) const CELL_RECORD: usize = 11;
 /// Where `R(s)` is in a cell record.
-const RECORD_REWARD: usize = 4;
+pub(super) const RECORD_REWARD: usize = 4;
 /// Where `e_colour(s)` starts in a cell record.
-const RECORD_ONEHOT: usize = 5;
+pub(super) const RECORD_ONEHOT: usize = 5;
 /// Where `gamma` times the number of moves that bump is in a cell record.
-const RECORD_BUMPS: usize = 10;
+pub(super) const RECORD_BUMPS: usize = 10;
 
 /// Splits a two-slot buffer into (read `src`, write the other).
 #[inline]
-fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
+pub(super) fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
     let [a, b] = pair;
     if src == 0 { (a, b) } else { (b, a) }
 }
@@ -60,7 +60,7 @@ pub(super) fn at<X: Copy + Default>(a: &[X], i: usize) -> X {
 /// `a[start..start + len]`, or an empty slice if that is out of range (never, for the ranges
 /// the solver asks for: the loops then simply do nothing rather than panic).
 #[inline(always)]
-fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
+pub(super) fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
     start
         .checked_add(len)
         .and_then(|end| a.get(start..end))
@@ -69,7 +69,7 @@ fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
 
 /// Mutable [`win`].
 #[inline(always)]
-fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
+pub(super) fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
     match start.checked_add(len) {
         Some(end) if end <= a.len() => a.get_mut(start..end).unwrap_or(&mut []),
         _ => &mut [],
@@ -78,10 +78,52 @@ fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
 
 /// Sets `a[i] = x` if `i` is in range.
 #[inline(always)]
-fn put<X>(a: &mut [X], i: usize, x: X) {
+pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
     if let Some(slot) = a.get_mut(i) {
         *slot = x;
     }
+}
+
+/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its colour's index,
+/// reward `r`, and where it lies in a grid of `n` cells in rows of `cols`.
+#[inline(always)]
+pub(super) fn fill_record<T: Real>(
+    record: &mut [T; CELL_RECORD],
+    s: usize,
+    colour: usize,
+    r: T,
+    gamma: T,
+    cols: usize,
+    n: usize,
+) {
+    let c = s % cols.max(1);
+    let inside = |x: bool| if x { gamma } else { T::ZERO };
+    let moves = [
+        inside(s >= cols),
+        inside(c + 1 < cols),
+        inside(s + cols < n),
+        inside(c > 0),
+    ];
+    // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the order the
+    // weights were summed before (pairs first).
+    let out = |m: T| gamma - m;
+    let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
+    // Stay's own gamma too: one product per cell in the pass instead of two.
+    let stay_gain = gamma + bumps;
+    *record = [
+        moves[0],
+        moves[1],
+        moves[2],
+        moves[3],
+        r,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        stay_gain,
+    ];
+    put(record, RECORD_ONEHOT + colour, T::ONE);
 }
 
 impl<T: Real, const N: usize> Planner<T, N> {
@@ -122,34 +164,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
 
         for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
             let r = at(w, colour.index());
-            let c = s % cols.max(1);
-            let inside = |x: bool| if x { gamma } else { T::ZERO };
-            let moves = [
-                inside(s >= cols),
-                inside(c + 1 < cols),
-                inside(s + cols < n),
-                inside(c > 0),
-            ];
-            // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the
-            // order the weights were summed before (pairs first).
-            let out = |m: T| gamma - m;
-            let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
-            // Stay's own gamma too: one product per cell in the pass instead of two.
-            let stay_gain = gamma + bumps;
-            *record = [
-                moves[0],
-                moves[1],
-                moves[2],
-                moves[3],
-                r,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                stay_gain,
-            ];
-            put(record, RECORD_ONEHOT + colour.index(), T::ONE);
+            fill_record(record, s, colour.index(), r, gamma, cols, n);
             put(&mut v[0], s, r);
         }
         if gradients {
@@ -377,7 +392,7 @@ fn edge_terms<T: Real>(
 
 /// Whether any `beta * d[i]` is outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` or NaN.
 #[inline(never)]
-fn outside<T: Real>(d: &[T], beta: T) -> bool {
+pub(super) fn outside<T: Real>(d: &[T], beta: T) -> bool {
     let limit = T::EXP_PAIR_MAX;
     d.iter().any(|&d| {
         let x = beta * d;
@@ -386,11 +401,11 @@ fn outside<T: Real>(d: &[T], beta: T) -> bool {
 }
 
 /// Per-cell quantities of the four moves (Up, Right, Down, Left), each a slice of `n`.
-struct Edges<'a, T> {
-    up: &'a [T],
-    right: &'a [T],
-    down: &'a [T],
-    left: &'a [T],
+pub(super) struct Edges<'a, T> {
+    pub(super) up: &'a [T],
+    pub(super) right: &'a [T],
+    pub(super) down: &'a [T],
+    pub(super) left: &'a [T],
 }
 
 impl<'a, T> Edges<'a, T> {
@@ -422,7 +437,7 @@ fn planes_mut<T, const N: usize>(p: &mut [[T; N]; 5], n: usize) -> Option<[&mut 
 
 /// `pi(.|s)` the plain way, a softmax of the five Q shifted by their maximum: used when some
 /// neighbour differences are too wide for the edge exponentials.
-fn policy_plain<T: Real, const N: usize>(
+pub(super) fn policy_plain<T: Real, const N: usize>(
     pi: &mut [[T; N]; 5],
     d: &Edges<'_, T>,
     beta: T,

@@ -28,6 +28,7 @@
 //! `kernel` module's documentation (`plan/kernel.rs`).
 
 mod kernel;
+mod wide;
 
 use crate::real::Real;
 use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
@@ -252,6 +253,43 @@ impl<T: Real, const N: usize> Planner<T, N> {
         self.run(grid, w, config, true)
     }
 
+    /// [`Planner::solve`] by `kernel`: the same result, bit for bit, computed by another
+    /// implementation of the iteration (see [`Kernel`]).
+    #[inline]
+    pub fn solve_by<K: Kernel>(
+        &mut self,
+        kernel: K,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+    ) -> Result<(), PlanError> {
+        kernel.run(Solve {
+            planner: self,
+            grid,
+            w,
+            config,
+            gradients: false,
+        })
+    }
+
+    /// [`Planner::solve_with_gradients`] by `kernel` (see [`Planner::solve_by`]).
+    #[inline]
+    pub fn solve_with_gradients_by<K: Kernel>(
+        &mut self,
+        kernel: K,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+    ) -> Result<(), PlanError> {
+        kernel.run(Solve {
+            planner: self,
+            grid,
+            w,
+            config,
+            gradients: true,
+        })
+    }
+
     #[inline(always)]
     fn neighbours(&self, s: usize) -> [usize; NUM_ACTIONS] {
         neighbours(usize::from(self.rows), usize::from(self.cols), s)
@@ -289,7 +327,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// `pi(.|s)`: five probabilities that sum to 1 (up to rounding).
     pub fn pi(&self, s: usize) -> Result<[T; NUM_ACTIONS], PlanError> {
         self.check(s)?;
-        Ok(self.pi.map(|plane| at(&plane, s)))
+        // `each_ref`: `self.pi.map` would copy all five planes (5 N scalars) to read five.
+        Ok(self.pi.each_ref().map(|plane| at(plane, s)))
     }
 
     /// `Q(s, .) = V_{H-1}(next(s, .))`.
@@ -368,6 +407,78 @@ impl<T: Real, const N: usize> Planner<T, N> {
             }
         }
         Ok(best)
+    }
+}
+
+/// How a solve runs its iterations. Every kernel computes the same operations on the same
+/// values in the same order, so all give the same bits (`pi`, `v`, gradients); they differ in
+/// how many cells they process at a time.
+///
+/// The core has two: [`Portable`], the firmware's (`kernel.rs`), and [`Lanes`], blocks of `L`
+/// cells (`wide.rs`) for a vector unit of `L` lanes. A kernel's [`Kernel::run`] calls
+/// [`Solve::portable`] or [`Solve::lanes`]; both are inlined into it, so a host can implement
+/// `Kernel` with a function compiled for its CPU's vector instructions (`#[target_feature]`)
+/// and get the lanes code compiled for them too.
+pub trait Kernel: Copy + fmt::Debug {
+    /// The kernel a learner starts with.
+    const DEFAULT: Self;
+    /// Runs `solve`.
+    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError>;
+}
+
+/// One solve, ready for a [`Kernel`] to run.
+#[derive(Debug)]
+pub struct Solve<'a, T: Real, const N: usize> {
+    planner: &'a mut Planner<T, N>,
+    grid: &'a Grid<N>,
+    w: &'a [T; NUM_FEATURES],
+    config: &'a Config,
+    gradients: bool,
+}
+
+impl<T: Real, const N: usize> Solve<'_, T, N> {
+    /// Runs the solve with the portable kernel (the firmware's).
+    #[inline(always)]
+    pub fn portable(self) -> Result<(), PlanError> {
+        self.planner
+            .run(self.grid, self.w, self.config, self.gradients)
+    }
+
+    /// Runs the solve in blocks of `L` cells (`L = 0` is the portable kernel). Inlined, so the
+    /// caller's target features decide which instructions it uses.
+    #[inline(always)]
+    pub fn lanes<const L: usize>(self) -> Result<(), PlanError> {
+        if L == 0 {
+            return self.portable();
+        }
+        self.planner
+            .run_lanes::<L>(self.grid, self.w, self.config, self.gradients)
+    }
+}
+
+/// The portable kernel: the firmware's loops, which the compiler vectorises as the target
+/// allows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Portable;
+
+impl Kernel for Portable {
+    const DEFAULT: Self = Portable;
+    #[inline]
+    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+        solve.portable()
+    }
+}
+
+/// Blocks of `L` cells, compiled for whatever the crate is compiled for (a host wraps
+/// [`Solve::lanes`] in functions compiled for its vector units instead).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Lanes<const L: usize>;
+
+impl<const L: usize> Kernel for Lanes<L> {
+    const DEFAULT: Self = Lanes;
+    #[inline]
+    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+        solve.lanes::<L>()
     }
 }
 

@@ -1,0 +1,603 @@
+//! The iteration of `kernel.rs` for a vector unit of `L` lanes: the same operations on the same
+//! values, `L` consecutive cells (or edges) at a time.
+//!
+//! # Why the bits are the portable kernel's
+//!
+//! Every pass is element-wise: cell `s` (or edge `s`) gets exactly the sequence of IEEE
+//! operations the portable kernel applies to it, in the same order, with the same constants and
+//! the same [`Real::exp_pair_flagged`]; a lane never sees another lane's value. Rust never
+//! fuses `a * b + c` into a fused multiply-add and never reassociates, whatever the target
+//! features, so a block of `L` lanes compiled for SSE2, AVX2 or AVX-512 rounds each lane as the
+//! scalar code does. The only operations across lanes are the or of the exponentials' domain
+//! flags and the exact domain test (integer and boolean, so the order does not matter), which
+//! decide which iterations take the plain softmax, exactly as in the portable kernel.
+//!
+//! # Layout
+//!
+//! The planes (`v`, the tangents, `pi`, the edge terms) are the portable kernel's, so every
+//! query reads the same places. The per-cell records are stored as eleven planes of `N`
+//! (field `f` of cell `s` at `f N + s`) instead of one record per cell, so that a block of
+//! cells reads each field with one vector load; a solve writes them before it reads them.
+//!
+//! A pass over `len` elements takes blocks at `0, L, 2L, ...`; if `len` is not a multiple of
+//! `L`, its last block starts at `len - L` and overlaps the one before (every pass writes
+//! other arrays than it reads, so the overlap stores the same bits twice). A pass over fewer
+//! than `L` elements runs one lane at a time, with the same code.
+
+use super::kernel::{
+    CELL_RECORD, Edges, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, at, fill_record, outside,
+    policy_plain, put, split, win,
+};
+use super::{Config, PlanError, Planner, Solved};
+use crate::real::Real;
+use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
+use core::ops::{Add, Div, Mul, Sub};
+
+/// `L` consecutive values, one per lane. Arithmetic is lane by lane.
+#[derive(Clone, Copy)]
+struct V<T, const L: usize>([T; L]);
+
+impl<T: Real, const L: usize> V<T, L> {
+    #[inline(always)]
+    fn splat(x: T) -> Self {
+        V([x; L])
+    }
+
+    /// `s[i..i + L]`. The passes only ask for blocks inside their slices (the compiler then
+    /// drops the check); a block outside would read as zeros rather than panic.
+    #[inline(always)]
+    fn load(s: &[T], i: usize) -> Self {
+        match s.get(i..).and_then(|s| s.first_chunk::<L>()) {
+            Some(x) => V(*x),
+            None => V([T::ZERO; L]),
+        }
+    }
+
+    /// Writes `s[i..i + L]` (nothing if that is out of range, which the passes never ask for).
+    #[inline(always)]
+    fn store(self, s: &mut [T], i: usize) {
+        if let Some(x) = s.get_mut(i..).and_then(|s| s.first_chunk_mut::<L>()) {
+            *x = self.0;
+        }
+    }
+
+    /// [`Real::exp_pair_flagged`] of every lane, with the lanes' flags or-ed into `flags`.
+    #[inline(always)]
+    fn exp_pair_flagged(self, flags: &mut [u32; L]) -> (Self, Self) {
+        let mut plus = [T::ZERO; L];
+        let mut minus = [T::ZERO; L];
+        for l in 0..L {
+            let (p, m, f) = self.0[l].exp_pair_flagged();
+            plus[l] = p;
+            minus[l] = m;
+            flags[l] |= f;
+        }
+        (V(plus), V(minus))
+    }
+}
+
+macro_rules! lanewise {
+    ($trait:ident, $method:ident, $op_assign:tt) => {
+        impl<T: Real, const L: usize> $trait for V<T, L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                let mut out = self.0;
+                for (o, b) in out.iter_mut().zip(other.0) {
+                    *o $op_assign b;
+                }
+                V(out)
+            }
+        }
+    };
+}
+
+lanewise!(Add, add, +=);
+lanewise!(Sub, sub, -=);
+lanewise!(Mul, mul, *=);
+
+impl<T: Real, const L: usize> Div for V<T, L> {
+    type Output = Self;
+    #[inline(always)]
+    // `Real` has no `DivAssign`.
+    #[allow(clippy::assign_op_pattern)]
+    fn div(self, other: Self) -> Self {
+        let mut out = self.0;
+        for (o, b) in out.iter_mut().zip(other.0) {
+            *o = *o / b;
+        }
+        V(out)
+    }
+}
+
+/// Runs `$body` with `$i` the start of each block of `$l` that covers `0..$len`: `0, L, 2L,
+/// ...`, the last one at `len - L` (overlapping the one before unless `L` divides `len`).
+/// Nothing if `len < L`. `$room` is the length of the shortest slice the body reads or writes
+/// at `i..i + L`: a block beyond it is skipped (none is, the passes have `len <= room`), and
+/// that test, in sight of every load and store of the block, lets the compiler drop their own.
+///
+/// A macro rather than a function taking a closure: the closure would be a function of its
+/// own, which the compiler may leave out of line, and then it would be compiled without the
+/// target features of the function the kernel is inlined into.
+macro_rules! for_blocks {
+    ($l:expr, $len:expr, $room:expr, |$i:ident| $body:block) => {{
+        let (len, room): (usize, usize) = ($len, $room);
+        if $l != 0 && len >= $l {
+            let last = len - $l;
+            let mut next = 0;
+            while next < len {
+                let $i = next.min(last);
+                if $i + $l <= room $body
+                next += $l;
+            }
+        }
+    }};
+}
+
+/// The or of the lanes' flags.
+#[inline(always)]
+fn or<const L: usize>(flags: [u32; L]) -> u32 {
+    let mut all = 0;
+    for f in flags {
+        all |= f;
+    }
+    all
+}
+
+/// The length of the shortest of `slices`.
+#[inline(always)]
+fn room<const K: usize>(slices: [usize; K]) -> usize {
+    slices.into_iter().min().unwrap_or(0)
+}
+
+/// `N` consecutive values of `flat` from `start` (a plane, or a plane shifted by a few cells).
+/// Every view a pass reads has the same compile-time length, so one comparison per block
+/// covers all of its loads, and the compiler can drop even that.
+#[inline(always)]
+fn view<T, const N: usize>(flat: &[T], start: usize) -> Option<&[T; N]> {
+    flat.get(start..)?.first_chunk::<N>()
+}
+
+/// `d[i] = b[i] - a[i]` for `i < len`.
+#[inline(always)]
+fn differences<T: Real, const L: usize>(a: &[T], b: &[T], d: &mut [T], len: usize) {
+    let room = room([a.len(), b.len(), d.len()]);
+    for_blocks!(L, len, room, |i| {
+        (V::<T, L>::load(b, i) - V::load(a, i)).store(d, i)
+    });
+}
+
+/// The portable kernel's `edge_exps`: `(plus[i], minus[i]) = (e^{beta d[i]}, e^{-beta d[i]})`
+/// for `i < len`, returning the or of the domain flags.
+#[inline(always)]
+fn edge_exps<T: Real, const L: usize>(
+    d: &[T],
+    plus: &mut [T],
+    minus: &mut [T],
+    len: usize,
+    beta: T,
+) -> u32 {
+    let mut flags = [0u32; L];
+    let beta = V::<T, L>::splat(beta);
+    let room = room([d.len(), plus.len(), minus.len()]);
+    for_blocks!(L, len, room, |i| {
+        let (p, m) = (beta * V::load(d, i)).exp_pair_flagged(&mut flags);
+        p.store(plus, i);
+        m.store(minus, i);
+    });
+    or(flags)
+}
+
+/// The portable kernel's `edge_terms`: `d[i] = b[i] - a[i]` and its exponentials, `i < len`.
+#[inline(always)]
+fn edge_terms<T: Real, const L: usize>(
+    a: &[T],
+    b: &[T],
+    d: &mut [T],
+    plus: &mut [T],
+    minus: &mut [T],
+    len: usize,
+    beta: T,
+) -> u32 {
+    let mut flags = [0u32; L];
+    let beta = V::<T, L>::splat(beta);
+    let room = room([a.len(), b.len(), d.len(), plus.len(), minus.len()]);
+    for_blocks!(L, len, room, |i| {
+        let di = V::<T, L>::load(b, i) - V::load(a, i);
+        di.store(d, i);
+        let (p, m) = (beta * di).exp_pair_flagged(&mut flags);
+        p.store(plus, i);
+        m.store(minus, i);
+    });
+    or(flags)
+}
+
+/// Runs `$f::<L>` if there are at least `L` elements, else `$f::<1>` (the same operations,
+/// one lane at a time).
+macro_rules! wide_or_one {
+    ($len:expr, $f:ident :: <$t:ty, L> ($($arg:expr),* $(,)?)) => {
+        if $len >= L {
+            $f::<$t, L>($($arg),*)
+        } else {
+            $f::<$t, 1>($($arg),*)
+        }
+    };
+}
+
+impl<T: Real, const N: usize> Planner<T, N> {
+    /// The portable kernel's `run` (records, `H` iterations, overflow check) with every pass
+    /// in blocks of `L` (see the module docs). Inlined into its caller, so that a caller
+    /// compiled for wider vectors gets them.
+    #[inline(always)]
+    pub(super) fn run_lanes<const L: usize>(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+        gradients: bool,
+    ) -> Result<(), PlanError> {
+        if !w.iter().all(|x| x.is_finite()) {
+            return Err(PlanError::NonFiniteWeights);
+        }
+        self.solved = Solved::Nothing;
+        self.rows = grid.rows() as u16;
+        self.cols = grid.cols() as u16;
+        self.horizon = config.horizon();
+        let gamma = T::from_f32(config.gamma());
+        let beta = T::from_f32(config.beta());
+        self.beta = beta;
+        let cells = grid.cells();
+        let n = cells.len().min(N);
+        let (rows, cols) = (grid.rows(), grid.cols());
+
+        let Planner {
+            v,
+            tangent,
+            pi,
+            cell,
+            dh,
+            dvert,
+            eh,
+            ev,
+            ..
+        } = self;
+
+        // The records as planes: field `f` of cell `s` at `f N + s`.
+        {
+            let planes = cell.as_flattened_mut();
+            for (s, colour) in cells.iter().enumerate().take(n) {
+                let r = at(w, colour.index());
+                let mut record = [T::ZERO; CELL_RECORD];
+                fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
+                for (f, x) in record.into_iter().enumerate() {
+                    put(planes, f * N + s, x);
+                }
+                put(&mut v[0], s, r);
+            }
+        }
+        if gradients {
+            // What the shifted reads can reach besides the cells, as in the portable kernel:
+            // the `cols` entries after a slot's cells and the `cols` at its end. The portable
+            // kernel fills the first half's feature planes whole from its records; here the
+            // cells come from the record planes and the rest is cleared like the second half.
+            // (What is read there only ever meets a zero weight; the values are finite either
+            // way, and a tangent `e + (own + moves)` with `e` 0 or 1 comes out the same for any
+            // finite value there, down to the sign of a zero.)
+            let reach = n.saturating_add(cols).min(N);
+            let tail = N.saturating_sub(cols);
+            let clear = |x: &mut [T; N], start: usize, end: usize| {
+                for x in x.iter_mut().take(end).skip(start) {
+                    *x = T::ZERO;
+                }
+            };
+            for half in tangent.iter_mut() {
+                let [s0, s1, s2, s3, s4, s5, s6] = half;
+                clear(s0, tail, N);
+                clear(s6, 0, reach);
+                for s in [s1, s2, s3, s4, s5] {
+                    clear(s, n, reach);
+                    clear(s, tail, N);
+                }
+            }
+            let planes = cell.as_flattened();
+            let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
+            for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
+                let e = win(planes, (RECORD_ONEHOT + k) * N, n);
+                for (t, e) in t.iter_mut().zip(e) {
+                    *t = *e;
+                }
+            }
+        }
+        // Ghost edges, as in the portable kernel.
+        {
+            let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+            let [eh_p, eh_m] = &mut *eh;
+            let [ev_p, ev_m] = &mut *ev;
+            let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+            let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+            for i in [0, n] {
+                put(dh, i, T::ZERO);
+                put(eh_p, i, T::ONE);
+                put(eh_m, i, T::ONE);
+            }
+            for i in (0..cols).chain(n..n + cols) {
+                put(dvert, i, T::ZERO);
+                put(ev_p, i, T::ONE);
+                put(ev_m, i, T::ONE);
+            }
+        }
+
+        let horizon = usize::from(self.horizon);
+        for h in 1..=horizon {
+            let src = (h - 1) & 1;
+            let (v_prev, v_next) = split(v, src);
+            let (wide_h, wide_v) = {
+                let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+                let [eh_p, eh_m] = &mut *eh;
+                let [ev_p, ev_m] = &mut *ev;
+                let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+                let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+                // Edges of the cells: the loads stay below `n` (horizontal: `n - 1` from index
+                // 1, vertical: `n - cols` from index `cols`), so every view is in range.
+                let x: &[T] = v_prev;
+                let tail = n.saturating_sub(1);
+                let (Some(x1), Some(d1)) = (x.get(1..), dh.get_mut(1..)) else {
+                    return Err(PlanError::NotSolved);
+                };
+                wide_or_one!(tail, differences::<T, L>(x, x1, d1, tail));
+                for r in 1..rows {
+                    put(dh, r * cols, T::ZERO);
+                }
+                let (Some(d1), Some(p1), Some(m1)) =
+                    (dh.get(1..), eh_p.get_mut(1..), eh_m.get_mut(1..))
+                else {
+                    return Err(PlanError::NotSolved);
+                };
+                let flags_h = wide_or_one!(tail, edge_exps::<T, L>(d1, p1, m1, tail, beta));
+                let wide_h = flags_h >= T::EXP_PAIR_SURE && outside(win(dh, 1, tail), beta);
+                let tail = n.saturating_sub(cols);
+                let (Some(xc), Some(dc), Some(pc), Some(mc)) = (
+                    x.get(cols..),
+                    dvert.get_mut(cols..),
+                    ev_p.get_mut(cols..),
+                    ev_m.get_mut(cols..),
+                ) else {
+                    return Err(PlanError::NotSolved);
+                };
+                let flags_v = wide_or_one!(tail, edge_terms::<T, L>(x, xc, dc, pc, mc, tail, beta));
+                let wide_v = flags_v >= T::EXP_PAIR_SURE && outside(win(dvert, cols, tail), beta);
+                (wide_h, wide_v)
+            };
+            let last = h == horizon;
+            let (t_prev, t_next) = split(tangent, src);
+            let wide = wide_h || wide_v;
+            if wide {
+                let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
+                let edges = Edges {
+                    up: win(dvert, 0, n),
+                    right: win(dh, 1, n),
+                    down: win(dvert, cols, n),
+                    left: win(dh, 0, n),
+                };
+                policy_plain(pi, &edges, beta, n);
+            }
+            let pass = Pass {
+                n,
+                cols,
+                gamma,
+                beta,
+                pi,
+                eh,
+                ev,
+                dh,
+                dvert,
+                v_prev,
+                v_next,
+                cell,
+                t_prev,
+                t_next,
+            };
+            match (wide, gradients && !last, last) {
+                (false, true, _) => pass.run::<L, true, true, false>(),
+                (false, false, false) => pass.run::<L, true, false, false>(),
+                (false, false, true) => pass.run::<L, true, false, true>(),
+                (true, true, _) => pass.run::<L, false, true, false>(),
+                (true, false, _) => pass.run::<L, false, false, false>(),
+            }
+        }
+
+        let last = usize::from(self.horizon) & 1;
+        if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
+            return Err(PlanError::Overflow);
+        }
+        self.solved = if gradients {
+            Solved::Gradients
+        } else {
+            Solved::Values
+        };
+        Ok(())
+    }
+}
+
+/// What one iteration's cell pass reads and writes (as in the portable kernel).
+struct Pass<'a, T, const N: usize> {
+    n: usize,
+    cols: usize,
+    gamma: T,
+    beta: T,
+    pi: &'a mut [[T; N]; NUM_ACTIONS],
+    eh: &'a [[[T; N]; 2]; 2],
+    ev: &'a [[[T; N]; 2]; 2],
+    dh: &'a [[T; N]; 2],
+    dvert: &'a [[T; N]; 2],
+    v_prev: &'a [T; N],
+    v_next: &'a mut [T; N],
+    /// The record planes (field `f` of cell `s` at `f N + s`).
+    cell: &'a [[T; CELL_RECORD]; N],
+    t_prev: &'a [[T; N]; 7],
+    t_next: &'a mut [[T; N]; 7],
+}
+
+/// The five tangent planes of a padded half (see `Planner::tangent`) seen from the cells: the
+/// cells themselves and their neighbours up, right, down and left (shifted views of the flat
+/// slots).
+struct Around<'a, T, const N: usize> {
+    c: [&'a [T; N]; NUM_FEATURES],
+    up: [&'a [T; N]; NUM_FEATURES],
+    right: [&'a [T; N]; NUM_FEATURES],
+    down: [&'a [T; N]; NUM_FEATURES],
+    left: [&'a [T; N]; NUM_FEATURES],
+}
+
+impl<'a, T, const N: usize> Around<'a, T, N> {
+    /// `None` if `cols > N` (never).
+    #[inline(always)]
+    fn new(t: &'a [[T; N]; 7], cols: usize) -> Option<Self> {
+        let flat = t.as_flattened();
+        Some(Around {
+            c: planes(flat, 0, 0)?,
+            up: planes(flat, cols, 0)?,
+            right: planes(flat, 0, 1)?,
+            down: planes(flat, 0, cols)?,
+            left: planes(flat, 1, 0)?,
+        })
+    }
+}
+
+/// The five feature planes (slots 1 to 5) of a padded tangent half `flat`, each shifted by
+/// `ahead - back`.
+#[inline(always)]
+fn planes<T, const N: usize>(
+    flat: &[T],
+    back: usize,
+    ahead: usize,
+) -> Option<[&[T; N]; NUM_FEATURES]> {
+    let start = N.checked_add(ahead)?.checked_sub(back)?;
+    Some([
+        view::<T, N>(flat, start)?,
+        view::<T, N>(flat, start + N)?,
+        view::<T, N>(flat, start + 2 * N)?,
+        view::<T, N>(flat, start + 3 * N)?,
+        view::<T, N>(flat, start + 4 * N)?,
+    ])
+}
+
+impl<T: Real, const N: usize> Pass<'_, T, N> {
+    #[inline(always)]
+    fn run<const L: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(self) {
+        if self.n >= L {
+            self.cells::<L, EXPS, TANGENTS, STORE>();
+        } else {
+            self.cells::<1, EXPS, TANGENTS, STORE>();
+        }
+    }
+
+    /// The portable kernel's `cell_pass` in blocks of `W` cells (`n >= W`).
+    #[inline(always)]
+    fn cells<const W: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(self) {
+        let Pass {
+            n,
+            cols,
+            gamma,
+            beta,
+            pi,
+            eh,
+            ev,
+            dh,
+            dvert,
+            v_prev,
+            v_next,
+            cell,
+            t_prev,
+            t_next,
+        } = self;
+        if n > N || cols > N {
+            return;
+        }
+        let [eh_p, eh_m] = eh;
+        let [ev_p, ev_m] = ev;
+        let (eh_p, eh_m) = (eh_p.as_flattened(), eh_m.as_flattened());
+        let (ev_p, ev_m) = (ev_p.as_flattened(), ev_m.as_flattened());
+        let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
+        // The exponentials of the four moves (Up, Right, Down, Left), their differences, the
+        // record planes and the tangents, all as views of `N` (`cols <= N`, so they fit).
+        let (Some(ru), Some(rr), Some(rd), Some(rl)) = (
+            view::<T, N>(ev_m, 0),
+            view::<T, N>(eh_p, 1),
+            view::<T, N>(ev_p, cols),
+            view::<T, N>(eh_m, 0),
+        ) else {
+            return;
+        };
+        let (Some(eu), Some(dr), Some(dd), Some(el)) = (
+            view::<T, N>(dvert, 0),
+            view::<T, N>(dh, 1),
+            view::<T, N>(dvert, cols),
+            view::<T, N>(dh, 0),
+        ) else {
+            return;
+        };
+        let rec: &[[T; N]] = cell.as_flattened().as_chunks::<N>().0;
+        let Some(rec) = rec.first_chunk::<CELL_RECORD>() else {
+            return;
+        };
+        let Some(x) = Around::new(t_prev, cols) else {
+            return;
+        };
+        let [_, o0, o1, o2, o3, o4, _] = t_next;
+        let out = [o0, o1, o2, o3, o4];
+        let [p0, p1, p2, p3, p4] = pi;
+        let mut p_out = [p0, p1, p2, p3, p4];
+        let one = V::<T, W>::splat(T::ONE);
+        let (gamma, beta) = (V::<T, W>::splat(gamma), V::<T, W>::splat(beta));
+        for_blocks!(W, n, N, |i| {
+            // `ld!(s)`: the block of `s` at `i`.
+            macro_rules! ld {
+                ($s:expr) => {
+                    V::<T, W>::load($s, i)
+                };
+            }
+            let [p_u, p_r, p_d, p_l, p_s] = if EXPS {
+                let (ru, rr, rd, rl) = (ld!(ru), ld!(rr), ld!(rd), ld!(rl));
+                let inv = one / (((ru + rr) + (rd + rl)) + one);
+                [ru * inv, rr * inv, rd * inv, rl * inv, inv]
+            } else {
+                [
+                    ld!(p_out[0]),
+                    ld!(p_out[1]),
+                    ld!(p_out[2]),
+                    ld!(p_out[3]),
+                    ld!(p_out[4]),
+                ]
+            };
+            if EXPS && STORE {
+                for (plane, p) in p_out.iter_mut().zip([p_u, p_r, p_d, p_l, p_s]) {
+                    p.store(&mut plane[..], i);
+                }
+            }
+            let (eu, dr, dd, el) = (ld!(eu), ld!(dr), ld!(dd), ld!(el));
+            let dbar = (p_r * dr - p_u * eu) + (p_d * dd - p_l * el);
+            (ld!(&rec[RECORD_REWARD]) + gamma * (ld!(v_prev) + dbar)).store(&mut v_next[..], i);
+            if TANGENTS {
+                let u = p_u * (one - beta * (eu + dbar));
+                let rt = p_r * (one + beta * (dr - dbar));
+                let dn = p_d * (one + beta * (dd - dbar));
+                let l = p_l * (one - beta * (el + dbar));
+                let st = p_s * (one - beta * dbar);
+                let (wu, wr, wd, wl) = (
+                    u * ld!(&rec[0]),
+                    rt * ld!(&rec[1]),
+                    dn * ld!(&rec[2]),
+                    l * ld!(&rec[3]),
+                );
+                let stay = st * ld!(&rec[RECORD_BUMPS]);
+                for k in 0..NUM_FEATURES {
+                    let own = stay * ld!(x.c[k]);
+                    let moves = (wu * ld!(x.up[k]) + wr * ld!(x.right[k]))
+                        + (wd * ld!(x.down[k]) + wl * ld!(x.left[k]));
+                    (ld!(&rec[RECORD_ONEHOT + k]) + (own + moves)).store(&mut out[k][..], i);
+                }
+            }
+        });
+    }
+}
