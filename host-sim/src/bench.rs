@@ -207,6 +207,136 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
     })
 }
 
+/// One line of the cost-growth table (`host-sim bench --growth`).
+#[derive(Clone, Debug, Serialize)]
+pub struct Growth {
+    /// Grid rows and columns (world 1 tiled, as `core/benches/planner.rs` builds it).
+    pub rows: usize,
+    /// Columns.
+    pub cols: usize,
+    /// The horizon.
+    pub horizon: u16,
+    /// One solve with gradients, nanoseconds (median).
+    pub solve_grad_ns: f64,
+    /// The same per cell and iteration.
+    pub ns_per_cell_iteration: f64,
+    /// One instruction update (100 steps, batch 100), nanoseconds (median).
+    pub instruction_update_ns: f64,
+    /// The planner kernel.
+    pub kernel: &'static str,
+}
+
+/// World 1 tiled to `rows x cols` (the colour of `(r, c)` is world 1's `(r % 5, c % 10)`).
+fn tiled(rows: usize, cols: usize) -> anyhow::Result<HostGrid> {
+    let w1 = HostGrid::builtin(1).context("world 1")?;
+    let cells: Vec<_> = (0..rows * cols)
+        .map(|s| {
+            let (r, c) = (s / cols, s % cols);
+            w1.colour((r % w1.rows()) * w1.cols() + c % w1.cols())
+        })
+        .collect::<Option<_>>()
+        .context("world 1's colours")?;
+    Ok(HostGrid::new(rows, cols, &cells)?)
+}
+
+/// How the cost grows with the grid and the horizon: 5 x 10 (world 1), 16 x 16 and 32 x 32 at
+/// H 50 and 100 (`quick`: 5 x 10 and 16 x 16 at H 50, a few repeats).
+pub fn growth(quick: bool) -> anyhow::Result<Vec<Growth>> {
+    let choice = kernel::selected()?;
+    let sizes: &[(usize, usize, u16)] = if quick {
+        &[(5, 10, 50), (16, 16, 50)]
+    } else {
+        &[
+            (5, 10, 50),
+            (5, 10, 100),
+            (16, 16, 50),
+            (16, 16, 100),
+            (32, 32, 50),
+            (32, 32, 100),
+        ]
+    };
+    let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+    let mut out = Vec::new();
+    for &(rows, cols, horizon) in sizes {
+        let grid = if (rows, cols) == (5, 10) {
+            HostGrid::builtin(1).context("world 1")?
+        } else {
+            tiled(rows, cols)?
+        };
+        let mut opts = RunOptions::paper(grid);
+        opts.horizon = horizon;
+        let hyper = opts.hyper()?;
+        let config = *hyper.plan();
+        let cells = rows * cols;
+        // About 20 ms of solving per batch, at least one solve.
+        let solves = if quick {
+            2
+        } else {
+            (2_000_000 / (cells * usize::from(horizon))).max(1)
+        };
+        let batches = if quick { 1 } else { 7 };
+        let mut planner: Box<Planner<f32, CELLS>> = Box::new(Planner::new());
+        let solve_grad_ns = time_calls(
+            batches,
+            solves,
+            || (),
+            |_| {
+                planner.solve_with_gradients_by(HostKernel::PROCESS, &grid, &weights, &config)?;
+                Ok(())
+            },
+        )?;
+        // A learner with 100 instructions in its buffer, set without gradient steps.
+        let quiet = tutelage_core::learn::Hyper::new(config, hyper.alpha(), 0, hyper.batch())?;
+        let mut base = Box::new(HostLearner::new(
+            grid,
+            quiet,
+            stream_rng(0, Stream::Learner),
+        ));
+        base.set_weights(weights)?;
+        for i in 0..100 {
+            base.instruct((i * 37) % cells, Action::ALL[i % Action::ALL.len()])?;
+        }
+        base.set_hyper(hyper)?;
+        let instruction_update_ns = time_calls(
+            if quick { 1 } else { 5 },
+            1,
+            || base.clone(),
+            |l| Ok(l.instruct(cells / 2, Action::Right)?),
+        )?;
+        out.push(Growth {
+            rows,
+            cols,
+            horizon,
+            solve_grad_ns,
+            ns_per_cell_iteration: solve_grad_ns / (cells as f64 * f64::from(horizon)),
+            instruction_update_ns,
+            kernel: choice.name(),
+        });
+    }
+    Ok(out)
+}
+
+/// The table `host-sim bench --growth` prints.
+pub fn growth_table(rows: &[Growth]) -> String {
+    let kernel = rows.first().map_or("", |r| r.kernel);
+    let mut s = format!(
+        "cost growth (world 1 tiled), gamma 0.9, beta 10, kernel {kernel}; medians of wall-clock time\n\
+         grid      H    solve with gradients   per cell-iteration   instruction update\n"
+    );
+    for r in rows {
+        s += &format!(
+            "{:>2}x{:<3} {:>5} {:>16.1} us {:>17.2} ns {:>17.2} ms\n",
+            r.rows,
+            r.cols,
+            r.horizon,
+            r.solve_grad_ns / 1e3,
+            r.ns_per_cell_iteration,
+            r.instruction_update_ns / 1e6
+        );
+    }
+    s
+}
+
 /// The table `host-sim bench` prints.
 pub fn table(r: &BenchResult, quick: bool) -> String {
     let mut s = format!(

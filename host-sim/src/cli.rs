@@ -100,6 +100,10 @@ struct BenchArgs {
     /// comparable.
     #[arg(long)]
     quick: bool,
+    /// Instead, how the cost grows: a solve with gradients and an instruction update on 5x10,
+    /// 16x16 and 32x32 grids at H 50 and 100.
+    #[arg(long)]
+    growth: bool,
 }
 
 /// Where the robot listens and what it starts with.
@@ -182,6 +186,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.growth {
+        let rows = crate::bench::growth(args.quick)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&rows)?);
+        } else {
+            print!("{}", crate::bench::growth_table(&rows));
+        }
+        return Ok(());
+    }
     let r = crate::bench::bench(args.quick)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);

@@ -14,8 +14,10 @@
 //! 3. `pi_a(s) = r_a / (1 + sum_b r_b)` with `r_a = e^{beta d_a(s)}` (Stay's is 1). This
 //!    shifts the softmax by `V(s)` instead of the row maximum; it is the same function, finite
 //!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
-//!    computes `pi` the plain way (shifted by the maximum, five `exp` per cell) instead, so the
-//!    solver stays exact and finite for any finite weights, only slower.
+//!    computes `pi` the plain way instead: shifted by the maximum, five exponentials per cell,
+//!    each `Real::exp_pair` of `beta (Q_a - max Q) <= 0` and exactly 0 below `-EXP_PAIR_MAX`
+//!    (`flushed_exp`), so the solver stays finite for any finite weights and no probability
+//!    is subnormal.
 //! 4. One pass over the cells then computes `pi`, `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a
 //!    d_a)` (the rounding falls on the small differences), the tangent weights `w_a = pi_a (1 +
 //!    beta (d_a - sum_b pi_b d_b))` (the formula above with `Q_a - sum_b pi_b Q_b` written as a
@@ -400,6 +402,21 @@ pub(super) fn outside<T: Real>(d: &[T], beta: T) -> bool {
     })
 }
 
+/// `e^x` for `x <= 0` from [`Real::exp_pair`], and exactly 0 below `-EXP_PAIR_MAX`: the plain
+/// softmax's terms relative to its largest. Flushing them keeps every probability of the plain
+/// path either 0 or at least `e^-EXP_PAIR_MAX / 5` (about `2^-95` in `f32`), so no probability,
+/// tangent weight or product of one with a difference is subnormal (subnormal operands cost
+/// about a hundred cycles each on x86, docs/performance.md); a term below `e^-64` changes no
+/// sum it is added to in `f32`. The argument is clamped into the domain first, so that even
+/// the discarded exponential is computed from normal numbers. NaN stays NaN.
+#[inline(always)]
+pub(super) fn flushed_exp<T: Real>(x: T) -> T {
+    let low = -T::EXP_PAIR_MAX;
+    let below = x < low;
+    let (e, _) = (if below { low } else { x }).exp_pair();
+    if below { T::ZERO } else { e }
+}
+
 /// Per-cell quantities of the four moves (Up, Right, Down, Left), each a slice of `n`.
 pub(super) struct Edges<'a, T> {
     pub(super) up: &'a [T],
@@ -682,14 +699,15 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
     }
 }
 
-/// `softmax(beta * q)`, shifted by the maximum so no term overflows.
+/// `softmax(beta * q)`, shifted by the maximum so no term overflows, with the terms below
+/// `e^-EXP_PAIR_MAX` exactly 0 (see [`flushed_exp`]).
 #[inline(always)]
-fn softmax<T: Real>(beta: T, q: &[T; NUM_ACTIONS]) -> [T; NUM_ACTIONS] {
+pub(super) fn softmax<T: Real>(beta: T, q: &[T; NUM_ACTIONS]) -> [T; NUM_ACTIONS] {
     let m = max(q);
     let mut e = [T::ZERO; NUM_ACTIONS];
     let mut z = T::ZERO;
     for (ea, &qa) in e.iter_mut().zip(q) {
-        *ea = (beta * (qa - m)).exp();
+        *ea = flushed_exp(beta * (qa - m));
         z += *ea;
     }
     // z >= 1: the maximum contributes exp(0).

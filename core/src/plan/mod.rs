@@ -375,7 +375,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         }
         let [_, t0, t1, t2, t3, t4, _] = &self.tangent[(usize::from(self.horizon) - 1) & 1];
         let prev = [t0, t1, t2, t3, t4];
-        let p = self.pi(s)?;
+        let p = self.pi.each_ref().map(|plane| at(plane, s));
         let next = self.neighbours(s);
         let own = at(&next, a.index());
         let mut g = [T::ZERO; NUM_FEATURES];
@@ -482,14 +482,24 @@ impl<const L: usize> Kernel for Lanes<L> {
     }
 }
 
-/// The five successor states of `s` in action order.
+/// The five successor states of `s` in action order (`world::step` of each action, with one
+/// division for all five, in 32 bits: a planner's rows and columns are `u16`).
 #[inline(always)]
 fn neighbours(rows: usize, cols: usize, s: usize) -> [usize; NUM_ACTIONS] {
-    let mut out = [s; NUM_ACTIONS];
-    for (o, a) in out.iter_mut().zip(Action::ALL) {
-        *o = crate::world::step(rows, cols, s, a);
+    let (Ok(s32), Ok(c32)) = (u32::try_from(s), u32::try_from(cols)) else {
+        return [s; NUM_ACTIONS];
+    };
+    if c32 == 0 || s >= rows.saturating_mul(cols) {
+        return [s; NUM_ACTIONS];
     }
-    out
+    let (r, c) = ((s32 / c32) as usize, (s32 % c32) as usize);
+    [
+        if r > 0 { s - cols } else { s },
+        if c + 1 < cols { s + 1 } else { s },
+        if r + 1 < rows { s + cols } else { s },
+        if c > 0 { s - 1 } else { s },
+        s,
+    ]
 }
 
 #[inline(always)]

@@ -25,8 +25,7 @@
 //! than `L` elements runs one lane at a time, with the same code.
 
 use super::kernel::{
-    CELL_RECORD, Edges, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, at, fill_record, outside,
-    policy_plain, put, split, win,
+    CELL_RECORD, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, at, fill_record, put, split, win,
 };
 use super::{Config, PlanError, Planner, Solved};
 use crate::real::Real;
@@ -51,6 +50,46 @@ impl<T: Real, const L: usize> V<T, L> {
             Some(x) => V(*x),
             None => V([T::ZERO; L]),
         }
+    }
+
+    /// `-self`, lane by lane.
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut out = self.0;
+        for x in out.iter_mut() {
+            *x = -*x;
+        }
+        V(out)
+    }
+
+    /// `other` where it is greater, else `self` (the portable kernel's `max`, lane by lane).
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        let mut out = self.0;
+        for (x, y) in out.iter_mut().zip(other.0) {
+            *x = if y > *x { y } else { *x };
+        }
+        V(out)
+    }
+
+    /// The portable kernel's `flushed_exp`, lane by lane: clamp, exponential, flush as three
+    /// loops of their own (as one, the compiler left it scalar for AVX2), each a select (as
+    /// a conditional store, it became a branch per lane).
+    #[inline(always)]
+    fn flushed_exp(self) -> Self {
+        let low = -T::EXP_PAIR_MAX;
+        let mut clamped = self.0;
+        for x in clamped.iter_mut() {
+            *x = if *x < low { low } else { *x };
+        }
+        let mut out = [T::ZERO; L];
+        for (o, x) in out.iter_mut().zip(clamped) {
+            *o = x.exp_pair().0;
+        }
+        for (o, x) in out.iter_mut().zip(self.0) {
+            *o = if x < low { T::ZERO } else { *o };
+        }
+        V(out)
     }
 
     /// Writes `s[i..i + L]` (nothing if that is out of range, which the passes never ask for).
@@ -212,6 +251,42 @@ fn edge_terms<T: Real, const L: usize>(
     or(flags)
 }
 
+/// The portable kernel's `softmax(beta, q)`, lane by lane.
+#[inline(always)]
+fn softmax<T: Real, const L: usize>(
+    beta: V<T, L>,
+    q: [V<T, L>; NUM_ACTIONS],
+) -> [V<T, L>; NUM_ACTIONS] {
+    let [q0, q1, q2, q3, q4] = q;
+    let m = q0.max(q1).max(q2).max(q3).max(q4);
+    let mut e = q;
+    let mut z = V::splat(T::ZERO);
+    for ea in e.iter_mut() {
+        *ea = (beta * (*ea - m)).flushed_exp();
+        z = z + *ea;
+    }
+    let inv = V::splat(T::ONE) / z;
+    for ea in e.iter_mut() {
+        *ea = *ea * inv;
+    }
+    e
+}
+
+/// Whether some `beta * d[i]`, `i < len`, is outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` or NaN
+/// (the portable kernel's `outside`).
+#[inline(always)]
+fn outside<T: Real, const L: usize>(d: &[T], len: usize, beta: T) -> bool {
+    let limit = T::EXP_PAIR_MAX;
+    let mut any = [false; L];
+    for_blocks!(L, len, d.len(), |i| {
+        let x = V::<T, L>::splat(beta) * V::load(d, i);
+        for (a, x) in any.iter_mut().zip(x.0) {
+            *a |= !(x <= limit && x >= -limit);
+        }
+    });
+    any.contains(&true)
+}
+
 /// Runs `$f::<L>` if there are at least `L` elements, else `$f::<1>` (the same operations,
 /// one lane at a time).
 macro_rules! wide_or_one {
@@ -328,10 +403,15 @@ impl<T: Real, const N: usize> Planner<T, N> {
         }
 
         let horizon = usize::from(self.horizon);
+        // Whether the last iteration was wide: then this one probably is too, and its edge
+        // exponentials are not computed unless the exact test says they are needed. That only
+        // skips work whose results would not be used; which path an iteration takes is decided
+        // as in the portable kernel.
+        let mut expect_wide = false;
         for h in 1..=horizon {
             let src = (h - 1) & 1;
             let (v_prev, v_next) = split(v, src);
-            let (wide_h, wide_v) = {
+            let wide = {
                 let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
                 let [eh_p, eh_m] = &mut *eh;
                 let [ev_p, ev_m] = &mut *ev;
@@ -340,47 +420,55 @@ impl<T: Real, const N: usize> Planner<T, N> {
                 // Edges of the cells: the loads stay below `n` (horizontal: `n - 1` from index
                 // 1, vertical: `n - cols` from index `cols`), so every view is in range.
                 let x: &[T] = v_prev;
-                let tail = n.saturating_sub(1);
-                let (Some(x1), Some(d1)) = (x.get(1..), dh.get_mut(1..)) else {
+                let (tail_h, tail_v) = (n.saturating_sub(1), n.saturating_sub(cols));
+                let (Some(x1), Some(xc), Some(d1), Some(dc)) = (
+                    x.get(1..),
+                    x.get(cols..),
+                    dh.get_mut(1..),
+                    dvert.get_mut(cols..),
+                ) else {
                     return Err(PlanError::NotSolved);
                 };
-                wide_or_one!(tail, differences::<T, L>(x, x1, d1, tail));
+                wide_or_one!(tail_h, differences::<T, L>(x, x1, d1, tail_h));
                 for r in 1..rows {
                     put(dh, r * cols, T::ZERO);
                 }
-                let (Some(d1), Some(p1), Some(m1)) =
-                    (dh.get(1..), eh_p.get_mut(1..), eh_m.get_mut(1..))
-                else {
-                    return Err(PlanError::NotSolved);
-                };
-                let flags_h = wide_or_one!(tail, edge_exps::<T, L>(d1, p1, m1, tail, beta));
-                let wide_h = flags_h >= T::EXP_PAIR_SURE && outside(win(dh, 1, tail), beta);
-                let tail = n.saturating_sub(cols);
-                let (Some(xc), Some(dc), Some(pc), Some(mc)) = (
-                    x.get(cols..),
-                    dvert.get_mut(cols..),
+                let (Some(d1), Some(p1), Some(m1), Some(pc), Some(mc)) = (
+                    dh.get(1..),
+                    eh_p.get_mut(1..),
+                    eh_m.get_mut(1..),
                     ev_p.get_mut(cols..),
                     ev_m.get_mut(cols..),
                 ) else {
                     return Err(PlanError::NotSolved);
                 };
-                let flags_v = wide_or_one!(tail, edge_terms::<T, L>(x, xc, dc, pc, mc, tail, beta));
-                let wide_v = flags_v >= T::EXP_PAIR_SURE && outside(win(dvert, cols, tail), beta);
-                (wide_h, wide_v)
+                // The portable kernel's decision: wide if some |beta d| is outside the pair's
+                // domain. (Such an edge always has a flag that is not sure, so where the flags
+                // are skipped the exact test alone decides the same.)
+                if expect_wide {
+                    wide_or_one!(tail_v, differences::<T, L>(x, xc, dc, tail_v));
+                    let dc: &[T] = dc;
+                    let wide = wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta))
+                        || wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta));
+                    if !wide {
+                        wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
+                        wide_or_one!(tail_v, edge_exps::<T, L>(dc, pc, mc, tail_v, beta));
+                    }
+                    wide
+                } else {
+                    let flags_h = wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
+                    let flags_v =
+                        wide_or_one!(tail_v, edge_terms::<T, L>(x, xc, dc, pc, mc, tail_v, beta));
+                    let dc: &[T] = dc;
+                    (flags_h >= T::EXP_PAIR_SURE
+                        && wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta)))
+                        || (flags_v >= T::EXP_PAIR_SURE
+                            && wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta)))
+                }
             };
+            expect_wide = wide;
             let last = h == horizon;
             let (t_prev, t_next) = split(tangent, src);
-            let wide = wide_h || wide_v;
-            if wide {
-                let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
-                let edges = Edges {
-                    up: win(dvert, 0, n),
-                    right: win(dh, 1, n),
-                    down: win(dvert, cols, n),
-                    left: win(dh, 0, n),
-                };
-                policy_plain(pi, &edges, beta, n);
-            }
             let pass = Pass {
                 n,
                 cols,
@@ -397,12 +485,19 @@ impl<T: Real, const N: usize> Planner<T, N> {
                 t_prev,
                 t_next,
             };
+            // The plain softmax (wide iterations) is computed in the cell pass itself.
             match (wide, gradients && !last, last) {
                 (false, true, _) => pass.run::<L, true, true, false>(),
                 (false, false, false) => pass.run::<L, true, false, false>(),
                 (false, false, true) => pass.run::<L, true, false, true>(),
                 (true, true, _) => pass.run::<L, false, true, false>(),
-                (true, false, _) => pass.run::<L, false, false, false>(),
+                (true, false, last) => {
+                    if last {
+                        pass.run::<L, false, false, true>()
+                    } else {
+                        pass.run::<L, false, false, false>()
+                    }
+                }
             }
         }
 
@@ -548,7 +643,7 @@ impl<T: Real, const N: usize> Pass<'_, T, N> {
         let out = [o0, o1, o2, o3, o4];
         let [p0, p1, p2, p3, p4] = pi;
         let mut p_out = [p0, p1, p2, p3, p4];
-        let one = V::<T, W>::splat(T::ONE);
+        let (zero, one) = (V::<T, W>::splat(T::ZERO), V::<T, W>::splat(T::ONE));
         let (gamma, beta) = (V::<T, W>::splat(gamma), V::<T, W>::splat(beta));
         for_blocks!(W, n, N, |i| {
             // `ld!(s)`: the block of `s` at `i`.
@@ -557,25 +652,20 @@ impl<T: Real, const N: usize> Pass<'_, T, N> {
                     V::<T, W>::load($s, i)
                 };
             }
+            let (eu, dr, dd, el) = (ld!(eu), ld!(dr), ld!(dd), ld!(el));
             let [p_u, p_r, p_d, p_l, p_s] = if EXPS {
                 let (ru, rr, rd, rl) = (ld!(ru), ld!(rr), ld!(rd), ld!(rl));
                 let inv = one / (((ru + rr) + (rd + rl)) + one);
                 [ru * inv, rr * inv, rd * inv, rl * inv, inv]
             } else {
-                [
-                    ld!(p_out[0]),
-                    ld!(p_out[1]),
-                    ld!(p_out[2]),
-                    ld!(p_out[3]),
-                    ld!(p_out[4]),
-                ]
+                // The portable kernel's `policy_plain`: Q_a - V(s) is -eu, dr, dd, -el, 0.
+                softmax(beta, [eu.neg(), dr, dd, el.neg(), zero])
             };
-            if EXPS && STORE {
+            if STORE {
                 for (plane, p) in p_out.iter_mut().zip([p_u, p_r, p_d, p_l, p_s]) {
                     p.store(&mut plane[..], i);
                 }
             }
-            let (eu, dr, dd, el) = (ld!(eu), ld!(dr), ld!(dd), ld!(el));
             let dbar = (p_r * dr - p_u * eu) + (p_d * dd - p_l * el);
             (ld!(&rec[RECORD_REWARD]) + gamma * (ld!(v_prev) + dbar)).store(&mut v_next[..], i);
             if TANGENTS {
