@@ -20,14 +20,14 @@
 //! episodes) so that the command finishes in moments even in a debug build: its numbers only
 //! show that the benchmark works.
 
-use crate::kernel::{self, HostKernel};
-use crate::run::{self, HostLearner, RunOptions};
-use crate::teacher::SimTeacher;
+use crate::kernel::{self, HostKernel, KernelError};
+use crate::run::{self, HostLearner, RunError, RunOptions};
+use crate::teacher::{SimTeacher, SpecError, TeachError};
 use crate::{CELLS, HostGrid};
-use anyhow::Context;
 use serde::Serialize;
 use std::time::Instant;
-use tutelage_core::plan::Planner;
+use tutelage_core::learn::LearnError;
+use tutelage_core::plan::{Config, ConfigError, PlanError, Planner};
 use tutelage_core::random::{Stream, stream_rng};
 use tutelage_core::world::Action;
 
@@ -38,6 +38,41 @@ pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
 /// of +-1, core/examples/profile.rs) reaches after 4,500 updates, white near -8 and blue near
 /// +9.
 pub const LARGE_WEIGHTS: [f32; 5] = [-8.023971, 9.440596, -0.6436698, -0.9571804, 0.18422976];
+
+/// Why the benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The built-in world 1 is missing.
+    #[error("the built-in world 1 is missing")]
+    NoWorld,
+    /// A solve failed.
+    #[error("a timed solve failed")]
+    Plan(#[from] PlanError),
+    /// An update failed.
+    #[error("a timed update failed")]
+    Learn(#[from] LearnError),
+    /// The run's teacher does not parse.
+    #[error("the run's teacher does not parse")]
+    Spec(#[from] SpecError),
+    /// The run's teacher could not be built.
+    #[error("the run's teacher could not be built")]
+    Teacher(#[from] TeachError),
+    /// The timed run failed.
+    #[error("the timed run failed")]
+    Run(#[from] RunError),
+    /// `TUTELAGE_KERNEL` names no kernel this CPU runs.
+    #[error(transparent)]
+    Kernel(#[from] KernelError),
+    /// A grid of the cost-growth table could not be built.
+    #[error("a grid of the cost-growth table could not be built")]
+    World(#[from] tutelage_core::world::GridError),
+    /// A horizon of the cost-growth table is invalid.
+    #[error("a horizon of the cost-growth table is invalid")]
+    Config(#[from] ConfigError),
+    /// The learner's hyper-parameters are invalid.
+    #[error("the benchmark's hyper-parameters are invalid")]
+    Hyper(#[from] tutelage_core::learn::HyperError),
+}
 
 /// The results, in the order and with the names `--json` prints.
 #[derive(Clone, Debug, Serialize)]
@@ -114,8 +149,8 @@ fn time_calls<S>(
     batches: usize,
     calls: usize,
     mut prepare: impl FnMut() -> S,
-    mut call: impl FnMut(&mut S) -> anyhow::Result<()>,
-) -> anyhow::Result<f64> {
+    mut call: impl FnMut(&mut S) -> Result<(), BenchError>,
+) -> Result<f64, BenchError> {
     let mut samples = Vec::with_capacity(batches);
     for _ in 0..batches {
         let mut states: Vec<S> = (0..calls).map(|_| prepare()).collect();
@@ -129,12 +164,12 @@ fn time_calls<S>(
 }
 
 /// Runs the benchmark set (`quick`: the smoke-test sizes).
-pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
+pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
     let plan = if quick { QUICK } else { FULL };
     let choice = kernel::selected()?;
-    let grid = HostGrid::builtin(1).context("world 1")?;
+    let grid = HostGrid::builtin(1).ok_or(BenchError::NoWorld)?;
     let opts = RunOptions::paper(grid);
-    let hyper = opts.hyper()?;
+    let hyper = opts.hyper;
     let config = *hyper.plan();
     let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
 
@@ -184,9 +219,7 @@ pub fn bench(quick: bool) -> anyhow::Result<BenchResult> {
         episodes: plan.episodes,
         ..opts.clone()
     };
-    let spec: crate::teacher::TeacherSpec = RUN_TEACHER
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("{e}"))?;
+    let spec: crate::teacher::TeacherSpec = RUN_TEACHER.parse()?;
     let mut runs = Vec::with_capacity(plan.runs);
     for _ in 0..plan.runs {
         let mut teacher = SimTeacher::new(&grid, spec.clone(), 0.0, false)?;
@@ -227,21 +260,21 @@ pub struct Growth {
 }
 
 /// World 1 tiled to `rows x cols` (the colour of `(r, c)` is world 1's `(r % 5, c % 10)`).
-fn tiled(rows: usize, cols: usize) -> anyhow::Result<HostGrid> {
-    let w1 = HostGrid::builtin(1).context("world 1")?;
+fn tiled(rows: usize, cols: usize) -> Result<HostGrid, BenchError> {
+    let w1 = HostGrid::builtin(1).ok_or(BenchError::NoWorld)?;
     let cells: Vec<_> = (0..rows * cols)
         .map(|s| {
             let (r, c) = (s / cols, s % cols);
             w1.colour((r % w1.rows()) * w1.cols() + c % w1.cols())
         })
         .collect::<Option<_>>()
-        .context("world 1's colours")?;
+        .ok_or(BenchError::NoWorld)?;
     Ok(HostGrid::new(rows, cols, &cells)?)
 }
 
 /// How the cost grows with the grid and the horizon: 5 x 10 (world 1), 16 x 16 and 32 x 32 at
 /// H 50 and 100 (`quick`: 5 x 10 and 16 x 16 at H 50, a few repeats).
-pub fn growth(quick: bool) -> anyhow::Result<Vec<Growth>> {
+pub fn growth(quick: bool) -> Result<Vec<Growth>, BenchError> {
     let choice = kernel::selected()?;
     let sizes: &[(usize, usize, u16)] = if quick {
         &[(5, 10, 50), (16, 16, 50)]
@@ -259,14 +292,13 @@ pub fn growth(quick: bool) -> anyhow::Result<Vec<Growth>> {
     let mut out = Vec::new();
     for &(rows, cols, horizon) in sizes {
         let grid = if (rows, cols) == (5, 10) {
-            HostGrid::builtin(1).context("world 1")?
+            HostGrid::builtin(1).ok_or(BenchError::NoWorld)?
         } else {
             tiled(rows, cols)?
         };
-        let mut opts = RunOptions::paper(grid);
-        opts.horizon = horizon;
-        let hyper = opts.hyper()?;
-        let config = *hyper.plan();
+        let paper = RunOptions::paper(grid).hyper;
+        let config = Config::new(paper.plan().gamma(), paper.plan().beta(), horizon)?;
+        let hyper = paper.with_plan(config);
         let cells = rows * cols;
         // About 20 ms of solving per batch, at least one solve.
         let solves = if quick {

@@ -1,11 +1,12 @@
-//! One training run: a learner, a world and a teacher, episode after episode (SPEC.md
-//! "Feedback and updates").
+//! One training run: a learner, a world and a teacher, episode after episode (docs/model.md,
+//! "Feedback and updates" and "Episodes and runs").
 //!
 //! Each step: the learner announces its greedy action (`Learner::act`, border bumps filtered,
 //! ties to the lowest index); the teacher is asked about it (always, or with
 //! `request_feedback` only while the learner's own deterministic goal success is below 1 or
 //! its violations above 0.02); an instruction is learnt with `Learner::instruct`, a score with
-//! `Learner::score` (of the announced action); then the agent takes the *announced* action.
+//! `Learner::score` (of the announced action); then the agent takes the *announced* action
+//! (with [`RunOptions::follow_instructions`], the instructed one after an instruction).
 //! An episode ends on entering a goal cell or after `max_steps` (100) steps; the metrics, the
 //! EPIC distance to the true reward and the mean NLL of the buffered instructions are recorded
 //! after every episode. The buffer persists across episodes.
@@ -33,15 +34,13 @@
 
 use crate::epic;
 use crate::teacher::path_cost::PathCosts;
-use crate::teacher::{Feedback, Reply, Teach, View, true_weights};
+use crate::teacher::{Feedback, Reply, Teach, TeachError, View, true_weights};
 use crate::{CELLS, HostGrid};
-use anyhow::{Context, bail};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
-use tutelage_core::learn::{Hyper, Learner, Weights};
+use tutelage_core::learn::{Hyper, LearnError, Learner, Weights};
 use tutelage_core::metrics;
-use tutelage_core::plan::Config;
-use tutelage_core::plan::Planner;
+use tutelage_core::plan::{Config, PlanError, Planner};
 use tutelage_core::random::{Stream, below, stream_rng};
 use tutelage_core::world::{Action, Colour};
 
@@ -59,23 +58,88 @@ pub type HostLearner = Learner<CELLS, BUFFER_CAPACITY, XorShiftRng, crate::kerne
 /// below 1 or violations above this.
 pub const REQUEST_VIOLATIONS: f32 = 0.02;
 
+/// Why a run could not start or stopped. `E` is the agent's error ([`Agent::Error`]); episodes
+/// and steps are counted from 1.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError<E = LearnError> {
+    /// The instruction buffer limit is outside `1..=max`.
+    #[error("the instruction buffer limit must be in 1..={max}, got {limit}")]
+    BufferLimit {
+        /// The limit asked for.
+        limit: usize,
+        /// The largest limit.
+        max: usize,
+    },
+    /// No episode can start.
+    #[error("the world has no white cell to start an episode on")]
+    NoWhiteCell,
+    /// A run of no episodes.
+    #[error("a run needs at least one episode")]
+    NoEpisodes,
+    /// Episodes of no steps.
+    #[error("an episode needs at least one step")]
+    NoSteps,
+    /// The agent failed while being prepopulated.
+    #[error("prepopulating cell {cell}")]
+    Prepopulate {
+        /// The cell.
+        cell: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The agent could not start an episode.
+    #[error("episode {episode}: cannot start at cell {start}")]
+    Begin {
+        /// The episode.
+        episode: usize,
+        /// The start cell.
+        start: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The agent failed to announce or to learn.
+    #[error("episode {episode}, step {step}")]
+    Agent {
+        /// The episode.
+        episode: usize,
+        /// The step.
+        step: usize,
+        /// The agent's error.
+        #[source]
+        source: E,
+    },
+    /// The teacher failed.
+    #[error("episode {episode}, step {step}")]
+    Teacher {
+        /// The episode.
+        episode: usize,
+        /// The step.
+        step: usize,
+        /// The teacher's error.
+        #[source]
+        source: TeachError,
+    },
+    /// The agent's policy could not be measured.
+    #[error("episode {episode}: cannot measure the agent's policy")]
+    Metrics {
+        /// The episode.
+        episode: usize,
+        /// Why.
+        #[source]
+        source: PlanError,
+    },
+}
+
 /// Everything that fixes a run except the teacher.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     /// The world.
     pub grid: HostGrid,
-    /// The learner's discount.
-    pub gamma: f32,
-    /// The learner's inverse temperature.
-    pub beta: f32,
-    /// The learner's horizon.
-    pub horizon: u16,
-    /// Learning rate.
-    pub alpha: f32,
-    /// Gradient steps per instruction.
-    pub steps: u16,
-    /// Instruction batch size.
-    pub batch: u16,
+    /// The learner's hyper-parameters (discount, inverse temperature, horizon, learning rate,
+    /// gradient steps per instruction update, batch size).
+    pub hyper: Hyper,
     /// Episodes.
     pub episodes: usize,
     /// Steps per episode at most.
@@ -88,6 +152,14 @@ pub struct RunOptions {
     pub prepopulate: bool,
     /// Instruction buffer limit, `1..=BUFFER_CAPACITY`.
     pub buffer: usize,
+    /// Episodes the learner completed before this run (a robot that is continued): the run's
+    /// episodes are numbered from `first_episode + 1`. 0 for a run from scratch.
+    pub first_episode: usize,
+    /// After an action instruction the agent takes the instructed action instead of its
+    /// announced one (the paper's agent, and the default, takes the announced action). The
+    /// learner, the teachers and the metrics are the same either way; only where the agent
+    /// goes next changes.
+    pub follow_instructions: bool,
 }
 
 impl RunOptions {
@@ -96,49 +168,80 @@ impl RunOptions {
     pub fn paper(grid: HostGrid) -> Self {
         RunOptions {
             grid,
-            gamma: 0.9,
-            beta: 10.0,
-            horizon: 50,
-            alpha: 0.001,
-            steps: 100,
-            batch: 100,
+            hyper: Hyper::PAPER,
             episodes: 100,
             max_steps: MAX_STEPS,
             seed: 0,
             request_feedback: false,
             prepopulate: false,
             buffer: BUFFER_CAPACITY,
+            first_episode: 0,
+            follow_instructions: false,
         }
     }
 
-    /// Checked learner hyper-parameters.
-    pub fn hyper(&self) -> anyhow::Result<Hyper> {
-        let plan = Config::new(self.gamma, self.beta, self.horizon)?;
-        Ok(Hyper::new(plan, self.alpha, self.steps, self.batch)?)
+    /// The same options with the learner's discount `gamma` (checked).
+    pub fn with_gamma(mut self, gamma: f32) -> Result<Self, tutelage_core::ConfigError> {
+        let plan = self.hyper.plan();
+        self.hyper = self
+            .hyper
+            .with_plan(Config::new(gamma, plan.beta(), plan.horizon())?);
+        Ok(self)
     }
 
-    /// What a human log's header records about the run (a replay must match it).
+    /// Checks what the learner does not check itself: the buffer limit.
+    pub fn check(&self) -> Result<(), RunError> {
+        if self.episodes == 0 {
+            return Err(RunError::NoEpisodes);
+        }
+        if self.max_steps == 0 {
+            return Err(RunError::NoSteps);
+        }
+        if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
+            return Err(RunError::BufferLimit {
+                limit: self.buffer,
+                max: BUFFER_CAPACITY,
+            });
+        }
+        Ok(())
+    }
+
+    /// What a human log's header records about the run (a replay must match it). The keys are
+    /// those of the first logs (`steps` is the gradient steps per instruction update), so that
+    /// every log ever written still replays.
     pub fn header(&self) -> serde_json::Value {
-        serde_json::json!({
+        let (h, plan) = (&self.hyper, self.hyper.plan());
+        let mut header = serde_json::json!({
             "world": self.grid.to_string(),
             "seed": self.seed,
-            "gamma": self.gamma,
-            "beta": self.beta,
-            "horizon": self.horizon,
-            "alpha": self.alpha,
-            "steps": self.steps,
-            "batch": self.batch,
+            "gamma": plan.gamma(),
+            "beta": plan.beta(),
+            "horizon": plan.horizon(),
+            "alpha": h.alpha(),
+            "steps": h.gradient_steps(),
+            "batch": h.batch(),
             "episodes": self.episodes,
             "max_steps": self.max_steps,
             "request_feedback": self.request_feedback,
             "prepopulate": self.prepopulate,
             "buffer": self.buffer,
-        })
+        });
+        // Only when they differ from what every earlier log's run did, so that those logs
+        // still match.
+        if let Some(map) = header.as_object_mut() {
+            if self.first_episode > 0 {
+                map.insert("first_episode".into(), self.first_episode.into());
+            }
+            if self.follow_instructions {
+                map.insert("follow_instructions".into(), true.into());
+            }
+        }
+        header
     }
 }
 
 /// What one episode did and where it left the learner.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct EpisodeRecord {
     /// Episode number, from 1.
     pub episode: usize,
@@ -173,16 +276,49 @@ pub struct Outcome {
     pub prepopulated: usize,
     /// Whether the teacher ended the session early (the human's `q`).
     pub quit: bool,
+    /// What was given in the episode the teacher quit, if it had begun (not a completed
+    /// episode: no metrics). Absent from the JSON when there is none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unfinished: Option<Effort>,
+}
+
+/// The teaching effort of (part of) an episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Effort {
+    /// Steps taken.
+    pub steps: usize,
+    /// Action instructions received.
+    pub instructions: usize,
+    /// Non-zero scores received.
+    pub scores: usize,
+    /// Steps on which the teacher was asked.
+    pub asked: usize,
+}
+
+impl Outcome {
+    /// The effort of the whole run: every completed episode and the one the teacher quit.
+    pub fn effort(&self) -> Effort {
+        let mut sum = self.unfinished.unwrap_or_default();
+        for e in &self.episodes {
+            sum.steps += e.steps;
+            sum.instructions += e.instructions;
+            sum.scores += e.scores;
+            sum.asked += e.asked;
+        }
+        sum
+    }
 }
 
 /// The learner's side of a run: a [`Learner`] in this process ([`LocalAgent`]), or a robot
-/// across a link (`crate::remote::RemoteAgent`). The run loop is the same for both, so a
+/// across a link ([`crate::pendant::RemoteAgent`]). The run loop is the same for both, so a
 /// robot taught over a link learns exactly what a local run learns.
 pub trait Agent {
+    /// What goes wrong with this agent ([`run_with`] adds the episode and step).
+    type Error: std::error::Error + Send + Sync + 'static;
     /// An episode starts at `start`.
-    fn begin_episode(&mut self, start: usize) -> anyhow::Result<()>;
+    fn begin_episode(&mut self, start: usize) -> Result<(), Self::Error>;
     /// The action the agent announces at its state `s`.
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action>;
+    fn announce(&mut self, s: usize) -> Result<Action, Self::Error>;
     /// The teacher's feedback on the announced action at `s` (`None`: not asked); then the
     /// agent takes the announced action. `last` says whether this step ends the episode.
     fn learn(
@@ -191,15 +327,20 @@ pub trait Agent {
         announced: Action,
         feedback: Option<Feedback>,
         last: bool,
-    ) -> anyhow::Result<()>;
+    ) -> Result<(), Self::Error>;
     /// Instructs `a` at `s` outside any episode (`prepopulate`).
-    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()>;
+    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), Self::Error>;
     /// The policy of the current weights.
     fn policy(&self) -> &Planner<f32, CELLS>;
     /// The current weights.
     fn weights(&self) -> Weights;
     /// Mean negative log-likelihood of the buffered instructions.
     fn instruction_nll(&self) -> f32;
+    /// A short line on how the learner is reached, for progress reports (a robot across a
+    /// link: retransmissions, reconnections); `None` for a learner in this process.
+    fn status(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A learner in this process.
@@ -209,18 +350,19 @@ pub struct LocalAgent {
 
 impl LocalAgent {
     /// The learner of `opts`: its hyper-parameters, buffer limit and learner stream.
-    pub fn new(opts: &RunOptions) -> anyhow::Result<Self> {
+    pub fn new(opts: &RunOptions) -> Result<Self, RunError> {
+        opts.check()?;
         let mut learner = Box::new(HostLearner::new(
             opts.grid,
-            opts.hyper()?,
+            opts.hyper,
             stream_rng(opts.seed, Stream::Learner),
         ));
-        learner.set_buffer_limit(opts.buffer).map_err(|_| {
-            anyhow::anyhow!(
-                "--buffer must be in 1..={BUFFER_CAPACITY}, got {}",
-                opts.buffer
-            )
-        })?;
+        learner
+            .set_buffer_limit(opts.buffer)
+            .map_err(|_| RunError::BufferLimit {
+                limit: opts.buffer,
+                max: BUFFER_CAPACITY,
+            })?;
         Ok(LocalAgent { learner })
     }
 
@@ -231,12 +373,14 @@ impl LocalAgent {
 }
 
 impl Agent for LocalAgent {
-    fn begin_episode(&mut self, _start: usize) -> anyhow::Result<()> {
+    type Error = LearnError;
+
+    fn begin_episode(&mut self, _start: usize) -> Result<(), LearnError> {
         Ok(())
     }
 
-    fn announce(&mut self, s: usize) -> anyhow::Result<Action> {
-        Ok(self.learner.act(s)?)
+    fn announce(&mut self, s: usize) -> Result<Action, LearnError> {
+        self.learner.act(s)
     }
 
     fn learn(
@@ -245,7 +389,7 @@ impl Agent for LocalAgent {
         announced: Action,
         feedback: Option<Feedback>,
         _last: bool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), LearnError> {
         match feedback {
             Some(Feedback::Instruction { action }) => self.learner.instruct(s, action.0)?,
             Some(Feedback::Score { value }) => self.learner.score(s, announced, value)?,
@@ -254,8 +398,8 @@ impl Agent for LocalAgent {
         Ok(())
     }
 
-    fn prepopulate(&mut self, s: usize, a: Action) -> anyhow::Result<()> {
-        Ok(self.learner.instruct(s, a)?)
+    fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
+        self.learner.instruct(s, a)
     }
 
     fn policy(&self) -> &Planner<f32, CELLS> {
@@ -275,24 +419,24 @@ impl Agent for LocalAgent {
 pub fn run(
     opts: &RunOptions,
     teacher: &mut dyn Teach,
-    on_episode: impl FnMut(&EpisodeRecord),
-) -> anyhow::Result<Outcome> {
+    mut on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<Outcome, RunError> {
     let mut agent = LocalAgent::new(opts)?;
-    run_with(opts, &mut agent, teacher, on_episode)
+    run_with(opts, &mut agent, teacher, |record, _| on_episode(record))
 }
 
-/// Runs `opts` with `teacher` and any agent, calling `on_episode` after each episode.
-pub fn run_with(
+/// Runs `opts` with `teacher` and any agent, calling `on_episode` with the record and the agent
+/// after each episode.
+pub fn run_with<A: Agent + ?Sized>(
     opts: &RunOptions,
-    agent: &mut dyn Agent,
+    agent: &mut A,
     teacher: &mut dyn Teach,
-    mut on_episode: impl FnMut(&EpisodeRecord),
-) -> anyhow::Result<Outcome> {
+    mut on_episode: impl FnMut(&EpisodeRecord, &A),
+) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
-    opts.hyper()?;
     let whites: Vec<usize> = grid.states_of(Colour::White).collect();
     if whites.is_empty() {
-        bail!("the world has no white cell to start an episode on");
+        return Err(RunError::NoWhiteCell);
     }
     let mut world = stream_rng(opts.seed, Stream::World);
     let w_star = true_weights();
@@ -303,33 +447,38 @@ pub fn run_with(
         for s in 0..grid.len() {
             agent
                 .prepopulate(s, path.best_action(s))
-                .with_context(|| format!("prepopulating cell {s}"))?;
+                .map_err(|source| RunError::Prepopulate { cell: s, source })?;
             prepopulated += 1;
         }
     }
 
     let mut episodes = Vec::with_capacity(opts.episodes);
     let mut quit = false;
-    'episodes: for episode in 0..opts.episodes {
+    let mut unfinished = None;
+    'episodes: for episode in opts.first_episode..opts.first_episode + opts.episodes {
         let mut s = whites[below(&mut world, whites.len() as u32) as usize];
-        agent.begin_episode(s)?;
+        agent.begin_episode(s).map_err(|source| RunError::Begin {
+            episode: episode + 1,
+            start: s,
+            source,
+        })?;
         let mut rec = EpisodeRecord {
             episode: episode + 1,
-            steps: 0,
-            reached_goal: false,
-            goal_success: 0.0,
-            violations: 0.0,
-            instructions: 0,
-            scores: 0,
-            asked: 0,
-            weights: [0.0; 5],
-            epic: 0.0,
-            nll: 0.0,
+            ..EpisodeRecord::default()
         };
         for step in 0..opts.max_steps {
-            let announced = agent.announce(s)?;
+            let agent_error = |source| RunError::Agent {
+                episode: episode + 1,
+                step: step + 1,
+                source,
+            };
+            let announced = agent.announce(s).map_err(agent_error)?;
             let ask = !opts.request_feedback || {
-                let m = metrics::measure(grid, agent.policy())?;
+                let m =
+                    metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+                        episode: episode + 1,
+                        source,
+                    })?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
             let mut feedback = None;
@@ -343,9 +492,23 @@ pub fn run_with(
                     episode,
                     step,
                 };
-                match teacher.reply(&view, &mut world)? {
+                let reply =
+                    teacher
+                        .reply(&view, &mut world)
+                        .map_err(|source| RunError::Teacher {
+                            episode: episode + 1,
+                            step: step + 1,
+                            source,
+                        })?;
+                match reply {
                     Reply::Quit => {
                         quit = true;
+                        unfinished = Some(Effort {
+                            steps: rec.steps,
+                            instructions: rec.instructions,
+                            scores: rec.scores,
+                            asked: rec.asked,
+                        });
                         break 'episodes;
                     }
                     Reply::Give(f) => {
@@ -358,12 +521,16 @@ pub fn run_with(
                     }
                 }
             }
-            let next = grid.next(s, announced);
+            let taken = match feedback {
+                Some(Feedback::Instruction { action }) if opts.follow_instructions => action.0,
+                _ => announced,
+            };
+            let next = grid.next(s, taken);
             let reached_goal = grid.colour(next).is_some_and(|c| c.is_goal());
             let last = reached_goal || step + 1 == opts.max_steps;
             agent
                 .learn(s, announced, feedback, last)
-                .with_context(|| format!("episode {}, step {}", episode + 1, step + 1))?;
+                .map_err(agent_error)?;
             s = next;
             rec.steps += 1;
             if reached_goal {
@@ -371,18 +538,22 @@ pub fn run_with(
                 break;
             }
         }
-        let m = metrics::measure(grid, agent.policy())?;
+        let m = metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+            episode: episode + 1,
+            source,
+        })?;
         rec.goal_success = m.goal_success;
         rec.violations = m.violations;
         rec.weights = agent.weights();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
-        on_episode(&rec);
+        on_episode(&rec, agent);
         episodes.push(rec);
     }
     Ok(Outcome {
         episodes,
         prepopulated,
         quit,
+        unfinished,
     })
 }

@@ -1,25 +1,10 @@
-//! The built binary: errors are one line and exit non-zero; outputs have the documented shape.
+//! The built binary as a user meets it: answers in the documented shape, and one clear line
+//! for bad input.
 
-use std::io::Write;
-use std::process::{Command, Output, Stdio};
+mod common;
 
-fn host_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap()
-}
-
-fn fails_with(args: &[&str], want: &str) {
-    let out = host_sim(args);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains(want), "{args:?}: {err}");
-    if err.starts_with("error: ") && !err.contains("Usage") {
-        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
-    }
-}
+use common::{Temp, fails_with, host_sim, stderr};
+use std::process::{Command, Stdio};
 
 #[test]
 fn bad_input_is_a_one_line_error() {
@@ -39,7 +24,7 @@ fn bad_input_is_a_one_line_error() {
     fails_with(&["train"], "--teacher is required");
     fails_with(
         &["train", "--teacher", "action", "--teacher-noise", "2"],
-        "[0, 1]",
+        "--teacher-noise must be a probability in [0, 1], got 2",
     );
     fails_with(
         &["train", "--teacher", "action", "--gamma", "1.5"],
@@ -47,7 +32,11 @@ fn bad_input_is_a_one_line_error() {
     );
     fails_with(
         &["train", "--teacher", "action", "--buffer", "0"],
-        "--buffer",
+        "--buffer must be in 1..=16384, got 0",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--buffer", "16385"],
+        "--buffer must be in 1..=16384, got 16385",
     );
     fails_with(
         &["train", "--teacher", "action", "--world", "builtin:9"],
@@ -57,17 +46,54 @@ fn bad_input_is_a_one_line_error() {
         &["train", "--teacher", "action", "--log", "x.jsonl"],
         "human teacher",
     );
-    fails_with(&["experiment", "--panel", "d"], "use a, b, c or all");
-    fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
+    fails_with(
+        &["train", "--teacher", "action", "--episodes", "0"],
+        "--episodes must be at least 1",
+    );
+    fails_with(
+        &["train", "--teacher", "action", "--max-steps", "0"],
+        "--max-steps must be at least 1",
+    );
+    // A negative number is a value (out of range), not an unknown flag.
+    fails_with(
+        &["train", "--teacher", "action", "--gamma", "-0.1"],
+        "--gamma: gamma must be in [0, 1]",
+    );
+    fails_with(
+        &["solve", "--weights", "0,0,0,0,1", "--horizon", "70000"],
+        "70000 is not in 1..=65535",
+    );
+    fails_with(
+        &["experiment", "--panel", "d"],
+        "use a, b, c, all (Figure 1) or follow",
+    );
+    let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
+    assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");
     fails_with(
         &["experiment", "--seeds", "0"],
         "--seeds must be at least 1",
+    );
+    fails_with(
+        &["experiment", "--episodes", "0"],
+        "--episodes must be at least 1",
     );
     fails_with(
         &["experiment", "--config", "/nonexistent.toml"],
         "cannot read config",
     );
     fails_with(&["merge", "/nonexistent-dir"], "not an experiment output");
+    // Refused before the link is opened (nothing listens on port 1).
+    fails_with(
+        &[
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+            "--follow-instructions",
+        ],
+        "--follow-instructions is for train and experiment",
+    );
     fails_with(
         &[
             "train",
@@ -92,11 +118,7 @@ fn train_json_has_the_documented_fields() {
         "4",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let eps = v["episodes"].as_array().unwrap();
     assert_eq!(eps.len(), 2);
@@ -118,9 +140,9 @@ fn train_json_has_the_documented_fields() {
 
 #[test]
 fn human_session_logs_and_replays_exactly() {
-    let dir = std::env::temp_dir().join(format!("tutelage-human-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("session.jsonl");
+    let dir = Temp::new("human", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
     let log_s = log.to_str().unwrap();
     let common = [
         "train",
@@ -136,26 +158,9 @@ fn human_session_logs_and_replays_exactly() {
     ];
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--log", log_s]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(&args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     // A bad key, help, an instruction, a score, no feedback, a few more, then quit.
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n")
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = common::with_input(&args, b"jump\n?\nd\n2\n\n-1\nw\n1.5\nx\ns\nq\n");
+    assert!(out.status.success(), "{}", stderr(&out));
     let screen = String::from_utf8_lossy(&out.stderr);
     assert!(screen.contains("not understood: \"jump\""), "{screen}");
     assert!(screen.contains("keys: w up"), "{screen}");
@@ -169,11 +174,7 @@ fn human_session_logs_and_replays_exactly() {
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--replay", log_s]);
     let replay = host_sim(&args);
-    assert!(
-        replay.status.success(),
-        "{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
+    assert!(replay.status.success(), "{}", stderr(&replay));
     let again: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
     assert_eq!(live, again);
 
@@ -181,18 +182,37 @@ fn human_session_logs_and_replays_exactly() {
     let mut args: Vec<&str> = common.to_vec();
     args[6] = "3";
     args.extend(["--replay", log_s]);
-    let bad = host_sim(&args);
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("recorded for another run"));
-    std::fs::remove_dir_all(&dir).ok();
+    let e = fails_with(&args, "recorded for another run");
+    // It names the option that differs, as the flag that sets it, and nothing else.
+    assert!(
+        e.contains(": --seed 2 in the log, 3 in this run (replay with the log's options)"),
+        "{e}"
+    );
+
+    // So is one that follows instructions (a key only such runs write in their header).
+    let mut args: Vec<&str> = common.to_vec();
+    args.extend(["--follow-instructions", "--replay", log_s]);
+    let e = fails_with(&args, "recorded for another run");
+    assert!(e.contains("--follow-instructions"), "{e}");
+
+    // A log edited to another state is not this run: the replay says what differs.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut entry: serde_json::Value = serde_json::from_str(&lines[2]).unwrap();
+    entry["state"] = (entry["state"].as_u64().unwrap() + 1).into();
+    lines[2] = entry.to_string();
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let mut args: Vec<&str> = common.to_vec();
+    args.extend(["--replay", log_s]);
+    fails_with(&args, "replay diverged at line 3: the state differs (");
 }
 
 #[test]
 fn experiment_and_merge_from_the_command_line() {
-    let dir = std::env::temp_dir().join(format!("tutelage-cli-exp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let tmp = Temp::new("cli-exp", None);
+    let dir = &tmp.0;
     let cfg = dir.join("sweep.toml");
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(dir).unwrap();
     std::fs::write(
         &cfg,
         "seeds = 2\nepisodes = 2\n[[curve]]\npanel = \"n\"\nlabel = \"noisy\"\nteacher = \"path-cost\"\ngamma = 0.9\nnoise = 0.3\n",
@@ -202,21 +222,28 @@ fn experiment_and_merge_from_the_command_line() {
     let s1 = dir.join("s1");
     let s2 = dir.join("s2");
     let m = dir.join("m");
-    for (k, d) in [("1/2", &s1), ("2/2", &s2)] {
-        let out = host_sim(&[
+    for (k, d, quiet) in [("1/2", &s1, false), ("2/2", &s2, true)] {
+        let mut args = vec![
             "experiment",
             "--config",
             cfg_s,
             "--shard",
             k,
-            "--quiet",
             "--out",
             d.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let out = host_sim(&args);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{err}");
+        // stderr is a pipe here, not a terminal: progress comes as plain lines, the last one
+        // when the shard's one run (of the sweep's 2) is done; --quiet prints none.
+        assert_eq!(
+            err.contains("runs 1/1 done, "),
+            !quiet,
+            "shard {k}, quiet {quiet}: {err}"
         );
     }
     let out = host_sim(&[
@@ -226,24 +253,15 @@ fn experiment_and_merge_from_the_command_line() {
         "--out",
         m.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("noisy"));
     assert!(m.join("summary.json").exists() && m.join("panel-n.svg").exists());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn bench_json_has_the_documented_shape() {
     let out = host_sim(&["bench", "--json", "--quick"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     let obj = v.as_object().unwrap();
@@ -273,4 +291,266 @@ fn bench_json_has_the_documented_shape() {
     }
     assert_eq!(obj["cells"], 50);
     assert_eq!(obj["horizon"], 50);
+}
+
+#[test]
+fn solve_prints_the_documented_json() {
+    let o = host_sim(&[
+        "solve",
+        "--world",
+        "builtin:1",
+        "--weights",
+        "0,-1,-1,-1,1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["rows"].as_u64(), v["cols"].as_u64()),
+        (Some(5), Some(10))
+    );
+    let pi = v["pi"].as_array().unwrap();
+    assert_eq!(pi.len(), 50);
+    for row in pi {
+        let sum: f64 = row
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .sum();
+        assert!((sum - 1.0).abs() < 1e-5);
+    }
+    assert_eq!(v["q"].as_array().unwrap().len(), 50);
+    assert_eq!(v["v"].as_array().unwrap().len(), 50);
+    let g = &v["grad_log_pi"];
+    assert_eq!(g.as_array().unwrap().len(), 50);
+    assert_eq!(g[0].as_array().unwrap().len(), 5);
+    assert_eq!(g[0][0].as_array().unwrap().len(), 5);
+}
+
+#[test]
+fn metrics_of_the_true_reward() {
+    // w* to 4 decimals, from tests/independent/model_golden.py (docs/model.md, "Golden values").
+    let o = host_sim(&[
+        "metrics",
+        "--weights",
+        "-0.0049,-0.5110,-0.5086,-0.6423,0.2599",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The same script's "greedy(w* rounded to 4 decimals)": goal success 50/50, violations 5/50.
+    assert_eq!(v["goal_success"].as_f64(), Some(1.0));
+    assert!((v["violations"].as_f64().unwrap() - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn bad_input_is_one_clear_line() {
+    let ragged = Temp::new("ragged.txt", Some("0004\n000\n"));
+    let ragged = ragged.arg();
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["solve", "--weights", "1,2,3"],
+            "expected 5 comma-separated weights",
+        ),
+        (&["solve", "--weights", "1,2,3,4,x"], "weight 5"),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--gamma", "1.5"],
+            "gamma",
+        ),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--world", "builtin:9"],
+            "builtin",
+        ),
+        (
+            &["solve", "--weights", "0,0,0,0,1", "--world", ragged],
+            "line 2",
+        ),
+        (
+            &[
+                "metrics",
+                "--weights",
+                "0,0,0,0,1",
+                "--world",
+                "/no/such/file",
+            ],
+            "cannot read",
+        ),
+    ];
+    for (args, want) in cases {
+        fails_with(args, want);
+    }
+}
+
+#[test]
+fn help_lists_the_commands() {
+    let o = host_sim(&["--help"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for cmd in ["solve", "metrics", "robot"] {
+        assert!(text.contains(cmd), "{text}");
+    }
+}
+
+/// A reader that goes away (`host-sim ... | head`) ends the command quietly, as Unix tools
+/// end: by SIGPIPE (status 141 in a shell) or with success, never with a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_a_command_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    for args in [
+        &["train", "--teacher", "path-cost", "--episodes", "40"][..],
+        &[
+            "train",
+            "--teacher",
+            "path-cost",
+            "--episodes",
+            "40",
+            "--json",
+        ][..],
+        &["solve", "--weights", "0,-1,-1,-1,1"][..],
+    ] {
+        let mut child = Command::new(common::BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = [0u8; 40];
+        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+        // The pipe's reading end is dropped here: later writes find no reader.
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            out.status.success() || out.status.signal() == Some(13),
+            "{args:?}: {} {err}",
+            out.status
+        );
+    }
+}
+
+/// The human teacher's help says what an instruction does (it teaches; the robot still takes
+/// the step it announced), and quitting mid-episode counts what was given in that episode.
+#[test]
+fn a_human_who_quits_mid_episode_is_credited_for_what_they_gave() {
+    // Help, one instruction, two scores, quit.
+    let out = common::with_input(
+        &[
+            "train",
+            "--teacher",
+            "human",
+            "--episodes",
+            "3",
+            "--seed",
+            "2",
+        ],
+        b"?\nd\n1\n-1\nq\n",
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    assert!(
+        screen.contains("still takes the step it announced"),
+        "{screen}"
+    );
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        printed.contains("effort: 1 instructions, 2 non-zero scores, asked on 4 steps"),
+        "{printed}"
+    );
+    assert!(
+        printed.contains("session ended by the teacher after 0 episodes and part of another"),
+        "{printed}"
+    );
+}
+
+/// `solve`'s text keeps V's columns apart at any width and prints what its help promises: Q and
+/// d log pi / dw of every cell.
+#[test]
+fn solve_text_shows_v_q_and_the_gradient() {
+    let text = common::succeeds(&["solve", "--weights", "1000,-1,-1,-1,1"]);
+    let v: Vec<&str> = text.split("V:\n").nth(1).unwrap().lines().take(5).collect();
+    for row in &v {
+        let numbers: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        assert_eq!(numbers.len(), 10, "{row}");
+        assert!(numbers.iter().all(|&x| x > 1000.0), "{row}");
+    }
+    assert_eq!(text.matches("       Q ").count(), 50, "{text}");
+    assert_eq!(text.matches("dlogpi(").count(), 250);
+}
+
+/// The example sweep of docs/sweeps.md runs as documented (here with fewer seeds and
+/// episodes), and its curves land in the panels it names.
+#[test]
+fn the_documented_example_sweep_runs() {
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/examples/noise-sweep.toml"
+    );
+    let out = Temp::new("example-sweep", None);
+    let printed = common::succeeds(&[
+        "experiment",
+        "--config",
+        config,
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--out",
+        out.arg(),
+    ]);
+    for label in ["no noise", "10% noise", "30% noise", "path-cost on world 2"] {
+        assert!(printed.contains(label), "{printed}");
+    }
+    assert!(out.0.join("panel-noise.svg").exists());
+    assert!(out.0.join("panel-world_2.svg").exists());
+}
+
+/// An experiment's manifest says which build made it, and shards of different builds are not
+/// merged (their bits may differ).
+#[test]
+fn outputs_name_their_build_and_merge_refuses_to_mix_builds() {
+    let dir = Temp::new("builds", None);
+    let (a, b) = (dir.0.join("a"), dir.0.join("b"));
+    for (k, d) in [("1/2", &a), ("2/2", &b)] {
+        common::succeeds(&[
+            "experiment",
+            "--panel",
+            "b",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--shard",
+            k,
+            "--quiet",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+    }
+    let manifest = std::fs::read_to_string(a.join("manifest.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    assert_eq!(v["made_by"]["version"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        v["made_by"]["commit"]
+            .as_str()
+            .is_some_and(|c| !c.is_empty())
+    );
+    // Another build's shard.
+    let other = manifest.replace(v["made_by"]["commit"].as_str().unwrap(), "0123456789ab");
+    std::fs::write(b.join("manifest.json"), other).unwrap();
+    let merged = dir.0.join("m");
+    fails_with(
+        &[
+            "merge",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        "shards of one sweep must come from one build",
+    );
 }

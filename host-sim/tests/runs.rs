@@ -1,9 +1,9 @@
 //! Runs, sweeps, shards and merges end to end (small sizes).
 
 use host_sim::HostGrid;
-use host_sim::experiment::shard::{Shard, merge};
+use host_sim::experiment::shard::{Shard, ShardError, merge};
 use host_sim::experiment::sweep::{Curve, Sweep};
-use host_sim::experiment::{Exec, experiment, run_sweep};
+use host_sim::experiment::{Exec, ExperimentError, experiment, run_sweep};
 use host_sim::run::{RunOptions, run};
 use host_sim::teacher::{SimTeacher, Strategy, TeacherSpec};
 use std::path::PathBuf;
@@ -48,7 +48,10 @@ fn a_run_is_fixed_by_its_seed() {
     assert_eq!(a.episodes.len(), 4);
     for e in &a.episodes {
         assert!(e.steps >= 1 && e.steps <= 100);
-        assert_eq!(e.reached_goal, e.steps < 100 || e.reached_goal);
+        // An episode ends early only on the goal.
+        if e.steps < 100 {
+            assert!(e.reached_goal, "{e:?}");
+        }
         assert!(e.instructions + e.scores <= e.asked);
         assert!((0.0..=1.0).contains(&e.epic));
     }
@@ -58,8 +61,9 @@ fn a_run_is_fixed_by_its_seed() {
 
 #[test]
 fn path_cost_teacher_reaches_the_reference_anchor() {
-    // SPEC.md: panel B, gamma 0.9 -> goal success 1.00, violations 0.60 at episode 100 for
-    // every seed of the reference. Checked here on one seed, 100 episodes (fast: scores only).
+    // The reference's behaviour when run (docs/model.md, "What the reference does when run"):
+    // panel B, gamma 0.9 -> goal success 1.00, violations 0.60 at episode 100 for every seed.
+    // Checked here on one seed, 100 episodes (fast: scores only).
     let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
     o.seed = 3;
     let mut t =
@@ -72,28 +76,59 @@ fn path_cost_teacher_reaches_the_reference_anchor() {
 }
 
 #[test]
-fn request_feedback_and_prepopulate() {
+fn request_feedback_asks_only_while_the_policy_is_not_good() {
     let mut o = RunOptions::paper(HostGrid::builtin(1).unwrap());
     o.episodes = 30;
     o.request_feedback = true;
-    let mut t =
-        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
-    let out = run(&o, &mut t, |_| {}).unwrap();
+    let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
     let steps: usize = out.episodes.iter().map(|e| e.steps).sum();
     let asked: usize = out.episodes.iter().map(|e| e.asked).sum();
-    assert!(asked <= steps);
-    // The path-cost teacher gets goal success to 1 but violations stay above 0.02, so the
-    // learner keeps asking: the heuristic only saves effort once both are good.
+    // On world 1 the path-cost teacher gets goal success to 1 but never violations to 0.02
+    // (docs/results.md), so the learner asks on every step.
+    assert_eq!(asked, steps);
+
+    // A corridor whose policy is perfect once the action teacher has instructed every cell:
+    // the learner never asks.
+    let mut o = RunOptions::paper(HostGrid::parse("0004").unwrap());
+    o.episodes = 3;
+    o.request_feedback = true;
+    let action = |o: &RunOptions| {
+        SimTeacher::new(&o.grid, TeacherSpec::Single(Strategy::Action), 0.0, false).unwrap()
+    };
+    o.prepopulate = true;
+    let out = run(&o, &mut action(&o), |_| {}).unwrap();
+    assert_eq!(out.prepopulated, 4);
     for e in &out.episodes {
-        if e.goal_success < 1.0 || e.violations > 0.02 {
-            continue;
-        }
-        assert_eq!(e.asked, 0);
+        assert_eq!((e.goal_success, e.violations), (1.0, 0.0), "{e:?}");
+        assert_eq!((e.asked, e.instructions), (0, 0), "{e:?}");
     }
+    // Without the prepopulation it asks until its policy is good, then stops.
+    o.prepopulate = false;
+    o.episodes = 40;
+    let out = run(&o, &mut action(&o), |_| {}).unwrap();
+    assert!(out.episodes[0].asked > 0);
+    let good = out
+        .episodes
+        .iter()
+        .position(|e| e.goal_success == 1.0 && e.violations <= 0.02)
+        .expect("the action teacher teaches the corridor within 40 episodes");
+    assert!(
+        good + 10 < out.episodes.len(),
+        "good only after episode {good}"
+    );
+    for e in &out.episodes[good + 1..] {
+        assert_eq!(e.asked, 0, "{e:?}");
+    }
+}
+
+#[test]
+fn prepopulate_instructs_every_cell_before_the_first_episode() {
     let mut o = RunOptions::paper(HostGrid::parse("0000\n0100\n0004").unwrap());
     o.episodes = 1;
     o.prepopulate = true;
-    o.steps = 5;
+    o.hyper =
+        tutelage_core::learn::Hyper::new(*o.hyper.plan(), o.hyper.alpha(), 5, o.hyper.batch())
+            .unwrap();
     let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
     assert_eq!(out.prepopulated, 12);
     assert!(out.episodes[0].nll > 0.0);
@@ -161,15 +196,81 @@ fn shards_merge_into_the_unsharded_result() {
     assert_eq!(c["goal_success"]["mean"].as_array().unwrap().len(), 3);
     assert_eq!(c["violations"]["std"].as_array().unwrap().len(), 3);
     // A missing or repeated shard is refused.
-    let e = merge(&refs[..2], &tmp("m2")).unwrap_err().to_string();
-    assert!(e.contains("shards missing: 3/3"), "{e}");
-    let e = merge(&[refs[0], refs[0]], &tmp("m3"))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("given twice"), "{e}");
+    let e = merge(&refs[..2], &tmp("m2")).unwrap_err();
+    assert!(
+        matches!(&e, ExperimentError::Shard(ShardError::Missing { missing, n: 3 }) if missing == &[3]),
+        "{e}"
+    );
+    assert!(e.to_string().contains("shards missing: 3/3"), "{e}");
+    let e = merge(&[refs[0], refs[0]], &tmp("m3")).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ExperimentError::Shard(ShardError::Twice { k: 1, n: 3, .. })
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("given twice"), "{e}");
     // The plot has a legend and axis labels.
     let svg = std::fs::read_to_string(whole.join("panel-x.svg")).unwrap();
     for text in ["noisy ranked", "episode", "goal success", "violations"] {
         assert!(svg.contains(text), "{text}");
     }
+}
+
+/// A teacher that instructs the path-cost teacher's best action on every step and records
+/// each step's `(episode, state, announced)`.
+struct Recorder {
+    best: host_sim::teacher::path_cost::PathCosts,
+    seen: Vec<(usize, usize, tutelage_core::world::Action)>,
+}
+
+impl host_sim::teacher::Teach for Recorder {
+    fn reply(
+        &mut self,
+        view: &host_sim::teacher::View<'_>,
+        _rng: &mut dyn rand_core::Rng,
+    ) -> Result<host_sim::teacher::Reply, host_sim::teacher::TeachError> {
+        self.seen.push((view.episode, view.state, view.announced));
+        Ok(host_sim::teacher::Reply::Give(
+            host_sim::teacher::Feedback::instruct(self.best.best_action(view.state)),
+        ))
+    }
+}
+
+#[test]
+fn an_agent_that_follows_instructions_goes_where_it_is_told() {
+    let grid = HostGrid::builtin(1).unwrap();
+    let mut o = RunOptions::paper(grid);
+    o.episodes = 3;
+    let walk = |follow: bool| {
+        let mut o = o.clone();
+        o.follow_instructions = follow;
+        let mut t = Recorder {
+            best: host_sim::teacher::path_cost::PathCosts::new(&grid),
+            seen: Vec::new(),
+        };
+        let out = run(&o, &mut t, |_| {}).unwrap();
+        (out, t.seen)
+    };
+    for follow in [false, true] {
+        let (out, seen) = walk(follow);
+        let best = host_sim::teacher::path_cost::PathCosts::new(&grid);
+        for pair in seen.windows(2) {
+            let ((e0, s0, a0), (e1, s1, _)) = (pair[0], pair[1]);
+            if e0 == e1 {
+                // Within an episode, the next state is where the action taken leads.
+                let taken = if follow { best.best_action(s0) } else { a0 };
+                assert_eq!(s1, grid.next(s0, taken), "follow {follow}: {pair:?}");
+            }
+        }
+        if follow {
+            // Told the best action on every step, it walks the best path to the goal at once.
+            for e in &out.episodes {
+                assert!(e.reached_goal && e.steps < 100, "{e:?}");
+            }
+        }
+    }
+    // Following changes only where the agent goes: same options otherwise, different runs.
+    assert_ne!(walk(false).0, walk(true).0);
 }

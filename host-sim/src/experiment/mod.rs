@@ -6,25 +6,76 @@
 //!   manifest, and `merge` of shard outputs;
 //! * [`summary`]: per-curve, per-episode mean and std over seeds (`summary.json`);
 //! * [`plot`]: SVG plots like the paper's Figure 1;
+//! * [`progress`]: a bar on a terminal, plain lines in a log;
 //! * [`report`]: the final-episode table next to the paper's claims.
 //!
 //! Every run is independent and seeded, runs go to a rayon pool in any order, and results are
 //! put back in run order, so the output does not depend on the number of threads or shards.
 
 pub mod plot;
+pub mod progress;
 pub mod report;
 pub mod shard;
 pub mod summary;
 pub mod sweep;
 
-use crate::run::{self, EpisodeRecord};
-use crate::teacher::SimTeacher;
-use anyhow::Context;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use crate::run::{self, EpisodeRecord, RunError};
+use crate::teacher::{SimTeacher, TeachError};
+use progress::Progress;
 use rayon::prelude::*;
-use shard::Shard;
-use std::path::Path;
-use sweep::Sweep;
+use shard::{Shard, ShardError};
+use std::path::{Path, PathBuf};
+use summary::SummaryError;
+use sweep::{Sweep, SweepError};
+
+/// Why an experiment (or a merge) failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The sweep is invalid.
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+    /// A curve's teacher could not be built.
+    #[error("curve {label:?}")]
+    Teacher {
+        /// The curve.
+        label: String,
+        /// Why.
+        #[source]
+        source: TeachError,
+    },
+    /// A run failed.
+    #[error("curve {label:?}, seed {seed}")]
+    Run {
+        /// The curve.
+        label: String,
+        /// The seed.
+        seed: u64,
+        /// Why.
+        #[source]
+        source: RunError,
+    },
+    /// The worker threads could not be started.
+    #[error("cannot start the worker threads")]
+    Threads(#[source] rayon::ThreadPoolBuildError),
+    /// A shard's files could not be written or read, or the shards do not make a sweep.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// The results do not cover the sweep.
+    #[error(transparent)]
+    Summary(#[from] SummaryError),
+    /// A plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    /// The summary could not be written.
+    #[error("cannot write {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// The episodes of one run.
 #[derive(Clone, Debug, PartialEq)]
@@ -38,13 +89,19 @@ pub struct RunResult {
 }
 
 /// Runs one curve for one seed.
-pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> anyhow::Result<RunResult> {
+pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> Result<RunResult, ExperimentError> {
     let c = &sweep.curves[curve];
     let opts = c.options(seed, sweep.episodes)?;
-    let mut teacher =
-        SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)?;
-    let out = run::run(&opts, &mut teacher, |_| {})
-        .with_context(|| format!("curve {:?}, seed {seed}", c.label))?;
+    let mut teacher = SimTeacher::new(&opts.grid, c.teacher_spec()?, c.noise, c.compat_state_index)
+        .map_err(|source| ExperimentError::Teacher {
+            label: c.label.clone(),
+            source,
+        })?;
+    let out = run::run(&opts, &mut teacher, |_| {}).map_err(|source| ExperimentError::Run {
+        label: c.label.clone(),
+        seed,
+        source,
+    })?;
     Ok(RunResult {
         curve,
         seed,
@@ -57,61 +114,73 @@ pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> anyhow::Result<RunResu
 pub struct Exec {
     /// Worker threads (0: all cores).
     pub threads: usize,
-    /// No progress bar.
+    /// No progress shown.
     pub quiet: bool,
 }
 
 /// Runs this shard's runs of `sweep` in parallel; results in run order.
-pub fn run_sweep(sweep: &Sweep, shard: Shard, exec: Exec) -> anyhow::Result<Vec<RunResult>> {
+pub fn run_sweep(
+    sweep: &Sweep,
+    shard: Shard,
+    exec: Exec,
+) -> Result<Vec<RunResult>, ExperimentError> {
     sweep.check()?;
     let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
-    let bar = if exec.quiet {
-        ProgressBar::hidden()
+    let progress = if exec.quiet {
+        Progress::hidden()
     } else {
-        let b = ProgressBar::with_draw_target(
-            Some(mine.len() as u64),
-            ProgressDrawTarget::stderr_with_hz(2),
-        );
-        b.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{wide_bar}] {pos}/{len} runs, ETA {eta_precise}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
+        Progress::stderr(mine.len() as u64)
     };
     let work = || {
         mine.par_iter()
             .map(|&i| {
                 let (curve, seed) = sweep.run_at(i);
                 let r = run_one(sweep, curve, seed);
-                bar.inc(1);
+                progress.inc();
                 r
             })
-            .collect::<anyhow::Result<Vec<_>>>()
+            .collect::<Result<Vec<_>, _>>()
     };
     let results = if exec.threads == 0 {
         work()
     } else {
         rayon::ThreadPoolBuilder::new()
             .num_threads(exec.threads)
-            .build()?
+            .build()
+            .map_err(ExperimentError::Threads)?
             .install(work)
     };
-    bar.finish_and_clear();
+    progress.finish();
     results
 }
 
+/// What a whole sweep found: the per-episode summary of each curve and, per seed, when the
+/// runs escaped a policy that rarely reaches the goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    /// Per curve, per episode: mean and std over seeds (`summary.json`).
+    pub curves: Vec<summary::CurveSummary>,
+    /// Per curve: the seeds that end stuck and when the others escaped.
+    pub escapes: Vec<report::Escapes>,
+}
+
+impl Report {
+    /// The final-episode table, the paper's claims and the escapes, as text.
+    pub fn text(&self) -> String {
+        report::table(&self.curves) + &report::escape_table(&self.escapes)
+    }
+}
+
 /// Runs a sweep (or one shard of it) into `out`: always `manifest.json` and `runs.csv`; for a
-/// whole sweep also `summary.json` and the plots. Returns the summary for a whole sweep.
+/// whole sweep also `summary.json` and the plots. Returns the report of a whole sweep.
 pub fn experiment(
     sweep: &Sweep,
     shard: Shard,
     exec: Exec,
     out: &Path,
-) -> anyhow::Result<Option<Vec<summary::CurveSummary>>> {
+) -> Result<Option<Report>, ExperimentError> {
     let results = run_sweep(sweep, shard, exec)?;
-    shard::write_shard(out, sweep, shard, &results)?;
+    shard::write_shard(out, sweep, shard, Some(&shard::Build::this()), &results)?;
     if shard.is_whole() {
         Ok(Some(finish(out, sweep, &results)?))
     } else {
@@ -119,16 +188,19 @@ pub fn experiment(
     }
 }
 
-/// Writes `summary.json` and the plots of complete results.
-pub fn finish(
-    out: &Path,
-    sweep: &Sweep,
-    results: &[RunResult],
-) -> anyhow::Result<Vec<summary::CurveSummary>> {
+/// Writes `summary.json` and the plots of complete results; returns their report.
+pub fn finish(out: &Path, sweep: &Sweep, results: &[RunResult]) -> Result<Report, ExperimentError> {
     let curves = summary::summarise(sweep, results)?;
     let path = out.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&curves)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let write = |source| ExperimentError::Write {
+        path: path.clone(),
+        source,
+    };
+    let json = serde_json::to_string_pretty(&curves).map_err(|e| write(e.into()))?;
+    std::fs::write(&path, json + "\n").map_err(write)?;
     plot::plot_all(out, &curves)?;
-    Ok(curves)
+    Ok(Report {
+        escapes: report::escapes(sweep, results),
+        curves,
+    })
 }

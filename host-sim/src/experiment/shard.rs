@@ -9,13 +9,182 @@
 //! shortest round-trip form, so reading them back gives the same bits.
 
 use super::sweep::Sweep;
-use super::{RunResult, finish, summary::CurveSummary};
+use super::{ExperimentError, Report, RunResult, finish};
 use crate::run::EpisodeRecord;
-use anyhow::{Context, bail};
-use serde::{Deserialize, Serialize};
-use std::fmt::Write as _;
-use std::path::Path;
+use serde::{Deserialize, Serialize, Serializer};
+use std::fmt::Display;
+use std::io::{self, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+
+/// A shard that does not parse, a shard folder that cannot be written or read, or shards that
+/// do not make up their sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum ShardError {
+    /// Not `K/N` with `1 <= K <= N`.
+    #[error("a shard is K/N with 1 <= K <= N, e.g. 3/10; got {text:?}")]
+    Parse {
+        /// The text.
+        text: String,
+    },
+    /// The output folder could not be created.
+    #[error("cannot create {}", path.display())]
+    CreateDir {
+        /// The folder.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// A file could not be written.
+    #[error("cannot write {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The folder has no manifest.
+    #[error("cannot read {} (not an experiment output?)", path.display())]
+    NoManifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The manifest is not a manifest.
+    #[error("{}: {error}", path.display())]
+    Manifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// What the JSON parser said.
+        error: serde_json::Error,
+    },
+    /// A file could not be read.
+    #[error("cannot read {}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+    /// The CSV file does not start with the header of `runs.csv`.
+    #[error("{}: not a runs.csv (unexpected header)", path.display())]
+    Header {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A row of the CSV file is not a run's episode (`line` from 1, when known).
+    #[error("{}{}: {}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default(), csv_reason(error))]
+    Row {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: Option<u64>,
+        /// What the CSV reader said.
+        error: csv::Error,
+    },
+    /// `merge` without folders.
+    #[error("merge needs at least one shard folder")]
+    NoFolders,
+    /// A folder of another sweep.
+    #[error("{}: holds a different sweep than {}", dir.display(), first.display())]
+    DifferentSweep {
+        /// The folder.
+        dir: PathBuf,
+        /// The first folder.
+        first: PathBuf,
+    },
+    /// Shards made by different builds (their bits may differ).
+    #[error(
+        "{}: made by {}, but {} was made by {} (shards of one sweep must come from one build)",
+        dir.display(), describe(theirs), first.display(), describe(ours)
+    )]
+    OtherBuild {
+        /// The folder.
+        dir: PathBuf,
+        /// Its build.
+        theirs: Box<Option<Build>>,
+        /// The first folder.
+        first: PathBuf,
+        /// The first folder's build.
+        ours: Box<Option<Build>>,
+    },
+    /// A shard of another split.
+    #[error("{}: shard {k}/{n} does not belong to a split into {split}", dir.display())]
+    OtherSplit {
+        /// The folder.
+        dir: PathBuf,
+        /// Its shard.
+        k: usize,
+        /// Its number of shards.
+        n: usize,
+        /// The first folder's number of shards.
+        split: usize,
+    },
+    /// A shard given twice.
+    #[error("{}: shard {k}/{n} is given twice", dir.display())]
+    Twice {
+        /// The folder.
+        dir: PathBuf,
+        /// The shard.
+        k: usize,
+        /// The number of shards.
+        n: usize,
+    },
+    /// A run that its folder's shard does not own.
+    #[error("{}: run (curve {curve}, seed {seed}) is not shard {k}/{n}'s", dir.display())]
+    NotTheShards {
+        /// The folder.
+        dir: PathBuf,
+        /// The run's curve.
+        curve: usize,
+        /// The run's seed.
+        seed: u64,
+        /// The folder's shard.
+        k: usize,
+        /// The number of shards.
+        n: usize,
+    },
+    /// Shards not given.
+    #[error("shards missing: {}", missing.iter().map(|k| format!("{k}/{n}")).collect::<Vec<_>>().join(", "))]
+    Missing {
+        /// The missing shards' `K`.
+        missing: Vec<usize>,
+        /// The number of shards.
+        n: usize,
+    },
+    /// The shards hold another number of runs than the sweep has.
+    #[error("the shards hold {held} runs, the sweep has {runs}")]
+    RunCount {
+        /// Runs in the shards.
+        held: usize,
+        /// Runs of the sweep.
+        runs: usize,
+    },
+}
+
+/// What a CSV error says, without the reader's own position (the caller gives the line).
+fn csv_reason(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!("expected {expected_len} fields, found {len}"),
+        csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+            Some(j) => format!(
+                "field {} ({}): {}",
+                j + 1,
+                CSV_FIELDS.get(j as usize).unwrap_or(&"?"),
+                err.kind()
+            ),
+            None => err.kind().to_string(),
+        },
+        _ => e.to_string(),
+    }
+}
 
 /// Shard `k` of `n` (1-based).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -42,9 +211,11 @@ impl Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
-        let bad = || format!("--shard takes K/N with 1 <= K <= N, e.g. 3/10; got {text:?}");
+    type Err = ShardError;
+    fn from_str(text: &str) -> Result<Self, ShardError> {
+        let bad = || ShardError::Parse {
+            text: text.to_string(),
+        };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -59,95 +230,182 @@ impl FromStr for Shard {
 struct Manifest {
     sweep: Sweep,
     shard: Shard,
+    /// Which build made the results (absent in outputs of earlier releases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    made_by: Option<Build>,
 }
 
-/// The CSV header.
-pub const CSV_HEADER: &str = "curve,seed,episode,steps,reached_goal,goal_success,violations,instructions,scores,asked,epic,nll,w_white,w_blue,w_orange,w_yellow,w_green";
+/// The build that produced an output: host-sim's version and the commit it was built from.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Build {
+    /// host-sim's package version.
+    pub version: String,
+    /// The commit (`-modified` if the sources differed from it).
+    pub commit: String,
+}
 
-/// The CSV text of `results`.
-pub fn to_csv(results: &[RunResult]) -> String {
-    let mut out = String::from(CSV_HEADER);
-    out.push('\n');
+impl Build {
+    /// This build.
+    pub fn this() -> Self {
+        Build {
+            version: env!("CARGO_PKG_VERSION").into(),
+            commit: env!("TUTELAGE_COMMIT").into(),
+        }
+    }
+}
+
+impl std::fmt::Display for Build {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "host-sim {} (commit {})", self.version, self.commit)
+    }
+}
+
+/// The columns of `runs.csv`, in order (the fields of its rows).
+pub const CSV_FIELDS: [&str; 17] = [
+    "curve",
+    "seed",
+    "episode",
+    "steps",
+    "reached_goal",
+    "goal_success",
+    "violations",
+    "instructions",
+    "scores",
+    "asked",
+    "epic",
+    "nll",
+    "w_white",
+    "w_blue",
+    "w_orange",
+    "w_yellow",
+    "w_green",
+];
+
+/// One row of `runs.csv`: one episode of one run. Floats are written as Rust's `{}` writes
+/// them (the shortest text that reads back to the same bits, never in exponent form), as every
+/// `runs.csv` so far has them; the csv crate's own float format would write `1.0` and `1e-7`.
+/// `reached_goal` is 0 or 1.
+#[derive(Debug, Serialize, Deserialize)]
+struct Row {
+    curve: usize,
+    seed: u64,
+    episode: usize,
+    steps: usize,
+    reached_goal: u8,
+    #[serde(serialize_with = "display")]
+    goal_success: f32,
+    #[serde(serialize_with = "display")]
+    violations: f32,
+    instructions: usize,
+    scores: usize,
+    asked: usize,
+    #[serde(serialize_with = "display")]
+    epic: f64,
+    #[serde(serialize_with = "display")]
+    nll: f32,
+    #[serde(serialize_with = "display")]
+    w_white: f32,
+    #[serde(serialize_with = "display")]
+    w_blue: f32,
+    #[serde(serialize_with = "display")]
+    w_orange: f32,
+    #[serde(serialize_with = "display")]
+    w_yellow: f32,
+    #[serde(serialize_with = "display")]
+    w_green: f32,
+}
+
+fn display<S: Serializer, T: Display>(x: &T, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(x)
+}
+
+impl Row {
+    fn new(r: &RunResult, e: &EpisodeRecord) -> Self {
+        let [w_white, w_blue, w_orange, w_yellow, w_green] = e.weights;
+        Row {
+            curve: r.curve,
+            seed: r.seed,
+            episode: e.episode,
+            steps: e.steps,
+            reached_goal: u8::from(e.reached_goal),
+            goal_success: e.goal_success,
+            violations: e.violations,
+            instructions: e.instructions,
+            scores: e.scores,
+            asked: e.asked,
+            epic: e.epic,
+            nll: e.nll,
+            w_white,
+            w_blue,
+            w_orange,
+            w_yellow,
+            w_green,
+        }
+    }
+
+    fn episode(&self) -> EpisodeRecord {
+        EpisodeRecord {
+            episode: self.episode,
+            steps: self.steps,
+            reached_goal: self.reached_goal != 0,
+            goal_success: self.goal_success,
+            violations: self.violations,
+            instructions: self.instructions,
+            scores: self.scores,
+            asked: self.asked,
+            weights: [
+                self.w_white,
+                self.w_blue,
+                self.w_orange,
+                self.w_yellow,
+                self.w_green,
+            ],
+            epic: self.epic,
+            nll: self.nll,
+        }
+    }
+}
+
+/// Writes `results` as `runs.csv` to `out`: the header (also when there are no results), then
+/// one row per run and episode in the order given.
+pub fn write_csv(out: impl Write, results: &[RunResult]) -> Result<(), csv::Error> {
+    // The header is written by hand: the crate writes it only with a first row.
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(out);
+    w.write_record(CSV_FIELDS)?;
     for r in results {
         for e in &r.episodes {
-            let _ = write!(
-                out,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.curve,
-                r.seed,
-                e.episode,
-                e.steps,
-                u8::from(e.reached_goal),
-                e.goal_success,
-                e.violations,
-                e.instructions,
-                e.scores,
-                e.asked,
-                e.epic,
-                e.nll
-            );
-            for w in e.weights {
-                let _ = write!(out, ",{w}");
-            }
-            out.push('\n');
+            w.serialize(Row::new(r, e))?;
         }
     }
-    out
+    w.flush()?;
+    Ok(())
 }
 
-/// Parses [`to_csv`]'s text back.
-pub fn from_csv(text: &str, name: &str) -> anyhow::Result<Vec<RunResult>> {
-    let mut lines = text.lines().enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == CSV_HEADER => {}
-        _ => bail!("{name}: not a runs.csv (unexpected header)"),
+/// Reads [`write_csv`]'s text back; `path` names it in errors.
+pub fn read_csv(input: impl Read, path: &Path) -> Result<Vec<RunResult>, ShardError> {
+    let row_error = |error: csv::Error| ShardError::Row {
+        path: path.to_path_buf(),
+        line: error.position().map(csv::Position::line),
+        error,
+    };
+    let mut reader = csv::Reader::from_reader(input);
+    let header = reader.headers().map_err(row_error)?;
+    if !header.iter().eq(CSV_FIELDS) {
+        return Err(ShardError::Header {
+            path: path.to_path_buf(),
+        });
     }
     let mut out: Vec<RunResult> = Vec::new();
-    for (i, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let row = || format!("{name}, line {}", i + 1);
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 17 {
-            bail!("{}: expected 17 fields, found {}", row(), f.len());
-        }
-        let num = |j: usize| -> anyhow::Result<f64> {
-            f[j].parse::<f64>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a number", row(), j + 1, f[j]))
-        };
-        let int = |j: usize| -> anyhow::Result<usize> {
-            f[j].parse::<usize>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a count", row(), j + 1, f[j]))
-        };
-        let f32_at = |j: usize| -> anyhow::Result<f32> {
-            f[j].parse::<f32>()
-                .with_context(|| format!("{}: field {} ({:?}) is not a number", row(), j + 1, f[j]))
-        };
-        let curve = int(0)?;
-        let seed = int(1)? as u64;
-        let mut weights = [0.0f32; 5];
-        for (k, w) in weights.iter_mut().enumerate() {
-            *w = f32_at(12 + k)?;
-        }
-        let rec = EpisodeRecord {
-            episode: int(2)?,
-            steps: int(3)?,
-            reached_goal: int(4)? != 0,
-            goal_success: f32_at(5)?,
-            violations: f32_at(6)?,
-            instructions: int(7)?,
-            scores: int(8)?,
-            asked: int(9)?,
-            epic: num(10)?,
-            nll: f32_at(11)?,
-            weights,
-        };
+    for row in reader.deserialize::<Row>() {
+        let row = row.map_err(row_error)?;
+        let rec = row.episode();
         match out.last_mut() {
-            Some(r) if r.curve == curve && r.seed == seed => r.episodes.push(rec),
+            Some(r) if r.curve == row.curve && r.seed == row.seed => r.episodes.push(rec),
             _ => out.push(RunResult {
-                curve,
-                seed,
+                curve: row.curve,
+                seed: row.seed,
                 episodes: vec![rec],
             }),
         }
@@ -160,107 +418,146 @@ pub fn write_shard(
     dir: &Path,
     sweep: &Sweep,
     shard: Shard,
+    made_by: Option<&Build>,
     results: &[RunResult],
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+) -> Result<(), ShardError> {
+    std::fs::create_dir_all(dir).map_err(|source| ShardError::CreateDir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let manifest = Manifest {
         sweep: sweep.clone(),
         shard,
+        made_by: made_by.cloned(),
     };
     let m = dir.join("manifest.json");
-    std::fs::write(&m, serde_json::to_string_pretty(&manifest)? + "\n")
-        .with_context(|| format!("cannot write {}", m.display()))?;
+    let write = |path: &Path, source| ShardError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let json = serde_json::to_string_pretty(&manifest).map_err(|e| write(&m, e.into()))?;
+    std::fs::write(&m, json + "\n").map_err(|e| write(&m, e))?;
     let c = dir.join("runs.csv");
-    std::fs::write(&c, to_csv(results)).with_context(|| format!("cannot write {}", c.display()))?;
+    let file = std::fs::File::create(&c).map_err(|e| write(&c, e))?;
+    write_csv(BufWriter::new(file), results).map_err(|e| write(&c, e.into()))?;
     Ok(())
 }
 
-fn read_dir(dir: &Path) -> anyhow::Result<(Manifest, Vec<RunResult>)> {
+fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
     let m = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&m)
-        .with_context(|| format!("cannot read {} (not an experiment output?)", m.display()))?;
-    let manifest: Manifest =
-        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", m.display()))?;
+    let text = std::fs::read_to_string(&m).map_err(|source| ShardError::NoManifest {
+        path: m.clone(),
+        source,
+    })?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|error| ShardError::Manifest {
+        path: m.clone(),
+        error,
+    })?;
     let c = dir.join("runs.csv");
-    let text =
-        std::fs::read_to_string(&c).with_context(|| format!("cannot read {}", c.display()))?;
-    let results = from_csv(&text, &c.display().to_string())?;
+    let file = std::fs::File::open(&c).map_err(|source| ShardError::Read {
+        path: c.clone(),
+        source,
+    })?;
+    let results = read_csv(io::BufReader::new(file), &c)?;
     Ok((manifest, results))
 }
 
 /// Merges shard folders into `out`: the sweep's `manifest.json`, `runs.csv`, `summary.json`
 /// and plots, as an unsharded run would have written them.
-pub fn merge(dirs: &[&Path], out: &Path) -> anyhow::Result<(Sweep, Vec<CurveSummary>)> {
+pub fn merge(dirs: &[&Path], out: &Path) -> Result<(Sweep, Report), ExperimentError> {
     if dirs.is_empty() {
-        bail!("merge needs at least one shard folder");
+        return Err(ShardError::NoFolders.into());
     }
     let mut sweep: Option<Sweep> = None;
+    let mut made_by: Option<Build> = None;
     let mut n = 0;
     let mut seen: Vec<usize> = Vec::new();
     let mut all: Vec<RunResult> = Vec::new();
     for dir in dirs {
         let (m, results) = read_dir(dir)?;
+        let at = dir.to_path_buf();
         match &sweep {
             None => {
                 n = m.shard.n;
                 sweep = Some(m.sweep);
+                made_by = m.made_by;
             }
             Some(s) => {
+                if m.made_by != made_by {
+                    return Err(ShardError::OtherBuild {
+                        dir: at,
+                        theirs: Box::new(m.made_by),
+                        first: dirs[0].to_path_buf(),
+                        ours: Box::new(made_by),
+                    }
+                    .into());
+                }
                 if *s != m.sweep {
-                    bail!(
-                        "{}: holds a different sweep than {}",
-                        dir.display(),
-                        dirs[0].display()
-                    );
+                    return Err(ShardError::DifferentSweep {
+                        dir: at,
+                        first: dirs[0].to_path_buf(),
+                    }
+                    .into());
                 }
                 if m.shard.n != n {
-                    bail!(
-                        "{}: shard {}/{} does not belong to a split into {n}",
-                        dir.display(),
-                        m.shard.k,
-                        m.shard.n
-                    );
+                    return Err(ShardError::OtherSplit {
+                        dir: at,
+                        k: m.shard.k,
+                        n: m.shard.n,
+                        split: n,
+                    }
+                    .into());
                 }
             }
         }
         if seen.contains(&m.shard.k) {
-            bail!("{}: shard {}/{n} is given twice", dir.display(), m.shard.k);
+            return Err(ShardError::Twice {
+                dir: at,
+                k: m.shard.k,
+                n,
+            }
+            .into());
         }
         seen.push(m.shard.k);
         let s = sweep.as_ref().unwrap_or_else(|| unreachable!());
         for r in &results {
             let i = r.curve * s.seeds as usize + r.seed as usize;
             if r.curve >= s.curves.len() || r.seed >= s.seeds || !m.shard.owns(i) {
-                bail!(
-                    "{}: run (curve {}, seed {}) is not shard {}/{n}'s",
-                    dir.display(),
-                    r.curve,
-                    r.seed,
-                    m.shard.k
-                );
+                return Err(ShardError::NotTheShards {
+                    dir: at,
+                    curve: r.curve,
+                    seed: r.seed,
+                    k: m.shard.k,
+                    n,
+                }
+                .into());
             }
         }
         all.extend(results);
     }
     let sweep = sweep.unwrap_or_else(|| unreachable!());
-    let missing: Vec<String> = (1..=n)
-        .filter(|k| !seen.contains(k))
-        .map(|k| format!("{k}/{n}"))
-        .collect();
+    let missing: Vec<usize> = (1..=n).filter(|k| !seen.contains(k)).collect();
     if !missing.is_empty() {
-        bail!("shards missing: {}", missing.join(", "));
+        return Err(ShardError::Missing { missing, n }.into());
     }
     all.sort_by_key(|r| (r.curve, r.seed));
     if all.len() != sweep.runs() {
-        bail!(
-            "the shards hold {} runs, the sweep has {}",
-            all.len(),
-            sweep.runs()
-        );
+        return Err(ShardError::RunCount {
+            held: all.len(),
+            runs: sweep.runs(),
+        }
+        .into());
     }
-    write_shard(out, &sweep, Shard::WHOLE, &all)?;
-    let curves = finish(out, &sweep, &all)?;
-    Ok((sweep, curves))
+    // Stamped with the shards' build: an unsharded run by that build writes the same.
+    write_shard(out, &sweep, Shard::WHOLE, made_by.as_ref(), &all)?;
+    let report = finish(out, &sweep, &all)?;
+    Ok((sweep, report))
+}
+
+fn describe(build: &Option<Build>) -> String {
+    build
+        .as_ref()
+        .map_or_else(|| "an earlier release".to_string(), Build::to_string)
 }
 
 #[cfg(test)]
@@ -269,10 +566,14 @@ mod tests {
 
     #[test]
     fn shards_parse_and_partition() {
-        assert_eq!("3/10".parse::<Shard>(), Ok(Shard { k: 3, n: 10 }));
+        assert_eq!("3/10".parse::<Shard>().unwrap(), Shard { k: 3, n: 10 });
         for bad in ["0/3", "4/3", "3", "a/b", "1/0", ""] {
             let e = bad.parse::<Shard>().unwrap_err();
-            assert!(e.contains("K/N"), "{bad}: {e}");
+            assert!(
+                matches!(&e, ShardError::Parse { text } if text == bad),
+                "{bad}: {e}"
+            );
+            assert!(e.to_string().contains("K/N"), "{bad}: {e}");
         }
         let shards: Vec<Shard> = (1..=3).map(|k| Shard { k, n: 3 }).collect();
         for i in 0..20 {
@@ -300,15 +601,69 @@ mod tests {
             seed: 7,
             episodes: vec![rec.clone(), EpisodeRecord { episode: 2, ..rec }],
         }];
-        let text = to_csv(&results);
-        assert_eq!(from_csv(&text, "t").unwrap(), results);
-        assert!(from_csv("x\n", "t").is_err());
-        let bad = format!("{CSV_HEADER}\n1,2,3\n");
-        assert!(
-            from_csv(&bad, "t")
-                .unwrap_err()
-                .to_string()
-                .contains("line 2")
+        let mut text = Vec::new();
+        write_csv(&mut text, &results).unwrap();
+        let t = Path::new("t");
+        assert_eq!(read_csv(&text[..], t).unwrap(), results);
+        // The format every runs.csv so far has, byte for byte: `{}` floats, 0/1 for the goal.
+        let header = CSV_FIELDS.join(",");
+        let rows: Vec<String> = results[0]
+            .episodes
+            .iter()
+            .map(|e| {
+                let w = e.weights.map(|w| w.to_string()).join(",");
+                format!(
+                    "2,7,{},17,1,{},{},4,2,17,{},{},{w}",
+                    e.episode, e.goal_success, e.violations, e.epic, e.nll
+                )
+            })
+            .collect();
+        assert_eq!(
+            String::from_utf8(text).unwrap(),
+            format!("{header}\n{}\n{}\n", rows[0], rows[1])
         );
+        // Not the crate's own `0.1,-1e-8,3.3333333,0.0,-0.0`.
+        assert!(
+            rows[0].ends_with(",0.1,-0.00000001,3.3333333,0,-0"),
+            "{}",
+            rows[0]
+        );
+        let mut empty = Vec::new();
+        write_csv(&mut empty, &[]).unwrap();
+        assert_eq!(empty, format!("{header}\n").into_bytes());
+        assert!(read_csv(&empty[..], t).unwrap().is_empty());
+        assert!(matches!(
+            read_csv(&b"x\n"[..], t),
+            Err(ShardError::Header { .. })
+        ));
+        let bad = format!("{header}\n1,2,3\n");
+        let e = read_csv(bad.as_bytes(), t).unwrap_err();
+        assert!(matches!(e, ShardError::Row { line: Some(2), .. }), "{e}");
+        assert_eq!(e.to_string(), "t, line 2: expected 17 fields, found 3");
+        let bad = format!("{header}\n{}\n", rows[0].replacen("2,7", "2,x", 1));
+        let e = read_csv(bad.as_bytes(), t).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t, line 2: field 2 (seed): "),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_header_is_the_rows_fields() {
+        // The crate's own header for a row (its field names) is the one written by hand.
+        let rec = EpisodeRecord {
+            episode: 1,
+            steps: 1,
+            ..EpisodeRecord::default()
+        };
+        let r = RunResult {
+            curve: 0,
+            seed: 0,
+            episodes: vec![],
+        };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(Row::new(&r, &rec)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next(), Some(CSV_FIELDS.join(",").as_str()));
     }
 }
