@@ -10,7 +10,7 @@
 //!   are common: a slower figure than `evaluative_update_ns` means the time depends on the
 //!   weights (docs/performance.md, "Subnormals").
 //! - `run_ms`: one full 100-episode run of the mixed teacher `mix:action=0.7,path-cost=0.3`
-//!   through [`crate::run::run`] (seed 0).
+//!   through [`crate::run::run`] (seed 0); `run_episodes` says how many episodes it had.
 //! - `kernel`: the planner kernel that ran (`TUTELAGE_KERNEL`, else the CPU's fastest; see
 //!   [`crate::kernel`]).
 //!
@@ -85,8 +85,10 @@ pub struct BenchResult {
     pub evaluative_update_ns: f64,
     /// One evaluative update from [`LARGE_WEIGHTS`], nanoseconds (median).
     pub evaluative_update_large_w_ns: f64,
-    /// One 100-episode run of the mixed teacher, milliseconds (median).
+    /// One run of the mixed teacher, milliseconds (median).
     pub run_ms: f64,
+    /// The episodes of that run (100; 2 with `--quick`).
+    pub run_episodes: usize,
     /// Cells of the grid.
     pub cells: usize,
     /// The planner's horizon.
@@ -234,6 +236,7 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         evaluative_update_ns,
         evaluative_update_large_w_ns,
         run_ms: median(runs),
+        run_episodes: plan.episodes,
         cells: n,
         horizon: config.horizon(),
         kernel: choice.name(),
@@ -399,8 +402,8 @@ pub fn table(r: &BenchResult, quick: bool) -> String {
         r.evaluative_update_large_w_ns / 1e3
     );
     s += &format!(
-        "  full run ({RUN_TEACHER}) {:>8.0} ms   (100 episodes)\n",
-        r.run_ms
+        "  full run ({RUN_TEACHER}) {:>8.0} ms   ({} episodes)\n",
+        r.run_ms, r.run_episodes
     );
     s
 }

@@ -114,8 +114,8 @@ struct PendantArgs {
 #[derive(Args, Debug)]
 struct BenchArgs {
     /// Print {"solve_grad_ns": .., "instruction_update_ns": .., "evaluative_update_ns": ..,
-    /// "evaluative_update_large_w_ns": .., "run_ms": .., "cells": .., "horizon": ..,
-    /// "kernel": ..} instead of a table.
+    /// "evaluative_update_large_w_ns": .., "run_ms": .., "run_episodes": .., "cells": ..,
+    /// "horizon": .., "kernel": ..} instead of a table.
     #[arg(long)]
     json: bool,
     /// Smoke-test sizes (a few repeats, a 2-episode run): finishes in moments, numbers not

@@ -272,6 +272,7 @@ fn bench_json_has_the_documented_shape() {
         "evaluative_update_ns",
         "evaluative_update_large_w_ns",
         "run_ms",
+        "run_episodes",
         "cells",
         "horizon",
         "kernel",
@@ -291,6 +292,17 @@ fn bench_json_has_the_documented_shape() {
     }
     assert_eq!(obj["cells"], 50);
     assert_eq!(obj["horizon"], 50);
+    assert_eq!(obj["run_episodes"], 2, "--quick runs 2 episodes: {text}");
+}
+
+/// The table names the episodes the timed run really had, not the full set's 100.
+#[test]
+fn bench_table_says_how_many_episodes_it_ran() {
+    let out = host_sim(&["bench", "--quick"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let run = text.lines().find(|l| l.contains("full run")).unwrap();
+    assert!(run.ends_with("(2 episodes)"), "{text}");
 }
 
 #[test]
