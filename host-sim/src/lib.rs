@@ -19,6 +19,7 @@ pub mod pendant;
 pub mod robot;
 pub mod run;
 pub mod teacher;
+pub mod world_gen;
 pub mod world_spec;
 
 /// Cell capacity of the host's grids: 32 x 32 and a row of 16 more. Results never depend on
