@@ -2,6 +2,9 @@
 //! the experiments: a result says which code made it. "unknown" outside a git checkout;
 //! "-modified" if the sources differed from the commit when the build script last ran (it runs
 //! again whenever the commit or the core's or host-sim's sources change).
+//!
+//! `TUTELAGE_SKIP_BROWSER=1` at build time marks the web pendant's browser tests ignored (cfg
+//! `skip_browser`), so that a run without Chromium reports them as ignored, never as passed.
 
 use std::process::Command;
 
@@ -13,6 +16,12 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
+    println!("cargo::rerun-if-env-changed=TUTELAGE_SKIP_BROWSER");
+    println!("cargo::rustc-check-cfg=cfg(skip_browser)");
+    if std::env::var_os("TUTELAGE_SKIP_BROWSER").is_some_and(|v| !v.is_empty()) {
+        println!("cargo::rustc-cfg=skip_browser");
+    }
+
     println!("cargo::rerun-if-changed=src");
     println!("cargo::rerun-if-changed=../core/src");
     if let Some(head) = git(&["rev-parse", "--git-path", "HEAD"]) {

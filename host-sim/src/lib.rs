@@ -19,6 +19,7 @@ pub mod pendant;
 pub mod robot;
 pub mod run;
 pub mod teacher;
+pub mod web;
 pub mod world_gen;
 pub mod world_spec;
 
