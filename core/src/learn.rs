@@ -14,7 +14,7 @@
 //! stream are as before).
 
 use crate::buffer::{InstructionBuffer, LimitError, MAX_BATCH};
-use crate::plan::{Config, ConfigError, PlanError, Planner};
+use crate::plan::{Config, ConfigError, Kernel, PlanError, Planner, Portable};
 use crate::trace::{Recent, Trace};
 use crate::world::{Action, Grid, NUM_FEATURES};
 use core::fmt;
@@ -204,9 +204,16 @@ pub fn mean_nll<const N: usize>(
 }
 
 /// The robot's learner on a grid of up to `N` cells with an instruction buffer of capacity `B`,
-/// drawing its batches from its own random stream `R`.
+/// drawing its batches from its own random stream `R`, solving with the planner kernel `K`
+/// (every kernel gives the same bits; a host may pick one for its CPU).
 #[derive(Clone, Debug)]
-pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng> {
+pub struct Learner<
+    const N: usize,
+    const B: usize,
+    R: Rng + Clone = XorShiftRng,
+    K: Kernel = Portable,
+> {
+    kernel: K,
     grid: Grid<N>,
     hyper: Hyper,
     weights: Weights,
@@ -218,10 +225,11 @@ pub struct Learner<const N: usize, const B: usize, R: Rng + Clone = XorShiftRng>
     recent: Recent,
 }
 
-impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
+impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R, K> {
     /// A learner with all weights 0 on `grid`, its policy solved.
     pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
         let mut learner = Learner {
+            kernel: K::DEFAULT,
             grid,
             hyper,
             weights: [0.0; NUM_FEATURES],
@@ -243,6 +251,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     /// [`crate::session::StaticSession`] until that is booted ([`Learner::restore`]).
     pub(crate) const fn zeroed(rng: R) -> Self {
         Learner {
+            kernel: K::DEFAULT,
             grid: Grid::zeroed(),
             hyper: Hyper::ZEROED,
             weights: [0.0; NUM_FEATURES],
@@ -257,7 +266,18 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
 
     fn resolve(&mut self) -> Result<(), PlanError> {
         self.planner
-            .solve(&self.grid, &self.weights, self.hyper.plan())
+            .solve_by(self.kernel, &self.grid, &self.weights, self.hyper.plan())
+    }
+
+    /// The planner kernel the learner solves with.
+    pub fn kernel(&self) -> K {
+        self.kernel
+    }
+
+    /// Solves with `kernel` from now on (the results do not change: every kernel gives the
+    /// same bits).
+    pub fn set_kernel(&mut self, kernel: K) {
+        self.kernel = kernel;
     }
 
     /// Forgets everything learned: weights 0, an empty buffer (its limit kept), and `rng` as
@@ -420,8 +440,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
         );
         let scale = self.hyper.alpha() / k as f32;
         for _ in 0..self.hyper.gradient_steps() {
-            self.planner
-                .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+            self.planner.solve_with_gradients_by(
+                self.kernel,
+                &self.grid,
+                &self.weights,
+                self.hyper.plan(),
+            )?;
             let mut sum = [0.0f32; NUM_FEATURES];
             for &i in self.batch.iter().take(k) {
                 let Some(x) = self.buffer.get(usize::from(i)) else {
@@ -464,8 +488,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone> Learner<N, B, R> {
     }
 
     fn ascend(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
-        self.planner
-            .solve_with_gradients(&self.grid, &self.weights, self.hyper.plan())?;
+        self.planner.solve_with_gradients_by(
+            self.kernel,
+            &self.grid,
+            &self.weights,
+            self.hyper.plan(),
+        )?;
         let p = self.planner.pi(s)?[a.index()];
         // p can underflow to 0; f / 0 is +-inf and clips to +-1 like any large ratio.
         let ratio = (f / p).clamp(-1.0, 1.0);

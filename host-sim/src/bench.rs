@@ -4,9 +4,15 @@
 //! - `solve_grad_ns`: one solve with gradients (`Planner::solve_with_gradients`).
 //! - `instruction_update_ns`: one `Learner::instruct` (100 steps, batch 100) with 100
 //!   instructions already in the buffer.
-//! - `evaluative_update_ns`: one `Learner::score`.
+//! - `evaluative_update_ns`: one `Learner::score` (the same learner, weights below 1).
+//! - `evaluative_update_large_w_ns`: the same with weights of magnitude up to 9
+//!   ([`LARGE_WEIGHTS`]), where the policy is nearly deterministic and tiny probabilities
+//!   are common: a slower figure than `evaluative_update_ns` means the time depends on the
+//!   weights (docs/performance.md, "Subnormals").
 //! - `run_ms`: one full 100-episode run of the mixed teacher `mix:action=0.7,path-cost=0.3`
-//!   through [`crate::run::run`] (seed 0).
+//!   through [`crate::run::run`] (seed 0); `run_episodes` says how many episodes it had.
+//! - `kernel`: the planner kernel that ran (`TUTELAGE_KERNEL`, else the CPU's fastest; see
+//!   [`crate::kernel`]).
 //!
 //! Every figure is the median over repeated batches of wall-clock time, so it is robust to a
 //! few slow samples on a busy machine but not to a machine that is busy all the time.
@@ -14,18 +20,24 @@
 //! episodes) so that the command finishes in moments even in a debug build: its numbers only
 //! show that the benchmark works.
 
+use crate::kernel::{self, HostKernel, KernelError};
 use crate::run::{self, HostLearner, RunError, RunOptions};
 use crate::teacher::{SimTeacher, SpecError, TeachError};
 use crate::{CELLS, HostGrid};
 use serde::Serialize;
 use std::time::Instant;
 use tutelage_core::learn::LearnError;
-use tutelage_core::plan::{PlanError, Planner};
+use tutelage_core::plan::{Config, ConfigError, PlanError, Planner};
 use tutelage_core::random::{Stream, stream_rng};
 use tutelage_core::world::Action;
 
 /// The teacher of the full-run benchmark.
 pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
+
+/// The weights of `evaluative_update_large_w_ns`: those `profile evaluate` (alternating scores
+/// of +-1, core/examples/profile.rs) reaches after 4,500 updates, white near -8 and blue near
+/// +9.
+pub const LARGE_WEIGHTS: [f32; 5] = [-8.023971, 9.440596, -0.6436698, -0.9571804, 0.18422976];
 
 /// Why the benchmark could not run.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +60,18 @@ pub enum BenchError {
     /// The timed run failed.
     #[error("the timed run failed")]
     Run(#[from] RunError),
+    /// `TUTELAGE_KERNEL` names no kernel this CPU runs.
+    #[error(transparent)]
+    Kernel(#[from] KernelError),
+    /// A grid of the cost-growth table could not be built.
+    #[error("a grid of the cost-growth table could not be built")]
+    World(#[from] tutelage_core::world::GridError),
+    /// A horizon of the cost-growth table is invalid.
+    #[error("a horizon of the cost-growth table is invalid")]
+    Config(#[from] ConfigError),
+    /// The learner's hyper-parameters are invalid.
+    #[error("the benchmark's hyper-parameters are invalid")]
+    Hyper(#[from] tutelage_core::learn::HyperError),
 }
 
 /// The results, in the order and with the names `--json` prints.
@@ -59,12 +83,18 @@ pub struct BenchResult {
     pub instruction_update_ns: f64,
     /// One evaluative update, nanoseconds (median).
     pub evaluative_update_ns: f64,
-    /// One 100-episode run of the mixed teacher, milliseconds (median).
+    /// One evaluative update from [`LARGE_WEIGHTS`], nanoseconds (median).
+    pub evaluative_update_large_w_ns: f64,
+    /// One run of the mixed teacher, milliseconds (median).
     pub run_ms: f64,
+    /// The episodes of that run (100; 2 with `--quick`).
+    pub run_episodes: usize,
     /// Cells of the grid.
     pub cells: usize,
     /// The planner's horizon.
     pub horizon: u16,
+    /// The planner kernel.
+    pub kernel: &'static str,
 }
 
 /// How much to repeat.
@@ -138,6 +168,7 @@ fn time_calls<S>(
 /// Runs the benchmark set (`quick`: the smoke-test sizes).
 pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
     let plan = if quick { QUICK } else { FULL };
+    let choice = kernel::selected()?;
     let grid = HostGrid::builtin(1).ok_or(BenchError::NoWorld)?;
     let opts = RunOptions::paper(grid);
     let hyper = opts.hyper;
@@ -150,7 +181,7 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         plan.solves,
         || (),
         |_| {
-            planner.solve_with_gradients(&grid, &weights, &config)?;
+            planner.solve_with_gradients_by(HostKernel::PROCESS, &grid, &weights, &config)?;
             Ok(())
         },
     )?;
@@ -177,6 +208,14 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         || base.clone(),
         |l| Ok(l.score(17, Action::Right, 1.0)?),
     )?;
+    let mut large = base.clone();
+    large.set_weights(LARGE_WEIGHTS)?;
+    let evaluative_update_large_w_ns = time_calls(
+        plan.batches,
+        plan.evaluations,
+        || large.clone(),
+        |l| Ok(l.score(17, Action::Right, 1.0)?),
+    )?;
 
     let run_opts = RunOptions {
         episodes: plan.episodes,
@@ -195,18 +234,151 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         solve_grad_ns,
         instruction_update_ns,
         evaluative_update_ns,
+        evaluative_update_large_w_ns,
         run_ms: median(runs),
+        run_episodes: plan.episodes,
         cells: n,
         horizon: config.horizon(),
+        kernel: choice.name(),
     })
+}
+
+/// One line of the cost-growth table (`host-sim bench --growth`).
+#[derive(Clone, Debug, Serialize)]
+pub struct Growth {
+    /// Grid rows and columns (world 1 tiled, as `core/benches/planner.rs` builds it).
+    pub rows: usize,
+    /// Columns.
+    pub cols: usize,
+    /// The horizon.
+    pub horizon: u16,
+    /// One solve with gradients, nanoseconds (median).
+    pub solve_grad_ns: f64,
+    /// The same per cell and iteration.
+    pub ns_per_cell_iteration: f64,
+    /// One instruction update (100 steps, batch 100), nanoseconds (median).
+    pub instruction_update_ns: f64,
+    /// The planner kernel.
+    pub kernel: &'static str,
+}
+
+/// World 1 tiled to `rows x cols` (the colour of `(r, c)` is world 1's `(r % 5, c % 10)`).
+fn tiled(rows: usize, cols: usize) -> Result<HostGrid, BenchError> {
+    let w1 = HostGrid::builtin(1).ok_or(BenchError::NoWorld)?;
+    let cells: Vec<_> = (0..rows * cols)
+        .map(|s| {
+            let (r, c) = (s / cols, s % cols);
+            w1.colour((r % w1.rows()) * w1.cols() + c % w1.cols())
+        })
+        .collect::<Option<_>>()
+        .ok_or(BenchError::NoWorld)?;
+    Ok(HostGrid::new(rows, cols, &cells)?)
+}
+
+/// How the cost grows with the grid and the horizon: 5 x 10 (world 1), 16 x 16 and 32 x 32 at
+/// H 50 and 100 (`quick`: 5 x 10 and 16 x 16 at H 50, a few repeats).
+pub fn growth(quick: bool) -> Result<Vec<Growth>, BenchError> {
+    let choice = kernel::selected()?;
+    let sizes: &[(usize, usize, u16)] = if quick {
+        &[(5, 10, 50), (16, 16, 50)]
+    } else {
+        &[
+            (5, 10, 50),
+            (5, 10, 100),
+            (16, 16, 50),
+            (16, 16, 100),
+            (32, 32, 50),
+            (32, 32, 100),
+        ]
+    };
+    let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+    let mut out = Vec::new();
+    for &(rows, cols, horizon) in sizes {
+        let grid = if (rows, cols) == (5, 10) {
+            HostGrid::builtin(1).ok_or(BenchError::NoWorld)?
+        } else {
+            tiled(rows, cols)?
+        };
+        let paper = RunOptions::paper(grid).hyper;
+        let config = Config::new(paper.plan().gamma(), paper.plan().beta(), horizon)?;
+        let hyper = paper.with_plan(config);
+        let cells = rows * cols;
+        // About 20 ms of solving per batch, at least one solve.
+        let solves = if quick {
+            2
+        } else {
+            (2_000_000 / (cells * usize::from(horizon))).max(1)
+        };
+        let batches = if quick { 1 } else { 7 };
+        let mut planner: Box<Planner<f32, CELLS>> = Box::new(Planner::new());
+        let solve_grad_ns = time_calls(
+            batches,
+            solves,
+            || (),
+            |_| {
+                planner.solve_with_gradients_by(HostKernel::PROCESS, &grid, &weights, &config)?;
+                Ok(())
+            },
+        )?;
+        // A learner with 100 instructions in its buffer, set without gradient steps.
+        let quiet = tutelage_core::learn::Hyper::new(config, hyper.alpha(), 0, hyper.batch())?;
+        let mut base = Box::new(HostLearner::new(
+            grid,
+            quiet,
+            stream_rng(0, Stream::Learner),
+        ));
+        base.set_weights(weights)?;
+        for i in 0..100 {
+            base.instruct((i * 37) % cells, Action::ALL[i % Action::ALL.len()])?;
+        }
+        base.set_hyper(hyper)?;
+        let instruction_update_ns = time_calls(
+            if quick { 1 } else { 5 },
+            1,
+            || base.clone(),
+            |l| Ok(l.instruct(cells / 2, Action::Right)?),
+        )?;
+        out.push(Growth {
+            rows,
+            cols,
+            horizon,
+            solve_grad_ns,
+            ns_per_cell_iteration: solve_grad_ns / (cells as f64 * f64::from(horizon)),
+            instruction_update_ns,
+            kernel: choice.name(),
+        });
+    }
+    Ok(out)
+}
+
+/// The table `host-sim bench --growth` prints.
+pub fn growth_table(rows: &[Growth]) -> String {
+    let kernel = rows.first().map_or("", |r| r.kernel);
+    let mut s = format!(
+        "cost growth (world 1 tiled), gamma 0.9, beta 10, kernel {kernel}; medians of wall-clock time\n\
+         grid      H    solve with gradients   per cell-iteration   instruction update\n"
+    );
+    for r in rows {
+        s += &format!(
+            "{:>2}x{:<3} {:>5} {:>16.1} us {:>17.2} ns {:>17.2} ms\n",
+            r.rows,
+            r.cols,
+            r.horizon,
+            r.solve_grad_ns / 1e3,
+            r.ns_per_cell_iteration,
+            r.instruction_update_ns / 1e6
+        );
+    }
+    s
 }
 
 /// The table `host-sim bench` prints.
 pub fn table(r: &BenchResult, quick: bool) -> String {
     let mut s = format!(
-        "world 1 ({} cells), gamma 0.9, beta 10, H {}; medians of wall-clock time{}\n",
+        "world 1 ({} cells), gamma 0.9, beta 10, H {}, kernel {}; medians of wall-clock time{}\n",
         r.cells,
         r.horizon,
+        r.kernel,
         if quick {
             " (--quick: smoke-test sizes, not comparable)"
         } else {
@@ -226,8 +398,12 @@ pub fn table(r: &BenchResult, quick: bool) -> String {
         r.evaluative_update_ns / 1e3
     );
     s += &format!(
-        "  full run ({RUN_TEACHER}) {:>8.0} ms   (100 episodes)\n",
-        r.run_ms
+        "  evaluative update, |w| ~ 9  {:>12.1} us\n",
+        r.evaluative_update_large_w_ns / 1e3
+    );
+    s += &format!(
+        "  full run ({RUN_TEACHER}) {:>8.0} ms   ({} episodes)\n",
+        r.run_ms, r.run_episodes
     );
     s
 }

@@ -119,13 +119,18 @@ struct PendantArgs {
 #[derive(Args, Debug)]
 struct BenchArgs {
     /// Print {"solve_grad_ns": .., "instruction_update_ns": .., "evaluative_update_ns": ..,
-    /// "run_ms": .., "cells": .., "horizon": ..} instead of a table.
+    /// "evaluative_update_large_w_ns": .., "run_ms": .., "run_episodes": .., "cells": ..,
+    /// "horizon": .., "kernel": ..} instead of a table.
     #[arg(long)]
     json: bool,
     /// Smoke-test sizes (a few repeats, a 2-episode run): finishes in moments, numbers not
     /// comparable.
     #[arg(long)]
     quick: bool,
+    /// Instead, how the cost grows: a solve with gradients and an instruction update on 5x10,
+    /// 16x16 and 32x32 grids at H 50 and 100.
+    #[arg(long)]
+    growth: bool,
 }
 
 /// Where the robot listens and what it starts with.
@@ -456,6 +461,8 @@ fn one_line(e: &clap::Error) -> String {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
+    // A bad TUTELAGE_KERNEL is an error before anything runs.
+    crate::kernel::selected()?;
     match cli.command {
         None => figure(),
         Some(Command::World(args)) => world(&args),
@@ -472,6 +479,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.growth {
+        let rows = crate::bench::growth(args.quick)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&rows)?);
+        } else {
+            print!("{}", crate::bench::growth_table(&rows));
+        }
+        return Ok(());
+    }
     let r = crate::bench::bench(args.quick)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);
@@ -503,10 +519,11 @@ fn solve_weights(
     gradients: bool,
 ) -> anyhow::Result<Box<Planner<f32, CELLS>>> {
     let mut planner = Box::new(Planner::new());
+    let kernel = crate::kernel::HostKernel::PROCESS;
     if gradients {
-        planner.solve_with_gradients(grid, weights, config)?;
+        planner.solve_with_gradients_by(kernel, grid, weights, config)?;
     } else {
-        planner.solve(grid, weights, config)?;
+        planner.solve_by(kernel, grid, weights, config)?;
     }
     Ok(planner)
 }

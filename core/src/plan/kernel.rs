@@ -14,8 +14,10 @@
 //! 3. `pi_a(s) = r_a / (1 + sum_b r_b)` with `r_a = e^{beta d_a(s)}` (Stay's is 1). This
 //!    shifts the softmax by `V(s)` instead of the row maximum; it is the same function, finite
 //!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
-//!    computes `pi` the plain way (shifted by the maximum, five `exp` per cell) instead, so the
-//!    solver stays exact and finite for any finite weights, only slower.
+//!    computes `pi` the plain way instead: shifted by the maximum, five exponentials per cell,
+//!    each `Real::exp_pair` of `beta (Q_a - max Q) <= 0` and exactly 0 below `-EXP_PAIR_MAX`
+//!    (`flushed_exp`), so the solver stays finite for any finite weights and no probability
+//!    is subnormal.
 //! 4. One pass over the cells then computes `pi`, `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a
 //!    d_a)` (the rounding falls on the small differences), the tangent weights `w_a = pi_a (1 +
 //!    beta (d_a - sum_b pi_b d_b))` (the formula above with `Q_a - sum_b pi_b Q_b` written as a
@@ -38,16 +40,16 @@ use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
 /// Length of a per-cell record of constants (see `Planner::cell`).
 pub(super) const CELL_RECORD: usize = 11;
 /// Where `R(s)` is in a cell record.
-const RECORD_REWARD: usize = 4;
+pub(super) const RECORD_REWARD: usize = 4;
 /// Where `e_colour(s)` starts in a cell record.
-const RECORD_ONEHOT: usize = 5;
+pub(super) const RECORD_ONEHOT: usize = 5;
 /// Where Stay's tangent gain `gamma (1 + bumps)` is in a cell record, `bumps` the number of
 /// moves that bump (they leave the agent where it is, as Stay does).
-const RECORD_BUMPS: usize = 10;
+pub(super) const RECORD_BUMPS: usize = 10;
 
 /// Splits a two-slot buffer into (read `src`, write the other).
 #[inline]
-fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
+pub(super) fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
     let [a, b] = pair;
     if src == 0 { (a, b) } else { (b, a) }
 }
@@ -61,7 +63,7 @@ pub(super) fn at<X: Copy + Default>(a: &[X], i: usize) -> X {
 /// `a[start..start + len]`, or an empty slice if that is out of range (never, for the ranges
 /// the solver asks for: the loops then simply do nothing rather than panic).
 #[inline(always)]
-fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
+pub(super) fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
     start
         .checked_add(len)
         .and_then(|end| a.get(start..end))
@@ -70,7 +72,7 @@ fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
 
 /// Mutable [`win`].
 #[inline(always)]
-fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
+pub(super) fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
     match start.checked_add(len) {
         Some(end) if end <= a.len() => a.get_mut(start..end).unwrap_or(&mut []),
         _ => &mut [],
@@ -79,10 +81,52 @@ fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
 
 /// Sets `a[i] = x` if `i` is in range.
 #[inline(always)]
-fn put<X>(a: &mut [X], i: usize, x: X) {
+pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
     if let Some(slot) = a.get_mut(i) {
         *slot = x;
     }
+}
+
+/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its colour's index,
+/// reward `r`, and where it lies in a grid of `n` cells in rows of `cols`.
+#[inline(always)]
+pub(super) fn fill_record<T: Real>(
+    record: &mut [T; CELL_RECORD],
+    s: usize,
+    colour: usize,
+    r: T,
+    gamma: T,
+    cols: usize,
+    n: usize,
+) {
+    let c = s % cols.max(1);
+    let inside = |x: bool| if x { gamma } else { T::ZERO };
+    let moves = [
+        inside(s >= cols),
+        inside(c + 1 < cols),
+        inside(s + cols < n),
+        inside(c > 0),
+    ];
+    // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the order the
+    // weights were summed before (pairs first).
+    let out = |m: T| gamma - m;
+    let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
+    // Stay's own gamma too: one product per cell in the pass instead of two.
+    let stay_gain = gamma + bumps;
+    *record = [
+        moves[0],
+        moves[1],
+        moves[2],
+        moves[3],
+        r,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        stay_gain,
+    ];
+    put(record, RECORD_ONEHOT + colour, T::ONE);
 }
 
 impl<T: Real, const N: usize> Planner<T, N> {
@@ -123,34 +167,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
 
         for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
             let r = at(w, colour.index());
-            let c = s % cols.max(1);
-            let inside = |x: bool| if x { gamma } else { T::ZERO };
-            let moves = [
-                inside(s >= cols),
-                inside(c + 1 < cols),
-                inside(s + cols < n),
-                inside(c > 0),
-            ];
-            // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the
-            // order the weights were summed before (pairs first).
-            let out = |m: T| gamma - m;
-            let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
-            // Stay's own gamma too: one product per cell in the pass instead of two.
-            let stay_gain = gamma + bumps;
-            *record = [
-                moves[0],
-                moves[1],
-                moves[2],
-                moves[3],
-                r,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                T::ZERO,
-                stay_gain,
-            ];
-            put(record, RECORD_ONEHOT + colour.index(), T::ONE);
+            fill_record(record, s, colour.index(), r, gamma, cols, n);
             put(&mut v[0], s, r);
         }
         if gradients {
@@ -378,7 +395,7 @@ fn edge_terms<T: Real>(
 
 /// Whether any `beta * d[i]` is outside `[-EXP_PAIR_MAX, EXP_PAIR_MAX]` or NaN.
 #[inline(never)]
-fn outside<T: Real>(d: &[T], beta: T) -> bool {
+pub(super) fn outside<T: Real>(d: &[T], beta: T) -> bool {
     let limit = T::EXP_PAIR_MAX;
     d.iter().any(|&d| {
         let x = beta * d;
@@ -386,12 +403,27 @@ fn outside<T: Real>(d: &[T], beta: T) -> bool {
     })
 }
 
+/// `e^x` for `x <= 0` from [`Real::exp_pair`], and exactly 0 below `-EXP_PAIR_MAX`: the plain
+/// softmax's terms relative to its largest. Flushing them keeps every probability of the plain
+/// path either 0 or at least `e^-EXP_PAIR_MAX / 5` (about `2^-95` in `f32`), so no probability,
+/// tangent weight or product of one with a difference is subnormal (subnormal operands cost
+/// about a hundred cycles each on x86, docs/performance.md); a term below `e^-64` changes no
+/// sum it is added to in `f32`. The argument is clamped into the domain first, so that even
+/// the discarded exponential is computed from normal numbers. NaN stays NaN.
+#[inline(always)]
+pub(super) fn flushed_exp<T: Real>(x: T) -> T {
+    let low = -T::EXP_PAIR_MAX;
+    let below = x < low;
+    let (e, _) = (if below { low } else { x }).exp_pair();
+    if below { T::ZERO } else { e }
+}
+
 /// Per-cell quantities of the four moves (Up, Right, Down, Left), each a slice of `n`.
-struct Edges<'a, T> {
-    up: &'a [T],
-    right: &'a [T],
-    down: &'a [T],
-    left: &'a [T],
+pub(super) struct Edges<'a, T> {
+    pub(super) up: &'a [T],
+    pub(super) right: &'a [T],
+    pub(super) down: &'a [T],
+    pub(super) left: &'a [T],
 }
 
 impl<'a, T> Edges<'a, T> {
@@ -423,7 +455,7 @@ fn planes_mut<T, const N: usize>(p: &mut [[T; N]; 5], n: usize) -> Option<[&mut 
 
 /// `pi(.|s)` the plain way, a softmax of the five Q shifted by their maximum: used when some
 /// neighbour differences are too wide for the edge exponentials.
-fn policy_plain<T: Real, const N: usize>(
+pub(super) fn policy_plain<T: Real, const N: usize>(
     pi: &mut [[T; N]; 5],
     d: &Edges<'_, T>,
     beta: T,
@@ -668,14 +700,15 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
     }
 }
 
-/// `softmax(beta * q)`, shifted by the maximum so no term overflows.
+/// `softmax(beta * q)`, shifted by the maximum so no term overflows, with the terms below
+/// `e^-EXP_PAIR_MAX` exactly 0 (see [`flushed_exp`]).
 #[inline(always)]
-fn softmax<T: Real>(beta: T, q: &[T; NUM_ACTIONS]) -> [T; NUM_ACTIONS] {
+pub(super) fn softmax<T: Real>(beta: T, q: &[T; NUM_ACTIONS]) -> [T; NUM_ACTIONS] {
     let m = max(q);
     let mut e = [T::ZERO; NUM_ACTIONS];
     let mut z = T::ZERO;
     for (ea, &qa) in e.iter_mut().zip(q) {
-        *ea = (beta * (qa - m)).exp();
+        *ea = flushed_exp(beta * (qa - m));
         z += *ea;
     }
     // z >= 1: the maximum contributes exp(0).

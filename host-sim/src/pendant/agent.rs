@@ -18,6 +18,7 @@
 
 use super::client::RemoteRobot;
 use super::{Next, PendantError};
+use crate::kernel::HostKernel;
 use crate::run::{Agent, BUFFER_CAPACITY, RunError, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
@@ -184,7 +185,7 @@ impl RemoteAgent {
         let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         mirror
-            .solve(&grid, &weights, &config)
+            .solve_by(HostKernel::PROCESS, &grid, &weights, &config)
             .map_err(PendantError::Mirror)?;
         let mut buffer = Box::new(InstructionBuffer::new());
         buffer
@@ -531,7 +532,7 @@ impl RemoteAgent {
     fn mirror(&mut self, weights: Weights) -> Result<(), PendantError> {
         self.weights = weights;
         self.mirror
-            .solve(&self.grid, &weights, &self.config)
+            .solve_by(HostKernel::PROCESS, &self.grid, &weights, &self.config)
             .map_err(PendantError::Mirror)
     }
 }
