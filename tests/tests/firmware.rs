@@ -557,11 +557,13 @@ fn an_authenticated_firmware_learns_from_its_pendant_only() {
     let flash = Flash::new("auth");
     let vm = qemu(&binary, &flash);
     // Strangers first: a plain pendant and one with another key get no answer they can use.
-    let mut plain = connect(&vm, Duration::from_millis(500), 1);
+    // Each is told so by the robot's first answer, so a long wait costs nothing when the
+    // machine is quick, and a loaded one (QEMU just booted, HMAC emulated) gets its time.
+    let mut plain = connect(&vm, Duration::from_secs(10), 1);
     let e = plain.hello().unwrap_err();
     assert!(matches!(e, PendantError::RobotNeedsKey), "{e}");
     drop(plain);
-    let mut stranger = connect(&vm, Duration::from_millis(500), 1)
+    let mut stranger = connect(&vm, Duration::from_secs(10), 1)
         .with_key(Key::new([0x5a; tutelage_core::wire::auth::KEY_LEN]));
     let e = stranger.hello().unwrap_err();
     assert!(matches!(e, PendantError::WrongKey), "{e}");
