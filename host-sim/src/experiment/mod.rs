@@ -120,14 +120,22 @@ pub struct Exec {
     pub quiet: bool,
 }
 
-/// Runs this shard's runs of `sweep` in parallel; results in run order.
+/// Runs this shard's runs of `sweep` in parallel (seed by seed, each seed's curves together);
+/// results in run order.
 pub fn run_sweep(
     sweep: &Sweep,
     shard: Shard,
     exec: Exec,
 ) -> Result<Vec<RunResult>, ExperimentError> {
     sweep.check()?;
-    let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
+    let mut mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
+    // Seed-major: every stretch of the work holds each curve's runs, so the progress line's
+    // estimate (time per run so far) is not fooled by cheap curves first and dear ones last,
+    // and both cores end together. Results go back to run order below.
+    mine.sort_by_key(|&i| {
+        let (curve, seed) = sweep.run_at(i);
+        (seed, curve)
+    });
     let progress = if exec.quiet {
         Progress::hidden()
     } else {
@@ -153,7 +161,9 @@ pub fn run_sweep(
             .install(work)
     };
     progress.finish();
-    results
+    let mut results = results?;
+    results.sort_by_key(|r| (r.curve, r.seed));
+    Ok(results)
 }
 
 /// What a whole sweep found: the per-episode summary of each curve and, per seed, when the
