@@ -7,6 +7,7 @@
 //! the buffer behaves exactly like an unbounded one.
 
 use crate::random::below;
+use crate::teachers::Teacher;
 use crate::world::Action;
 use core::num::NonZeroUsize;
 use rand_core::Rng;
@@ -14,13 +15,15 @@ use rand_core::Rng;
 /// Largest batch the learner samples per instruction (the paper uses 100).
 pub const MAX_BATCH: usize = 256;
 
-/// One instruction: in `state`, the teacher wanted `action`.
+/// One instruction: in `state`, `teacher` wanted `action`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Instruction {
     /// Row-major state index.
     pub state: u16,
     /// The instructed action.
     pub action: Action,
+    /// Who gave it ([`Teacher::FIRST`] unless several teachers are told apart).
+    pub teacher: Teacher,
 }
 
 /// An invalid buffer limit: it must be in `1..=B`.
@@ -51,6 +54,7 @@ impl<const B: usize> InstructionBuffer<B> {
     const FILLER: Instruction = Instruction {
         state: 0,
         action: Action::Up,
+        teacher: Teacher::FIRST,
     };
 
     /// The capacity as a ring modulus.
@@ -212,6 +216,48 @@ impl<const B: usize> InstructionBuffer<B> {
         }
         count
     }
+
+    /// [`sample`](Self::sample) among `teacher`'s pairs only: draws as `sample` would from a
+    /// buffer holding just those pairs (in their order), and writes their positions in this
+    /// buffer. (A fit of one teacher then sees exactly what a learner taught by that teacher
+    /// alone would.)
+    pub fn sample_of<R: Rng + ?Sized>(
+        &self,
+        teacher: Teacher,
+        k: usize,
+        rng: &mut R,
+        out: &mut [u16; MAX_BATCH],
+    ) -> usize {
+        let theirs = self.iter().filter(|x| x.teacher == teacher).count();
+        let k = k.min(theirs).min(MAX_BATCH);
+        let count = if k == theirs {
+            for (i, o) in out.iter_mut().enumerate().take(theirs) {
+                *o = i as u16;
+            }
+            theirs
+        } else {
+            let mut count = 0;
+            for j in (theirs - k)..theirs {
+                let t = below(rng, j as u32 + 1) as u16;
+                let chosen = out.get(..count).unwrap_or(&[]);
+                let pick = if chosen.contains(&t) { j as u16 } else { t };
+                if let Some(o) = out.get_mut(count) {
+                    *o = pick;
+                }
+                count += 1;
+            }
+            count
+        };
+        // Ranks among the teacher's pairs -> positions in the buffer.
+        for o in out.iter_mut().take(count) {
+            let rank = usize::from(*o);
+            let at = (0..self.len)
+                .filter(|&i| self.get(i).is_some_and(|x| x.teacher == teacher))
+                .nth(rank);
+            *o = at.map_or(0, |i| i as u16);
+        }
+        count
+    }
 }
 
 /// Rotates `slice` left by `mid`; the explicit bound keeps `rotate_left`'s assertion (a panic
@@ -234,6 +280,41 @@ mod tests {
         Instruction {
             state: s,
             action: Action::Up,
+            teacher: Teacher::FIRST,
+        }
+    }
+
+    #[test]
+    fn a_teachers_batch_is_the_one_a_buffer_of_theirs_alone_gives() {
+        let second = Teacher::new(1).unwrap();
+        let (mut mixed, mut theirs) = (
+            InstructionBuffer::<64>::new(),
+            InstructionBuffer::<64>::new(),
+        );
+        for s in 0..40u16 {
+            let t = if s % 3 == 0 { second } else { Teacher::FIRST };
+            mixed.push(Instruction {
+                teacher: t,
+                ..ins(s)
+            });
+            if t == second {
+                theirs.push(ins(s));
+            }
+        }
+        for k in [1, 5, 13, 14, 100] {
+            let (mut a, mut b) = ([0u16; MAX_BATCH], [0u16; MAX_BATCH]);
+            let mut ra = XorShiftRng::seed_from_u64(k as u64);
+            let mut rb = ra.clone();
+            let n = mixed.sample_of(second, k, &mut ra, &mut a);
+            assert_eq!(n, theirs.sample(k, &mut rb, &mut b));
+            assert_eq!(ra, rb, "k {k}: the same draws");
+            for (&i, &j) in a.iter().zip(&b).take(n) {
+                let (x, y) = (
+                    mixed.get(usize::from(i)).unwrap(),
+                    theirs.get(usize::from(j)).unwrap(),
+                );
+                assert_eq!((x.state, x.teacher), (y.state, second), "k {k}");
+            }
         }
     }
 

@@ -9,12 +9,16 @@
 //!   [`Trace`] (off by default) the same step also credits the episode's earlier steps
 //!   ([`crate::trace`]), which the caller reports with [`Learner::took`].
 //!
+//! With several [`Teacher`]s told apart ([`Learner::set_teachers`]), each feedback also updates
+//! its teacher's fit in the same way, from that teacher's feedback alone ([`crate::teachers`]).
+//!
 //! After every change of the weights the learner re-solves, so [`Learner::policy`] is always the
 //! policy of [`Learner::weights`]. A failed call changes nothing (weights, buffer and random
 //! stream are as before).
 
-use crate::buffer::{InstructionBuffer, LimitError, MAX_BATCH};
+use crate::buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};
 use crate::plan::{Config, ConfigError, Kernel, PlanError, Planner, Portable};
+use crate::teachers::{Fits, MAX_TEACHERS, Teacher};
 use crate::trace::{Recent, Trace};
 use crate::world::{Action, Grid, NUM_FEATURES};
 use core::fmt;
@@ -151,6 +155,9 @@ pub enum LearnError {
     Diverged,
     /// The buffer limit is not in `1..=capacity`.
     BufferLimit,
+    /// The feedback's teacher is not one the learner tells apart, or the number of teachers is
+    /// not in `1..=MAX_TEACHERS`.
+    NoSuchTeacher,
 }
 
 impl fmt::Display for LearnError {
@@ -161,6 +168,7 @@ impl fmt::Display for LearnError {
             LearnError::NonFiniteWeights => "a weight is not a finite number",
             LearnError::Diverged => "the update diverged (non-finite weights or values)",
             LearnError::BufferLimit => "the buffer limit must be between 1 and the capacity",
+            LearnError::NoSuchTeacher => "no such teacher (see the number of teachers)",
         })
     }
 }
@@ -223,11 +231,13 @@ pub struct Learner<
     batch: [u16; MAX_BATCH],
     trace: Trace,
     recent: Recent,
+    fits: Fits<R>,
 }
 
 impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R, K> {
     /// A learner with all weights 0 on `grid`, its policy solved.
     pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
+        let fits = Fits::none(&rng);
         let mut learner = Learner {
             kernel: K::DEFAULT,
             grid,
@@ -239,6 +249,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             batch: [0; MAX_BATCH],
             trace: Trace::OFF,
             recent: Recent::new(),
+            fits,
         };
         // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
         // accessors report as an error rather than a panic.
@@ -248,8 +259,9 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
 
     /// A learner with no world and zeroed hyper-parameters, all of whose bytes are zero when
     /// `rng` is: it breaks the invariants and exists only inside
-    /// [`crate::session::StaticSession`] until that is booted ([`Learner::restore`]).
-    pub(crate) const fn zeroed(rng: R) -> Self {
+    /// [`crate::session::StaticSession`] until that is booted ([`Learner::restore`]). `spare`
+    /// fills the unused fit slots (all zero bytes too).
+    pub(crate) const fn zeroed(rng: R, spare: [R; MAX_TEACHERS]) -> Self {
         Learner {
             kernel: K::DEFAULT,
             grid: Grid::zeroed(),
@@ -261,6 +273,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             batch: [0; MAX_BATCH],
             trace: Trace::OFF,
             recent: Recent::new(),
+            fits: Fits::off(spare),
         }
     }
 
@@ -281,12 +294,72 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     }
 
     /// Forgets everything learned: weights 0, an empty buffer (its limit kept), and `rng` as
-    /// the new random stream.
+    /// the new random stream; the teachers' fits (their number kept) start over likewise.
     pub fn reset(&mut self, rng: R) {
         self.weights = [0.0; NUM_FEATURES];
         self.buffer.clear();
+        // Cannot fail: the number of teachers is the one already checked.
+        self.fits = Fits::new(self.fits.teachers(), &rng).unwrap_or_else(|_| Fits::none(&rng));
         self.rng = rng;
         let _ = self.resolve();
+    }
+
+    /// How many teachers the learner tells apart (1 unless set).
+    pub fn teachers(&self) -> usize {
+        self.fits.teachers()
+    }
+
+    /// Tells `teachers` teachers apart from now on (`1..=MAX_TEACHERS`; 1 keeps no fits). A
+    /// new number starts every fit at weights 0 with a copy of the learner's random stream as
+    /// it is now; the same number changes nothing.
+    pub fn set_teachers(&mut self, teachers: usize) -> Result<(), LearnError> {
+        if teachers != self.fits.teachers() {
+            self.fits = Fits::new(teachers, &self.rng).map_err(|_| LearnError::NoSuchTeacher)?;
+        }
+        Ok(())
+    }
+
+    /// The teachers' fits (none with one teacher).
+    pub fn fits(&self) -> &Fits<R> {
+        &self.fits
+    }
+
+    /// Replaces the teachers' fits (to restore a snapshot, after [`Learner::restore`]).
+    pub fn set_fits(&mut self, fits: Fits<R>) -> Result<(), LearnError> {
+        if !fits.all_finite() {
+            return Err(LearnError::NonFiniteWeights);
+        }
+        self.fits = fits;
+        Ok(())
+    }
+
+    fn check_teacher(&self, t: Teacher) -> Result<(), LearnError> {
+        if t.index() < self.fits.teachers() {
+            Ok(())
+        } else {
+            Err(LearnError::NoSuchTeacher)
+        }
+    }
+
+    /// Runs `update` on teacher `t`'s fit in place of the joint weights and stream (nothing
+    /// if fits are off). The planner is left solved for the fit: the joint update after it
+    /// solves again before it reads the policy.
+    fn on_fit(
+        &mut self,
+        t: Teacher,
+        update: impl FnOnce(&mut Self) -> Result<(), LearnError>,
+    ) -> Result<(), LearnError> {
+        let Some((weights, rng)) = self.fits.get_mut(t) else {
+            return Ok(());
+        };
+        core::mem::swap(&mut self.weights, weights);
+        core::mem::swap(&mut self.rng, rng);
+        let result = update(self);
+        if let Some((weights, rng)) = self.fits.get_mut(t) {
+            core::mem::swap(&mut self.weights, weights);
+            core::mem::swap(&mut self.rng, rng);
+        }
+        result
     }
 
     /// Replaces the whole learning state at once (used to restore a snapshot): grid,
@@ -414,30 +487,56 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         Ok(self.planner.greedy(&self.grid, s, true)?)
     }
 
-    /// Learns from the instruction "at `s`, do `a`" (see the module docs).
+    /// Learns from the instruction "at `s`, do `a`" (see the module docs), given by the first
+    /// teacher.
     pub fn instruct(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
+        self.instruct_by(Teacher::FIRST, s, a)
+    }
+
+    /// Learns from teacher `t`'s instruction "at `s`, do `a`": the joint weights, and `t`'s
+    /// fit if fits are kept.
+    pub fn instruct_by(&mut self, t: Teacher, s: usize, a: Action) -> Result<(), LearnError> {
         let state = self.check_state(s)?;
+        self.check_teacher(t)?;
         let saved_rng = self.rng.clone();
         let saved_weights = self.weights;
-        let evicted = self
-            .buffer
-            .push(crate::buffer::Instruction { state, action: a });
-        let result = self.descend();
+        let saved_fit = self.fits.get(t).map(|f| f.cloned());
+        let evicted = self.buffer.push(Instruction {
+            state,
+            action: a,
+            teacher: t,
+        });
+        let result = self
+            .on_fit(t, |l| l.descend(Some(t)))
+            .and_then(|()| self.descend(None));
         if result.is_err() {
             self.buffer.undo(evicted);
             self.rng = saved_rng;
             self.weights = saved_weights;
+            self.put_back(t, saved_fit);
             let _ = self.resolve();
         }
         result
     }
 
-    fn descend(&mut self) -> Result<(), LearnError> {
-        let k = self.buffer.sample(
-            usize::from(self.hyper.batch()),
-            &mut self.rng,
-            &mut self.batch,
-        );
+    fn put_back(&mut self, t: Teacher, saved: Option<crate::teachers::Fit<R>>) {
+        if let (Some((weights, rng)), Some(saved)) = (self.fits.get_mut(t), saved) {
+            (*weights, *rng) = (saved.weights, saved.rng);
+        }
+    }
+
+    /// Gradient steps on the batch's log-likelihood: a batch from every teacher's instructions
+    /// (`None`), or from one teacher's only (a fit's update).
+    // Not inlined: the joint and the fit's update share one copy (flash and stack).
+    #[inline(never)]
+    fn descend(&mut self, only: Option<Teacher>) -> Result<(), LearnError> {
+        let batch = usize::from(self.hyper.batch());
+        let k = match only {
+            None => self.buffer.sample(batch, &mut self.rng, &mut self.batch),
+            Some(t) => self
+                .buffer
+                .sample_of(t, batch, &mut self.rng, &mut self.batch),
+        };
         let scale = self.hyper.alpha() / k as f32;
         for _ in 0..self.hyper.gradient_steps() {
             self.planner.solve_with_gradients_by(
@@ -468,10 +567,17 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         Ok(())
     }
 
-    /// Learns from the score `f` the teacher gave the announced action `a` at `s` (see the
-    /// module docs). A score of 0 changes nothing.
+    /// Learns from the score `f` the first teacher gave the announced action `a` at `s` (see
+    /// the module docs). A score of 0 changes nothing.
     pub fn score(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
+        self.score_by(Teacher::FIRST, s, a, f)
+    }
+
+    /// Learns from teacher `t`'s score `f` of the announced action `a` at `s`: the joint
+    /// weights, and `t`'s fit if fits are kept.
+    pub fn score_by(&mut self, t: Teacher, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
         self.check_state(s)?;
+        self.check_teacher(t)?;
         if !f.is_finite() {
             return Err(LearnError::NonFiniteScore);
         }
@@ -479,14 +585,20 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             return Ok(());
         }
         let saved = self.weights;
-        let result = self.ascend(s, a, f);
+        let saved_fit = self.fits.get(t).map(|f| f.cloned());
+        let result = self
+            .on_fit(t, |l| l.ascend(s, a, f))
+            .and_then(|()| self.ascend(s, a, f));
         if result.is_err() {
             self.weights = saved;
+            self.put_back(t, saved_fit);
             let _ = self.resolve();
         }
         result
     }
 
+    // Not inlined: the joint and the fit's update share one copy (flash and stack).
+    #[inline(never)]
     fn ascend(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
         self.planner.solve_with_gradients_by(
             self.kernel,
@@ -589,6 +701,94 @@ mod tests {
             l.instruct(s, a).unwrap();
         }
         l
+    }
+
+    /// What two teachers say on world 1: (teacher, state, feedback) with `Ok` an instruction
+    /// and `Err` a score of the announced action.
+    const TWO_TEACHERS: [(u8, usize, Result<Action, f32>); 8] = [
+        (0, 18, Ok(Action::Right)),
+        (1, 18, Err(-1.0)),
+        (1, 19, Ok(Action::Down)),
+        (0, 9, Err(2.0)),
+        (0, 19, Ok(Action::Right)),
+        (1, 28, Ok(Action::Right)),
+        (1, 29, Err(1.0)),
+        (0, 8, Ok(Action::Down)),
+    ];
+
+    #[test]
+    fn a_fit_is_the_learner_its_teacher_alone_would_have_taught() {
+        let mut joint = learner();
+        joint.set_trace(Trace::new(0.5, 4).unwrap());
+        joint.set_teachers(2).unwrap();
+        let mut alone = [learner(), learner()];
+        for a in &mut alone {
+            a.set_trace(joint.trace());
+        }
+        let mut plain = learner();
+        plain.set_trace(joint.trace());
+        for (t, s, fb) in TWO_TEACHERS {
+            let teacher = Teacher::new(t).unwrap();
+            let announced = joint.act(s).unwrap();
+            match fb {
+                Ok(a) => {
+                    joint.instruct_by(teacher, s, a).unwrap();
+                    alone[usize::from(t)].instruct(s, a).unwrap();
+                    plain.instruct(s, a).unwrap();
+                }
+                Err(f) => {
+                    joint.score_by(teacher, s, announced, f).unwrap();
+                    alone[usize::from(t)].score(s, announced, f).unwrap();
+                    plain.score(s, announced, f).unwrap();
+                }
+            }
+            for l in alone.iter_mut().chain([&mut joint, &mut plain]) {
+                l.took(s, announced).unwrap();
+            }
+        }
+        for (t, a) in alone.iter().enumerate() {
+            let fit = joint.fits().get(Teacher::new(t as u8).unwrap()).unwrap();
+            assert_eq!(
+                fit.weights.map(f32::to_bits),
+                a.weights().map(f32::to_bits),
+                "teacher {t}"
+            );
+            assert_ne!(a.weights(), &[0.0; 5]);
+        }
+        // The joint weights are those of one learner told everything.
+        assert_eq!(
+            joint.weights().map(f32::to_bits),
+            plain.weights().map(f32::to_bits)
+        );
+        assert_ne!(alone[0].weights(), alone[1].weights());
+    }
+
+    #[test]
+    fn teachers_are_checked_and_a_failed_update_leaves_the_fits_alone() {
+        let mut l = taught();
+        let second = Teacher::new(1).unwrap();
+        assert_eq!(
+            l.instruct_by(second, 18, Action::Up),
+            Err(LearnError::NoSuchTeacher)
+        );
+        assert_eq!(l.set_teachers(0), Err(LearnError::NoSuchTeacher));
+        assert_eq!(l.set_teachers(5), Err(LearnError::NoSuchTeacher));
+        l.set_teachers(3).unwrap();
+        assert_eq!(l.teachers(), 3);
+        l.instruct_by(second, 18, Action::Up).unwrap();
+        let before = l.fits().clone();
+        assert_eq!(l.set_teachers(3), Ok(()));
+        assert_eq!(l.fits(), &before, "the same number keeps the fits");
+        assert_eq!(
+            l.score_by(second, 999, Action::Up, 1.0),
+            Err(LearnError::StateOutOfRange)
+        );
+        assert_eq!(l.fits(), &before);
+        l.reset(XorShiftRng::seed_from_u64(9));
+        assert_eq!(l.teachers(), 3);
+        assert!(l.fits().iter().all(|f| f.weights == [0.0; 5]));
+        l.set_teachers(1).unwrap();
+        assert!(!l.fits().is_on());
     }
 
     /// The earlier steps of an episode on world 1, most recent last.

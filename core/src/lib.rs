@@ -18,7 +18,8 @@
 //! real      the scalar (f32 on the robot, f64 for checks) and its bit-exact exponential
 //! random    the run's two seeded streams and the one way numbers are drawn from them
 //! plan      soft value iteration + forward-mode gradients: weights -> Planner (pi, Q, V, ...)
-//! buffer    the instruction ring and batch sampling without replacement
+//! teachers  who gave a feedback (Teacher), and a fit of the weights per teacher (Fits)
+//! buffer    the instruction ring (each pair with its teacher) and batch sampling
 //! trace     eligibility traces: the decay and length, and the ring of an episode's last steps
 //! learn     Learner: weights, Hyper, the two updates (instruct, score), the greedy action
 //! metrics   the paper's goal success and violations of a solved policy
@@ -96,6 +97,7 @@ pub mod real;
 pub mod serve;
 pub mod session;
 pub mod snapshot;
+pub mod teachers;
 pub mod trace;
 pub mod wire;
 pub mod world;
@@ -108,5 +110,6 @@ pub use random::{Stream, StreamRng, stream_rng};
 pub use serve::{Persist, Robot, ServeError, Stopped, Volatile};
 pub use session::{Session, Settings, SettingsError, State, StaticSession};
 pub use snapshot::{Autosave, Restored, Slots, SnapshotError};
+pub use teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
 pub use trace::{Trace, TraceError};
 pub use world::{Action, Colour, Grid, GridError, ParseError};

@@ -13,14 +13,21 @@
 //! ```
 //!
 //! The body is the postcard serialisation of the record's fixed part (format version
-//! [`FORMAT`], the settings, the weights, the learner's random stream, counters, sizes), then the
-//! grid's colour digits (one byte per cell) and the buffered instructions, oldest first (state
-//! as u16 LE, action index as u8). The record is padded with `0xFF` to the flash's write size.
+//! [`FORMAT`], the settings, the weights, the learner's random stream, counters, sizes), then
+//! the teachers' fits (format 3: their number as a u8, then each fit's weights and random
+//! stream, postcard), then the grid's colour digits (one byte per cell) and the buffered
+//! instructions, oldest first (state as u16 LE, then one byte: the action index in bits 0-3,
+//! the teacher's id in bits 4-7). The record is padded with `0xFF` to the flash's write size.
+//!
+//! A format-2 record (before teachers were told apart: no fits, every teacher byte 0) is read
+//! as well, so a robot's flash survives the upgrade; it is rewritten as format 3 at the next
+//! save.
 //!
 //! The record is this module's own: it does not store the wire protocol's structs, so a change
 //! of the protocol cannot change the flash format unnoticed. (Format 2's settings happen to be
 //! laid out like the wire's `WireHyper` of protocol version 1; `core/tests/snapshot.rs` reads a
-//! format-2 record written by an earlier release.)
+//! format-2 record written by an earlier release.) The number of teachers is the fits' count,
+//! not a setting of the record.
 //!
 //! ## Two slots
 //!
@@ -42,6 +49,7 @@ use crate::buffer::Instruction;
 use crate::learn::{Hyper, Weights};
 use crate::plan::Config;
 use crate::session::{Session, Settings, State};
+use crate::teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
 use crate::world::{Action, Colour, Grid};
 use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
@@ -49,8 +57,12 @@ use embedded_storage::nor_flash::NorFlash;
 use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
 
-/// The body format version. A record of another version is not restored.
-pub const FORMAT: u16 = 2;
+/// The body format version written. A record of another version is not restored, except
+/// format 2 (read as a robot with one teacher).
+pub const FORMAT: u16 = 3;
+
+/// The format before the teachers' fits.
+const FORMAT_ONE_TEACHER: u16 = 2;
 
 /// The first bytes of every record.
 pub const MAGIC: &[u8; 4] = b"TUTL";
@@ -62,10 +74,13 @@ const ENTRY: usize = 3;
 /// Upper bound of `Fixed`'s postcard size (the test `fixed_part_fits_its_bound` checks it with
 /// every field at its longest).
 const FIXED_MAX: usize = 112;
+/// Upper bound of the fits' postcard size: the count, then per fit 5 `f32` and a random
+/// stream of four varint `u32` (at most 5 bytes each).
+const FITS_MAX: usize = 1 + MAX_TEACHERS * (4 * 5 + 4 * 5);
 
 /// The largest record a `Session<N, B>` can produce, before padding.
 pub const fn max_record_len(cells: usize, capacity: usize) -> usize {
-    HEADER + FIXED_MAX + cells + ENTRY * capacity + CRC_LEN
+    HEADER + FIXED_MAX + FITS_MAX + cells + ENTRY * capacity + CRC_LEN
 }
 
 /// The settings as the record stores them (field order and types are the format).
@@ -163,6 +178,14 @@ struct Writer<'a> {
 }
 
 impl Writer<'_> {
+    fn postcard<T: Serialize>(&mut self, value: &T) -> Result<(), SnapshotError> {
+        let rest = self.out.get_mut(self.at..).ok_or(SnapshotError::TooSmall)?;
+        self.at += postcard::to_slice(value, rest)
+            .map_err(|_| SnapshotError::TooSmall)?
+            .len();
+        Ok(())
+    }
+
     fn bytes(&mut self, b: &[u8]) -> Result<(), SnapshotError> {
         let end = self.at + b.len();
         self.out
@@ -198,16 +221,18 @@ where
         sessions: state.sessions,
     };
     let mut w = Writer { out, at: HEADER };
-    let body = w.out.get_mut(HEADER..).ok_or(SnapshotError::TooSmall)?;
-    w.at += postcard::to_slice(&fixed, body)
-        .map_err(|_| SnapshotError::TooSmall)?
-        .len();
+    w.postcard(&fixed)?;
+    // The count fits in a u8: at most MAX_TEACHERS fits.
+    w.bytes(&[state.fits.iter().count() as u8])?;
+    for fit in state.fits.iter() {
+        w.postcard(&(fit.weights, &fit.rng))?;
+    }
     for c in grid.cells() {
         w.bytes(&[c.index() as u8])?;
     }
     for x in state.instructions.clone() {
         let s = x.state.to_le_bytes();
-        w.bytes(&[s[0], s[1], x.action.index() as u8])?;
+        w.bytes(&[s[0], s[1], x.action.index() as u8 | x.teacher.id() << 4])?;
     }
     let body_len = u32::try_from(w.at - HEADER).map_err(|_| SnapshotError::TooSmall)?;
     let end = w.at;
@@ -256,15 +281,49 @@ impl Iterator for Entries<'_> {
 
     fn next(&mut self) -> Option<Instruction> {
         let e = self.entries.next()?;
-        // `read_record` checked every entry's action, so the fallback is never taken.
+        // `read_record` checked every entry's byte, so the fallbacks are never taken.
         match e {
-            &[lo, hi, a] => Some(Instruction {
-                state: u16::from_le_bytes([lo, hi]),
-                action: Action::from_index(usize::from(a)).unwrap_or(Action::Stay),
-            }),
+            &[lo, hi, b] => {
+                let (action, teacher) = entry_byte(b).unwrap_or((Action::Stay, Teacher::FIRST));
+                Some(Instruction {
+                    state: u16::from_le_bytes([lo, hi]),
+                    action,
+                    teacher,
+                })
+            }
             _ => None,
         }
     }
+}
+
+/// An instruction's last byte: the action (bits 0-3) and the teacher (bits 4-7).
+fn entry_byte(b: u8) -> Option<(Action, Teacher)> {
+    Some((
+        Action::from_index(usize::from(b & 0x0f))?,
+        Teacher::new(b >> 4)?,
+    ))
+}
+
+/// Reads the fits that follow the fixed part of a format-3 body.
+fn read_fits<'a>(
+    mut rest: &'a [u8],
+    spare: &XorShiftRng,
+) -> Result<(Fits<XorShiftRng>, &'a [u8]), SnapshotError> {
+    let (&count, after) = rest.split_first().ok_or(SnapshotError::Incompatible)?;
+    if usize::from(count) > MAX_TEACHERS || count == 1 {
+        return Err(SnapshotError::Incompatible);
+    }
+    rest = after;
+    let mut fits = [const { None }; MAX_TEACHERS];
+    for slot in fits.iter_mut().take(usize::from(count)) {
+        let ((weights, rng), after): ((Weights, XorShiftRng), &[u8]) =
+            postcard::take_from_bytes(rest).map_err(|_| SnapshotError::Incompatible)?;
+        *slot = Some(Fit { weights, rng });
+        rest = after;
+    }
+    let fits = Fits::from_fits(fits.into_iter().flatten(), spare)
+        .map_err(|_| SnapshotError::Incompatible)?;
+    Ok((fits, rest))
 }
 
 /// Reads a record (see [`write_record`]): its generation and the state it holds, for a session
@@ -275,8 +334,13 @@ pub fn read_record<const N: usize>(
     let (generation, body) = open_record(record)?;
     let (fixed, rest): (Fixed, &[u8]) =
         postcard::take_from_bytes(body).map_err(|_| SnapshotError::Format)?;
-    if fixed.format != FORMAT {
-        return Err(SnapshotError::Format);
+    let (fits, rest) = match fixed.format {
+        FORMAT => read_fits(rest, &fixed.rng)?,
+        FORMAT_ONE_TEACHER => (Fits::none(&fixed.rng), rest),
+        _ => return Err(SnapshotError::Format),
+    };
+    if !fits.all_finite() {
+        return Err(SnapshotError::Incompatible);
     }
     let cells = usize::from(fixed.rows) * usize::from(fixed.cols);
     let (cell_bytes, entries) = rest
@@ -295,9 +359,11 @@ pub fn read_record<const N: usize>(
         colours.get(..cells).unwrap_or(&[]),
     )
     .map_err(|_| SnapshotError::Incompatible)?;
+    let teachers = fits.teachers();
     if entries.chunks_exact(ENTRY).any(|e| {
         e.get(2)
-            .is_none_or(|&a| Action::from_index(usize::from(a)).is_none())
+            .and_then(|&b| entry_byte(b))
+            .is_none_or(|(_, t)| t.index() >= teachers)
     }) {
         return Err(SnapshotError::Incompatible);
     }
@@ -315,6 +381,7 @@ pub fn read_record<const N: usize>(
             episodes: fixed.episodes,
             seq: fixed.seq,
             sessions: fixed.sessions,
+            fits,
             instructions: Entries {
                 entries: entries.chunks_exact(ENTRY),
             },
@@ -557,7 +624,7 @@ mod tests {
             format: u16::MAX,
             settings: h,
             weights: [f32::MAX; 5],
-            rng,
+            rng: rng.clone(),
             episodes: u32::MAX,
             seq: u32::MAX,
             rows: u16::MAX,
@@ -569,5 +636,14 @@ mod tests {
         let len = postcard::to_slice(&fixed, &mut buf).unwrap().len();
         assert!(len <= FIXED_MAX, "{len} > {FIXED_MAX}");
         assert!(len > FIXED_MAX - 16, "{len}: the bound is loose");
+
+        let mut fits = [0u8; 256];
+        let mut at = 1;
+        for _ in 0..MAX_TEACHERS {
+            at += postcard::to_slice(&([f32::MAX; 5], &rng), &mut fits[at..])
+                .unwrap()
+                .len();
+        }
+        assert_eq!(at, FITS_MAX);
     }
 }

@@ -198,6 +198,7 @@ fn handshake_and_a_taught_episode_step() {
     let feedback = ToRobot::Feedback {
         seq,
         feedback: WireFeedback::Instruction(1),
+        teacher: 0,
     };
     let got = ask(&mut pendant, &mut robot, &feedback);
     assert_eq!(got.len(), 2, "{got:?}");

@@ -23,7 +23,15 @@ fn transcript() -> Vec<u8> {
     let mut bytes = Vec::new();
     let mut buf = [0u8; MAX_FRAME];
     for (seq, feedback) in feedbacks() {
-        let n = wire::write_message(&ToRobot::Feedback { seq, feedback }, &mut buf).unwrap();
+        let n = wire::write_message(
+            &ToRobot::Feedback {
+                seq,
+                feedback,
+                teacher: 0,
+            },
+            &mut buf,
+        )
+        .unwrap();
         bytes.extend_from_slice(&buf[..n]);
     }
     let n = wire::write_message(&ToRobot::GetHyper, &mut buf).unwrap();
@@ -85,7 +93,11 @@ fn clean_transcript_is_applied() {
     assert!(matches!(start[..], [FromRobot::Proposal { seq: 1, .. }]));
     let mut after_first = None;
     for (seq, feedback) in feedbacks() {
-        let replies = direct.handle(&ToRobot::Feedback { seq, feedback });
+        let replies = direct.handle(&ToRobot::Feedback {
+            seq,
+            feedback,
+            teacher: 0,
+        });
         let acked = matches!(
             replies[..],
             [FromRobot::Ack { seq: s, .. }, FromRobot::Proposal { seq: next, .. }]

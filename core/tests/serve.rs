@@ -101,7 +101,11 @@ fn lesson() -> Vec<ToRobot<'static>> {
             1 => WireFeedback::Score(1.5),
             _ => WireFeedback::Nothing,
         };
-        msgs.push(ToRobot::Feedback { seq, feedback });
+        msgs.push(ToRobot::Feedback {
+            seq,
+            feedback,
+            teacher: 0,
+        });
     }
     msgs.push(ToRobot::GetWeights);
     msgs

@@ -31,13 +31,18 @@ fn teach(robot: &mut Robot, start: u16, steps: u32) {
         } else {
             WireFeedback::Score(1.0)
         };
-        replies = robot.handle(&ToRobot::Feedback { seq, feedback });
+        replies = robot.handle(&ToRobot::Feedback {
+            seq,
+            feedback,
+            teacher: 0,
+        });
     }
     // End the episode so that the robot may be saved between episodes.
     while let Some(&FromRobot::Proposal { seq, .. }) = replies.last() {
         replies = robot.handle(&ToRobot::Feedback {
             seq,
             feedback: WireFeedback::Nothing,
+            teacher: 0,
         });
     }
 }
@@ -238,10 +243,23 @@ fn a_format_2_record_of_an_earlier_release_restores() {
     let s = b.settings();
     assert_eq!((s.buffer_limit(), s.max_steps()), (128, 100));
     assert_eq!(*s.hyper(), Hyper::PAPER);
-    // And the code writes it back byte for byte.
-    let mut buf = vec![0u8; record.len()];
+    // The code writes it back as format 3: the format, then one byte more (no fits), the
+    // rest byte for byte; and that record restores to the same robot.
+    let mut buf = vec![0u8; record.len() + 1];
     let n = snapshot::write_record(&b.state(), 7, &mut buf).unwrap();
-    assert_eq!(&buf[..n], &record[..]);
+    assert_eq!(n, record.len() + 1);
+    assert_eq!(
+        (record[12], buf[12]),
+        (2, 3),
+        "the format, a one-byte varint"
+    );
+    let at = (13..n).find(|&i| buf[i] != record[i]).unwrap();
+    assert_eq!(buf[at], 0, "the fits' count");
+    assert_eq!(&buf[at + 1..n - 4], &record[at..record.len() - 4]);
+    let (_, again) = snapshot::read_record::<64>(&buf[..n]).unwrap();
+    let mut c = robot();
+    c.restore(again).unwrap();
+    assert_eq!(fingerprint(&c), fingerprint(&b));
 }
 
 #[test]
@@ -266,6 +284,7 @@ fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
     robot.handle(&ToRobot::Feedback {
         seq,
         feedback: WireFeedback::Instruction(2),
+        teacher: 0,
     });
     assert!(robot.in_episode());
     assert_eq!(keeper.after(&*robot), Ok(None));

@@ -42,6 +42,7 @@ use tutelage_core::learn::{Hyper, LearnError, Learner, Weights};
 use tutelage_core::metrics;
 use tutelage_core::plan::{Config, PlanError, Planner};
 use tutelage_core::random::{Stream, below, stream_rng};
+use tutelage_core::teachers::Teacher;
 use tutelage_core::trace::Trace;
 use tutelage_core::world::{Action, Colour};
 
@@ -122,14 +123,14 @@ pub enum RunError<E = LearnError> {
         #[source]
         source: TeachError,
     },
-    /// A teacher's fit could not learn (or, in episode 0, be made).
-    #[error("episode {episode}: a teacher's fit")]
+    /// The agent could not keep or report the teachers' fits (episode 0: set them up).
+    #[error("episode {episode}: the teachers' fits")]
     Fit {
         /// The episode (0: before the first).
         episode: usize,
-        /// Why.
+        /// The agent's error.
         #[source]
-        source: LearnError,
+        source: E,
     },
     /// The agent's policy could not be measured.
     #[error("episode {episode}: cannot measure the agent's policy")]
@@ -344,15 +345,21 @@ pub trait Agent {
     fn begin_episode(&mut self, start: usize) -> Result<(), Self::Error>;
     /// The action the agent announces at its state `s`.
     fn announce(&mut self, s: usize) -> Result<Action, Self::Error>;
-    /// The teacher's feedback on the announced action at `s` (`None`: not asked); then the
+    /// Teacher `by`'s feedback on the announced action at `s` (`None`: not asked); then the
     /// agent takes the announced action. `last` says whether this step ends the episode.
     fn learn(
         &mut self,
         s: usize,
         announced: Action,
         feedback: Option<Feedback>,
+        by: Teacher,
         last: bool,
     ) -> Result<(), Self::Error>;
+    /// Tells `teachers` teachers apart from now on: a fit per teacher beside the joint
+    /// weights (1: none; see `tutelage_core::teachers`). A new number starts the fits over.
+    fn set_teachers(&mut self, teachers: usize) -> Result<(), Self::Error>;
+    /// The teachers' fits in teacher order (empty with one teacher).
+    fn fits(&mut self) -> Result<Vec<Weights>, Self::Error>;
     /// Instructs `a` at `s` outside any episode (`prepopulate`).
     fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), Self::Error>;
     /// The policy of the current weights.
@@ -418,14 +425,23 @@ impl Agent for LocalAgent {
         s: usize,
         announced: Action,
         feedback: Option<Feedback>,
+        by: Teacher,
         _last: bool,
     ) -> Result<(), LearnError> {
         match feedback {
-            Some(Feedback::Instruction { action }) => self.learner.instruct(s, action.0)?,
-            Some(Feedback::Score { value }) => self.learner.score(s, announced, value)?,
+            Some(Feedback::Instruction { action }) => self.learner.instruct_by(by, s, action.0)?,
+            Some(Feedback::Score { value }) => self.learner.score_by(by, s, announced, value)?,
             Some(Feedback::None) | None => {}
         }
         self.learner.took(s, announced)
+    }
+
+    fn set_teachers(&mut self, teachers: usize) -> Result<(), LearnError> {
+        self.learner.set_teachers(teachers)
+    }
+
+    fn fits(&mut self) -> Result<Vec<Weights>, LearnError> {
+        Ok(self.learner.fits().iter().map(|f| f.weights).collect())
     }
 
     fn prepopulate(&mut self, s: usize, a: Action) -> Result<(), LearnError> {
@@ -566,6 +582,13 @@ pub fn run_observed<A: Agent + ?Sized>(
     let mut world = stream_rng(opts.seed, Stream::World);
     let w_star = true_weights();
 
+    // One fit per teacher when several teach (it never acts; it learns about the agent's
+    // steps from its teacher's feedback alone). Before prepopulating: those instructions are
+    // the first teacher's.
+    let teachers = teacher.teachers();
+    agent
+        .set_teachers(teachers)
+        .map_err(|source| RunError::Fit { episode: 0, source })?;
     let mut prepopulated = 0;
     if opts.prepopulate {
         let path = PathCosts::new(grid);
@@ -577,16 +600,6 @@ pub fn run_observed<A: Agent + ?Sized>(
         }
     }
 
-    // One fit per teacher when several teach: a learner of its own, fed only that teacher's
-    // feedback (it never acts; it learns about the agent's steps).
-    let mut fits: Vec<LocalAgent> = if teacher.teachers() > 1 {
-        (0..teacher.teachers())
-            .map(|_| LocalAgent::unchecked(opts))
-            .collect::<Result<_, _>>()
-            .map_err(|source| RunError::Fit { episode: 0, source })?
-    } else {
-        Vec::new()
-    };
     let mut episodes = Vec::with_capacity(opts.episodes);
     let mut quit = false;
     let mut unfinished = None;
@@ -601,12 +614,6 @@ pub fn run_observed<A: Agent + ?Sized>(
             episode: episode + 1,
             ..EpisodeRecord::default()
         };
-        for fit in &mut fits {
-            fit.begin_episode(s).map_err(|source| RunError::Fit {
-                episode: episode + 1,
-                source,
-            })?;
-        }
         for step in 0..opts.max_steps {
             let agent_error = |source| RunError::Agent {
                 episode: episode + 1,
@@ -679,18 +686,14 @@ pub fn run_observed<A: Agent + ?Sized>(
             let next = grid.next(s, taken);
             let reached_goal = grid.colour(next).is_some_and(|c| c.is_goal());
             let last = reached_goal || step + 1 == opts.max_steps;
+            // The teacher's id is checked by the agent; with no feedback it is not used.
+            let by = feedback
+                .and_then(|_| u8::try_from(teacher.last_teacher()).ok())
+                .and_then(Teacher::new)
+                .unwrap_or(Teacher::FIRST);
             agent
-                .learn(s, announced, feedback, last)
+                .learn(s, announced, feedback, by, last)
                 .map_err(agent_error)?;
-            let speaker = teacher.last_teacher();
-            for (t, fit) in fits.iter_mut().enumerate() {
-                let theirs = if t == speaker { feedback } else { None };
-                fit.learn(s, announced, theirs, last)
-                    .map_err(|source| RunError::Fit {
-                        episode: episode + 1,
-                        source,
-                    })?;
-            }
             observer.learnt(
                 &Seen {
                     grid,
@@ -720,8 +723,11 @@ pub fn run_observed<A: Agent + ?Sized>(
         rec.weights = agent.weights();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
-        if !fits.is_empty() {
-            rec.fits = fits.iter().map(|f| f.weights()).collect();
+        if teachers > 1 {
+            rec.fits = agent.fits().map_err(|source| RunError::Fit {
+                episode: episode + 1,
+                source,
+            })?;
             let mut apart = 0.0f64;
             for (i, a) in rec.fits.iter().enumerate() {
                 for b in &rec.fits[i + 1..] {

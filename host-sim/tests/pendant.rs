@@ -84,6 +84,28 @@ fn mixed_teacher_over_tcp_is_bit_identical_to_train() {
     compare("mix:action=0.7,path-cost=0.3", &[]);
 }
 
+/// Each feedback carries its teacher's id to the robot, which keeps a fit per teacher: the
+/// fits it reports after each episode (and their distance) are `train`'s, bit for bit.
+#[test]
+fn teachers_who_disagree_get_the_robots_fits_of_each() {
+    let teacher = "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5";
+    compare(teacher, &[]);
+    let out = succeeds(&[
+        "train",
+        "--teacher",
+        teacher,
+        "--episodes",
+        "2",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let fits = v["episodes"][1]["fits"].as_array().unwrap();
+    assert_eq!(fits.len(), 2, "{out}");
+    assert_ne!(fits[0], fits[1]);
+}
+
 #[test]
 fn policy_dependent_teacher_sees_the_robots_policy() {
     compare("policy-ranked-advantage", &[]);

@@ -17,17 +17,18 @@ import struct
 import zlib
 from fractions import Fraction
 
-VERSION = 1
+VERSION = 2
 
 # Variant indices, in the order of the doc's tables.
 TO_ROBOT = ["Hello", "Reset", "LoadWorld", "GetHyper", "SetHyper", "StartEpisode",
-            "Feedback", "GetWeights", "Shutdown"]
-FROM_ROBOT = ["Hello", "Done", "Hyper", "Proposal", "Ack", "EpisodeEnd", "Weights", "Error"]
+            "Feedback", "GetWeights", "Shutdown", "GetFit"]
+FROM_ROBOT = ["Hello", "Done", "Hyper", "Proposal", "Ack", "EpisodeEnd", "Weights", "Error",
+              "Fit"]
 FEEDBACK = ["Nothing", "Instruction", "Score"]
 ERROR_CODES = ["BadCrc", "BadFrame", "Oversize", "Malformed", "UnknownMessage",
                "VersionMismatch", "NoHandshake", "StateOutOfRange", "BadAction",
                "NonFiniteScore", "BadSequence", "NoEpisode", "EpisodeRunning", "BadHyper",
-               "BadWorld", "Diverged", "Unauthenticated", "Replayed"]
+               "BadWorld", "Diverged", "Unauthenticated", "Replayed", "BadTeacher"]
 ACTIONS = ["Up", "Right", "Down", "Left", "Stay"]
 
 
@@ -114,9 +115,9 @@ def variant(names, name):
     return varint(names.index(name))
 
 
-def wire_hyper(gamma, beta, horizon, alpha, steps, batch, buffer_limit, max_steps):
+def wire_hyper(gamma, beta, horizon, alpha, steps, batch, buffer_limit, max_steps, teachers):
     return (f32(gamma) + f32(beta) + u16(horizon) + f32(alpha) + u16(steps) + u16(batch)
-            + u32(buffer_limit) + u16(max_steps))
+            + u32(buffer_limit) + u16(max_steps) + u8(teachers))
 
 
 def feedback(kind, value=None):
@@ -184,7 +185,7 @@ def seal(key, direction, session, counter, challenge, message):
 
 # The paper's hyper-parameters with a buffer limit of 10,000 and 100 steps an episode.
 HYPER = dict(gamma="0.9", beta="10", horizon=50, alpha="0.001", steps=100, batch=100,
-             buffer_limit=10_000, max_steps=100)
+             buffer_limit=10_000, max_steps=100, teachers=1)
 WORLD = "0011000224"  # one row, white white blue blue white white white orange orange green
 
 
@@ -198,11 +199,14 @@ def plain_examples():
         ("SetHyper", to_robot("SetHyper", wire_hyper(**HYPER))),
         ("StartEpisode", to_robot("StartEpisode", u16(40))),
         ("Feedback (instruction Right)",
-         to_robot("Feedback", u32(1), feedback("Instruction", "Right"))),
-        ("Feedback (score -2)", to_robot("Feedback", u32(2), feedback("Score", "-2"))),
-        ("Feedback (nothing)", to_robot("Feedback", u32(3), feedback("Nothing"))),
+         to_robot("Feedback", u32(1), feedback("Instruction", "Right"), u8(0))),
+        ("Feedback (score -2)", to_robot("Feedback", u32(2), feedback("Score", "-2"), u8(0))),
+        ("Feedback (nothing)", to_robot("Feedback", u32(3), feedback("Nothing"), u8(0))),
+        ("Feedback (score 1 from teacher 1)",
+         to_robot("Feedback", u32(4), feedback("Score", "1"), u8(1))),
         ("GetWeights", to_robot("GetWeights")),
         ("Shutdown", to_robot("Shutdown")),
+        ("GetFit (teacher 1)", to_robot("GetFit", u8(1))),
         ("Hello (robot)", from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0),
                                      u32(0))),
         ("Done", from_robot("Done")),
@@ -234,6 +238,11 @@ def rule_examples():
     return [
         ("Error (EpisodeRunning: seq 0)",
          from_robot("Error", variant(ERROR_CODES, "EpisodeRunning"), u32(0)), True),
+        ("Fit (teacher 1 of 2)",
+         from_robot("Fit", u8(1), u8(2), b"".join(f32(w) for w in ["0", "0", "-1", "-1", "1"])),
+         True),
+        ("Error (BadTeacher)", from_robot("Error", variant(ERROR_CODES, "BadTeacher"), u32(0)),
+         True),
         ("LoadWorld 17 x 1", to_robot("LoadWorld", u8(17), u8(1),
                                       byte_slice([0] * 16 + [4])), True),
         ("LoadWorld 1 x 251 (ends in a full COBS block)", wide, True),

@@ -9,7 +9,7 @@ use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
 use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot, Start};
 use host_sim::run::{self, RunOptions};
-use host_sim::teacher::{SimTeacher, TeacherSpec};
+use host_sim::teacher::{SimTeacher, Teach, TeacherSpec};
 use std::io::{self, Read, Write};
 use std::net::TcpListener;
 use std::path::PathBuf;
@@ -221,7 +221,11 @@ fn firmware_and_host_session_agree_bit_for_bit() {
             })
         );
         let (w, n) = robot.feedback(seq, fb).unwrap();
-        host_next = host.handle(&ToRobot::Feedback { seq, feedback: fb });
+        host_next = host.handle(&ToRobot::Feedback {
+            seq,
+            feedback: fb,
+            teacher: 0,
+        });
         assert_eq!(
             host_next[0],
             FromRobot::Ack { seq, weights: w },
@@ -244,14 +248,27 @@ const FIRMWARE_BUFFER: usize = 1024;
 const SEED: u64 = 6;
 
 fn mixed_run() -> (RunOptions, SimTeacher) {
+    let opts = firmware_run();
+    let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
+    let teacher = SimTeacher::new(&opts.grid, spec, 0.0, false).unwrap();
+    (opts, teacher)
+}
+
+/// The firmware's run: world 1, 20 episodes, the firmware's buffer.
+fn firmware_run() -> RunOptions {
     let grid = host_sim::world_spec::load_world("builtin:1").unwrap();
     let mut opts = RunOptions::paper(grid);
     opts.episodes = 20;
     opts.seed = SEED;
     opts.buffer = FIRMWARE_BUFFER;
-    let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
-    let teacher = SimTeacher::new(&opts.grid, spec, 0.0, false).unwrap();
-    (opts, teacher)
+    opts
+}
+
+/// The firmware's run with the teacher `spec` (any simulated one, several teachers too).
+fn run_of(spec: &str) -> (RunOptions, Box<dyn Teach + Send>) {
+    let opts = firmware_run();
+    let teacher = host_sim::teacher::simulated(&opts.grid, spec.parse().unwrap(), 0.0, false);
+    (opts, teacher.unwrap())
 }
 
 /// A link that sends `garbage` once, just before the `nth` frame it writes.
@@ -292,6 +309,8 @@ impl Link for Garbler {
 /// What stands between the pendant and the firmware in [`teach_firmware`].
 enum Between {
     Nothing,
+    /// Nothing, and two teachers with different norms instead of the mixed one.
+    TwoTeachers,
     /// Garbage once, mid-session.
     Garbage(Vec<u8>),
     /// A faulty link.
@@ -302,11 +321,17 @@ enum Between {
 /// pendant's client (its error and retransmission counts).
 fn teach_firmware(between: Between) -> RemoteRobot {
     let binary = firmware();
-    let (opts, mut teacher) = mixed_run();
-    let expected = run::run(&opts, &mut teacher, |_| {}).unwrap();
+    let spec = match between {
+        Between::TwoTeachers => "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
+        _ => "mix:action=0.7,path-cost=0.3",
+    };
+    let two = matches!(between, Between::TwoTeachers);
+    let (opts, mut teacher) = run_of(spec);
+    let expected = run::run(&opts, &mut *teacher, |_| {}).unwrap();
 
     let flash = Flash::new(match between {
         Between::Nothing => "teach",
+        Between::TwoTeachers => "teachers",
         Between::Garbage(_) => "garbage",
         Between::Faults(_) => "faults",
     });
@@ -315,7 +340,7 @@ fn teach_firmware(between: Between) -> RemoteRobot {
     // A lost frame costs one timeout; an instruction update takes a fraction of a second
     // under QEMU, so a shorter timeout would only add harmless repeated answers.
     let (timeout, retries) = match between {
-        Between::Nothing => (Duration::from_secs(60), 3),
+        Between::Nothing | Between::TwoTeachers => (Duration::from_secs(60), 3),
         Between::Garbage(garbage) => {
             link = Box::new(Garbler {
                 inner: link,
@@ -332,8 +357,8 @@ fn teach_firmware(between: Between) -> RemoteRobot {
     };
     let robot = RemoteRobot::new(link, timeout, retries);
     let mut agent = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap().0;
-    let (_, mut teacher) = mixed_run();
-    let got = run::run_with(&opts, &mut agent, &mut teacher, |_, _| {}).unwrap();
+    let (_, mut teacher) = run_of(spec);
+    let got = run::run_with(&opts, &mut agent, &mut *teacher, |_, _| {}).unwrap();
     let last = got.episodes.last().unwrap();
     let want = expected.episodes.last().unwrap();
     assert_eq!(
@@ -344,6 +369,13 @@ fn teach_firmware(between: Between) -> RemoteRobot {
         want.weights
     );
     assert_eq!(got, expected, "every episode's record is the same");
+    if two {
+        assert!(
+            last.fits.len() == 2 && last.fits[0] != last.fits[1],
+            "{:?}",
+            last.fits
+        );
+    }
     assert_eq!(
         (last.goal_success, last.violations),
         (want.goal_success, want.violations)
@@ -351,12 +383,14 @@ fn teach_firmware(between: Between) -> RemoteRobot {
     agent.robot().shutdown().unwrap();
     let (code, out) = vm.finish();
     assert_eq!(code, Some(0), "the firmware exits 0 after Shutdown:\n{out}");
-    // A whole teaching run (instructions, scores, episode ends): the serving stack's peak.
-    budget(
-        "firmware.stack_peak",
-        printed(&out, "stack peak bytes:"),
-        0.10,
-    );
+    // A whole teaching run (instructions, scores, episode ends): the serving stack's peak;
+    // with two teachers, each feedback also updates a fit.
+    let key = if two {
+        "firmware.stack_peak_two_teachers"
+    } else {
+        "firmware.stack_peak"
+    };
+    budget(key, printed(&out, "stack peak bytes:"), 0.10);
     agent.into_robot()
 }
 
@@ -416,6 +450,20 @@ fn the_pendant_teaches_the_firmware_what_train_learns() {
     // A clean link garbles nothing. (Retransmissions may happen: the pendant's wait adapts to
     // the measured round trip, and a slow instruction update on a busy host can outlast it;
     // the robot answers a repeat with the same answers.)
+    assert_eq!(
+        robot.garbled, 0,
+        "{} retransmissions",
+        robot.retransmissions
+    );
+}
+
+/// Two teachers with different norms: the firmware keeps a fit per teacher from the teacher
+/// id of each feedback, and its fits (read back with `GetFit` after every episode) are
+/// `train`'s, bit for bit (teach_firmware compares every episode's record, fits included).
+#[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
+fn two_teachers_get_the_same_fits_on_the_firmware() {
+    let robot = teach_firmware(Between::TwoTeachers);
     assert_eq!(
         robot.garbled, 0,
         "{} retransmissions",

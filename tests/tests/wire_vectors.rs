@@ -95,6 +95,7 @@ fn examples() -> Vec<Example> {
             ToRobot::Feedback {
                 seq: 1,
                 feedback: WireFeedback::Instruction(1),
+                teacher: 0,
             },
         ),
         to(
@@ -102,6 +103,7 @@ fn examples() -> Vec<Example> {
             ToRobot::Feedback {
                 seq: 2,
                 feedback: WireFeedback::Score(-2.0),
+                teacher: 0,
             },
         ),
         to(
@@ -109,10 +111,20 @@ fn examples() -> Vec<Example> {
             ToRobot::Feedback {
                 seq: 3,
                 feedback: WireFeedback::Nothing,
+                teacher: 0,
+            },
+        ),
+        to(
+            "Feedback (score 1 from teacher 1)",
+            ToRobot::Feedback {
+                seq: 4,
+                feedback: WireFeedback::Score(1.0),
+                teacher: 1,
             },
         ),
         to("GetWeights", ToRobot::GetWeights),
         to("Shutdown", ToRobot::Shutdown),
+        to("GetFit (teacher 1)", ToRobot::GetFit { teacher: 1 }),
         from(
             "Hello (robot)",
             FromRobot::Hello {
@@ -162,6 +174,21 @@ fn examples() -> Vec<Example> {
             "Error (EpisodeRunning: seq 0)",
             FromRobot::Error {
                 code: ErrorCode::EpisodeRunning,
+                seq: 0,
+            },
+        ),
+        from(
+            "Fit (teacher 1 of 2)",
+            FromRobot::Fit {
+                teacher: 1,
+                teachers: 2,
+                weights: [0.0, 0.0, -1.0, -1.0, 1.0],
+            },
+        ),
+        from(
+            "Error (BadTeacher)",
+            FromRobot::Error {
+                code: ErrorCode::BadTeacher,
                 seq: 0,
             },
         ),

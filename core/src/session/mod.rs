@@ -30,6 +30,7 @@ use crate::buffer::Instruction;
 use crate::learn::{Hyper, LearnError, Learner, Weights};
 use crate::metrics;
 use crate::random::{Stream, StreamRng};
+use crate::teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
 use crate::wire::{self, ErrorCode, FrameError, FromRobot, ToRobot, VERSION, WireFeedback};
 use crate::world::{Action, Colour, Grid};
 use heapless::Vec;
@@ -59,6 +60,9 @@ impl Episode {
         action: Action::Up,
     };
 }
+
+/// The learner stream a zeroed session holds until it is booted: all zero bytes.
+const ZERO_STREAM: StreamRng = StreamRng::new(0, Stream::Learner);
 
 /// A session's authentication: none, or every frame through a channel. (Not an
 /// `Option<Channel>`, whose `None` would not be zero bytes, see [`StaticSession`].)
@@ -90,6 +94,8 @@ pub struct State<const N: usize, I> {
     pub seq: u32,
     /// Authenticated sessions opened in the robot's lifetime (see [`Session::sessions`]).
     pub sessions: u32,
+    /// The teachers' fits (none with one teacher), their random streams as states.
+    pub fits: Fits<XorShiftRng>,
     /// The buffered instructions, oldest first.
     pub instructions: I,
 }
@@ -141,7 +147,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
     /// until [`Session::boot`]; only [`StaticSession`] holds one).
     const fn zeroed() -> Self {
         Session {
-            learner: Learner::zeroed(StreamRng::new(0, Stream::Learner)),
+            learner: Learner::zeroed(ZERO_STREAM, [ZERO_STREAM; MAX_TEACHERS]),
             greeted: false,
             max_steps: 0,
             episodes: 0,
@@ -165,11 +171,13 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let settings = Settings::unchecked(hyper, limit, DEFAULT_MAX_STEPS);
         // Zero weights always solve and `B` is within the capacity, so this cannot fail; if it
         // did, the session would keep no world and refuse to start episodes.
+        let rng = StreamRng::new(seed, Stream::Learner).state();
         let _ = self.restore(State {
             grid,
             settings,
             weights: [0.0; 5],
-            rng: StreamRng::new(seed, Stream::Learner).state(),
+            fits: Fits::none(&rng),
+            rng,
             episodes: 0,
             seq: 0,
             sessions: self.sessions,
@@ -340,9 +348,14 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let result = match *msg {
             ToRobot::Hello { version } => self.hello(version),
             _ if !self.greeted => Err(ErrorCode::NoHandshake),
-            ToRobot::Feedback { seq, feedback } => self.feedback(seq, feedback),
-            ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.settings().into()))),
+            ToRobot::Feedback {
+                seq,
+                feedback,
+                teacher,
+            } => self.feedback(seq, feedback, teacher),
+            ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.wire_settings()))),
             ToRobot::GetWeights => Ok(one(FromRobot::Weights(*self.learner.weights()))),
+            ToRobot::GetFit { teacher } => self.fit(teacher).map(one),
             // A repeated start whose proposal was lost gets the same proposal again: as long as
             // the episode started at that state and no feedback came.
             ToRobot::StartEpisode { start } => match self.episode {
@@ -402,6 +415,15 @@ impl<const N: usize, const B: usize> Session<N, B> {
             episodes: self.episodes,
             seq: self.seq,
             sessions: self.sessions,
+            // Cannot fail: the learner's fits are valid.
+            fits: Fits::from_fits(
+                self.learner.fits().iter().map(|f| Fit {
+                    weights: f.weights,
+                    rng: f.rng.state(),
+                }),
+                &self.learner.rng().state(),
+            )
+            .unwrap_or_else(|_| Fits::none(&self.learner.rng().state())),
             instructions: self.learner.buffer().iter(),
         }
     }
@@ -415,6 +437,17 @@ impl<const N: usize, const B: usize> Session<N, B> {
         I: Iterator<Item = Instruction> + Clone,
     {
         let limit = usize::try_from(state.settings.buffer_limit()).unwrap_or(usize::MAX);
+        let fits = Fits::from_fits(
+            state.fits.iter().map(|f| Fit {
+                weights: f.weights,
+                rng: StreamRng::from_state(f.rng.clone()),
+            }),
+            &StreamRng::from_state(state.rng.clone()),
+        )
+        .map_err(|_| LearnError::NoSuchTeacher)?;
+        if !fits.all_finite() {
+            return Err(LearnError::NonFiniteWeights);
+        }
         self.learner.restore(
             state.grid,
             *state.settings.hyper(),
@@ -423,6 +456,8 @@ impl<const N: usize, const B: usize> Session<N, B> {
             limit,
             state.instructions,
         )?;
+        // Cannot fail: checked above.
+        let _ = self.learner.set_fits(fits);
         self.max_steps = state.settings.max_steps();
         self.episodes = state.episodes;
         self.seq = state.seq;
@@ -438,17 +473,40 @@ impl<const N: usize, const B: usize> Session<N, B> {
         Ok(())
     }
 
+    /// The settings as the wire carries them, with the number of teachers.
+    fn wire_settings(&self) -> wire::WireHyper {
+        wire::WireHyper {
+            teachers: u8::try_from(self.learner.teachers()).unwrap_or(1),
+            ..self.settings().into()
+        }
+    }
+
+    fn fit(&self, teacher: u8) -> Result<FromRobot, ErrorCode> {
+        let t = Teacher::new(teacher).ok_or(ErrorCode::BadTeacher)?;
+        let weights = match self.learner.fits().get(t) {
+            Some(fit) => fit.weights,
+            None if t == Teacher::FIRST => *self.learner.weights(),
+            None => return Err(ErrorCode::BadTeacher),
+        };
+        Ok(FromRobot::Fit {
+            teacher,
+            teachers: u8::try_from(self.learner.teachers()).unwrap_or(1),
+            weights,
+        })
+    }
+
     fn set_settings(&mut self, w: wire::WireHyper) -> Result<Replies, ErrorCode> {
         let settings = Settings::try_from(w).map_err(|_| ErrorCode::BadHyper)?;
         let limit = usize::try_from(settings.buffer_limit()).map_err(|_| ErrorCode::BadHyper)?;
-        if limit > B {
+        if limit > B || !(1..=MAX_TEACHERS).contains(&usize::from(w.teachers)) {
             return Err(ErrorCode::BadHyper);
         }
         self.learner
             .set_hyper(*settings.hyper())
             .map_err(|_| ErrorCode::Diverged)?;
-        // Cannot fail: the limit was checked above.
+        // Cannot fail: the limit and the number of teachers were checked above.
         let _ = self.learner.set_buffer_limit(limit);
+        let _ = self.learner.set_teachers(usize::from(w.teachers));
         self.max_steps = settings.max_steps();
         self.touch();
         Ok(one(FromRobot::Done))
@@ -496,7 +554,12 @@ impl<const N: usize, const B: usize> Session<N, B> {
         Ok(one(self.propose(start, 0)?))
     }
 
-    fn feedback(&mut self, seq: u32, feedback: WireFeedback) -> Result<Replies, ErrorCode> {
+    fn feedback(
+        &mut self,
+        seq: u32,
+        feedback: WireFeedback,
+        teacher: u8,
+    ) -> Result<Replies, ErrorCode> {
         if let Some((_, replies)) = self.last.as_ref().filter(|(last, _)| *last == seq) {
             return Ok(replies.clone());
         }
@@ -511,16 +574,22 @@ impl<const N: usize, const B: usize> Session<N, B> {
             }));
         }
         let s = usize::from(ep.state);
+        let t = Teacher::new(teacher)
+            .filter(|t| t.index() < self.learner.teachers())
+            .ok_or(ErrorCode::BadTeacher)?;
         let applied = match feedback {
             WireFeedback::Nothing => Ok(()),
             WireFeedback::Instruction(a) => match Action::from_index(usize::from(a)) {
-                Some(a) => self.learner.instruct(s, a).map_err(|_| ErrorCode::Diverged),
+                Some(a) => self
+                    .learner
+                    .instruct_by(t, s, a)
+                    .map_err(|_| ErrorCode::Diverged),
                 None => Err(ErrorCode::BadAction),
             },
             WireFeedback::Score(f) if !f.is_finite() => Err(ErrorCode::NonFiniteScore),
             WireFeedback::Score(f) => self
                 .learner
-                .score(s, ep.action, f)
+                .score_by(t, s, ep.action, f)
                 .map_err(|_| ErrorCode::Diverged),
         };
         applied?;
@@ -629,6 +698,7 @@ mod tests {
             s.handle(&ToRobot::Feedback {
                 seq,
                 feedback: WireFeedback::Nothing,
+                teacher: 0,
             });
             seq += 1;
         }
@@ -678,6 +748,7 @@ mod tests {
         let r = s.handle(&ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Instruction(Action::Up as u8),
+            teacher: 0,
         });
         assert_eq!(r.len(), 2);
         let FromRobot::Ack { seq: 1, weights } = r[0] else {
@@ -697,12 +768,111 @@ mod tests {
     }
 
     #[test]
+    fn feedback_names_its_teacher_and_each_teacher_gets_a_fit() {
+        let mut s = session();
+        let mut w = s.wire_settings();
+        assert_eq!(w.teachers, 1);
+        assert_eq!(s.handle(&ToRobot::GetHyper), one(FromRobot::Hyper(w)));
+        // One teacher: only teacher 0 is heard, and the fits are empty.
+        s.handle(&ToRobot::StartEpisode { start: 40 });
+        let second = ToRobot::Feedback {
+            seq: 1,
+            feedback: WireFeedback::Score(1.0),
+            teacher: 1,
+        };
+        assert_eq!(s.handle(&second), err(ErrorCode::BadTeacher));
+        // With one teacher, teacher 0's fit is the joint weights; there is no other.
+        assert_eq!(
+            s.handle(&ToRobot::GetFit { teacher: 0 }),
+            one(FromRobot::Fit {
+                teacher: 0,
+                teachers: 1,
+                weights: *s.learner().weights()
+            })
+        );
+        assert_eq!(
+            s.handle(&ToRobot::GetFit { teacher: 1 }),
+            err(ErrorCode::BadTeacher)
+        );
+        // Settings between episodes only: end this one by the step limit.
+        for bad in [0, 5] {
+            let mut x = w;
+            x.teachers = bad;
+            assert_eq!(
+                s.handle(&ToRobot::SetHyper(x)),
+                err(ErrorCode::EpisodeRunning)
+            );
+        }
+        w.max_steps = 1;
+        let mut s = session();
+        s.handle(&ToRobot::SetHyper(w));
+        for bad in [0, 5] {
+            let x = WireHyper { teachers: bad, ..w };
+            assert_eq!(s.handle(&ToRobot::SetHyper(x)), err(ErrorCode::BadHyper));
+        }
+        w.teachers = 2;
+        assert_eq!(s.handle(&ToRobot::SetHyper(w)), one(FromRobot::Done));
+        assert_eq!(s.handle(&ToRobot::GetHyper), one(FromRobot::Hyper(w)));
+        for (seq, teacher, action) in [(1, 1, Action::Up), (2, 0, Action::Right)] {
+            s.handle(&ToRobot::StartEpisode { start: 40 });
+            let r = s.handle(&ToRobot::Feedback {
+                seq,
+                feedback: WireFeedback::Instruction(action as u8),
+                teacher,
+            });
+            assert!(matches!(r[1], FromRobot::EpisodeEnd { .. }), "{r:?}");
+        }
+        let fits = s.learner().fits().clone();
+        let mut got = [[0.0; 5]; 2];
+        for (t, row) in got.iter_mut().enumerate() {
+            let r = s.handle(&ToRobot::GetFit { teacher: t as u8 });
+            let FromRobot::Fit {
+                teacher,
+                teachers: 2,
+                weights,
+            } = r[0]
+            else {
+                panic!("{r:?}")
+            };
+            assert_eq!(usize::from(teacher), t);
+            assert_eq!(
+                Some(weights),
+                fits.get(Teacher::new(teacher).unwrap()).map(|f| f.weights)
+            );
+            *row = weights;
+        }
+        assert_ne!(got[0], [0.0; 5]);
+        assert_ne!(got[0], got[1]);
+        assert_ne!(
+            &got[0],
+            s.learner().weights(),
+            "a fit, not the joint weights"
+        );
+        assert_eq!(
+            s.handle(&ToRobot::GetFit { teacher: 2 }),
+            err(ErrorCode::BadTeacher)
+        );
+        // A restart keeps the fits and who gave each instruction.
+        let mut back = session();
+        back.restore(s.state()).unwrap();
+        assert_eq!(back.learner().fits(), &fits);
+        assert!(
+            back.learner()
+                .buffer()
+                .iter()
+                .eq(s.learner().buffer().iter())
+        );
+        assert_eq!(back.wire_settings().teachers, 2);
+    }
+
+    #[test]
     fn feedback_is_applied_once() {
         let mut s = session();
         s.handle(&ToRobot::StartEpisode { start: 40 });
         let fb = ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Score(1.0),
+            teacher: 0,
         };
         let first = s.handle(&fb);
         let w = *s.learner().weights();
@@ -713,6 +883,7 @@ mod tests {
         let stale = ToRobot::Feedback {
             seq: 0,
             feedback: WireFeedback::Score(1.0),
+            teacher: 0,
         };
         let bad = one(FromRobot::Error {
             code: ErrorCode::BadSequence,
@@ -722,6 +893,7 @@ mod tests {
         let future = ToRobot::Feedback {
             seq: 9,
             feedback: WireFeedback::Nothing,
+            teacher: 0,
         };
         assert_eq!(s.handle(&future), bad);
         assert_eq!(*s.learner().weights(), w);
@@ -743,7 +915,8 @@ mod tests {
             assert_eq!(
                 s.handle(&ToRobot::Feedback {
                     seq: 1,
-                    feedback: fb
+                    feedback: fb,
+                    teacher: 0,
                 }),
                 err(code)
             );
@@ -753,6 +926,7 @@ mod tests {
         let r = s.handle(&ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Nothing,
+            teacher: 0,
         });
         assert!(matches!(r[0], FromRobot::Ack { seq: 1, .. }));
     }
@@ -772,6 +946,7 @@ mod tests {
             r = s.handle(&ToRobot::Feedback {
                 seq,
                 feedback: WireFeedback::Nothing,
+                teacher: 0,
             });
             last = Some(r.clone());
         }
@@ -791,7 +966,8 @@ mod tests {
         assert_eq!(
             s.handle(&ToRobot::Feedback {
                 seq: 4,
-                feedback: WireFeedback::Nothing
+                feedback: WireFeedback::Nothing,
+                teacher: 0,
             }),
             err(ErrorCode::NoEpisode)
         );
@@ -867,6 +1043,7 @@ mod tests {
         s.handle(&ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Instruction(0),
+            teacher: 0,
         });
         assert_eq!(
             s.handle(&ToRobot::Reset { seed: 1 }),
@@ -908,15 +1085,18 @@ mod tests {
         s.handle(&ToRobot::Feedback {
             seq: 9,
             feedback: WireFeedback::Nothing,
+            teacher: 0,
         });
         s.handle(&ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Instruction(7),
+            teacher: 0,
         });
         changed(&s, false);
         let fb = ToRobot::Feedback {
             seq: 1,
             feedback: WireFeedback::Instruction(1),
+            teacher: 0,
         };
         s.handle(&fb);
         changed(&s, true);

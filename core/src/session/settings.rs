@@ -103,6 +103,8 @@ impl From<Settings> for WireHyper {
             batch: s.hyper.batch(),
             buffer_limit: s.buffer_limit,
             max_steps: s.max_steps,
+            // The number of teachers is the learner's, not a setting: the session fills it in.
+            teachers: 1,
         }
     }
 }

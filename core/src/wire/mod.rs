@@ -19,8 +19,10 @@ use serde::{Deserialize, Serialize};
 
 pub use frame::{Decoder, FrameError};
 
-/// The protocol version both ends announce in their handshake.
-pub const VERSION: u16 = 1;
+/// The protocol version both ends announce in their handshake. Version 2 added the teacher of
+/// each feedback, the number of teachers in [`WireHyper`], [`ToRobot::GetFit`] and
+/// [`ErrorCode::BadTeacher`].
+pub const VERSION: u16 = 2;
 
 /// Most cells a [`ToRobot::LoadWorld`] carries (16 x 16).
 pub const MAX_WIRE_CELLS: usize = 256;
@@ -54,6 +56,9 @@ pub struct WireHyper {
     pub buffer_limit: u32,
     /// Steps after which an episode ends without reaching the goal.
     pub max_steps: u16,
+    /// Teachers the robot tells apart, `1..=4` (1: one teacher, no fits; a new number starts
+    /// the fits over).
+    pub teachers: u8,
 }
 
 /// What the teacher says about a proposal.
@@ -110,12 +115,20 @@ pub enum ToRobot<'a> {
         seq: u32,
         /// The feedback.
         feedback: WireFeedback,
+        /// Who gave it: `0..teachers` (see [`WireHyper::teachers`]); 0 with one teacher.
+        teacher: u8,
     },
     /// Ask for the weights. Answer: [`FromRobot::Weights`].
     GetWeights,
     /// End the session: the robot answers [`FromRobot::Done`] and stops serving (a firmware
     /// exits, a host robot returns).
     Shutdown,
+    /// Ask for one teacher's fit. Answer: [`FromRobot::Fit`], or [`ErrorCode::BadTeacher`]
+    /// for a teacher outside `0..teachers`.
+    GetFit {
+        /// The teacher.
+        teacher: u8,
+    },
 }
 
 /// Why the robot refused a message. Nothing changed on the robot. On the wire a code is its
@@ -160,6 +173,8 @@ pub enum ErrorCode {
     /// An authenticated frame of another session or with an old counter (feature `auth`):
     /// replayed, duplicated or reordered.
     Replayed,
+    /// Feedback from a teacher outside `0..teachers`.
+    BadTeacher,
 }
 
 /// Messages from the robot to the pendant.
@@ -221,6 +236,16 @@ pub enum FromRobot {
         /// otherwise 0.
         seq: u32,
     },
+    /// One teacher's fit of the reward weights (with one teacher, the joint weights: they
+    /// are that teacher's fit).
+    Fit {
+        /// The teacher.
+        teacher: u8,
+        /// Teachers the robot tells apart.
+        teachers: u8,
+        /// The fit's weights.
+        weights: [f32; 5],
+    },
 }
 
 /// Why a message could not be encoded or decoded.
@@ -276,9 +301,9 @@ impl fmt::Display for WireError {
 impl core::error::Error for WireError {}
 
 /// Number of [`ToRobot`] variants (tags `0..9`).
-const TO_ROBOT_TAGS: u8 = 9;
+const TO_ROBOT_TAGS: u8 = 10;
 /// Number of [`FromRobot`] variants (tags `0..8`).
-const FROM_ROBOT_TAGS: u8 = 8;
+const FROM_ROBOT_TAGS: u8 = 9;
 
 /// Serialises `msg` and frames it into `out`; returns the frame's length (delimiter included).
 pub fn write_message<T: Serialize>(msg: &T, out: &mut [u8]) -> Result<usize, WireError> {
@@ -357,6 +382,7 @@ mod tests {
             batch: 100,
             buffer_limit: 10_000,
             max_steps: 100,
+            teachers: 1,
         }
     }
 
@@ -377,14 +403,17 @@ mod tests {
             ToRobot::Feedback {
                 seq: 3,
                 feedback: WireFeedback::Instruction(2),
+                teacher: 0,
             },
             ToRobot::Feedback {
                 seq: 4,
                 feedback: WireFeedback::Score(-1.5),
+                teacher: 0,
             },
             ToRobot::Feedback {
                 seq: 5,
                 feedback: WireFeedback::Nothing,
+                teacher: 0,
             },
             ToRobot::GetWeights,
             ToRobot::Shutdown,
@@ -450,7 +479,8 @@ mod tests {
     #[test]
     fn bad_payloads_are_errors() {
         assert_eq!(decode_to_robot(&[]), Err(WireError::Malformed));
-        assert_eq!(decode_to_robot(&[9]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[10]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[9, 3]), Ok(ToRobot::GetFit { teacher: 3 }));
         assert_eq!(decode_to_robot(&[0xFF, 1]), Err(WireError::UnknownMessage));
         // Hello without its version.
         assert_eq!(decode_to_robot(&[0]), Err(WireError::Malformed));
@@ -459,6 +489,8 @@ mod tests {
         assert_eq!(decode_to_robot(&[3]), Ok(ToRobot::GetHyper));
         // Feedback with an unknown feedback kind.
         assert_eq!(decode_to_robot(&[6, 1, 3]), Err(WireError::Malformed));
-        assert_eq!(decode_from_robot(&[8]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_from_robot(&[9]), Err(WireError::UnknownMessage));
+        // Feedback without its teacher (a version-1 pendant's).
+        assert_eq!(decode_to_robot(&[6, 1, 0]), Err(WireError::Malformed));
     }
 }

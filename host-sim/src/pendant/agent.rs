@@ -28,6 +28,7 @@ use tutelage_core::learn::{Weights, mean_nll};
 use tutelage_core::metrics;
 use tutelage_core::plan::Planner;
 use tutelage_core::session::Settings;
+use tutelage_core::teachers::Teacher;
 use tutelage_core::wire::{ErrorCode, FromRobot, WireFeedback, WireHyper};
 use tutelage_core::world::Action;
 
@@ -80,8 +81,36 @@ struct Journal {
     /// Weights and buffered instructions at the episode's start.
     weights: Weights,
     buffered: u32,
-    /// Each feedback given, with the weights and what followed as the robot answered.
-    steps: Vec<(WireFeedback, [u32; 5], Next)>,
+    /// Each feedback given (and by whom), with the weights and what followed as the robot
+    /// answered.
+    steps: Vec<(Said, [u32; 5], Next)>,
+}
+
+/// One feedback as sent: what, and which teacher said it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Said {
+    /// The feedback.
+    pub feedback: WireFeedback,
+    /// The teacher's id (0 with one teacher).
+    pub teacher: u8,
+}
+
+impl From<WireFeedback> for Said {
+    /// The first teacher's feedback.
+    fn from(feedback: WireFeedback) -> Self {
+        Said {
+            feedback,
+            teacher: 0,
+        }
+    }
+}
+
+impl Said {
+    /// No feedback (teacher 0, whom every robot hears).
+    pub const NOTHING: Said = Said {
+        feedback: WireFeedback::Nothing,
+        teacher: 0,
+    };
 }
 
 /// A robot across a link as the learner of a run ([`crate::run::Agent`]).
@@ -244,7 +273,7 @@ impl RemoteAgent {
     fn resume_with(
         &mut self,
         mut robot: RemoteRobot,
-        pending: Option<(WireFeedback, bool)>,
+        pending: Option<(Said, bool)>,
     ) -> Result<Resumed, PendantError> {
         let hello = robot.hello()?;
         let FromRobot::Hello {
@@ -259,10 +288,10 @@ impl RemoteAgent {
         };
         // The robot saved the episode's end (with the pending feedback, the episode's last)
         // and went away before its answer arrived.
-        if let Some((feedback, true)) = pending
+        if let Some((said, true)) = pending
             && episodes == self.episodes.wrapping_add(1)
         {
-            let instructed = u32::from(matches!(feedback, WireFeedback::Instruction(_)));
+            let instructed = u32::from(matches!(said.feedback, WireFeedback::Instruction(_)));
             if buffered == self.buffered.saturating_add(instructed).min(self.limit) {
                 let weights = robot.weights()?;
                 self.robot = robot;
@@ -290,8 +319,8 @@ impl RemoteAgent {
                 return Err(PendantError::ReplayDiffers { step: 0 });
             }
             let mut seq = proposal_seq(&first);
-            for (step, (feedback, weights, next)) in j.steps.iter().enumerate() {
-                let (w, n) = robot.feedback(seq, *feedback)?;
+            for (step, (said, weights, next)) in j.steps.iter().enumerate() {
+                let (w, n) = robot.feedback(seq, *said)?;
                 if w.map(f32::to_bits) != *weights || n != *next {
                     return Err(PendantError::ReplayDiffers { step: step + 1 });
                 }
@@ -308,7 +337,7 @@ impl RemoteAgent {
     fn recover(
         &mut self,
         cause: PendantError,
-        pending: Option<(WireFeedback, bool)>,
+        pending: Option<(Said, bool)>,
     ) -> Result<Resumed, PendantError> {
         let gone = cause.is_link_closed() || matches!(cause, PendantError::NoAnswer { .. });
         let Some(within) = self.reconnect.as_ref().map(|r| r.within).filter(|_| gone) else {
@@ -429,6 +458,7 @@ impl Agent for RemoteAgent {
         s: usize,
         _announced: Action,
         feedback: Option<Feedback>,
+        by: Teacher,
         last: bool,
     ) -> Result<(), PendantError> {
         let Some(Next::Proposal { seq, .. }) = self.next else {
@@ -439,10 +469,14 @@ impl Agent for RemoteAgent {
             Some(Feedback::Score { value }) => WireFeedback::Score(value),
             Some(Feedback::None) | None => WireFeedback::Nothing,
         };
-        let (weights, next) = match self.robot.feedback(seq, wire) {
+        let said = Said {
+            feedback: wire,
+            teacher: by.id(),
+        };
+        let (weights, next) = match self.robot.feedback(seq, said) {
             Ok(answer) => answer,
-            Err(cause) => match self.recover(cause, Some((wire, last)))? {
-                Resumed::Replayed => self.robot.feedback(seq, wire)?,
+            Err(cause) => match self.recover(cause, Some((said, last)))? {
+                Resumed::Replayed => self.robot.feedback(seq, said)?,
                 Resumed::EpisodeEnded { weights } => {
                     // The robot's own end-of-episode metrics were lost with its answer: its
                     // policy is the mirror's of these weights.
@@ -465,6 +499,7 @@ impl Agent for RemoteAgent {
             self.buffer.push(Instruction {
                 state: u16::try_from(s).map_err(|_| PendantError::StateTooLarge { state: s })?,
                 action: action.0,
+                teacher: by,
             });
             self.buffered = self.buffered.saturating_add(1).min(self.limit);
         }
@@ -472,7 +507,7 @@ impl Agent for RemoteAgent {
             self.mirror(weights)?;
         }
         if let Some(j) = self.journal.as_mut() {
-            j.steps.push((wire, weights.map(f32::to_bits), next));
+            j.steps.push((said, weights.map(f32::to_bits), next));
         }
         match (next, last) {
             (Next::Proposal { .. }, false) => {}
@@ -500,6 +535,35 @@ impl Agent for RemoteAgent {
         }
         self.next = Some(next);
         Ok(())
+    }
+
+    fn set_teachers(&mut self, teachers: usize) -> Result<(), PendantError> {
+        let mut h = self.robot.hyper()?;
+        let wanted = u8::try_from(teachers).map_err(|_| PendantError::Teachers { teachers })?;
+        // The same number keeps a continued robot's fits.
+        if h.teachers != wanted {
+            h.teachers = wanted;
+            self.robot.set_hyper(h).map_err(|e| match e {
+                PendantError::Refused {
+                    code: ErrorCode::BadHyper,
+                    ..
+                } => PendantError::Teachers { teachers },
+                e => e,
+            })?;
+        }
+        Ok(())
+    }
+
+    fn fits(&mut self) -> Result<Vec<Weights>, PendantError> {
+        let (teachers, first) = self.robot.fit(0)?;
+        if teachers <= 1 {
+            return Ok(Vec::new());
+        }
+        let mut fits = vec![first];
+        for t in 1..teachers {
+            fits.push(self.robot.fit(t)?.1);
+        }
+        Ok(fits)
     }
 
     fn prepopulate(&mut self, _s: usize, _a: Action) -> Result<(), PendantError> {

@@ -4,6 +4,7 @@
 //! the frame, and keeps the answers that belong to the request. The robot's sequence numbers
 //! make every retransmission safe.
 
+use super::Said;
 use super::rto::RetransmitTimer;
 use super::{Next, PendantError, to_next};
 use crate::link::Link;
@@ -265,9 +266,17 @@ impl RemoteRobot {
             let nonce = RandomState::new().hash_one(std::time::SystemTime::now()) as u32;
             channel.begin(nonce);
         }
-        let r = self.exchange(&ToRobot::Hello { version: VERSION }, |m, _| {
-            matches!(m, FromRobot::Hello { .. }).then_some(true)
-        })?;
+        let r = self
+            .exchange(&ToRobot::Hello { version: VERSION }, |m, _| {
+                matches!(m, FromRobot::Hello { .. }).then_some(true)
+            })
+            .map_err(|e| match e {
+                PendantError::Refused {
+                    code: ErrorCode::VersionMismatch,
+                    ..
+                } => PendantError::VersionMismatch { ours: VERSION },
+                e => e,
+            })?;
         Ok(r[0])
     }
 
@@ -308,7 +317,7 @@ impl RemoteRobot {
     pub fn end_abandoned_episode(&mut self) -> Result<(), PendantError> {
         // Sequence numbers start at 1: feedback on 0 is answered with the outstanding number,
         // or NoEpisode.
-        let mut seq = match self.feedback(0, WireFeedback::Nothing) {
+        let mut seq = match self.feedback(0, Said::NOTHING) {
             Err(PendantError::Refused {
                 code: ErrorCode::NoEpisode,
                 ..
@@ -322,7 +331,7 @@ impl RemoteRobot {
             Ok((_, next)) => return Err(PendantError::EpisodeDisagrees { next }),
         };
         loop {
-            match self.feedback(seq, WireFeedback::Nothing)?.1 {
+            match self.feedback(seq, Said::NOTHING)?.1 {
                 Next::Proposal { seq: next, .. } => seq = next,
                 Next::End { .. } => return Ok(()),
             }
@@ -336,6 +345,20 @@ impl RemoteRobot {
         })?;
         match r[0] {
             FromRobot::Weights(w) => Ok(w),
+            answer => Err(PendantError::Unexpected { answer }),
+        }
+    }
+
+    /// Reads teacher `teacher`'s fit: how many teachers the robot tells apart, and the fit's
+    /// weights (with one teacher, teacher 0's fit is the joint weights).
+    pub fn fit(&mut self, teacher: u8) -> Result<(u8, [f32; 5]), PendantError> {
+        let r = self.exchange(&ToRobot::GetFit { teacher }, |m, _| {
+            matches!(m, FromRobot::Fit { teacher: t, .. } if *t == teacher).then_some(true)
+        })?;
+        match r[0] {
+            FromRobot::Fit {
+                teachers, weights, ..
+            } => Ok((teachers, weights)),
             answer => Err(PendantError::Unexpected { answer }),
         }
     }
@@ -360,20 +383,31 @@ impl RemoteRobot {
         to_next(&r[0])
     }
 
-    /// Sends feedback on proposal `seq`; returns the weights after it and what follows.
+    /// Sends a teacher's feedback on proposal `seq`; returns the weights after it and what
+    /// follows.
     pub fn feedback(
         &mut self,
         seq: u32,
-        feedback: WireFeedback,
+        said: impl Into<Said>,
     ) -> Result<([f32; 5], Next), PendantError> {
-        let r = self.exchange(&ToRobot::Feedback { seq, feedback }, |m, got| match m {
-            FromRobot::Ack { seq: s, .. } if *s == seq && got.is_empty() => Some(false),
-            FromRobot::Proposal { seq: s, .. } if *s == seq.wrapping_add(1) && !got.is_empty() => {
-                Some(true)
-            }
-            FromRobot::EpisodeEnd { .. } if !got.is_empty() => Some(true),
-            _ => None,
-        })?;
+        let said = said.into();
+        let r = self.exchange(
+            &ToRobot::Feedback {
+                seq,
+                feedback: said.feedback,
+                teacher: said.teacher,
+            },
+            |m, got| match m {
+                FromRobot::Ack { seq: s, .. } if *s == seq && got.is_empty() => Some(false),
+                FromRobot::Proposal { seq: s, .. }
+                    if *s == seq.wrapping_add(1) && !got.is_empty() =>
+                {
+                    Some(true)
+                }
+                FromRobot::EpisodeEnd { .. } if !got.is_empty() => Some(true),
+                _ => None,
+            },
+        )?;
         let FromRobot::Ack { weights, .. } = r[0] else {
             return Err(PendantError::Unexpected { answer: r[0] });
         };

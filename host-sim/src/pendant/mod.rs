@@ -7,7 +7,7 @@ mod agent;
 mod client;
 pub mod rto;
 
-pub use agent::{Connected, Reconnect, RemoteAgent, Start};
+pub use agent::{Connected, Reconnect, RemoteAgent, Said, Start};
 pub use client::RemoteRobot;
 
 use crate::link::LinkError;
@@ -47,6 +47,21 @@ pub enum PendantError {
         /// Why.
         #[source]
         source: AuthError,
+    },
+    /// The robot refused the handshake: it speaks another protocol version.
+    #[error(
+        "the robot speaks another protocol version than this pendant's ({ours}): update the \
+         robot's firmware, or use the pendant of the robot's release"
+    )]
+    VersionMismatch {
+        /// This pendant's version.
+        ours: u16,
+    },
+    /// The robot cannot tell this many teachers apart.
+    #[error("the robot cannot tell {teachers} teachers apart (at most 4)")]
+    Teachers {
+        /// How many the run has.
+        teachers: usize,
     },
     /// The robot answered a request with an error.
     #[error("the robot refused {request}: {code:?} (seq {seq})")]
