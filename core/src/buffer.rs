@@ -196,25 +196,7 @@ impl<const B: usize> InstructionBuffer<B> {
         rng: &mut R,
         out: &mut [u16; MAX_BATCH],
     ) -> usize {
-        let n = self.len;
-        let k = k.min(n).min(MAX_BATCH);
-        if k == n {
-            for (i, o) in out.iter_mut().enumerate().take(n) {
-                *o = i as u16;
-            }
-            return n;
-        }
-        let mut count = 0;
-        for j in (n - k)..n {
-            let t = below(rng, j as u32 + 1) as u16;
-            let chosen = out.get(..count).unwrap_or(&[]);
-            let pick = if chosen.contains(&t) { j as u16 } else { t };
-            if let Some(o) = out.get_mut(count) {
-                *o = pick;
-            }
-            count += 1;
-        }
-        count
+        floyd(self.len, k, rng, out)
     }
 
     /// [`sample`](Self::sample) among `teacher`'s pairs only: draws as `sample` would from a
@@ -229,25 +211,7 @@ impl<const B: usize> InstructionBuffer<B> {
         out: &mut [u16; MAX_BATCH],
     ) -> usize {
         let theirs = self.iter().filter(|x| x.teacher == teacher).count();
-        let k = k.min(theirs).min(MAX_BATCH);
-        let count = if k == theirs {
-            for (i, o) in out.iter_mut().enumerate().take(theirs) {
-                *o = i as u16;
-            }
-            theirs
-        } else {
-            let mut count = 0;
-            for j in (theirs - k)..theirs {
-                let t = below(rng, j as u32 + 1) as u16;
-                let chosen = out.get(..count).unwrap_or(&[]);
-                let pick = if chosen.contains(&t) { j as u16 } else { t };
-                if let Some(o) = out.get_mut(count) {
-                    *o = pick;
-                }
-                count += 1;
-            }
-            count
-        };
+        let count = floyd(theirs, k, rng, out);
         // Ranks among the teacher's pairs -> positions in the buffer.
         for o in out.iter_mut().take(count) {
             let rank = usize::from(*o);
@@ -258,6 +222,29 @@ impl<const B: usize> InstructionBuffer<B> {
         }
         count
     }
+}
+
+/// Positions `0..n` of a uniformly random subset of `min(k, n, MAX_BATCH)` of `n` items into
+/// `out` (see [`InstructionBuffer::sample`]); returns how many.
+fn floyd<R: Rng + ?Sized>(n: usize, k: usize, rng: &mut R, out: &mut [u16; MAX_BATCH]) -> usize {
+    let k = k.min(n).min(MAX_BATCH);
+    if k == n {
+        for (i, o) in out.iter_mut().enumerate().take(n) {
+            *o = i as u16;
+        }
+        return n;
+    }
+    let mut count = 0;
+    for j in (n - k)..n {
+        let t = below(rng, j as u32 + 1) as u16;
+        let chosen = out.get(..count).unwrap_or(&[]);
+        let pick = if chosen.contains(&t) { j as u16 } else { t };
+        if let Some(o) = out.get_mut(count) {
+            *o = pick;
+        }
+        count += 1;
+    }
+    count
 }
 
 /// Rotates `slice` left by `mid`; the explicit bound keeps `rotate_left`'s assertion (a panic

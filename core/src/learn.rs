@@ -500,29 +500,39 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         self.check_teacher(t)?;
         let saved_rng = self.rng.clone();
         let saved_weights = self.weights;
-        let saved_fit = self.fits.get(t).map(|f| f.cloned());
         let evicted = self.buffer.push(Instruction {
             state,
             action: a,
             teacher: t,
         });
-        let result = self
-            .on_fit(t, |l| l.descend(Some(t)))
-            .and_then(|()| self.descend(None));
+        let result = self.fit_then_joint(t, |l, only| l.descend(only));
         if result.is_err() {
             self.buffer.undo(evicted);
             self.rng = saved_rng;
             self.weights = saved_weights;
-            self.put_back(t, saved_fit);
             let _ = self.resolve();
         }
         result
     }
 
-    fn put_back(&mut self, t: Teacher, saved: Option<crate::teachers::Fit<R>>) {
-        if let (Some((weights, rng)), Some(saved)) = (self.fits.get_mut(t), saved) {
+    /// `update` on teacher `t`'s fit (given `Some(t)`; nothing if fits are off), then on the
+    /// joint weights (given `None`); if either fails, the fit is put back as it was (the
+    /// caller puts back the rest).
+    fn fit_then_joint(
+        &mut self,
+        t: Teacher,
+        update: impl Fn(&mut Self, Option<Teacher>) -> Result<(), LearnError>,
+    ) -> Result<(), LearnError> {
+        let saved = self.fits.get(t).map(|f| f.cloned());
+        let result = self
+            .on_fit(t, |l| update(l, Some(t)))
+            .and_then(|()| update(self, None));
+        if result.is_err()
+            && let (Some((weights, rng)), Some(saved)) = (self.fits.get_mut(t), saved)
+        {
             (*weights, *rng) = (saved.weights, saved.rng);
         }
+        result
     }
 
     /// Gradient steps on the batch's log-likelihood: a batch from every teacher's instructions
@@ -585,13 +595,9 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             return Ok(());
         }
         let saved = self.weights;
-        let saved_fit = self.fits.get(t).map(|f| f.cloned());
-        let result = self
-            .on_fit(t, |l| l.ascend(s, a, f))
-            .and_then(|()| self.ascend(s, a, f));
+        let result = self.fit_then_joint(t, |l, _| l.ascend(s, a, f));
         if result.is_err() {
             self.weights = saved;
-            self.put_back(t, saved_fit);
             let _ = self.resolve();
         }
         result

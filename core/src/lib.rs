@@ -37,7 +37,7 @@
 //!
 //! ```no_run
 //! use tutelage_core::{Grid, Hyper, Robot, StaticSession, Stopped, Volatile};
-//! # fn uart() -> embedded_io_adapters_stub::Uart { unimplemented!() }
+//! # fn uart() -> embedded_io_adapters_stub::Uart { embedded_io_adapters_stub::Uart }
 //! # mod embedded_io_adapters_stub {
 //! #     pub struct Uart;
 //! #     impl embedded_io::ErrorType for Uart { type Error = core::convert::Infallible; }
