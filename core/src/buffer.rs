@@ -1,5 +1,7 @@
-//! The instruction buffer `B`: a fixed-capacity ring of `(state, action)` pairs the teacher has
-//! instructed, and uniform sampling of a batch from it without replacement.
+//! The instruction buffer `B`: a fixed-capacity ring of the instructions given, each a
+//! `(state, action, teacher)` [`Instruction`] (a *pair* below: the state and the action wanted
+//! there, tagged with who wanted it), and uniform sampling of a batch without replacement, from
+//! all pairs or from one teacher's.
 //!
 //! The authors' buffer is unbounded. Here the capacity is the const generic `B` and a runtime
 //! limit `1 <= limit <= B` says how many pairs are kept; when full, a new pair evicts the oldest.

@@ -6,9 +6,10 @@
 //! * **Goal success**: the fraction of all cells (the goal cells included) from which following
 //!   the greedy policy for at most `|S|` steps reaches a goal cell.
 //! * **Violations**: from each cell, follow the greedy policy until a cell repeats. Every step
-//!   that enters a prohibited cell counts 1 (the step that closes the loop too), and choosing
-//!   Stay on a white cell counts 1; a move clipped at the border does not. The metric is the
-//!   mean count over all cells.
+//!   whose target is prohibited counts 1: a move into a prohibited cell, but also a Stay or a
+//!   move clipped at the border on one (its target is the cell itself), and the step that
+//!   closes the loop too. Choosing Stay on a white cell counts 1 more; a clipped move there
+//!   does not (a bump is not a Stay). The metric is the mean count over all cells.
 
 use crate::plan::{PlanError, Planner};
 use crate::real::Real;

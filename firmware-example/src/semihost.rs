@@ -1,6 +1,8 @@
 //! The few semihosting calls the firmware makes: print a line on the host, read its command
 //! line, read and write a host file (the snapshot flash), exit with a code.
-//! Under QEMU they need `-semihosting-config enable=on,target=native`.
+//! Under QEMU they need `-semihosting-config enable=on,target=native`. On a board every call
+//! needs a debugger that serves semihosting: without one the call's `BKPT 0xAB` escalates to a
+//! HardFault, which is why a port drops them (firmware-example/README.md).
 
 use cortex_m_semihosting::debug::Exception;
 use cortex_m_semihosting::nr::{self, open as modes};
@@ -99,7 +101,10 @@ pub fn exit(code: u32) -> ! {
     unsafe {
         cortex_m_semihosting::syscall(SYS_EXIT_EXTENDED, &block);
     }
-    // Without a debugger attached the call returns: stop here.
+    // Semihosting needs a host to answer it. QEMU exits here; on a real Cortex-M with no
+    // debugger attached the call's `BKPT 0xAB` escalates to a HardFault (cortex-m-rt's default
+    // handler spins), so it never returns either. It returns only if a debugger serves the call
+    // and lets the program go on (cortex_m_semihosting::debug::exit says the same): stop here.
     loop {
         cortex_m::asm::wfi();
     }

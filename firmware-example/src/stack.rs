@@ -15,12 +15,12 @@ unsafe extern "C" {
 }
 
 fn bottom() -> usize {
-    // SAFETY: only the address of the linker symbol is taken.
+    // Only the symbol's address is taken (safe code): it marks a place and holds no value.
     addr_of_mut!(__sheap) as usize
 }
 
 fn top() -> usize {
-    // SAFETY: only the address of the linker symbol is taken.
+    // As in `bottom`: the address of the symbol, never its contents.
     addr_of!(_stack_start) as usize
 }
 

@@ -10,7 +10,10 @@
 //! ```
 //!
 //! and the policy is `pi = pi_H`, `Q = Q_H`. There is no early stop: the answer depends on `H`.
-//! The softmax subtracts the row maximum, so it is finite for any finite weights.
+//! The kernels shift the softmax by `V(s)`, not by the row maximum (the same function, computed
+//! from the edge differences `V(next(s,a)) - V(s)`); an iteration in which some edge's
+//! `|beta d|` is too wide for that falls back to the row maximum, so the softmax is finite for
+//! any finite weights (`plan/kernel.rs`, "How it is computed").
 //!
 //! Gradients are exact and analytic: the tangents `dV_h/dw` (`S x 5`) are carried through the
 //! same `H` iterations (forward mode), with `dV_0(s) = e_colour(s)` and
