@@ -27,8 +27,8 @@ use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// First segments of paths (and whole CamelCase names) that are not this workspace's, and why
-/// the docs name them.
+/// First segments of paths, and whole names, that are not this workspace's, and why the docs
+/// name them.
 const EXTERNAL: &[(&str, &str)] = &[
     ("std", "the standard library"),
     (
@@ -84,6 +84,21 @@ const EXTERNAL: &[(&str, &str)] = &[
     ("libc", "the host binary's SIGPIPE call"),
     ("proptest", "property tests"),
     ("libfuzzer_sys", "the fuzz target's harness"),
+    (
+        "gen_range",
+        "rand's method, named where the docs say why it is not used",
+    ),
+    ("seed_from_u64", "rand_core's SeedableRng method"),
+    ("next_u32", "rand_core's RngCore method"),
+    ("next_u64", "rand_core's RngCore method"),
+    ("to_bits", "the standard float method"),
+    ("from_bits", "the standard float method"),
+    ("chunked_transfer", "tiny_http's chunked encoder"),
+    ("no_std", "the crate attribute"),
+    ("x86_64", "the target architecture"),
+    // The maths' notation, not code.
+    ("e_colour", "model.md's one-hot feature vector"),
+    ("a_f", "model.md's instructed action"),
 ];
 
 /// Files the docs name that are not in the repository, and why; an entry ending in `/` covers
@@ -392,6 +407,11 @@ impl Workspace {
             if fenced {
                 continue;
             }
+            for name in backticked_snake_names(line) {
+                if !self.defined.contains(&name) && !EXTERNAL.iter().any(|(e, _)| *e == name) {
+                    flag(&name, "defined nowhere in the workspace".into());
+                }
+            }
             for name in backticked_type_names(line) {
                 if !self.defined.contains(&name) && !EXTERNAL.iter().any(|(e, _)| *e == name) {
                     flag(&name, "defined nowhere in the workspace".into());
@@ -682,6 +702,7 @@ fn scan_rust(path: &str, text: &str) -> (SourceFacts, Vec<String>, Vec<String>) 
                 facts.items.insert(name.to_owned());
                 facts.members.insert(name.to_owned());
                 match word {
+                    "fn" => parameters(&toks, j, &mut facts.members),
                     "mod" => {
                         facts.submodules.insert(name.to_owned());
                         if punct(j + 1, '{') {
@@ -755,36 +776,78 @@ fn body_members(toks: &[Tok], from: usize, is_enum: bool, members: &mut HashSet<
             _ => k += 1,
         }
     }
-    let mut depth = 0usize;
+    let mut open: Vec<char> = Vec::new();
     let mut prev: Option<&Tok> = None;
     while k < toks.len() {
         let t = &toks[k];
         match t {
-            Tok::Punct('{') | Tok::Punct('(') | Tok::Punct('[') | Tok::Punct('<') => depth += 1,
-            Tok::Punct('}') | Tok::Punct(')') | Tok::Punct(']') | Tok::Punct('>') => {
-                // `->` inside a field type is not a closing bracket.
-                if !(matches!(t, Tok::Punct('>')) && prev == Some(&Tok::Punct('-'))) {
-                    depth = depth.saturating_sub(1);
-                }
-                if depth == 0 {
+            Tok::Punct(c @ ('{' | '(' | '[' | '<')) => open.push(*c),
+            Tok::Punct('}' | ')' | ']') => {
+                open.pop();
+                if open.is_empty() {
                     return;
                 }
             }
-            Tok::Ident(name) if depth == 1 => {
+            // `->` inside a field type closes nothing.
+            Tok::Punct('>') if prev != Some(&Tok::Punct('-')) => {
+                open.pop();
+            }
+            Tok::Ident(name) => {
                 let after_sep = matches!(prev, Some(Tok::Punct('{')) | Some(Tok::Punct(',')));
                 let after_vis = matches!(prev, Some(Tok::Ident(p)) if p == "pub")
                     || matches!(prev, Some(Tok::Punct(')')));
                 let next_colon = toks.get(k + 1) == Some(&Tok::Punct(':'))
                     && toks.get(k + 2) != Some(&Tok::Punct(':'));
-                if is_enum && after_sep {
-                    members.insert(name.clone());
-                } else if !is_enum && (after_sep || after_vis) && next_colon {
+                let field = (after_sep || after_vis) && next_colon;
+                let named = match (is_enum, open.as_slice()) {
+                    // A variant, or a field of a struct-like variant.
+                    (true, ['{']) => after_sep,
+                    (true, ['{', '{']) => field,
+                    (false, ['{']) => field,
+                    _ => false,
+                };
+                if named {
                     members.insert(name.clone());
                 }
             }
             _ => {}
         }
         prev = Some(t);
+        k += 1;
+    }
+}
+
+/// The parameter names of the function whose name is the token at `name`.
+fn parameters(toks: &[Tok], name: usize, members: &mut HashSet<String>) {
+    let mut k = name + 1;
+    while k < toks.len() && toks[k] != Tok::Punct('(') {
+        if matches!(toks[k], Tok::Punct('{' | ';')) {
+            return;
+        }
+        k += 1;
+    }
+    let mut depth = 0usize;
+    while k < toks.len() {
+        match &toks[k] {
+            Tok::Punct('(' | '[' | '{') => depth += 1,
+            Tok::Punct(')' | ']' | '}') => {
+                depth -= 1;
+                if depth == 0 {
+                    return;
+                }
+            }
+            Tok::Ident(p) if depth == 1 => {
+                let before = k.checked_sub(1).map(|i| &toks[i]);
+                let after_sep = matches!(before, Some(Tok::Punct('(' | ',')))
+                    || matches!(before, Some(Tok::Ident(m)) if m == "mut");
+                let next_colon = toks.get(k + 1) == Some(&Tok::Punct(':'))
+                    && toks.get(k + 2) != Some(&Tok::Punct(':'));
+                if after_sep && next_colon {
+                    members.insert(p.clone());
+                }
+            }
+            _ => {}
+        }
         k += 1;
     }
 }
@@ -938,6 +1001,29 @@ fn backticked_type_names(line: &str) -> Vec<String> {
     out
 }
 
+/// Backticked spans that are a `snake_case` name with an underscore (a function, a test, a
+/// field), optionally called (`solve_with_gradients(w)`).
+fn backticked_snake_names(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for span in backticked(line) {
+        let name = match span.split_once('(') {
+            Some((n, args)) if args.ends_with(')') => n,
+            Some(_) => continue,
+            None => span,
+        };
+        let shaped = name.starts_with(|c: char| c.is_ascii_lowercase())
+            && name.contains('_')
+            && !name.ends_with('_')
+            && name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+        if shaped {
+            out.push(name.to_owned());
+        }
+    }
+    out
+}
+
 /// Tokens of a line that name a file or folder of the workspace.
 fn path_tokens(line: &str) -> Vec<String> {
     let mut out = Vec::new();
@@ -1055,7 +1141,8 @@ fn fake_workspace() -> Workspace {
             "core/src/learn.rs".to_owned(),
             "use crate::random::stream_rng;\npub struct Learner<const N: usize> { pub gradient_steps: u16 }\n\
              impl<const N: usize> Learner<N> {\n    pub fn instruct(&mut self) { let s = \"fn fake() {}\"; }\n}\n\
-             pub enum Stream { Learner = 1, World(u8), #[doc(hidden)] Other { x: u8 } }\n"
+             pub enum Stream { Learner = 1, World(u8), #[doc(hidden)] Other { x_bits: u8 } }\n\
+             fn cell_pass(t_prev_hi: &[u8], mut n_x: u8) -> u8 { let local_name = 1; n_x }\n"
                 .to_owned(),
         ),
         (
@@ -1085,6 +1172,7 @@ Stale: `learn::stream_rng` and `Learner::evaluate`
 then `cli_basics.rs`, host-sim/tests/gone.rs and `ghost::thing`,
 `StaticSession`, [a link](missing.md), [an anchor](model.md#nowhere), `learn::{Learner, Gone}`
 and `fake::x`, `tutelage_core::Robot`.
+Names: `gradient_steps`, `x_bits`, `t_prev_hi`, `cell_pass(t, n)`, `e_colour`; `learner_for_benchmarks`, `local_name`.
 ";
     let mut headings = HashMap::new();
     headings.insert("docs/model.md".to_owned(), heading_slugs(doc));
@@ -1107,6 +1195,8 @@ and `fake::x`, `tutelage_core::Robot`.
             (9, "model.md#nowhere"),
             (10, "fake::x"),
             (10, "tutelage_core::Robot"),
+            (11, "learner_for_benchmarks"),
+            (11, "local_name"),
         ],
         "{stale:#?}"
     );

@@ -624,6 +624,8 @@ mod tests {
 
     #[test]
     fn true_weights_match_spec() {
+        // w* to 4 decimals: tests/independent/model_golden.txt, "[w*, 4 decimals]", from the
+        // formula of docs/model.md, "The true reward", in f64.
         let spec = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
         for (a, b) in true_weights().iter().zip(spec) {
             assert!((a - b).abs() < 5e-5);
@@ -645,6 +647,9 @@ mod tests {
                 text.push('\n');
             }
         }
+        // The map and both metrics: model_golden.txt, "[greedy(w*), gamma 0.9, beta 10, H 50]"
+        // (the script's own f64 solve; the violations worked by hand in docs/model.md,
+        // "Golden values": five walks enter a prohibited cell once each).
         assert_eq!(
             text,
             "vv>>>vv>>^\n>vv>>>>>>^\n>>>>>>>>^^\n>^^^^^^^^^\n^^<<^^^>^^\n"
@@ -724,7 +729,8 @@ mod tests {
         let untouched = rng.clone();
         let mut t =
             SimTeacher::new(&grid, TeacherSpec::Single(Strategy::PathCost), 0.0, false).unwrap();
-        // Row 0, cell (0,1): [1, -2, 2, -1, -2].
+        // Row 0, cell (0,1): [1, -2, 2, -1, -2] (model_golden.txt, "[path-cost feedback of row
+        // 0]", second line; worked by hand in docs/model.md, "Golden values").
         let r = t
             .reply(&view(&grid, &policy, 1, Action::Down), &mut rng)
             .unwrap();
@@ -736,6 +742,8 @@ mod tests {
         let r = t
             .reply(&view(&grid, &policy, 0, Action::Up), &mut rng)
             .unwrap();
+        // The `action` teacher at (0,0): `>` (model_golden.txt, "[action teacher]"; Right and
+        // Down tie at 13, worked by hand in docs/model.md, "Golden values").
         assert_eq!(r, Reply::Give(Feedback::instruct(Action::Right)));
     }
 

@@ -168,6 +168,8 @@ mod tests {
 
     #[test]
     fn world1_costs_match_the_spec_table() {
+        // tests/independent/model_golden.txt, "[path costs]" (the script's forward Dijkstra from
+        // every cell; some worked by hand in docs/model.md, "Golden values").
         let spec = [
             [13, 12, 13, 8, 7, 6, 5, 4, 1, 0],
             [12, 11, 10, 7, 6, 5, 4, 3, 2, 1],
@@ -183,6 +185,8 @@ mod tests {
     #[test]
     fn world1_path_cost_feedback_row0_matches_the_spec() {
         let p = PathCosts::new(&world1());
+        // model_golden.txt, "[path-cost feedback of row 0]", lines 1-4 and 10 (cells (0,0) and
+        // (0,1) worked by hand in docs/model.md, "Golden values").
         assert_eq!(p.ranked(0), [0, 2, 1, -1, -2]);
         assert_eq!(p.ranked(1), [1, -2, 2, -1, -2]);
         assert_eq!(p.ranked(2), [-1, 1, -2, 2, -2]);
@@ -192,6 +196,7 @@ mod tests {
 
     #[test]
     fn world1_action_teacher_matches_the_spec_arrows() {
+        // model_golden.txt, "[action teacher]": the argmin of `d`, ties to the lowest index.
         let spec = ">v<>>>vv>^\n>vv>>>>>>^\n>>>>^^^^^^\n^^^^^^^^^^\n^^<<<^^>^^\n";
         let grid = world1();
         let p = PathCosts::new(&grid);
