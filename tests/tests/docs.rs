@@ -1,8 +1,10 @@
 //! The docs name only things that exist (issue 20, item 8): every file path, Markdown link
-//! (with its `#anchor`), Rust path (`module::item`, `Type::method`, `a::{b, c}`) and
-//! CamelCase type name in README.md and docs/**/*.md is looked up in the workspace, so a
-//! rename or a deletion fails this test, with every stale reference listed as `file:line`,
-//! instead of misleading a reader.
+//! (with its `#anchor`), Rust path (`module::item`, `Type::method`, `a::{b, c}`), backticked
+//! CamelCase type name and backticked `snake_case` name (a function, test, field or
+//! parameter) in README.md and docs/**/*.md is looked up in the workspace, so a rename or a
+//! deletion fails this test, with every stale reference listed as `file:line`, instead of
+//! misleading a reader. A `snake_case` name after a backticked source file on the same line
+//! (`host-sim/tests/pendant.rs` `a_faulty_link_changes_nothing`) must be that file's.
 //!
 //! The workspace is read as text, plain std: the checker tokenises every `.rs` file (comments
 //! and string literals dropped), records what each file defines (`fn`, `struct`, `enum`,
@@ -410,6 +412,22 @@ impl Workspace {
             for name in backticked_snake_names(line) {
                 if !self.defined.contains(&name) && !EXTERNAL.iter().any(|(e, _)| *e == name) {
                     flag(&name, "defined nowhere in the workspace".into());
+                }
+            }
+            // "`host-sim/tests/pendant.rs` `a_faulty_link_changes_nothing`": a name after a
+            // source file on the same line is that file's.
+            let mut file: Option<&SourceFacts> = None;
+            for span in backticked(line) {
+                if let Some(f) = self.sources.iter().find(|f| f.path == span) {
+                    file = Some(f);
+                    continue;
+                }
+                let names = backticked_snake_names(&format!("`{span}`"));
+                let (Some(f), [name]) = (file, names.as_slice()) else {
+                    continue;
+                };
+                if self.defined.contains(name) && !f.members.contains(name) {
+                    flag(name, format!("defined, but not in {}", f.path));
                 }
             }
             for name in backticked_type_names(line) {
@@ -1173,6 +1191,7 @@ then `cli_basics.rs`, host-sim/tests/gone.rs and `ghost::thing`,
 `StaticSession`, [a link](missing.md), [an anchor](model.md#nowhere), `learn::{Learner, Gone}`
 and `fake::x`, `tutelage_core::Robot`.
 Names: `gradient_steps`, `x_bits`, `t_prev_hi`, `cell_pass(t, n)`, `e_colour`; `learner_for_benchmarks`, `local_name`.
+In files: `core/src/random.rs` `stream_rng`, then `gradient_steps`; `core/src/learn.rs` `gradient_steps`.
 ";
     let mut headings = HashMap::new();
     headings.insert("docs/model.md".to_owned(), heading_slugs(doc));
@@ -1197,6 +1216,7 @@ Names: `gradient_steps`, `x_bits`, `t_prev_hi`, `cell_pass(t, n)`, `e_colour`; `
             (10, "tutelage_core::Robot"),
             (11, "learner_for_benchmarks"),
             (11, "local_name"),
+            (12, "gradient_steps"),
         ],
         "{stale:#?}"
     );
