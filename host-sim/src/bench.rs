@@ -372,18 +372,19 @@ pub fn growth_table(rows: &[Growth]) -> String {
     s
 }
 
-/// The table `host-sim bench` prints.
-pub fn table(r: &BenchResult, quick: bool) -> String {
+/// What the numbers of a quick [`bench`] (its smoke-test sizes) are worth, as a caveat for
+/// [`table`].
+pub const QUICK_CAVEAT: &str = "smoke-test sizes, not comparable";
+
+/// The table `host-sim bench` prints; a `caveat` (such as [`QUICK_CAVEAT`], in the caller's
+/// words) follows its first line in parentheses.
+pub fn table(r: &BenchResult, caveat: Option<&str>) -> String {
     let mut s = format!(
         "world 1 ({} cells), gamma 0.9, beta 10, H {}, kernel {}; medians of wall-clock time{}\n",
         r.cells,
         r.horizon,
         r.kernel,
-        if quick {
-            " (--quick: smoke-test sizes, not comparable)"
-        } else {
-            ""
-        }
+        caveat.map(|c| format!(" ({c})")).unwrap_or_default()
     );
     s += &format!(
         "  solve with gradients        {:>12.1} us\n",

@@ -9,13 +9,17 @@ use std::path::{Path, PathBuf};
 
 /// A panel that could not be plotted.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot plot {}: {message}", path.display())]
+#[error("cannot plot {}", path.display())]
 pub struct PlotError {
     /// The SVG file.
     pub path: PathBuf,
     /// What plotters said.
-    pub message: String,
+    #[source]
+    pub source: DrawError,
 }
+
+/// An error of plotters' SVG backend (whose own errors are I/O errors).
+pub type DrawError = DrawingAreaErrorKind<std::io::Error>;
 
 /// The half-width of the shaded band in standard deviations (the paper's 0.25).
 pub const BAND: f64 = 0.25;
@@ -76,22 +80,20 @@ pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> Result<Vec<PathBuf>, Plo
     for p in panels {
         let of: Vec<&CurveSummary> = curves.iter().filter(|c| c.panel == p).collect();
         let file = panel_file(dir, p);
-        plot_panel(&file, &panel_title(p), &of).map_err(|message| PlotError {
+        plot_panel(&file, &panel_title(p), &of).map_err(|source| PlotError {
             path: file.clone(),
-            message,
+            source,
         })?;
         files.push(file);
     }
     Ok(files)
 }
 
-/// Plots one panel; an error is plotters' message (the caller adds the file).
-fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), String> {
+/// Plots one panel; an error is plotters' (the caller adds the file).
+fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), DrawError> {
     let root = SVGBackend::new(file, (1100, 460)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root
-        .titled(title, ("sans-serif", 20))
-        .map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
     // One legend for both charts, in a strip of its own below them: inside a chart it covered
     // curves (panel C's rise into every corner).
     let (charts, legend) = root.split_vertically(root.dim_in_pixel().1.saturating_sub(40));
@@ -121,7 +123,7 @@ fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), 
         curves,
         &pick_vi,
     )?;
-    root.present().map_err(|e| e.to_string())?;
+    root.present()?;
     Ok(())
 }
 
@@ -132,16 +134,14 @@ fn draw_chart(
     ymax: f64,
     curves: &[&CurveSummary],
     pick: &dyn Fn(&CurveSummary) -> Band,
-) -> Result<(), String> {
-    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+) -> Result<(), DrawError> {
     let episodes = curves.iter().map(|c| c.episodes).max().unwrap_or(1).max(2);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d(1f64..episodes as f64, 0f64..ymax)
-        .map_err(err)?;
+        .build_cartesian_2d(1f64..episodes as f64, 0f64..ymax)?;
     chart
         .configure_mesh()
         .x_desc("episode")
@@ -149,8 +149,7 @@ fn draw_chart(
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(y_desc)
         .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(err)?;
+        .draw()?;
     for (i, c) in curves.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         let b = pick(c);
@@ -167,18 +166,14 @@ fn draw_chart(
             .collect();
         lower.reverse();
         poly.extend(lower);
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                poly,
-                colour.mix(0.18).filled(),
-            )))
-            .map_err(err)?;
-        chart
-            .draw_series(LineSeries::new(
-                xs.zip(b.mean.iter().copied()),
-                colour.stroke_width(2),
-            ))
-            .map_err(err)?;
+        chart.draw_series(std::iter::once(Polygon::new(
+            poly,
+            colour.mix(0.18).filled(),
+        )))?;
+        chart.draw_series(LineSeries::new(
+            xs.zip(b.mean.iter().copied()),
+            colour.stroke_width(2),
+        ))?;
     }
     Ok(())
 }
@@ -187,8 +182,7 @@ fn draw_chart(
 fn draw_legend(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     curves: &[&CurveSummary],
-) -> Result<(), String> {
-    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+) -> Result<(), DrawError> {
     let font = ("sans-serif", 13).into_font();
     // About 7 pixels a character at 13 px, a 20-pixel line and gaps per entry.
     let widths: Vec<i32> = curves
@@ -203,10 +197,8 @@ fn draw_legend(
         area.draw(&PathElement::new(
             vec![(x, y), (x + 20, y)],
             colour.stroke_width(3),
-        ))
-        .map_err(err)?;
-        area.draw_text(&c.label, &font.color(&BLACK), (x + 26, y - 7))
-            .map_err(err)?;
+        ))?;
+        area.draw_text(&c.label, &font.color(&BLACK), (x + 26, y - 7))?;
         x += width;
     }
     Ok(())

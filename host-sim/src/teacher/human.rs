@@ -263,7 +263,7 @@ struct Header {
 const HELP: &str = "\
 keys: w up, a left, s down, d right, x stay: teach that this action is the right one here
       (the robot learns from it, but still takes the step it announced, unless
-      train runs with --follow-instructions)
+      the run follows instructions)
       a number such as -2, -1, 0, 1, 2: score the action the robot announced
       Enter: no feedback (the robot just takes its step), ? this help, q end the session";
 

@@ -187,9 +187,10 @@ impl Web {
         Screen(self.hub.clone())
     }
 
-    /// The run ended with `outcome` (or stopped with the error, as text): the pages are told,
-    /// and this returns once they have been sent it (a few seconds at most).
-    pub fn finish(&self, outcome: Result<&Outcome, String>) {
+    /// The run ended with `outcome` (or stopped with the error): the pages are told (an error
+    /// as its sentence and its causes), and this returns once they have been sent it (a few
+    /// seconds at most).
+    pub fn finish(&self, outcome: Result<&Outcome, &(dyn std::error::Error + 'static)>) {
         let end = match outcome {
             Ok(o) => End {
                 quit: o.quit,
@@ -199,11 +200,23 @@ impl Web {
             Err(e) => End {
                 quit: false,
                 episodes: 0,
-                error: Some(e),
+                error: Some(with_causes(e)),
             },
         };
         self.hub.finish(end);
     }
+}
+
+/// `e` and its causes, each after a colon (as `anyhow` writes an error with `{:#}`).
+fn with_causes(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
 }
 
 /// Starts the system's browser on `url`, if there is one (`xdg-open`, `open` on macOS,

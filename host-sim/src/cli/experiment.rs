@@ -1,0 +1,129 @@
+//! `host-sim experiment`, and the default job (no command): sweeps of runs with their
+//! summary, plots and the final-episode table.
+
+use super::explain::Explain;
+use crate::experiment::shard::Shard;
+use crate::experiment::sweep::{self, Sweep};
+use crate::experiment::{self as exp, Exec};
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options of `experiment`.
+#[derive(Args, Debug)]
+pub(super) struct ExperimentArgs {
+    /// Which panels: a, b, c or all (Figure 1); beyond the paper, follow (panel C with and
+    /// without --follow-instructions), systematic (rules that choose the kind of feedback,
+    /// beside random mixtures), traces (panels A and B with score traces), disagree (two
+    /// teachers with the same or different norms) or size (generated worlds of 5x10, 10x10
+    /// and 16x16). Ignored with --config.
+    #[arg(long, default_value = "all")]
+    panel: String,
+    /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Seeds per curve, 0..N [default: 50, or the config's].
+    #[arg(long)]
+    seeds: Option<u64>,
+    /// Episodes per run [default: 100, or the config's].
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// No progress (a bar on a terminal; otherwise a line at least every 30 s and at the end).
+    #[arg(long)]
+    quiet: bool,
+    /// Run only shard K of N (runs i with i mod N = K-1); merge the outputs with `merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Worker threads (0: all cores). Results never depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Reproduce the reference's state-indexing bug in every curve's teacher.
+    #[arg(long)]
+    compat_state_index: bool,
+}
+
+fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
+    let mut sweep = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            Sweep::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        None => Sweep {
+            seeds: sweep::DEFAULT_SEEDS,
+            episodes: sweep::DEFAULT_EPISODES,
+            curves: sweep::panels(&args.panel).map_err(Explain::explain)?,
+        },
+    };
+    if let Some(s) = args.seeds {
+        sweep.seeds = s;
+    }
+    if let Some(e) = args.episodes {
+        sweep.episodes = e;
+    }
+    if args.compat_state_index {
+        for c in &mut sweep.curves {
+            c.compat_state_index = true;
+        }
+    }
+    sweep.check().map_err(Explain::explain)?;
+    Ok(sweep)
+}
+
+pub(super) fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
+    let sweep = build_sweep(args)?;
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let exec = Exec {
+        threads: args.threads,
+        quiet: args.quiet,
+    };
+    let start = Instant::now();
+    let summary = exp::experiment(&sweep, shard, exec, &args.out).map_err(Explain::explain)?;
+    let secs = start.elapsed().as_secs_f64();
+    match summary {
+        Some(report) => {
+            print!("{}", report.text());
+            println!(
+                "\n{} runs in {secs:.1} s by {}; wrote {}",
+                sweep.runs(),
+                crate::experiment::shard::Build::this(),
+                args.out.display()
+            );
+        }
+        None => println!(
+            "shard {}/{}: {} of {} runs in {secs:.1} s; wrote {} (combine the shards with `host-sim merge`)",
+            shard.k,
+            shard.n,
+            (0..sweep.runs()).filter(|&i| shard.owns(i)).count(),
+            sweep.runs(),
+            args.out.display()
+        ),
+    }
+    Ok(())
+}
+
+/// The default job: Figure 1, all panels, 50 seeds, 100 episodes, into results/.
+pub(super) fn figure() -> anyhow::Result<()> {
+    let args = ExperimentArgs {
+        panel: "all".into(),
+        config: None,
+        seeds: None,
+        episodes: None,
+        out: PathBuf::from("results"),
+        quiet: false,
+        shard: None,
+        threads: 0,
+        compat_state_index: false,
+    };
+    eprintln!(
+        "reproducing the paper's Figure 1 (all panels, {} seeds, {} episodes) into results/; \
+         `host-sim --help` lists the other commands",
+        sweep::DEFAULT_SEEDS,
+        sweep::DEFAULT_EPISODES
+    );
+    run(&args)
+}

@@ -1,0 +1,114 @@
+//! `host-sim robot`: the robot's learning session on this machine, served over a link.
+
+use super::args::read_key;
+use crate::link::LinkSpec;
+use crate::world_spec::load_world;
+use anyhow::anyhow;
+use clap::Args;
+use std::path::PathBuf;
+use tutelage_core::learn::Hyper;
+
+/// Where the robot listens and what it starts with.
+#[derive(Args, Debug)]
+pub(super) struct RobotArgs {
+    /// The link: stdio, tcp:HOST:PORT, listen:HOST:PORT (port 0: any free port) or a serial
+    /// device path. On listen: it serves one pendant after another until one sends Shutdown.
+    #[arg(long)]
+    link: LinkSpec,
+    /// With listen: serve one connection only, then exit.
+    #[arg(long)]
+    once: bool,
+    /// Baud rate for a serial device.
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// The world the robot starts with (the pendant may load another).
+    #[arg(long, default_value = "builtin:1")]
+    world: String,
+    /// Seed of the learner's random stream until the pendant resets it.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Keep the robot's snapshots in this file (created if missing): it is restored at start
+    /// and saved after every episode and every change between episodes, as the firmware does.
+    /// A file that is neither a robot's flash nor erased is refused and left as it is.
+    #[arg(long)]
+    flash: Option<std::path::PathBuf>,
+    /// Erase the --flash file first: everything the robot learnt is lost, and it starts new.
+    #[arg(long, requires = "flash")]
+    flash_reset: bool,
+    /// For tests of what survives a power cut: the process dies, without saving or answering,
+    /// after answering this many frames.
+    #[arg(long, hide = true, value_name = "FRAMES")]
+    crash_after_frames: Option<u64>,
+    /// Accept only frames authenticated with the pairing key in this file (64 hex digits);
+    /// needs --flash, where the robot keeps its session numbers so that they never repeat.
+    #[arg(long, value_name = "FILE", requires = "flash")]
+    key_file: Option<PathBuf>,
+}
+
+pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
+    use crate::robot::{self, Served};
+    use tutelage_core::serve::Stopped;
+    let key = args.key_file.as_deref().map(read_key).transpose()?;
+    let host = load_world(&args.world)?;
+    let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
+    let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
+    let mut store = match &args.flash {
+        Some(path) => {
+            if args.flash_reset {
+                robot::erase_flash(path)?;
+                eprintln!(
+                    "erased {}: this robot starts new (what it learnt is gone)",
+                    path.display()
+                );
+            }
+            let (store, said) = robot::open_flash(path, &mut session).map_err(|e| {
+                let e = anyhow::Error::new(e);
+                anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
+            })?;
+            eprintln!("{said}");
+            Some(store)
+        }
+        None => None,
+    };
+    if let Some(key) = key {
+        session.require_key(key);
+    }
+    let mut frames = 0;
+    let mut volatile = tutelage_core::serve::Volatile;
+    let mut cut;
+    let persist: &mut dyn tutelage_core::serve::Persist<_, _> =
+        match (args.crash_after_frames, store.as_mut()) {
+            (Some(frames), store) => {
+                cut = robot::PowerCut { frames, store };
+                &mut cut
+            }
+            (None, Some(store)) => store,
+            (None, None) => &mut volatile,
+        };
+    match &args.link {
+        LinkSpec::Listen(addr) if !args.once => {
+            let listener = crate::link::Listener::bind(addr)?;
+            loop {
+                let mut link = listener.accept()?;
+                let Served { stopped, frames: n } =
+                    robot::serve_with(link.as_mut(), &mut session, persist)?;
+                frames += n;
+                if stopped == Stopped::Shutdown {
+                    break;
+                }
+                eprintln!("the pendant left after {n} frames; waiting for the next one");
+            }
+        }
+        spec => {
+            let mut link = crate::link::open(spec, args.baud)?;
+            frames = robot::serve_with(link.as_mut(), &mut session, persist)?.frames;
+        }
+    }
+    eprintln!(
+        "stopped after {frames} frames; {} episodes, weights {:?}",
+        session.episodes(),
+        session.learner().weights()
+    );
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! `host-sim solve`: a world solved for given weights (policy, Q, V, d log pi / dw), and the
+//! solving that `metrics` and `overview` share.
+
+use super::args::SolveArgs;
+use crate::world_spec::{load_world, parse_weights};
+use crate::{CELLS, HostGrid};
+use serde::Serialize;
+use tutelage_core::learn::Weights;
+use tutelage_core::plan::{Config, Planner};
+use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
+
+/// A world and its planner, solved for the weights of the command line.
+pub(super) struct Solved {
+    pub(super) grid: HostGrid,
+    pub(super) planner: Box<Planner<f32, CELLS>>,
+}
+
+/// Solves `args`' world for its weights (`gradients`: with d log pi / dw).
+pub(super) fn solve_args(args: &SolveArgs, gradients: bool) -> anyhow::Result<Solved> {
+    let grid = load_world(&args.world)?;
+    let weights = parse_weights(&args.weights)?;
+    let config = args.plan.config()?;
+    Ok(Solved {
+        planner: solve_weights(&grid, &weights, &config, gradients)?,
+        grid,
+    })
+}
+
+/// A planner for `grid` solved for `weights` by this process's kernel (`gradients`: with
+/// d log pi / dw).
+pub(super) fn solve_weights(
+    grid: &HostGrid,
+    weights: &Weights,
+    config: &Config,
+    gradients: bool,
+) -> anyhow::Result<Box<Planner<f32, CELLS>>> {
+    let mut planner = Box::new(Planner::new());
+    let kernel = crate::kernel::HostKernel::PROCESS;
+    if gradients {
+        planner.solve_with_gradients_by(kernel, grid, weights, config)?;
+    } else {
+        planner.solve_by(kernel, grid, weights, config)?;
+    }
+    Ok(planner)
+}
+
+#[derive(Serialize)]
+struct SolveJson {
+    rows: usize,
+    cols: usize,
+    pi: Vec<[f32; NUM_ACTIONS]>,
+    q: Vec<[f32; NUM_ACTIONS]>,
+    v: Vec<f32>,
+    grad_log_pi: Vec<[[f32; NUM_FEATURES]; NUM_ACTIONS]>,
+}
+
+pub(super) fn run(args: &SolveArgs) -> anyhow::Result<()> {
+    let Solved { grid, planner } = solve_args(args, true)?;
+    let n = grid.len();
+    let mut out = SolveJson {
+        rows: grid.rows(),
+        cols: grid.cols(),
+        pi: Vec::with_capacity(n),
+        q: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        grad_log_pi: Vec::with_capacity(n),
+    };
+    for s in 0..n {
+        out.pi.push(planner.pi(s)?);
+        out.q.push(planner.q(s)?);
+        out.v.push(planner.v(s)?);
+        let mut g = [[0.0; NUM_FEATURES]; NUM_ACTIONS];
+        for a in Action::ALL {
+            g[a.index()] = planner.grad_log_pi(s, a)?;
+        }
+        out.grad_log_pi.push(g);
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        print!("{}", solve_text(&grid, &out, &arrows(&grid, &planner)?));
+    }
+    Ok(())
+}
+
+/// `solve`'s text output: the greedy policy, V as the grid (columns apart at any width),
+/// then per cell pi, Q and d log pi(a|s) / dw.
+fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
+    use std::fmt::Write as _;
+    let mut t = String::new();
+    let _ = writeln!(t, "greedy policy (^ > v < x = up right down left stay):");
+    t.push_str(arrows);
+    let cells: Vec<String> = out.v.iter().map(|v| format!("{v:.3}")).collect();
+    let width = cells.iter().map(String::len).max().unwrap_or(0);
+    let _ = writeln!(t, "\nV:");
+    for row in cells.chunks(grid.cols().max(1)) {
+        let row: Vec<String> = row.iter().map(|v| format!("{v:>width$}")).collect();
+        let _ = writeln!(t, "{}", row.join(" "));
+    }
+    let list = |xs: &[f32]| {
+        xs.iter()
+            .map(|x| format!("{x:9.4}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let _ = writeln!(
+        t,
+        "\nper cell: pi and Q over up right down left stay; d log pi(a|s) / dw over white blue \
+         orange yellow green"
+    );
+    for s in 0..grid.len() {
+        let (r, c) = grid.position(s);
+        let _ = writeln!(t, "({r},{c})  pi {}", list(&out.pi[s]));
+        let _ = writeln!(t, "       Q  {}", list(&out.q[s]));
+        for a in Action::ALL {
+            let _ = writeln!(
+                t,
+                "   dlogpi({a:?}) {}",
+                list(&out.grad_log_pi[s][a.index()])
+            );
+        }
+    }
+    t
+}
+
+/// The greedy policy as rows of arrows (no border filtering, as the metrics see it).
+pub(super) fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<String> {
+    let mut text = String::new();
+    for r in 0..grid.rows() {
+        for c in 0..grid.cols() {
+            text.push(planner.greedy(grid, r * grid.cols() + c, false)?.arrow());
+        }
+        text.push('\n');
+    }
+    Ok(text)
+}
