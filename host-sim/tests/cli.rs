@@ -619,3 +619,78 @@ fn a_generated_world_is_written_out_as_a_world_file_that_loads_back() {
     fails_with(&["world", "random:10x10"], "random:RxC:SEED");
     fails_with(&["world", "random:1x5:0"], "at least 2 rows");
 }
+
+/// clap's own errors (a misspelt flag, a missing or bad value) are one line too, in clap's
+/// words with its tip and where to look, and exit with 2: the usage block is left out.
+#[test]
+fn parse_errors_are_one_line_with_the_tip_and_exit_2() {
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["train", "--teachr", "action"],
+            "error: unexpected argument '--teachr' found tip: a similar argument exists: \
+             '--teacher' (see --help)",
+        ),
+        (
+            &["solve"],
+            "error: the following required arguments were not provided: --weights <WEIGHTS> \
+             (see --help)",
+        ),
+        (
+            &["train", "--teacher", "action", "--horizon", "0"],
+            "error: invalid value '0' for '--horizon <HORIZON>': 0 is not in 1..=65535 (see \
+             --help)",
+        ),
+        (
+            &["robot", "--link", "stdio", "--flash-reset"],
+            "error: the following required arguments were not provided: --flash <FLASH> (see \
+             --help)",
+        ),
+    ];
+    for (args, want) in cases {
+        let o = host_sim(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert_eq!(stderr(&o), format!("{want}\n"), "{args:?}");
+        assert!(o.stdout.is_empty(), "{args:?}");
+    }
+}
+
+/// The table of a quick bench says that its numbers are not comparable, and which flag made
+/// them so (the library says the first, the command line the second).
+#[test]
+fn a_quick_bench_table_names_its_flag() {
+    let out = host_sim(&["bench", "--quick"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let first = text.lines().next().unwrap_or_default();
+    assert!(
+        first.ends_with("medians of wall-clock time (--quick: smoke-test sizes, not comparable)"),
+        "{text}"
+    );
+}
+
+/// The human teacher's help says what an instruction does in its own words: it names no flag
+/// of the command line, which it does not know.
+#[test]
+fn the_human_help_names_no_flag() {
+    let out = common::with_input(
+        &["train", "--teacher", "human", "--episodes", "1"],
+        b"?\nq\n",
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    let help: Vec<&str> = screen
+        .lines()
+        .skip_while(|l| !l.contains("keys: w up"))
+        .take_while(|l| !l.contains("? this help"))
+        .collect();
+    assert!(help.len() > 1, "{screen}");
+    let help = help.join(" ");
+    let words: Vec<&str> = help.split_whitespace().collect();
+    assert!(
+        words
+            .join(" ")
+            .contains("unless the run follows instructions"),
+        "{screen}"
+    );
+    assert!(!help.contains("--"), "{screen}");
+}

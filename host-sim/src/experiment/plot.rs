@@ -265,4 +265,37 @@ mod tests {
         assert!(ticks.len() >= 5, "{ticks:?}");
         assert!(ticks.iter().all(|s| s.parse::<u32>().is_ok()), "{ticks:?}");
     }
+
+    /// A panel that cannot be written says which file, and keeps plotters' error (the I/O
+    /// error under it) as its cause instead of a copy of its text.
+    #[test]
+    fn a_plot_that_cannot_be_written_names_the_file_and_keeps_the_cause() {
+        let dir = std::env::temp_dir()
+            .join(format!("tutelage-plot-missing-{}", std::process::id()))
+            .join("no-such-folder");
+        let curve = CurveSummary {
+            panel: "b".into(),
+            label: "A=0, E=1".into(),
+            teacher: "t".into(),
+            gamma: 0.9,
+            seeds: 1,
+            episodes: 3,
+            goal_success: Band {
+                mean: vec![0.5; 3],
+                std: vec![0.1; 3],
+            },
+            violations: Band {
+                mean: vec![0.2; 3],
+                std: vec![0.1; 3],
+            },
+        };
+        let e = plot_all(&dir, &[curve]).unwrap_err();
+        assert_eq!(e.path, dir.join("panel-b.svg"));
+        assert_eq!(e.to_string(), format!("cannot plot {}", e.path.display()));
+        let cause = std::error::Error::source(&e).expect("plotters' error as the cause");
+        assert!(
+            matches!(&e.source, DrawingAreaErrorKind::BackendError(_)),
+            "{cause}"
+        );
+    }
 }

@@ -239,3 +239,18 @@ pub fn open_browser(url: &str) -> io::Result<Child> {
         .stderr(Stdio::null())
         .spawn()
 }
+
+#[cfg(test)]
+mod tests {
+    /// An error that stopped the run reaches the page with its causes, as the terminal shows
+    /// it.
+    #[test]
+    fn an_error_is_written_with_its_causes() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("episode 3, step 7")]
+        struct Outer(#[source] std::io::Error);
+        let e = Outer(std::io::Error::other("the link broke"));
+        assert_eq!(super::with_causes(&e), "episode 3, step 7: the link broke");
+        assert_eq!(super::with_causes(&std::io::Error::other("alone")), "alone");
+    }
+}
