@@ -372,7 +372,7 @@ pub fn growth_table(rows: &[Growth]) -> String {
     s
 }
 
-/// What the numbers of a quick [`bench`] (its smoke-test sizes) are worth, as a caveat for
+/// What the numbers of a quick [`bench()`] (its smoke-test sizes) are worth, as a caveat for
 /// [`table`].
 pub const QUICK_CAVEAT: &str = "smoke-test sizes, not comparable";
 
