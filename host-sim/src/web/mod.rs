@@ -187,9 +187,10 @@ impl Web {
         Screen(self.hub.clone())
     }
 
-    /// The run ended with `outcome` (or stopped with the error, as text): the pages are told,
-    /// and this returns once they have been sent it (a few seconds at most).
-    pub fn finish(&self, outcome: Result<&Outcome, String>) {
+    /// The run ended with `outcome` (or stopped with the error): the pages are told (an error
+    /// as its sentence and its causes), and this returns once they have been sent it (a few
+    /// seconds at most).
+    pub fn finish(&self, outcome: Result<&Outcome, &(dyn std::error::Error + 'static)>) {
         let end = match outcome {
             Ok(o) => End {
                 quit: o.quit,
@@ -199,11 +200,23 @@ impl Web {
             Err(e) => End {
                 quit: false,
                 episodes: 0,
-                error: Some(e),
+                error: Some(with_causes(e)),
             },
         };
         self.hub.finish(end);
     }
+}
+
+/// `e` and its causes, each after a colon (as `anyhow` writes an error with `{:#}`).
+fn with_causes(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
 }
 
 /// Starts the system's browser on `url`, if there is one (`xdg-open`, `open` on macOS,
@@ -225,4 +238,19 @@ pub fn open_browser(url: &str) -> io::Result<Child> {
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
+}
+
+#[cfg(test)]
+mod tests {
+    /// An error that stopped the run reaches the page with its causes, as the terminal shows
+    /// it.
+    #[test]
+    fn an_error_is_written_with_its_causes() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("episode 3, step 7")]
+        struct Outer(#[source] std::io::Error);
+        let e = Outer(std::io::Error::other("the link broke"));
+        assert_eq!(super::with_causes(&e), "episode 3, step 7: the link broke");
+        assert_eq!(super::with_causes(&std::io::Error::other("alone")), "alone");
+    }
 }
