@@ -253,7 +253,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         };
         // Zero weights cannot overflow; a failure would leave the planner unsolved, which the
         // accessors report as an error rather than a panic.
-        let _ = learner.resolve();
+        let solved = learner.resolve();
+        debug_assert!(solved.is_ok(), "zero weights overflowed: {solved:?}");
         learner
     }
 
@@ -301,7 +302,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         // Cannot fail: the number of teachers is the one already checked.
         self.fits = Fits::new(self.fits.teachers(), &rng).unwrap_or_else(|_| Fits::none(&rng));
         self.rng = rng;
-        let _ = self.resolve();
+        let solved = self.resolve();
+        debug_assert!(solved.is_ok(), "zero weights overflowed: {solved:?}");
     }
 
     /// How many teachers the learner tells apart (1 unless set).
@@ -395,7 +397,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         self.replace_solved(grid, hyper, weights)?;
         self.rng = rng;
         self.buffer.clear();
-        let _ = self.buffer.set_limit(limit);
+        let set = self.buffer.set_limit(limit);
+        debug_assert!(set.is_ok(), "the limit was checked above: {set:?}");
         for x in instructions {
             self.buffer.push(x);
         }
@@ -426,7 +429,8 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         (self.grid, self.hyper, self.weights) = (grid, hyper, weights);
         if let Err(e) = self.resolve() {
             (self.grid, self.hyper, self.weights) = old;
-            let _ = self.resolve();
+            let solved = self.resolve();
+            debug_assert!(solved.is_ok(), "the old state solved before: {solved:?}");
             return Err(e.into());
         }
         Ok(())
@@ -510,7 +514,11 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             self.buffer.undo(evicted);
             self.rng = saved_rng;
             self.weights = saved_weights;
-            let _ = self.resolve();
+            let solved = self.resolve();
+            debug_assert!(
+                solved.is_ok(),
+                "the saved weights solved before: {solved:?}"
+            );
         }
         result
     }
@@ -598,7 +606,11 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         let result = self.fit_then_joint(t, |l, _| l.ascend(s, a, f));
         if result.is_err() {
             self.weights = saved;
-            let _ = self.resolve();
+            let solved = self.resolve();
+            debug_assert!(
+                solved.is_ok(),
+                "the saved weights solved before: {solved:?}"
+            );
         }
         result
     }

@@ -53,7 +53,21 @@ pub fn stream_rng(seed: u64, stream: Stream) -> XorShiftRng {
 pub struct StreamRng {
     seed: u64,
     stream: Stream,
-    rng: Option<XorShiftRng>,
+    rng: Generator,
+}
+
+/// A stream's generator, once it is seeded.
+///
+/// `repr(u8)` with `Unseeded = 0` fixes the layout (a tag byte, then the generator's fields),
+/// so that an unseeded stream is a zero byte and padding, which an `Option<XorShiftRng>`'s
+/// `None` is not guaranteed to be (see `session::StaticSession`). Not a flag beside a
+/// generator, as the session's episode is: `XorShiftRng` has no `const` constructor to fill
+/// an unseeded stream's generator with.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[repr(u8)]
+enum Generator {
+    Unseeded = 0,
+    Seeded(XorShiftRng) = 1,
 }
 
 impl StreamRng {
@@ -62,7 +76,7 @@ impl StreamRng {
         StreamRng {
             seed,
             stream,
-            rng: None,
+            rng: Generator::Unseeded,
         }
     }
 
@@ -71,20 +85,29 @@ impl StreamRng {
         StreamRng {
             seed: 0,
             stream: Stream::Learner,
-            rng: Some(rng),
+            rng: Generator::Seeded(rng),
         }
     }
 
     /// The generator's state: what it will draw next.
     pub fn state(&self) -> XorShiftRng {
-        self.rng
-            .clone()
-            .unwrap_or_else(|| stream_rng(self.seed, self.stream))
+        match &self.rng {
+            Generator::Seeded(rng) => rng.clone(),
+            Generator::Unseeded => stream_rng(self.seed, self.stream),
+        }
     }
 
-    fn get(&mut self) -> &mut XorShiftRng {
-        let (seed, stream) = (self.seed, self.stream);
-        self.rng.get_or_insert_with(|| stream_rng(seed, stream))
+    /// `draw` on the generator, seeding it first if it is not yet.
+    fn draw<T>(&mut self, draw: impl FnOnce(&mut XorShiftRng) -> T) -> T {
+        if let Generator::Unseeded = self.rng {
+            self.rng = Generator::Seeded(stream_rng(self.seed, self.stream));
+        }
+        match &mut self.rng {
+            Generator::Seeded(rng) => draw(rng),
+            // Never taken (seeded just above: the compiler drops this arm), but a `&mut` to
+            // the generator cannot be had without it, and `unreachable!` would be a panic path.
+            Generator::Unseeded => draw(&mut stream_rng(self.seed, self.stream)),
+        }
     }
 }
 
@@ -92,15 +115,15 @@ impl rand_core::TryRng for StreamRng {
     type Error = core::convert::Infallible;
 
     fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
-        Ok(self.get().next_u32())
+        Ok(self.draw(|rng| rng.next_u32()))
     }
 
     fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
-        Ok(self.get().next_u64())
+        Ok(self.draw(|rng| rng.next_u64()))
     }
 
     fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
-        self.get().fill_bytes(dst);
+        self.draw(|rng| rng.fill_bytes(dst));
         Ok(())
     }
 }

@@ -26,9 +26,10 @@
 //! part of the snapshot, saved before any answer in a new session.
 //!
 //! Exit codes (semihosting): 0 after the pendant's `Shutdown`, 2 if the built-in world does not
-//! fit, 4 if the compiled-in key is not one, 5 if a keyed firmware has no flash (it could not
-//! keep its session numbers from repeating), 6 if the flash holds something it cannot restore,
-//! 7 if a save failed, 8 if an answer could not be framed.
+//! fit, 3 if the robot's or the scratch's `static` was already taken (never: `main` runs once),
+//! 4 if the compiled-in key is not one, 5 if a keyed firmware has no flash (it could not keep
+//! its session numbers from repeating), 6 if the flash holds something it cannot restore, 7 if
+//! a save failed, 8 if an answer could not be framed.
 
 #![no_std]
 #![no_main]
@@ -41,6 +42,7 @@ mod uart;
 
 use cortex_m_rt::entry;
 use flash::FileFlash;
+use static_cell::ConstStaticCell;
 use tutelage_core::serve::{Persist, Robot, ServeError, Stopped, Volatile};
 use tutelage_core::session::{Session, StaticSession};
 use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
@@ -58,8 +60,11 @@ pub type Robot64 = Session<CELLS, BUFFER>;
 const UART0: usize = 0x4000_4000;
 
 /// Room for the robot, all zeros: in `.bss`, so the flash carries no image of it, and it is
-/// built in place at boot (never copied through the stack).
-static mut ROBOT: StaticSession<CELLS, BUFFER> = StaticSession::new();
+/// built in place at boot (never copied through the stack). A `ConstStaticCell`, not a `static
+/// mut`: taking it once gives the one `&'static mut` with no `unsafe` here, and its flag is a
+/// zero byte too.
+static ROBOT: ConstStaticCell<StaticSession<CELLS, BUFFER>> =
+    ConstStaticCell::new(StaticSession::new());
 
 /// The largest snapshot record of the robot, in whole flash words.
 const RECORD: usize = snapshot::max_record_len(CELLS, BUFFER).next_multiple_of(4);
@@ -68,8 +73,8 @@ const _: () = assert!(
     "a snapshot must fit its slot"
 );
 
-/// Scratch space for encoding and reading snapshots.
-static mut SCRATCH: [u8; RECORD] = [0; RECORD];
+/// Scratch space for encoding and reading snapshots (in `.bss` as [`ROBOT`]).
+static SCRATCH: ConstStaticCell<[u8; RECORD]> = ConstStaticCell::new([0; RECORD]);
 
 fn snapshot_error(e: SnapshotError) -> &'static [u8] {
     match e {
@@ -134,8 +139,10 @@ fn main() -> ! {
     let Some(grid) = Grid::<CELLS>::builtin(1) else {
         semihost::exit(2)
     };
-    // SAFETY: the only reference to ROBOT, taken once; no interrupt handler touches it.
-    let cell = unsafe { &mut *core::ptr::addr_of_mut!(ROBOT) };
+    // `main` runs once, so neither is taken yet (`take` would be a panic path).
+    let (Some(cell), Some(scratch)) = (ROBOT.try_take(), SCRATCH.try_take()) else {
+        semihost::exit(3)
+    };
     let robot = cell.boot(grid, Hyper::PAPER, 0);
     #[cfg(feature = "auth")]
     match tutelage_core::wire::auth::Key::from_hex(env!("TUTELAGE_PAIRING_KEY")) {
@@ -159,8 +166,6 @@ fn main() -> ! {
         print_number(b"stack peak bytes: ", stack::peak());
         semihost::exit(0)
     }
-    // SAFETY: the only reference to SCRATCH, taken once.
-    let scratch = unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) };
     let store = open_store(flash_path, robot, scratch);
     if cfg!(feature = "auth") && store.is_none() {
         semihost::exit(5)

@@ -425,7 +425,10 @@ fn firmware_sections_and_work_match_the_budget() {
         0.05,
     );
     budget("firmware.data", section(".data"), 0.02);
-    budget("firmware.bss", section(".bss"), 0.50);
+    // Exact, as the type sizes are: the robot and the scratch are all of `.bss` but a few
+    // words, so any change in them shows here.
+    budget("firmware.bss", section(".bss"), 0.0);
+    budget("firmware_auth.bss", sections(&firmware_auth())(".bss"), 0.0);
 
     let out = qemu_command(&binary)
         .args(["-icount", "shift=0", "-serial", "null", "-append", "bench"])

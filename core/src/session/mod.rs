@@ -61,6 +61,29 @@ impl Episode {
     };
 }
 
+/// The answers to the last applied feedback, repeated for a duplicate of it, if `applied`. (A
+/// flag, not an `Option<(u32, Replies)>`: that one's `None` would not be zero bytes, see
+/// [`StaticSession`].)
+#[derive(Clone, Debug)]
+struct LastFeedback {
+    applied: bool,
+    seq: u32,
+    replies: Replies,
+}
+
+impl LastFeedback {
+    const NONE: LastFeedback = LastFeedback {
+        applied: false,
+        seq: 0,
+        replies: Replies::new(),
+    };
+
+    /// The answers to feedback number `seq`, if it was the last applied.
+    fn to(&self, seq: u32) -> Option<&Replies> {
+        (self.applied && self.seq == seq).then_some(&self.replies)
+    }
+}
+
 /// The learner stream a zeroed session holds until it is booted: all zero bytes.
 const ZERO_STREAM: StreamRng = StreamRng::new(0, Stream::Learner);
 
@@ -112,7 +135,7 @@ pub struct Session<const N: usize, const B: usize> {
     /// Sequence number of the latest proposal (0 before the first).
     seq: u32,
     /// The last applied feedback's number and answers, repeated for a duplicate.
-    last: Option<(u32, Replies)>,
+    last: LastFeedback,
     shut_down: bool,
     /// Bumped by every change of the state a snapshot holds.
     revision: u32,
@@ -126,7 +149,8 @@ pub struct Session<const N: usize, const B: usize> {
 
 fn one(msg: FromRobot) -> Replies {
     let mut r = Replies::new();
-    let _ = r.push(msg);
+    let pushed = r.push(msg);
+    debug_assert!(pushed.is_ok(), "an empty Replies has room for one");
     r
 }
 
@@ -153,7 +177,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             episodes: 0,
             episode: Episode::NONE,
             seq: 0,
-            last: None,
+            last: LastFeedback::NONE,
             shut_down: false,
             revision: 0,
             sessions: 0,
@@ -172,7 +196,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         // Zero weights always solve and `B` is within the capacity, so this cannot fail; if it
         // did, the session would keep no world and refuse to start episodes.
         let rng = StreamRng::new(seed, Stream::Learner).state();
-        let _ = self.restore(State {
+        let restored = self.restore(State {
             grid,
             settings,
             weights: [0.0; 5],
@@ -183,6 +207,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             sessions: self.sessions,
             instructions: core::iter::empty(),
         });
+        debug_assert!(restored.is_ok(), "a new session failed: {restored:?}");
         self.revision = self.revision.wrapping_add(1);
     }
 
@@ -381,7 +406,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             ToRobot::Reset { seed } => {
                 self.learner.reset(StreamRng::new(seed, Stream::Learner));
                 self.episodes = 0;
-                self.last = None;
+                self.last = LastFeedback::NONE;
                 self.touch();
                 Ok(one(FromRobot::Done))
             }
@@ -457,12 +482,13 @@ impl<const N: usize, const B: usize> Session<N, B> {
             state.instructions,
         )?;
         // Cannot fail: checked above.
-        let _ = self.learner.set_fits(fits);
+        let set = self.learner.set_fits(fits);
+        debug_assert!(set.is_ok(), "the fits were checked above: {set:?}");
         self.max_steps = state.settings.max_steps();
         self.episodes = state.episodes;
         self.seq = state.seq;
         self.episode = Episode::NONE;
-        self.last = None;
+        self.last = LastFeedback::NONE;
         self.greeted = false;
         self.shut_down = false;
         self.sessions = state.sessions;
@@ -505,8 +531,13 @@ impl<const N: usize, const B: usize> Session<N, B> {
             .set_hyper(*settings.hyper())
             .map_err(|_| ErrorCode::Diverged)?;
         // Cannot fail: the limit and the number of teachers were checked above.
-        let _ = self.learner.set_buffer_limit(limit);
-        let _ = self.learner.set_teachers(usize::from(w.teachers));
+        let limited = self.learner.set_buffer_limit(limit);
+        debug_assert!(limited.is_ok(), "the limit was checked above: {limited:?}");
+        let taught = self.learner.set_teachers(usize::from(w.teachers));
+        debug_assert!(
+            taught.is_ok(),
+            "the teachers were checked above: {taught:?}"
+        );
         self.max_steps = settings.max_steps();
         self.touch();
         Ok(one(FromRobot::Done))
@@ -560,7 +591,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         feedback: WireFeedback,
         teacher: u8,
     ) -> Result<Replies, ErrorCode> {
-        if let Some((_, replies)) = self.last.as_ref().filter(|(last, _)| *last == seq) {
+        if let Some(replies) = self.last.to(seq) {
             return Ok(replies.clone());
         }
         let ep = self.episode;
@@ -621,8 +652,13 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 Err(code) => FromRobot::Error { code, seq: 0 },
             }
         };
-        let _ = replies.push(follow);
-        self.last = Some((seq, replies.clone()));
+        let pushed = replies.push(follow);
+        debug_assert!(pushed.is_ok(), "the Ack and its follow-up are two replies");
+        self.last = LastFeedback {
+            applied: true,
+            seq,
+            replies: replies.clone(),
+        };
         Ok(replies)
     }
 }
