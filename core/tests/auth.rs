@@ -734,6 +734,7 @@ fn protocol_doc_shows_the_real_authenticated_bytes() {
         buffer_capacity: 2048,
         episodes: 0,
         buffered: 0,
+        instruction_nll: 0.0,
     };
     let hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
     robot.open(&payload_of(&hello)).unwrap();

@@ -134,6 +134,28 @@ fn error(code: ErrorCode) -> Replies {
     one(FromRobot::Error { code, seq: 0 })
 }
 
+/// The code that tells a pendant why the learner refused: one per [`LearnError`], so that the
+/// wire says what happened (docs/protocol.md, "Error codes").
+fn refusal(e: LearnError) -> ErrorCode {
+    match e {
+        LearnError::StateOutOfRange => ErrorCode::StateOutOfRange,
+        LearnError::NonFiniteScore => ErrorCode::NonFiniteScore,
+        LearnError::NonFiniteWeights => ErrorCode::NonFiniteWeights,
+        LearnError::Diverged => ErrorCode::Diverged,
+        LearnError::BufferLimit => ErrorCode::BufferLimit,
+        LearnError::NoSuchTeacher => ErrorCode::BadTeacher,
+    }
+}
+
+/// [`refusal`] for a new world or new settings, which are only solved, never learnt from: the
+/// one way such a solve diverges is values that overflow.
+fn unsolvable(e: LearnError) -> ErrorCode {
+    match e {
+        LearnError::Diverged => ErrorCode::ValuesOverflow,
+        e => refusal(e),
+    }
+}
+
 impl<const N: usize, const B: usize> Session<N, B> {
     /// A session on `grid` with hyper-parameters `hyper`, as after `Reset { seed }`: the
     /// buffer limit is the capacity `B`, episodes last at most [`DEFAULT_MAX_STEPS`] steps.
@@ -192,9 +214,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         if self.episode.running {
             return Err(ErrorCode::EpisodeRunning);
         }
-        self.learner
-            .set_grid(grid)
-            .map_err(|_| ErrorCode::Diverged)?;
+        self.learner.set_grid(grid).map_err(unsolvable)?;
         self.touch();
         Ok(())
     }
@@ -402,6 +422,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             buffer_capacity: u32::try_from(B).unwrap_or(u32::MAX),
             episodes: self.episodes,
             buffered: u32::try_from(self.learner.buffer().len()).unwrap_or(u32::MAX),
+            instruction_nll: self.learner.instruction_nll(),
         }))
     }
 
@@ -496,14 +517,20 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 
     fn set_settings(&mut self, w: wire::WireHyper) -> Result<Replies, ErrorCode> {
-        let settings = Settings::try_from(w).map_err(|_| ErrorCode::BadHyper)?;
-        let limit = usize::try_from(settings.buffer_limit()).map_err(|_| ErrorCode::BadHyper)?;
-        if limit > B || !(1..=MAX_TEACHERS).contains(&usize::from(w.teachers)) {
+        let settings = Settings::try_from(w).map_err(|e| match e {
+            SettingsError::BufferLimit => ErrorCode::BufferLimit,
+            SettingsError::Hyper(_) | SettingsError::MaxSteps => ErrorCode::BadHyper,
+        })?;
+        let limit = match usize::try_from(settings.buffer_limit()) {
+            Ok(limit) if limit <= B => limit,
+            _ => return Err(ErrorCode::BufferLimit),
+        };
+        if !(1..=MAX_TEACHERS).contains(&usize::from(w.teachers)) {
             return Err(ErrorCode::BadHyper);
         }
         self.learner
             .set_hyper(*settings.hyper())
-            .map_err(|_| ErrorCode::Diverged)?;
+            .map_err(unsolvable)?;
         // Cannot fail: the limit and the number of teachers were checked above.
         let _ = self.learner.set_buffer_limit(limit);
         let _ = self.learner.set_teachers(usize::from(w.teachers));
@@ -531,10 +558,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
     }
 
     fn propose(&mut self, state: u16, steps: u16) -> Result<FromRobot, ErrorCode> {
-        let action = self
-            .learner
-            .act(usize::from(state))
-            .map_err(|_| ErrorCode::StateOutOfRange)?;
+        let action = self.learner.act(usize::from(state)).map_err(refusal)?;
         self.seq = self.seq.wrapping_add(1);
         self.touch();
         self.episode = Episode {
@@ -580,17 +604,11 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let applied = match feedback {
             WireFeedback::Nothing => Ok(()),
             WireFeedback::Instruction(a) => match Action::from_index(usize::from(a)) {
-                Some(a) => self
-                    .learner
-                    .instruct_by(t, s, a)
-                    .map_err(|_| ErrorCode::Diverged),
+                Some(a) => self.learner.instruct_by(t, s, a).map_err(refusal),
                 None => Err(ErrorCode::BadAction),
             },
             WireFeedback::Score(f) if !f.is_finite() => Err(ErrorCode::NonFiniteScore),
-            WireFeedback::Score(f) => self
-                .learner
-                .score_by(t, s, ep.action, f)
-                .map_err(|_| ErrorCode::Diverged),
+            WireFeedback::Score(f) => self.learner.score_by(t, s, ep.action, f).map_err(refusal),
         };
         applied?;
         self.touch();
@@ -613,6 +631,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 reached_goal,
                 goal_success: m.goal_success,
                 violations: m.violations,
+                instruction_nll: self.learner.instruction_nll(),
             }
         } else {
             // `next` is a cell of the grid, so it fits in u16 and proposing cannot fail.
@@ -724,7 +743,8 @@ mod tests {
                 max_cells: 64,
                 buffer_capacity: 256,
                 episodes: 0,
-                buffered: 0
+                buffered: 0,
+                instruction_nll: 0.0,
             }
         );
     }
@@ -959,7 +979,8 @@ mod tests {
                 steps: 3,
                 reached_goal: false,
                 goal_success: m.goal_success,
-                violations: m.violations
+                violations: m.violations,
+                instruction_nll: 0.0,
             }
         );
         assert!(!s.in_episode());
@@ -977,8 +998,10 @@ mod tests {
     fn settings_are_checked() {
         let mut s = session();
         let mut h = WireHyper::from(s.settings());
-        h.buffer_limit = 257;
-        assert_eq!(s.handle(&ToRobot::SetHyper(h)), err(ErrorCode::BadHyper));
+        for limit in [0, 257] {
+            h.buffer_limit = limit;
+            assert_eq!(s.handle(&ToRobot::SetHyper(h)), err(ErrorCode::BufferLimit));
+        }
         h.buffer_limit = 10;
         h.gamma = 1.5;
         assert_eq!(s.handle(&ToRobot::SetHyper(h)), err(ErrorCode::BadHyper));
@@ -1010,6 +1033,111 @@ mod tests {
             s.handle(&ToRobot::StartEpisode { start: 3 }),
             err(ErrorCode::StateOutOfRange)
         );
+    }
+
+    /// The robot reports the NLL of every instruction it holds, those of an earlier pendant
+    /// included: at every episode's end and at the handshake, with the learner's own function.
+    #[test]
+    fn episode_ends_and_handshakes_carry_the_nll_of_the_whole_buffer() {
+        let mut s = session();
+        let mut h = WireHyper::from(s.settings());
+        h.max_steps = 2;
+        s.handle(&ToRobot::SetHyper(h));
+        let mut seq = 0;
+        let mut nll = [0.0f32; 2];
+        for (episode, start) in [40, 41].into_iter().enumerate() {
+            let FromRobot::Proposal { seq: first, .. } =
+                s.handle(&ToRobot::StartEpisode { start })[0]
+            else {
+                panic!("no proposal")
+            };
+            seq = first;
+            loop {
+                let r = s.handle(&ToRobot::Feedback {
+                    seq,
+                    feedback: WireFeedback::Instruction(Action::Right as u8),
+                    teacher: 0,
+                });
+                match r[1] {
+                    FromRobot::Proposal { seq: next, .. } => seq = next,
+                    FromRobot::EpisodeEnd {
+                        instruction_nll, ..
+                    } => {
+                        nll[episode] = instruction_nll;
+                        break;
+                    }
+                    ref other => panic!("{other:?}"),
+                }
+            }
+        }
+        assert_eq!(s.learner().buffer().len(), 4);
+        assert_eq!(nll[1].to_bits(), s.learner().instruction_nll().to_bits());
+        assert!(nll.iter().all(|&x| x > 0.0), "{nll:?}");
+        assert_ne!(nll[0], nll[1], "the second episode's NLL covers all four");
+        // A restarted robot greets a new pendant with the same number.
+        let mut back = S::new(Grid::builtin(1).unwrap(), Hyper::default(), 9);
+        back.restore(s.state()).unwrap();
+        let r = back.handle(&ToRobot::Hello { version: VERSION });
+        let FromRobot::Hello {
+            instruction_nll,
+            buffered: 4,
+            ..
+        } = r[0]
+        else {
+            panic!("{r:?}")
+        };
+        assert_eq!(instruction_nll.to_bits(), nll[1].to_bits());
+        assert!(seq > 0);
+    }
+
+    /// Each refusal of the learner has its own code; a world or settings that the weights
+    /// cannot be solved with are refused as such, and change nothing.
+    #[test]
+    fn learner_refusals_have_their_own_codes() {
+        assert_eq!(
+            refusal(LearnError::NonFiniteWeights),
+            ErrorCode::NonFiniteWeights
+        );
+        assert_eq!(refusal(LearnError::BufferLimit), ErrorCode::BufferLimit);
+        assert_eq!(refusal(LearnError::NoSuchTeacher), ErrorCode::BadTeacher);
+        assert_eq!(refusal(LearnError::Diverged), ErrorCode::Diverged);
+        assert_eq!(unsolvable(LearnError::Diverged), ErrorCode::ValuesOverflow);
+        assert_eq!(
+            unsolvable(LearnError::StateOutOfRange),
+            ErrorCode::StateOutOfRange
+        );
+        // Weights that solve with a discount of 0.9 overflow undiscounted over a long horizon.
+        let mut s = session();
+        let State {
+            grid,
+            settings,
+            rng,
+            fits,
+            ..
+        } = s.state();
+        s.restore(State {
+            grid,
+            settings,
+            weights: [1e36; 5],
+            rng,
+            episodes: 0,
+            seq: 0,
+            sessions: 0,
+            fits,
+            instructions: core::iter::empty(),
+        })
+        .unwrap();
+        s.handle(&ToRobot::Hello { version: VERSION });
+        let before = s.handle(&ToRobot::GetHyper);
+        let mut h = WireHyper::from(s.settings());
+        h.gamma = 1.0;
+        h.horizon = 1000;
+        assert_eq!(
+            s.handle(&ToRobot::SetHyper(h)),
+            err(ErrorCode::ValuesOverflow)
+        );
+        assert_eq!(s.handle(&ToRobot::GetHyper), before);
+        assert_eq!(s.learner().weights(), &[1e36; 5]);
     }
 
     #[test]

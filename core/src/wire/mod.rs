@@ -21,8 +21,9 @@ pub use frame::{Decoder, FrameError};
 
 /// The protocol version both ends announce in their handshake. Version 2 added the teacher of
 /// each feedback, the number of teachers in [`WireHyper`], [`ToRobot::GetFit`] and
-/// [`ErrorCode::BadTeacher`].
-pub const VERSION: u16 = 2;
+/// [`ErrorCode::BadTeacher`]; version 3 the robot's instruction NLL in [`FromRobot::Hello`]
+/// and [`FromRobot::EpisodeEnd`], and the error codes from [`ErrorCode::NonFiniteWeights`] on.
+pub const VERSION: u16 = 3;
 
 /// Most cells a [`ToRobot::LoadWorld`] carries (16 x 16).
 pub const MAX_WIRE_CELLS: usize = 256;
@@ -132,7 +133,8 @@ pub enum ToRobot<'a> {
 }
 
 /// Why the robot refused a message. Nothing changed on the robot. On the wire a code is its
-/// index in this list (postcard writes variant indices), `BadCrc` = 0.
+/// index in this list (postcard writes variant indices), `BadCrc` = 0; new codes are appended,
+/// so that every older code keeps its byte.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ErrorCode {
     /// A frame failed its CRC.
@@ -165,7 +167,8 @@ pub enum ErrorCode {
     BadHyper,
     /// A world with a bad size, colour or no goal.
     BadWorld,
-    /// The update diverged and was undone.
+    /// A feedback's update diverged (the weights became infinite or NaN, or the values
+    /// overflowed) and was undone.
     Diverged,
     /// A frame without a valid authentication tag (feature `auth`): another key, tampered,
     /// or too short to carry a tag.
@@ -175,6 +178,15 @@ pub enum ErrorCode {
     Replayed,
     /// Feedback from a teacher outside `0..teachers`.
     BadTeacher,
+    /// The learner met weights that are infinite or NaN. A robot keeps its weights finite, so
+    /// this says that its state is damaged.
+    NonFiniteWeights,
+    /// A buffer limit of 0 or above the robot's buffer capacity (its `Hello`'s
+    /// `buffer_capacity`).
+    BufferLimit,
+    /// The robot's weights cannot be solved on the new world or with the new settings: the
+    /// values overflow.
+    ValuesOverflow,
 }
 
 /// Messages from the robot to the pendant.
@@ -192,6 +204,9 @@ pub enum FromRobot {
         episodes: u32,
         /// Instructions in its buffer.
         buffered: u32,
+        /// Mean negative log-likelihood of those instructions under its policy (0 with none),
+        /// as [`FromRobot::EpisodeEnd`] reports it.
+        instruction_nll: f32,
     },
     /// A command was carried out.
     Done,
@@ -213,7 +228,8 @@ pub enum FromRobot {
         /// Weights after the update.
         weights: [f32; 5],
     },
-    /// An episode ended (goal reached or step limit), with the metrics of the robot's policy.
+    /// An episode ended (goal reached or step limit), with the metrics of the robot's policy
+    /// after it.
     EpisodeEnd {
         /// Episodes completed, this one included.
         episode: u32,
@@ -225,6 +241,11 @@ pub enum FromRobot {
         goal_success: f32,
         /// Deterministic violations of the policy.
         violations: f32,
+        /// Mean negative log-likelihood of the robot's buffered instructions under the policy
+        /// (0 with none): `Learner::instruction_nll`, the one a learner in the pendant's
+        /// process reports, over every instruction the robot holds (given by this pendant or
+        /// an earlier one).
+        instruction_nll: f32,
     },
     /// The weights.
     Weights([f32; 5]),
@@ -427,6 +448,7 @@ mod tests {
                 buffer_capacity: 2048,
                 episodes: 3,
                 buffered: 9,
+                instruction_nll: 1.25,
             },
             FromRobot::Done,
             FromRobot::Hyper(hyper()),
@@ -445,15 +467,38 @@ mod tests {
                 reached_goal: false,
                 goal_success: 0.25,
                 violations: 1.5,
+                instruction_nll: 0.75,
             },
             FromRobot::Weights([1.0; 5]),
             FromRobot::Error {
                 code: ErrorCode::BadSequence,
                 seq: 9,
             },
+            FromRobot::Error {
+                code: ErrorCode::ValuesOverflow,
+                seq: 0,
+            },
         ] {
             round_trip_from(msg);
         }
+    }
+
+    /// Codes are appended: every code keeps the byte it had in the version that added it.
+    #[test]
+    fn error_codes_keep_their_bytes() {
+        for (code, byte) in [
+            (ErrorCode::BadCrc, 0u8),
+            (ErrorCode::Diverged, 15),
+            (ErrorCode::BadTeacher, 18),
+            (ErrorCode::NonFiniteWeights, 19),
+            (ErrorCode::BufferLimit, 20),
+            (ErrorCode::ValuesOverflow, 21),
+        ] {
+            let mut buf = [0u8; 4];
+            let used = postcard::to_slice(&FromRobot::Error { code, seq: 0 }, &mut buf).unwrap();
+            assert_eq!(used, [7, byte, 0], "{code:?}");
+        }
+        assert_eq!(decode_from_robot(&[7, 22, 0]), Err(WireError::Malformed));
     }
 
     #[test]
