@@ -203,8 +203,11 @@ pub fn mean_nll<const N: usize>(
     let mut sum = 0.0f32;
     let mut n = 0u32;
     for x in instructions {
-        if let Ok(lp) = planner.log_pi(usize::from(x.state)) {
-            sum -= lp[x.action.index()];
+        // `get`, not an index: a robot's session reports this, and the firmware must keep no
+        // panic path (an action's index is always below 5).
+        let lp = planner.log_pi(usize::from(x.state));
+        if let Some(&lp) = lp.as_ref().ok().and_then(|lp| lp.get(x.action.index())) {
+            sum -= lp;
             n += 1;
         }
     }

@@ -4,8 +4,15 @@
 mod common;
 
 use common::{BIN, Temp, fails_with, succeeds};
-use std::io::{BufRead, BufReader};
+use host_sim::link::Link;
+use host_sim::pendant::{PendantError, RemoteAgent, RemoteRobot, Start, Unsupported};
+use host_sim::robot::{HostSession, serve};
+use host_sim::run::{self, Agent, LocalAgent, RunOptions};
+use std::io::{BufRead, BufReader, Read};
+use std::net::{TcpListener, TcpStream};
 use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+use tutelage_core::trace::Trace;
 
 /// A `host-sim robot` listening on a free loopback port; killed on drop.
 struct Robot {
@@ -514,4 +521,144 @@ fn key_files_are_checked() {
         ],
         "--flash",
     );
+}
+
+/// The action teacher's run on world 1 for `episodes` with `seed`, within a host robot's
+/// buffer.
+fn action_run(episodes: usize, seed: u64) -> RunOptions {
+    let grid = host_sim::world_spec::load_world("builtin:1").unwrap();
+    let mut opts = RunOptions::paper(grid);
+    opts.episodes = episodes;
+    opts.seed = seed;
+    opts.buffer = host_sim::robot::ROBOT_BUFFER;
+    opts.max_steps = 40;
+    opts
+}
+
+fn action_teacher(opts: &RunOptions) -> Box<dyn host_sim::teacher::Teach + Send> {
+    host_sim::teacher::simulated(&opts.grid, "action".parse().unwrap(), 0.0, false).unwrap()
+}
+
+fn pendant_to(port: u16) -> RemoteRobot {
+    let link: Box<dyn Link> = Box::new(TcpStream::connect(("127.0.0.1", port)).unwrap());
+    RemoteRobot::new(link, Duration::from_secs(30), 3)
+}
+
+/// A robot continued by a second pendant reports the NLL of every instruction it holds, the
+/// first pendant's included: the second run's records (NLL, weights, metrics) are those of
+/// one learner that went through both runs in this process.
+#[test]
+fn a_continued_robot_reports_the_nll_of_all_it_holds() {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    // The robot serves two pendants one after the other, keeping what it learnt.
+    let robot = std::thread::spawn(move || {
+        let mut session = Box::new(HostSession::new(
+            tutelage_core::world::Grid::builtin(1).unwrap(),
+            tutelage_core::learn::Hyper::default(),
+            0,
+        ));
+        for _ in 0..2 {
+            let (stream, _) = listener.accept().unwrap();
+            let mut link: Box<dyn Link> = Box::new(stream);
+            serve(link.as_mut(), &mut session, None).unwrap();
+        }
+        session
+    });
+    let first = action_run(3, 2);
+    let mut second = action_run(2, 5);
+    second.first_episode = 3;
+
+    let (mut agent, found) = RemoteAgent::connect(pendant_to(port), &first, Start::Reset).unwrap();
+    assert!(!found.continued);
+    let taught =
+        run::run_with(&first, &mut agent, &mut *action_teacher(&first), |_, _| {}).unwrap();
+    drop(agent);
+    let (mut agent, found) =
+        RemoteAgent::connect(pendant_to(port), &second, Start::Continue).unwrap();
+    assert!(found.continued && found.buffered > 0, "{found:?}");
+    let continued = run::run_with(
+        &second,
+        &mut agent,
+        &mut *action_teacher(&second),
+        |_, _| {},
+    )
+    .unwrap();
+    agent.robot().shutdown().unwrap();
+    let session = robot.join().unwrap();
+
+    let mut local = LocalAgent::new(&first).unwrap();
+    let want_taught =
+        run::run_with(&first, &mut local, &mut *action_teacher(&first), |_, _| {}).unwrap();
+    assert_eq!(taught, want_taught, "the first run is train's");
+    let nll_after_first = local.instruction_nll();
+    let want = run::run_with(
+        &second,
+        &mut local,
+        &mut *action_teacher(&second),
+        |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(continued, want, "the continued run is the one learner's");
+    let last = continued.episodes.last().unwrap();
+    assert_eq!(
+        last.nll.to_bits(),
+        session.learner().instruction_nll().to_bits()
+    );
+    assert_eq!(
+        usize::try_from(found.buffered).unwrap(),
+        want_taught
+            .episodes
+            .iter()
+            .map(|e| e.instructions)
+            .sum::<usize>()
+    );
+    // The NLL over the second pendant's instructions alone (what a pendant that mirrored only
+    // its own buffer reported) is another number.
+    assert!(nll_after_first > 0.0);
+    let mut alone = LocalAgent::new(&second).unwrap();
+    let alone = run::run_with(
+        &second,
+        &mut alone,
+        &mut *action_teacher(&second),
+        |_, _| {},
+    );
+    assert_ne!(
+        alone.unwrap().episodes.last().unwrap().nll.to_bits(),
+        last.nll.to_bits()
+    );
+}
+
+/// Options a robot's protocol cannot carry are refused by `RemoteAgent::connect` itself,
+/// with a typed error, before anything goes on the link: a library caller cannot run another
+/// experiment on the robot than the one it asked for.
+#[test]
+fn connect_refuses_what_a_robot_cannot_do() {
+    let mut follow = action_run(1, 0);
+    follow.follow_instructions = true;
+    let mut traced = action_run(1, 0);
+    traced.trace = Trace::new(0.5, 3).unwrap();
+    for (opts, want) in [
+        (follow, Unsupported::FollowInstructions),
+        (traced, Unsupported::Trace),
+    ] {
+        assert!(matches!(
+            RemoteAgent::supports(&opts),
+            Err(PendantError::Unsupported(u)) if u == want
+        ));
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let robot = pendant_to(port);
+        let (mut stream, _) = listener.accept().unwrap();
+        match RemoteAgent::connect(robot, &opts, Start::Reset) {
+            Err(PendantError::Unsupported(u)) => assert_eq!(u, want),
+            Err(e) => panic!("{want:?}: {e}"),
+            Ok(_) => panic!("{want:?} was accepted"),
+        }
+        // The pendant's end is dropped with the error: the robot got no byte.
+        let mut got = Vec::new();
+        stream.read_to_end(&mut got).unwrap();
+        assert!(got.is_empty(), "{want:?}: {got:?}");
+    }
+    assert!(RemoteAgent::supports(&action_run(1, 0)).is_ok());
 }

@@ -17,7 +17,7 @@ import struct
 import zlib
 from fractions import Fraction
 
-VERSION = 2
+VERSION = 3
 
 # Variant indices, in the order of the doc's tables.
 TO_ROBOT = ["Hello", "Reset", "LoadWorld", "GetHyper", "SetHyper", "StartEpisode",
@@ -28,7 +28,8 @@ FEEDBACK = ["Nothing", "Instruction", "Score"]
 ERROR_CODES = ["BadCrc", "BadFrame", "Oversize", "Malformed", "UnknownMessage",
                "VersionMismatch", "NoHandshake", "StateOutOfRange", "BadAction",
                "NonFiniteScore", "BadSequence", "NoEpisode", "EpisodeRunning", "BadHyper",
-               "BadWorld", "Diverged", "Unauthenticated", "Replayed", "BadTeacher"]
+               "BadWorld", "Diverged", "Unauthenticated", "Replayed", "BadTeacher",
+               "NonFiniteWeights", "BufferLimit", "ValuesOverflow"]
 ACTIONS = ["Up", "Right", "Down", "Left", "Stay"]
 
 
@@ -208,14 +209,14 @@ def plain_examples():
         ("Shutdown", to_robot("Shutdown")),
         ("GetFit (teacher 1)", to_robot("GetFit", u8(1))),
         ("Hello (robot)", from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0),
-                                     u32(0))),
+                                     u32(0), f32("0"))),
         ("Done", from_robot("Done")),
         ("Hyper", from_robot("Hyper", wire_hyper(**HYPER))),
         ("Proposal", from_robot("Proposal", u32(1), u16(40), u8(ACTIONS.index("Up")))),
         ("Ack", from_robot("Ack", u32(1),
                            b"".join(f32(w) for w in ["0.5", "-0.25", "0", "-1", "2"]))),
         ("EpisodeEnd", from_robot("EpisodeEnd", u32(1), u16(12), boolean(True), f32("0.5"),
-                                  f32("0.25"))),
+                                  f32("0.25"), f32("1.5"))),
         ("Weights", from_robot("Weights",
                                b"".join(f32(w) for w in ["0", "0", "0", "0", "1"]))),
         ("Error", from_robot("Error", variant(ERROR_CODES, "BadSequence"), u32(2))),
@@ -243,6 +244,8 @@ def rule_examples():
          True),
         ("Error (BadTeacher)", from_robot("Error", variant(ERROR_CODES, "BadTeacher"), u32(0)),
          True),
+        ("Error (ValuesOverflow)",
+         from_robot("Error", variant(ERROR_CODES, "ValuesOverflow"), u32(0)), True),
         ("LoadWorld 17 x 1", to_robot("LoadWorld", u8(17), u8(1),
                                       byte_slice([0] * 16 + [4])), True),
         ("LoadWorld 1 x 251 (ends in a full COBS block)", wide, True),
@@ -262,7 +265,7 @@ def authenticated_examples():
          seal(key, pendant, 0, nonce, nonce, to_robot("Hello", u16(VERSION)))),
         ("Hello (robot, session 1)",
          seal(key, robot, 1, 1, nonce,
-              from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0), u32(0)))),
+              from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0), u32(0), f32("0")))),
         ("Reset", seal(key, pendant, 1, 1, nonce, to_robot("Reset", u64(42)))),
         ("Done", seal(key, robot, 1, 2, nonce, from_robot("Done"))),
     ]

@@ -191,7 +191,8 @@ fn firmware_and_host_session_agree_bit_for_bit() {
             max_cells: 64,
             buffer_capacity: 1024,
             episodes: 0,
-            buffered: 0
+            buffered: 0,
+            instruction_nll: 0.0,
         }
     );
     host.handle(&ToRobot::Hello { version: VERSION });

@@ -133,6 +133,7 @@ fn examples() -> Vec<Example> {
                 buffer_capacity: 2048,
                 episodes: 0,
                 buffered: 0,
+                instruction_nll: 0.0,
             },
         ),
         from("Done", FromRobot::Done),
@@ -160,6 +161,7 @@ fn examples() -> Vec<Example> {
                 reached_goal: true,
                 goal_success: 0.5,
                 violations: 0.25,
+                instruction_nll: 1.5,
             },
         ),
         from("Weights", FromRobot::Weights([0.0, 0.0, 0.0, 0.0, 1.0])),
@@ -189,6 +191,13 @@ fn examples() -> Vec<Example> {
             "Error (BadTeacher)",
             FromRobot::Error {
                 code: ErrorCode::BadTeacher,
+                seq: 0,
+            },
+        ),
+        from(
+            "Error (ValuesOverflow)",
+            FromRobot::Error {
+                code: ErrorCode::ValuesOverflow,
                 seq: 0,
             },
         ),

@@ -8,7 +8,18 @@
 //! - **The mirror.** The pendant solves the weights of every acknowledgement with the same code
 //!   and hyper-parameters, so policy-dependent teachers and the metrics see exactly the robot's
 //!   policy; at every episode's end the robot's own metrics must equal the mirror's, bit for
-//!   bit.
+//!   bit. The policy is mirrored because a teacher reads it at every step and the robot cannot
+//!   send it (a policy is 5 numbers a cell; a frame holds 272 bytes); the weights it is solved
+//!   from come in every `Ack`.
+//! - **What the robot reports.** The instruction NLL is the robot's own: it comes with every
+//!   `EpisodeEnd` (and the handshake), computed over every instruction the robot holds, those of
+//!   earlier pendants included, with the function a learner in this process uses. The pendant
+//!   keeps no copy of the buffer; it counts the instructions, to check what a restarted robot
+//!   restored.
+//! - **What a robot cannot do.** Following instructions and eligibility traces have no setting
+//!   in the protocol: [`RemoteAgent::connect`] refuses such options
+//!   ([`PendantError::Unsupported`]) before it sends anything, rather than run another
+//!   experiment than the one asked for.
 //! - **A robot that restarts.** With [`RemoteAgent::with_reconnect`], a robot that goes away
 //!   (the link closes, or no answer comes) is waited for: the pendant reopens the link with
 //!   backoff, checks that the robot restored exactly what it had acknowledged at the last
@@ -17,18 +28,18 @@
 //!   nothing happened.
 
 use super::client::RemoteRobot;
-use super::{Next, PendantError};
+use super::{Next, PendantError, Unsupported};
 use crate::kernel::HostKernel;
-use crate::run::{Agent, BUFFER_CAPACITY, RunError, RunOptions};
+use crate::run::{Agent, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
 use std::time::{Duration, Instant};
-use tutelage_core::buffer::{Instruction, InstructionBuffer};
-use tutelage_core::learn::{Weights, mean_nll};
+use tutelage_core::learn::Weights;
 use tutelage_core::metrics;
 use tutelage_core::plan::Planner;
 use tutelage_core::session::Settings;
 use tutelage_core::teachers::Teacher;
+use tutelage_core::trace::Trace;
 use tutelage_core::wire::{ErrorCode, FromRobot, WireFeedback, WireHyper};
 use tutelage_core::world::Action;
 
@@ -119,12 +130,12 @@ pub struct RemoteAgent {
     grid: HostGrid,
     config: tutelage_core::plan::Config,
     mirror: Box<Planner<f32, CELLS>>,
-    /// The instructions this pendant gave (for the NLL; a continued robot's earlier ones are
-    /// not known to the pendant).
-    buffer: Box<InstructionBuffer<BUFFER_CAPACITY>>,
     /// How many instructions the robot holds: those it had, and this pendant's, at most the
     /// limit.
     buffered: u32,
+    /// The robot's instruction NLL, as it reported it at the handshake or the last episode's
+    /// end.
+    nll: f32,
     limit: u32,
     weights: Weights,
     next: Option<Next>,
@@ -137,21 +148,37 @@ pub struct RemoteAgent {
 }
 
 impl RemoteAgent {
+    /// Whether a robot can run `opts` as they are: not if they follow instructions or set an
+    /// eligibility trace, which the protocol cannot carry ([`PendantError::Unsupported`]).
+    /// [`RemoteAgent::connect`] checks it first; a caller may check before it opens a link.
+    pub fn supports(opts: &RunOptions) -> Result<(), PendantError> {
+        if opts.follow_instructions {
+            return Err(PendantError::Unsupported(Unsupported::FollowInstructions));
+        }
+        if opts.trace != Trace::OFF {
+            return Err(PendantError::Unsupported(Unsupported::Trace));
+        }
+        Ok(())
+    }
+
     /// Greets the robot and sets it up for `opts`: a new robot, or with [`Start::Reset`] any
     /// robot, is reset with the run's seed and given the world, the hyper-parameters, the buffer
     /// limit and the episode length; a robot that holds teaching is continued from it
-    /// ([`Start::Continue`]), which needs its settings to be the run's.
+    /// ([`Start::Continue`]), which needs its settings to be the run's. Options a robot cannot
+    /// run are refused before anything is sent ([`RemoteAgent::supports`]).
     pub fn connect(
         mut robot: RemoteRobot,
         opts: &RunOptions,
         start: Start,
     ) -> Result<(Self, Connected), PendantError> {
+        Self::supports(opts)?;
         let hello = robot.hello()?;
         let FromRobot::Hello {
             max_cells,
             buffer_capacity,
             episodes,
             buffered,
+            instruction_nll,
             ..
         } = hello
         else {
@@ -193,43 +220,38 @@ impl RemoteAgent {
             taught_weights: held.iter().any(|w| w.to_bits() != 0),
             continued: false,
         };
-        let (weights, episodes, buffered) = if start == Start::Continue && found.held_teaching() {
-            let theirs = robot.hyper()?;
-            if bits(&theirs) != bits(&wanted) {
-                return Err(PendantError::SettingsDiffer {
-                    robot: Box::new(theirs),
-                    run: Box::new(wanted),
-                });
-            }
-            found.continued = true;
-            (held, episodes, buffered)
-        } else {
-            robot.end_abandoned_episode()?;
-            robot.reset(opts.seed)?;
-            let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
-            robot.load_world(rows, cols, &cells)?;
-            robot.set_hyper(wanted)?;
-            ([0.0; 5], 0, 0)
-        };
+        let (weights, episodes, buffered, nll) =
+            if start == Start::Continue && found.held_teaching() {
+                let theirs = robot.hyper()?;
+                if bits(&theirs) != bits(&wanted) {
+                    return Err(PendantError::SettingsDiffer {
+                        robot: Box::new(theirs),
+                        run: Box::new(wanted),
+                    });
+                }
+                found.continued = true;
+                (held, episodes, buffered, instruction_nll)
+            } else {
+                robot.end_abandoned_episode()?;
+                robot.reset(opts.seed)?;
+                let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
+                robot.load_world(rows, cols, &cells)?;
+                robot.set_hyper(wanted)?;
+                // An empty buffer's NLL.
+                ([0.0; 5], 0, 0, 0.0)
+            };
         let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         mirror
             .solve_by(HostKernel::PROCESS, &grid, &weights, &config)
             .map_err(PendantError::Mirror)?;
-        let mut buffer = Box::new(InstructionBuffer::new());
-        buffer
-            .set_limit(opts.buffer)
-            .map_err(|_| RunError::BufferLimit {
-                limit: opts.buffer,
-                max: BUFFER_CAPACITY,
-            })?;
         let agent = RemoteAgent {
             robot,
             grid,
             config,
             mirror,
-            buffer,
             buffered,
+            nll,
             limit,
             weights,
             next: None,
@@ -277,7 +299,10 @@ impl RemoteAgent {
     ) -> Result<Resumed, PendantError> {
         let hello = robot.hello()?;
         let FromRobot::Hello {
-            episodes, buffered, ..
+            episodes,
+            buffered,
+            instruction_nll,
+            ..
         } = hello
         else {
             return Err(PendantError::Unexpected { answer: hello });
@@ -295,7 +320,10 @@ impl RemoteAgent {
             if buffered == self.buffered.saturating_add(instructed).min(self.limit) {
                 let weights = robot.weights()?;
                 self.robot = robot;
-                return Ok(Resumed::EpisodeEnded { weights });
+                return Ok(Resumed::EpisodeEnded {
+                    weights,
+                    instruction_nll,
+                });
             }
         }
         if (episodes, buffered) != (self.episodes, at_start) {
@@ -398,8 +426,11 @@ enum Resumed {
     /// The interrupted episode was taught again up to where it was.
     Replayed,
     /// The robot had completed the episode with the feedback whose answer was lost; these are
-    /// its weights after it.
-    EpisodeEnded { weights: Weights },
+    /// its weights after it, and the NLL it greeted with after its restart.
+    EpisodeEnded {
+        weights: Weights,
+        instruction_nll: f32,
+    },
 }
 
 fn proposal_seq(next: &Next) -> u32 {
@@ -455,7 +486,7 @@ impl Agent for RemoteAgent {
 
     fn learn(
         &mut self,
-        s: usize,
+        _s: usize,
         _announced: Action,
         feedback: Option<Feedback>,
         by: Teacher,
@@ -477,9 +508,12 @@ impl Agent for RemoteAgent {
             Ok(answer) => answer,
             Err(cause) => match self.recover(cause, Some((said, last)))? {
                 Resumed::Replayed => self.robot.feedback(seq, said)?,
-                Resumed::EpisodeEnded { weights } => {
+                Resumed::EpisodeEnded {
+                    weights,
+                    instruction_nll,
+                } => {
                     // The robot's own end-of-episode metrics were lost with its answer: its
-                    // policy is the mirror's of these weights.
+                    // policy is the mirror's of these weights, its NLL the one it greeted with.
                     self.mirror(weights)?;
                     let m =
                         metrics::measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
@@ -490,17 +524,13 @@ impl Agent for RemoteAgent {
                             reached_goal: false,
                             goal_success: m.goal_success,
                             violations: m.violations,
+                            instruction_nll,
                         },
                     )
                 }
             },
         };
-        if let Some(Feedback::Instruction { action }) = feedback {
-            self.buffer.push(Instruction {
-                state: u16::try_from(s).map_err(|_| PendantError::StateTooLarge { state: s })?,
-                action: action.0,
-                teacher: by,
-            });
+        if let Some(Feedback::Instruction { .. }) = feedback {
             self.buffered = self.buffered.saturating_add(1).min(self.limit);
         }
         if weights.map(f32::to_bits) != self.weights.map(f32::to_bits) {
@@ -515,11 +545,13 @@ impl Agent for RemoteAgent {
                 Next::End {
                     goal_success,
                     violations,
+                    instruction_nll,
                     ..
                 },
                 true,
             ) => {
                 self.episodes = self.episodes.wrapping_add(1);
+                self.nll = instruction_nll;
                 self.journal = None;
                 let m = metrics::measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
                 if (m.goal_success.to_bits(), m.violations.to_bits())
@@ -578,8 +610,9 @@ impl Agent for RemoteAgent {
         self.weights
     }
 
+    /// The robot's own, as it reported it at the last episode's end (the run reads it then).
     fn instruction_nll(&self) -> f32 {
-        mean_nll(&self.mirror, self.buffer.iter())
+        self.nll
     }
 
     fn status(&self) -> Option<String> {

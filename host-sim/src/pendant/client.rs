@@ -6,7 +6,7 @@
 
 use super::Said;
 use super::rto::RetransmitTimer;
-use super::{Next, PendantError, to_next};
+use super::{Next, PendantError, Request, to_next};
 use crate::link::Link;
 use std::io::ErrorKind;
 use std::time::{Duration, Instant};
@@ -79,13 +79,13 @@ impl RemoteRobot {
             // Sealed anew on every send: a retransmission gets a new counter.
             Some(channel) => auth::write_sealed(msg, channel, &mut out[1..]).map_err(|source| {
                 PendantError::Seal {
-                    request: format!("{msg:?}"),
+                    request: Request::from(msg),
                     source,
                 }
             })?,
             None => {
                 wire::write_message(msg, &mut out[1..]).map_err(|source| PendantError::Encode {
-                    request: format!("{msg:?}"),
+                    request: Request::from(msg),
                     source,
                 })?
             }
@@ -227,7 +227,7 @@ impl RemoteRobot {
                         }
                         _ => {
                             return Err(PendantError::Refused {
-                                request: format!("{msg:?}"),
+                                request: Request::from(msg),
                                 code,
                                 seq,
                             });
@@ -251,7 +251,7 @@ impl RemoteRobot {
             self.timers[timer].back_off();
         }
         Err(PendantError::NoAnswer {
-            request: format!("{msg:?}"),
+            request: Request::from(msg),
             attempts: self.retries.saturating_add(1),
             rejected: self.rejected,
         })
@@ -458,10 +458,10 @@ mod tests {
         assert!(io(ErrorKind::ConnectionReset).is_link_closed());
         assert!(io(ErrorKind::BrokenPipe).is_link_closed());
         assert!(PendantError::LinkClosed.is_link_closed());
-        // Another failure of the link, or words that say it closed, are not the robot gone.
+        // Another failure of the link, or a refusal, is not the robot gone.
         assert!(!io(ErrorKind::PermissionDenied).is_link_closed());
         let said = PendantError::Refused {
-            request: "the robot closed the link".into(),
+            request: Request::Shutdown,
             code: ErrorCode::BadSequence,
             seq: 0,
         };

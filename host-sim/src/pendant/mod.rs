@@ -2,6 +2,9 @@
 //! ([`RemoteRobot`], `client.rs`: framing, authentication, adaptive retransmission, `rto.rs`)
 //! and that robot as the learner of a run ([`RemoteAgent`], `agent.rs`: continue or reset, the
 //! mirror of its policy, waiting for a robot that restarts).
+//!
+//! Every error names the request it concerns as a [`Request`], and a robot's refusal says
+//! what its [`ErrorCode`] means for the user (docs/protocol.md, "Error codes").
 
 mod agent;
 mod client;
@@ -12,16 +15,207 @@ pub use client::RemoteRobot;
 
 use crate::link::LinkError;
 use crate::run::RunError;
+use std::fmt;
 use std::io::ErrorKind;
 use std::time::Duration;
 use tutelage_core::learn::Weights;
 use tutelage_core::plan::PlanError;
 use tutelage_core::session::SettingsError;
 use tutelage_core::wire::auth::AuthError;
-use tutelage_core::wire::{ErrorCode, FromRobot, WireError, WireHyper};
+use tutelage_core::wire::{ErrorCode, FromRobot, ToRobot, WireError, WireFeedback, WireHyper};
 use tutelage_core::world::Action;
 
-/// Why the pendant could not teach the robot. Requests are named by their `Debug` text.
+/// A request the pendant sent, as its errors name it: the message, without a world's cells.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Request {
+    /// The handshake.
+    Hello {
+        /// The pendant's protocol version.
+        version: u16,
+    },
+    /// Forget everything learned.
+    Reset {
+        /// The run's seed.
+        seed: u64,
+    },
+    /// A new world.
+    LoadWorld {
+        /// Rows.
+        rows: u8,
+        /// Columns.
+        cols: u8,
+    },
+    /// Ask for the settings.
+    GetHyper,
+    /// New settings.
+    SetHyper(WireHyper),
+    /// Start an episode.
+    StartEpisode {
+        /// The start state.
+        start: u16,
+    },
+    /// Feedback on a proposal.
+    Feedback {
+        /// The proposal's sequence number.
+        seq: u32,
+        /// The feedback.
+        feedback: WireFeedback,
+        /// Who gave it.
+        teacher: u8,
+    },
+    /// Ask for the weights.
+    GetWeights,
+    /// End the session.
+    Shutdown,
+    /// Ask for a teacher's fit.
+    GetFit {
+        /// The teacher.
+        teacher: u8,
+    },
+}
+
+impl From<&ToRobot<'_>> for Request {
+    fn from(msg: &ToRobot<'_>) -> Self {
+        match *msg {
+            ToRobot::Hello { version } => Request::Hello { version },
+            ToRobot::Reset { seed } => Request::Reset { seed },
+            ToRobot::LoadWorld { rows, cols, .. } => Request::LoadWorld { rows, cols },
+            ToRobot::GetHyper => Request::GetHyper,
+            ToRobot::SetHyper(h) => Request::SetHyper(h),
+            ToRobot::StartEpisode { start } => Request::StartEpisode { start },
+            ToRobot::Feedback {
+                seq,
+                feedback,
+                teacher,
+            } => Request::Feedback {
+                seq,
+                feedback,
+                teacher,
+            },
+            ToRobot::GetWeights => Request::GetWeights,
+            ToRobot::Shutdown => Request::Shutdown,
+            ToRobot::GetFit { teacher } => Request::GetFit { teacher },
+        }
+    }
+}
+
+impl fmt::Display for Request {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Request::Hello { version } => write!(f, "the handshake (protocol version {version})"),
+            Request::Reset { seed } => write!(f, "the reset (seed {seed})"),
+            Request::LoadWorld { rows, cols } => write!(f, "the world of {rows} x {cols} cells"),
+            Request::GetHyper => f.write_str("the request for its settings"),
+            Request::SetHyper(h) => write!(f, "the settings {h:?}"),
+            Request::StartEpisode { start } => write!(f, "the start of an episode at {start}"),
+            Request::Feedback {
+                seq,
+                feedback,
+                teacher,
+            } => write!(
+                f,
+                "the feedback {feedback:?} of teacher {teacher} on proposal {seq}"
+            ),
+            Request::GetWeights => f.write_str("the request for its weights"),
+            Request::Shutdown => f.write_str("the shutdown"),
+            Request::GetFit { teacher } => write!(f, "the request for teacher {teacher}'s fit"),
+        }
+    }
+}
+
+/// What a robot's error code tells its user: the cause, and what may help.
+pub fn meaning(code: ErrorCode) -> &'static str {
+    match code {
+        ErrorCode::BadCrc => "a frame reached it damaged (bad CRC): the link corrupts bytes",
+        ErrorCode::BadFrame => {
+            "a frame reached it garbled (not valid COBS): the link corrupts bytes"
+        }
+        ErrorCode::Oversize => {
+            "a frame was longer than it accepts: the link joined or corrupted frames"
+        }
+        ErrorCode::Malformed => {
+            "it could not read the message: the link corrupts bytes, or the two ends speak \
+             different protocols"
+        }
+        ErrorCode::UnknownMessage => {
+            "it does not know the message: it speaks another protocol version"
+        }
+        ErrorCode::VersionMismatch => "it speaks another protocol version",
+        ErrorCode::NoHandshake => {
+            "it has had no handshake: it restarted, or another pendant's handshake ended this one's \
+             session"
+        }
+        ErrorCode::StateOutOfRange => "the state is not a cell of its world",
+        ErrorCode::BadAction => "the action is not one of the five (0 to 4)",
+        ErrorCode::NonFiniteScore => "the score is infinite or NaN",
+        ErrorCode::BadSequence => {
+            "the feedback is not on its outstanding proposal: another pendant teaches it, or an \
+             answer was lost"
+        }
+        ErrorCode::NoEpisode => "no episode is running on it",
+        ErrorCode::EpisodeRunning => "an episode is running: this is for between episodes",
+        ErrorCode::BadHyper => "a setting is outside the range it accepts",
+        ErrorCode::BadWorld => "the world has a bad size or colour, or no goal",
+        ErrorCode::Diverged => {
+            "the update diverged (the weights would have become infinite or NaN) and was \
+             undone: a smaller learning rate may help"
+        }
+        ErrorCode::Unauthenticated => {
+            "the frame failed authentication: the two ends hold different pairing keys, or the \
+             link changed the frame"
+        }
+        ErrorCode::Replayed => "the frame is of another session, or came again",
+        ErrorCode::BadTeacher => "the teacher is not one of those it tells apart",
+        ErrorCode::NonFiniteWeights => {
+            "its weights are infinite or NaN: its state is damaged, and only a reset starts it \
+             over"
+        }
+        ErrorCode::BufferLimit => "the buffer limit is 0, or more than its buffer holds",
+        ErrorCode::ValuesOverflow => {
+            "its weights cannot be solved on that world or with those settings (the values \
+             overflow): a smaller discount or a shorter horizon may help"
+        }
+    }
+}
+
+/// A refusal in words: the code's meaning, and the outstanding proposal for `BadSequence`.
+struct Refusal(ErrorCode, u32);
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let Refusal(code, seq) = *self;
+        write!(f, "{code:?}: {}", meaning(code))?;
+        if code == ErrorCode::BadSequence {
+            write!(f, " (the outstanding proposal is {seq})")?;
+        }
+        Ok(())
+    }
+}
+
+/// What a robot's protocol cannot do, so that a run asking for it would be another
+/// experiment on the robot than the one asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unsupported {
+    /// Taking the instructed action after an instruction
+    /// ([`crate::run::RunOptions::follow_instructions`]).
+    FollowInstructions,
+    /// An eligibility trace of scores ([`crate::run::RunOptions::trace`]).
+    Trace,
+}
+
+impl fmt::Display for Unsupported {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Unsupported::FollowInstructions => {
+                "a robot takes its own announced action: its protocol has no setting to follow \
+                 instructions"
+            }
+            Unsupported::Trace => "the robot's protocol cannot set an eligibility trace",
+        })
+    }
+}
+
+/// Why the pendant could not teach the robot.
 #[derive(Debug, thiserror::Error)]
 pub enum PendantError {
     /// The robot closed the link (a read returned end of stream).
@@ -34,7 +228,7 @@ pub enum PendantError {
     #[error("cannot frame {request}")]
     Encode {
         /// The request.
-        request: String,
+        request: Request,
         /// Why.
         #[source]
         source: WireError,
@@ -43,7 +237,7 @@ pub enum PendantError {
     #[error("cannot seal {request}")]
     Seal {
         /// The request.
-        request: String,
+        request: Request,
         /// Why.
         #[source]
         source: AuthError,
@@ -64,10 +258,10 @@ pub enum PendantError {
         teachers: usize,
     },
     /// The robot answered a request with an error.
-    #[error("the robot refused {request}: {code:?} (seq {seq})")]
+    #[error("the robot refused {request}: {}", Refusal(*code, *seq))]
     Refused {
         /// The request.
-        request: String,
+        request: Request,
         /// The robot's error code.
         code: ErrorCode,
         /// The sequence number it gave.
@@ -87,7 +281,7 @@ pub enum PendantError {
     )]
     NoAnswer {
         /// The request.
-        request: String,
+        request: Request,
         /// How often it was sent (not counting immediate resends).
         attempts: u32,
         /// Frames that failed authentication so far.
@@ -147,6 +341,9 @@ pub enum PendantError {
     /// The run's options are invalid.
     #[error(transparent)]
     Options(#[from] RunError),
+    /// The run asks for what a robot cannot do.
+    #[error("{0}")]
+    Unsupported(Unsupported),
     /// The robot's settings are invalid.
     #[error("the robot's settings are invalid")]
     Settings(#[source] SettingsError),
@@ -298,6 +495,8 @@ pub enum Next {
         goal_success: f32,
         /// Violations of the robot's policy.
         violations: f32,
+        /// Mean instruction NLL of the robot's whole buffer under its policy.
+        instruction_nll: f32,
     },
 }
 
@@ -314,12 +513,14 @@ fn to_next(m: &FromRobot) -> Result<Next, PendantError> {
             reached_goal,
             goal_success,
             violations,
+            instruction_nll,
             ..
         } => Ok(Next::End {
             steps,
             reached_goal,
             goal_success,
             violations,
+            instruction_nll,
         }),
         answer => Err(PendantError::Unexpected { answer }),
     }
