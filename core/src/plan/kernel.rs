@@ -1,331 +1,131 @@
-//! The solver's inner loops: one soft value iteration over flat cell arrays.
-//!
-//! # How it is computed
-//!
-//! The moves are deterministic, so everything a cell needs is the difference to each neighbour,
-//! `d_a(s) = V(next(s,a)) - V(s)` (0 for Stay and for a move clipped at the border), and such a
-//! difference belongs to a grid *edge*: the edge between `s` and its right neighbour gives
-//! `d_Right(s) = -d_Left(s+1)`. So per iteration:
-//!
-//! 1. The edge differences are computed once, laid out flat with zeros on the border edges
-//!    (horizontal edge `s -> s+1` at index `s + 1`, vertical `s -> s+cols` at `s + cols`).
-//! 2. Each edge's `e^{beta d}` and `e^{-beta d}` come from one [`Real::exp_pair`] (one range
-//!    reduction and one polynomial for both): about two pairs per cell instead of five `exp`.
-//! 3. `pi_a(s) = r_a / (1 + sum_b r_b)` with `r_a = e^{beta d_a(s)}` (Stay's is 1). This
-//!    shifts the softmax by `V(s)` instead of the row maximum; it is the same function, finite
-//!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
-//!    computes `pi` the plain way instead: shifted by the maximum, five exponentials per cell,
-//!    each `Real::exp_pair` of `beta (Q_a - max Q) <= 0` and exactly 0 below `-EXP_PAIR_MAX`
-//!    (`flushed_exp`), so the solver stays finite for any finite weights and no probability
-//!    is subnormal.
-//! 4. One pass over the cells then computes `pi`, `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a
-//!    d_a)` (the rounding falls on the small differences), the tangent weights `w_a = pi_a (1 +
-//!    beta (d_a - sum_b pi_b d_b))` (the formula above with `Q_a - sum_b pi_b Q_b` written as a
-//!    difference of the small `d`), and all five tangent planes in direct form,
-//!    `dV_h(s) = e_colour(s) + gamma sum_a w_a dV(next(s,a))`. The planes are padded, so the
-//!    four neighbours are shifted reads without a branch; a move that bumps gets weight 0 and its
-//!    weight is added to Stay's, so what is read across a border does not count. The weights are
-//!    computed once per cell for all five planes.
-//!
-//! Every step is a loop over the flat cells without branches, which the compiler vectorises on
-//! the host; the operations are the same on every target (no fused multiply-add, no
-//! target-specific path), so host and microcontroller give identical bits. `core/tests/accuracy.rs`
-//! checks the result against a straightforward `f64` solver: it is at least as accurate as the
-//! straightforward algorithm run in `f32`.
+//! The portable width: one cell at a time, the records one per cell (`Planner::cell`), the
+//! firmware's loops. The compiler vectorises them as the target allows; the skeleton that calls
+//! them is `skeleton.rs`, which also says how the iteration is computed.
 
-use super::{Config, PlanError, Planner, Solved, max};
+use super::skeleton::{
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Width, put, win,
+    win_mut,
+};
+use super::{PlanError, Portable, max};
 use crate::real::Real;
-use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
+use crate::world::NUM_ACTIONS;
 
-/// Length of a per-cell record of constants (see `Planner::cell`).
-pub(super) const CELL_RECORD: usize = 11;
-/// Where `R(s)` is in a cell record.
-pub(super) const RECORD_REWARD: usize = 4;
-/// Where `e_colour(s)` starts in a cell record.
-pub(super) const RECORD_ONEHOT: usize = 5;
-/// Where Stay's tangent gain `gamma (1 + bumps)` is in a cell record, `bumps` the number of
-/// moves that bump (they leave the agent where it is, as Stay does).
-pub(super) const RECORD_BUMPS: usize = 10;
-
-/// Splits a two-slot buffer into (read `src`, write the other).
-#[inline]
-pub(super) fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
-    let [a, b] = pair;
-    if src == 0 { (a, b) } else { (b, a) }
-}
-
-/// Reads `a[i]`; out-of-range reads (which the solver never makes) give zero instead of a panic.
-#[inline(always)]
-pub(super) fn at<X: Copy + Default>(a: &[X], i: usize) -> X {
-    a.get(i).copied().unwrap_or_default()
-}
-
-/// `a[start..start + len]`, or an empty slice if that is out of range (never, for the ranges
-/// the solver asks for: the loops then simply do nothing rather than panic).
-#[inline(always)]
-pub(super) fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
-    start
-        .checked_add(len)
-        .and_then(|end| a.get(start..end))
-        .unwrap_or(&[])
-}
-
-/// Mutable [`win`].
-#[inline(always)]
-pub(super) fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
-    match start.checked_add(len) {
-        Some(end) if end <= a.len() => a.get_mut(start..end).unwrap_or(&mut []),
-        _ => &mut [],
+impl Width for Portable {
+    #[inline(always)]
+    fn store_record<T: Real, const N: usize>(
+        cell: &mut [[T; CELL_RECORD]; N],
+        s: usize,
+        record: [T; CELL_RECORD],
+    ) {
+        put(cell, s, record);
     }
-}
 
-/// Sets `a[i] = x` if `i` is in range.
-#[inline(always)]
-pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
-    if let Some(slot) = a.get_mut(i) {
-        *slot = x;
-    }
-}
-
-/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its colour's index,
-/// reward `r`, and where it lies in a grid of `n` cells in rows of `cols`.
-#[inline(always)]
-pub(super) fn fill_record<T: Real>(
-    record: &mut [T; CELL_RECORD],
-    s: usize,
-    colour: usize,
-    r: T,
-    gamma: T,
-    cols: usize,
-    n: usize,
-) {
-    let c = s % cols.max(1);
-    let inside = |x: bool| if x { gamma } else { T::ZERO };
-    let moves = [
-        inside(s >= cols),
-        inside(c + 1 < cols),
-        inside(s + cols < n),
-        inside(c > 0),
-    ];
-    // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the order the
-    // weights were summed before (pairs first).
-    let out = |m: T| gamma - m;
-    let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
-    // Stay's own gamma too: one product per cell in the pass instead of two.
-    let stay_gain = gamma + bumps;
-    *record = [
-        moves[0],
-        moves[1],
-        moves[2],
-        moves[3],
-        r,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
-        stay_gain,
-    ];
-    put(record, RECORD_ONEHOT + colour, T::ONE);
-}
-
-impl<T: Real, const N: usize> Planner<T, N> {
-    /// One solve: the cell records, `H` iterations, and the overflow check (see the module
-    /// docs).
-    pub(super) fn run(
-        &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
-        config: &Config,
-        gradients: bool,
-    ) -> Result<(), PlanError> {
-        if !w.iter().all(|x| x.is_finite()) {
-            return Err(PlanError::NonFiniteWeights);
+    /// The feature planes whole from the records (beyond the `n` cells, from the records of
+    /// earlier solves: 0 or 1, finite), so nothing needs clearing.
+    #[inline(always)]
+    fn start_tangents<T: Real, const N: usize>(
+        half: &mut [[T; N]; 7],
+        cell: &[[T; CELL_RECORD]; N],
+        _n: usize,
+        _reach: usize,
+        _tail: usize,
+    ) {
+        let [_, t0, t1, t2, t3, t4, _] = half;
+        for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
+            for (t, record) in t.iter_mut().zip(cell.iter()) {
+                *t = record.get(RECORD_ONEHOT + k).copied().unwrap_or(T::ZERO);
+            }
         }
-        self.solved = Solved::Nothing;
-        self.rows = grid.rows() as u16;
-        self.cols = grid.cols() as u16;
-        self.horizon = config.horizon();
-        let gamma = T::from_f32(config.gamma());
-        let beta = T::from_f32(config.beta());
-        self.beta = beta;
-        let cells = grid.cells();
-        let n = cells.len().min(N);
-        let (rows, cols) = (grid.rows(), grid.cols());
+    }
 
-        let Planner {
-            v,
-            tangent,
-            pi,
-            cell,
+    /// Every edge's exponentials, then the exact domain test only if a flag is not sure. The
+    /// previous iteration's decision is not used: on the firmware the exponentials of a wide
+    /// iteration are rare enough not to matter.
+    #[inline(always)]
+    fn edges<T: Real, const N: usize>(
+        edges: EdgePass<'_, T, N>,
+        _expect_wide: bool,
+    ) -> Result<bool, PlanError> {
+        let EdgePass {
+            n,
+            rows,
+            cols,
+            beta,
+            v_prev,
             dh,
             dvert,
             eh,
             ev,
-            ..
-        } = self;
-
-        for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
-            let r = at(w, colour.index());
-            fill_record(record, s, colour.index(), r, gamma, cols, n);
-            put(&mut v[0], s, r);
-        }
-        if gradients {
-            // What the shifted reads can reach besides the planes' cells: the `cols` entries
-            // after the cells of a slot and the `cols` at its end (a host planner has a large
-            // `N`, so the whole buffer is not cleared). Of that, only what can be read before
-            // it is written needs clearing: the first half's feature planes are written whole
-            // just below (beyond the cells from records of earlier solves: 0 or 1, finite),
-            // the second half's cells by the first iteration; slot 0 is only read at its end
-            // (above feature 0's first row) and slot 6 only at its start (below feature 4's
-            // last row).
-            let reach = n.saturating_add(cols).min(N);
-            let tail = N.saturating_sub(cols);
-            let clear = |x: &mut [T; N], start: usize, end: usize| {
-                for x in x.iter_mut().take(end).skip(start) {
-                    *x = T::ZERO;
-                }
-            };
-            for (h, half) in tangent.iter_mut().enumerate() {
-                let [s0, s1, s2, s3, s4, s5, s6] = half;
-                clear(s0, tail, N);
-                clear(s6, 0, reach);
-                if h == 1 {
-                    for s in [s1, s2, s3, s4, s5] {
-                        clear(s, n, reach);
-                        clear(s, tail, N);
-                    }
-                }
-            }
-            let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
-            for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
-                for (t, record) in t.iter_mut().zip(cell.iter()) {
-                    *t = at(record, RECORD_ONEHOT + k);
-                }
-            }
-        }
-        // Ghost edges (borders): difference 0, exponentials exactly 1. The loops below only
-        // write inside them, except the row ends, which they reset every time.
+        } = edges;
+        let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+        let [eh_p, eh_m] = eh;
+        let [ev_p, ev_m] = ev;
+        let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+        let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+        // Every cell's five exponentials are built from the shared edge exponentials, two
+        // pairs per cell instead of five calls. That needs every |beta * difference| within
+        // the pair's domain; if one is not, this iteration takes the plain per-cell path.
+        let x = win(v_prev, 0, n);
+        let tail = n.saturating_sub(1);
         {
-            let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
-            let [eh_p, eh_m] = &mut *eh;
-            let [ev_p, ev_m] = &mut *ev;
-            let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
-            let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-            for i in [0, n] {
-                put(dh, i, T::ZERO);
-                put(eh_p, i, T::ONE);
-                put(eh_m, i, T::ONE);
-            }
-            for i in (0..cols).chain(n..n + cols) {
-                put(dvert, i, T::ZERO);
-                put(ev_p, i, T::ONE);
-                put(ev_m, i, T::ONE);
-            }
-        }
-
-        let horizon = usize::from(self.horizon);
-        for h in 1..=horizon {
-            let src = (h - 1) & 1;
-            let (v_prev, v_next) = split(v, src);
-            let (wide_h, wide_v) = {
-                let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
-                let [eh_p, eh_m] = &mut *eh;
-                let [ev_p, ev_m] = &mut *ev;
-                let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
-                let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-                // Every cell's five exponentials are built from the shared edge exponentials, two
-                // pairs per cell instead of five calls. That needs every |beta * difference| within
-                // the pair's domain; if one is not, this iteration takes the plain per-cell path.
-                let x = win(v_prev, 0, n);
-                let tail = n.saturating_sub(1);
-                {
-                    let (d, a, b) = (win_mut(dh, 1, tail), win(x, 0, tail), win(x, 1, tail));
-                    if let (Some(a), Some(b)) = (a.get(..d.len()), b.get(..d.len())) {
-                        for ((d, a), b) in d.iter_mut().zip(a).zip(b) {
-                            *d = *b - *a;
-                        }
-                    }
+            let (d, a, b) = (win_mut(dh, 1, tail), win(x, 0, tail), win(x, 1, tail));
+            if let (Some(a), Some(b)) = (a.get(..d.len()), b.get(..d.len())) {
+                for ((d, a), b) in d.iter_mut().zip(a).zip(b) {
+                    *d = *b - *a;
                 }
-                // The flat difference at a row's end pairs it with the next row's start: not an
-                // edge. It is zeroed before the exponentials (their flags would make the exact
-                // check run every time).
-                for r in 1..rows {
-                    put(dh, r * cols, T::ZERO);
-                }
-                let flags_h = edge_exps(
-                    win(dh, 1, tail),
-                    win_mut(eh_p, 1, tail),
-                    win_mut(eh_m, 1, tail),
-                    beta,
-                );
-                let wide_h = flags_h >= T::EXP_PAIR_SURE && outside(win(dh, 1, tail), beta);
-                // Vertical edges have no such gaps, so their differences are computed in the
-                // same loop as their exponentials (a load instead of a store and a reload).
-                let tail = n.saturating_sub(cols);
-                let flags_v = edge_terms(
-                    win(x, 0, tail),
-                    win(x, cols, tail),
-                    win_mut(dvert, cols, tail),
-                    win_mut(ev_p, cols, tail),
-                    win_mut(ev_m, cols, tail),
-                    beta,
-                );
-                let wide_v = flags_v >= T::EXP_PAIR_SURE && outside(win(dvert, cols, tail), beta);
-                (wide_h, wide_v)
-            };
-            // Per cell, the differences to the four neighbours (Up, Right, Down, Left) are
-            // -dvert[s], dh[s + 1], dvert[s + cols], -dh[s]; the border entries are 0.
-            // The tangents of the last iteration, dV_H, are never read (the gradient of
-            // log pi_H needs dV_{H-1}), and pi is only kept from the last iteration.
-            let last = h == horizon;
-            let (t_prev, t_next) = split(tangent, src);
-            let mut pass = Pass {
-                n,
-                cols,
-                gamma,
-                beta,
-                pi,
-                eh,
-                ev,
-                dh,
-                dvert,
-                v_prev,
-                v_next,
-                cell,
-                t_prev,
-                t_next,
-            };
-            let wide = wide_h || wide_v;
-            if wide {
-                let (dh, dvert) = (pass.dh.as_flattened(), pass.dvert.as_flattened());
-                let edges = Edges {
-                    up: win(dvert, 0, n),
-                    right: win(dh, 1, n),
-                    down: win(dvert, cols, n),
-                    left: win(dh, 0, n),
-                };
-                policy_plain(pass.pi, &edges, beta, n);
-            }
-            match (wide, gradients && !last, last) {
-                (false, true, _) => pass.run::<true, true, false>(),
-                (false, false, false) => pass.run::<true, false, false>(),
-                (false, false, true) => pass.run::<true, false, true>(),
-                (true, true, _) => pass.run::<false, true, false>(),
-                (true, false, _) => pass.run::<false, false, false>(),
             }
         }
+        // The flat difference at a row's end pairs it with the next row's start: not an
+        // edge. It is zeroed before the exponentials (their flags would make the exact
+        // check run every time).
+        for r in 1..rows {
+            put(dh, r * cols, T::ZERO);
+        }
+        let flags_h = edge_exps(
+            win(dh, 1, tail),
+            win_mut(eh_p, 1, tail),
+            win_mut(eh_m, 1, tail),
+            beta,
+        );
+        let wide_h = flags_h >= T::EXP_PAIR_SURE && outside(win(dh, 1, tail), beta);
+        // Vertical edges have no such gaps, so their differences are computed in the
+        // same loop as their exponentials (a load instead of a store and a reload).
+        let tail = n.saturating_sub(cols);
+        let flags_v = edge_terms(
+            win(x, 0, tail),
+            win(x, cols, tail),
+            win_mut(dvert, cols, tail),
+            win_mut(ev_p, cols, tail),
+            win_mut(ev_m, cols, tail),
+            beta,
+        );
+        let wide_v = flags_v >= T::EXP_PAIR_SURE && outside(win(dvert, cols, tail), beta);
+        Ok(wide_h || wide_v)
+    }
 
-        let last = usize::from(self.horizon) & 1;
-        if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
-            return Err(PlanError::Overflow);
-        }
-        self.solved = if gradients {
-            Solved::Gradients
-        } else {
-            Solved::Values
+    #[inline(always)]
+    fn plain_policy<T: Real, const N: usize>(pass: &mut Pass<'_, T, N>) {
+        let (n, cols) = (pass.n, pass.cols);
+        let (dh, dvert) = (pass.dh.as_flattened(), pass.dvert.as_flattened());
+        let edges = Edges {
+            up: win(dvert, 0, n),
+            right: win(dh, 1, n),
+            down: win(dvert, cols, n),
+            left: win(dh, 0, n),
         };
-        Ok(())
+        policy_plain(pass.pi, &edges, pass.beta, n);
+    }
+
+    /// [`cell_pass`]; the plain policy is in `pi` already, so `STORE` only matters with `EXPS`.
+    #[inline(always)]
+    fn cells<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
+        pass: Pass<'_, T, N>,
+    ) {
+        if EXPS {
+            per_cell::<T, N, true, TANGENTS, STORE>(pass);
+        } else {
+            per_cell::<T, N, false, TANGENTS, false>(pass);
+        }
     }
 }
 
@@ -333,12 +133,16 @@ impl<T: Real, const N: usize> Planner<T, N> {
 // failing gives `None`, not a panic); then the compiler can prove every index of their loops in
 // range, drops the bounds checks (no panic path is left, also on thumbv7em) and vectorises
 // them. The planner always passes slices of equal length; a mismatch would make a kernel do
-// nothing rather than panic.
+// nothing rather than panic (a debug build asserts, so that tests catch it).
 
 /// [`edge_terms`] for given differences `d`.
 #[inline(always)]
 fn edge_exps<T: Real>(d: &[T], plus: &mut [T], minus: &mut [T], beta: T) -> u32 {
     let n = d.len();
+    debug_assert!(
+        plus.len() >= n && minus.len() >= n,
+        "edge slices of unequal length"
+    );
     let (Some(plus), Some(minus)) = (plus.get_mut(..n), minus.get_mut(..n)) else {
         return u32::MAX;
     };
@@ -369,6 +173,10 @@ fn edge_terms<T: Real>(
     beta: T,
 ) -> u32 {
     let n = d.len();
+    debug_assert!(
+        a.len() >= n && b.len() >= n && plus.len() >= n && minus.len() >= n,
+        "edge slices of unequal length"
+    );
     let (Some(a), Some(b), Some(plus), Some(minus)) = (
         a.get(..n),
         b.get(..n),
@@ -461,10 +269,12 @@ pub(super) fn policy_plain<T: Real, const N: usize>(
     beta: T,
     n: usize,
 ) {
+    debug_assert!(n <= N, "{n} cells in planes of {N}");
     let Some([pu, pr, pd, pl, ps]) = planes_mut(pi, n) else {
         return;
     };
     let Some(d) = d.exact(n) else {
+        debug_assert!(false, "edge slices shorter than {n}");
         return;
     };
     for i in 0..n {
@@ -522,74 +332,53 @@ fn tangent_cell<T: Real>(x: &Views<'_, T>, j: usize, e: T, w: &Weights<T>) -> T 
     e + (own + moves)
 }
 
-/// Everything one iteration reads and writes after the edge exponentials. The arrays are
-/// indexed directly (flat cell index `i < n <= N`, neighbours at `i + 1` and `i + cols`), so
-/// that each group of planes is one base address with constant offsets.
-struct Pass<'a, T, const N: usize> {
-    n: usize,
-    cols: usize,
-    gamma: T,
-    beta: T,
-    pi: &'a mut [[T; N]; NUM_ACTIONS],
-    /// `(e^{beta dh}, e^{-beta dh})` and `(e^{beta dvert}, e^{-beta dvert})` (used with `EXPS`).
-    eh: &'a [[[T; N]; 2]; 2],
-    ev: &'a [[[T; N]; 2]; 2],
-    /// The edge differences of `V_{h-1}`.
-    dh: &'a [[T; N]; 2],
-    dvert: &'a [[T; N]; 2],
-    v_prev: &'a [T; N],
-    v_next: &'a mut [T; N],
-    cell: &'a [[T; CELL_RECORD]; N],
-    /// The padded tangent half of `V_{h-1}`.
-    t_prev: &'a [[T; N]; 7],
-    /// The padded tangent half of `V_h`.
-    t_next: &'a mut [[T; N]; 7],
+/// One cell-outer pass over all cells: the policy (from the edge exponentials with `EXPS`,
+/// else read from `pi`, which [`Portable::plain_policy`] filled), stored with `STORE`;
+/// `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)` with `d_a = V(next(s,a)) - V(s)`
+/// (Stay's `d` is 0: the same as `R + gamma sum_a pi_a Q_a` since `pi` sums to 1, with the
+/// rounding of the small differences rather than of the values); and with `TANGENTS` the
+/// weights `gamma w_a`, `w_a = pi_a (1 + beta (d_a - dbar))`, and all five tangent planes
+/// (see [`tangent_cell`]), so each weight is computed once and used for five planes.
+#[inline(always)]
+fn per_cell<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
+    pass: Pass<'_, T, N>,
+) {
+    // Features 3 and 4 are read and written through references of their own (slots 3..7
+    // and 4..7): on the Cortex-M4 a load or store reaches at most 1020 bytes from its base
+    // register, and from one base for all five planes (a plane is `4 N` bytes, 256 for
+    // `N = 64`) the last two cost an extra address addition per access, about 11 per cell.
+    // As separate arguments they get base registers of their own.
+    let Pass {
+        n,
+        cols,
+        gamma,
+        beta,
+        pi,
+        eh,
+        ev,
+        dh,
+        dvert,
+        v_prev,
+        v_next,
+        cell,
+        t_prev,
+        t_next,
+    } = pass;
+    let Some((out_lo, rest)) = t_next.split_first_chunk_mut::<4>() else {
+        debug_assert!(false, "a tangent half has 7 slots");
+        return;
+    };
+    let (Some(out_hi), Some(hi)) = (rest.first_chunk_mut::<3>(), t_prev.last_chunk::<4>()) else {
+        debug_assert!(false, "a tangent half has 7 slots");
+        return;
+    };
+    cell_pass::<T, N, EXPS, TANGENTS, STORE>(
+        n, cols, gamma, beta, pi, eh, ev, dh, dvert, v_prev, v_next, cell, t_prev, hi, out_lo,
+        out_hi,
+    );
 }
 
-impl<T: Real, const N: usize> Pass<'_, T, N> {
-    /// One cell-outer pass over all cells: the policy (from the edge exponentials with `EXPS`,
-    /// else read from `pi`, which the caller filled the plain way), stored with `STORE`;
-    /// `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a d_a)` with `d_a = V(next(s,a)) - V(s)`
-    /// (Stay's `d` is 0: the same as `R + gamma sum_a pi_a Q_a` since `pi` sums to 1, with the
-    /// rounding of the small differences rather than of the values); and with `TANGENTS` the
-    /// weights `gamma w_a`, `w_a = pi_a (1 + beta (d_a - dbar))`, and all five tangent planes
-    /// (see [`tangent_cell`]), so each weight is computed once and used for five planes.
-    #[inline(always)]
-    fn run<const EXPS: bool, const TANGENTS: bool, const STORE: bool>(&mut self) {
-        // Features 3 and 4 are read and written through references of their own (slots 3..7
-        // and 4..7): on the Cortex-M4 a load or store reaches at most 1020 bytes from its base
-        // register, and from one base for all five planes (a plane is `4 N` bytes, 256 for
-        // `N = 64`) the last two cost an extra address addition per access, about 11 per cell.
-        // As separate arguments they get base registers of their own.
-        let Some((out_lo, rest)) = self.t_next.split_first_chunk_mut::<4>() else {
-            return;
-        };
-        let (Some(out_hi), Some(hi)) = (rest.first_chunk_mut::<3>(), self.t_prev.last_chunk::<4>())
-        else {
-            return;
-        };
-        cell_pass::<T, N, EXPS, TANGENTS, STORE>(
-            self.n,
-            self.cols,
-            self.gamma,
-            self.beta,
-            self.pi,
-            self.eh,
-            self.ev,
-            self.dh,
-            self.dvert,
-            self.v_prev,
-            self.v_next,
-            self.cell,
-            self.t_prev,
-            hi,
-            out_lo,
-            out_hi,
-        );
-    }
-}
-
-/// The body of [`Pass::run`], a function of its own so that every array is a separate
+/// The body of [`per_cell`], a function of its own so that every array is a separate
 /// reference argument: the compiler then knows that the outputs overlap no input (the `&mut`
 /// arguments), which it needs to vectorise the loop without run-time overlap checks.
 #[inline(never)]
@@ -612,6 +401,10 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
     t_next_lo: &mut [[T; N]; 4],
     t_next_hi: &mut [[T; N]; 3],
 ) {
+    debug_assert!(
+        n <= N && cols <= N,
+        "{n} cells, rows of {cols}, planes of {N}"
+    );
     if n > N || cols > N {
         return;
     }
@@ -626,6 +419,10 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
         down: win(dvert, cols, n),
         left: win(dh, 0, n),
     };
+    debug_assert!(
+        d.up.len() == n && d.right.len() == n && d.down.len() == n && d.left.len() == n,
+        "edge slices shorter than {n}"
+    );
     // Restating the lengths right before the loop lets the compiler prove the indices in
     // range on every target (no panic path).
     if !(d.up.len() == n && d.right.len() == n && d.down.len() == n && d.left.len() == n) {
@@ -636,12 +433,14 @@ fn cell_pass<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, co
         Views::new::<N, 3>(t_prev.as_flattened(), cols),
         Views::new::<N, 2>(t_prev_hi.as_flattened(), cols),
     ) else {
+        debug_assert!(false, "tangent views out of range");
         return;
     };
     let (Some(out), Some(out_hi)) = (
         t_next_lo.as_flattened_mut().get_mut(N..4 * N),
         t_next_hi.as_flattened_mut().get_mut(..2 * N),
     ) else {
+        debug_assert!(false, "tangent planes out of range");
         return;
     };
     for i in 0..n {

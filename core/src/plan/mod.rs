@@ -25,15 +25,16 @@
 //! agrees with finite differences of it. Only the current and previous `V` and `dV` are stored.
 //!
 //! How the iteration is computed, and why it gives the same bits on every target, is in the
-//! `kernel` module's documentation (`plan/kernel.rs`).
+//! `skeleton` module's documentation (`plan/skeleton.rs`).
 
 mod kernel;
+mod skeleton;
 mod wide;
 
 use crate::real::Real;
 use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
 use core::fmt;
-use kernel::{CELL_RECORD, at};
+use skeleton::{CELL_RECORD, Outputs, at};
 
 /// Discount `gamma`, inverse temperature `beta` and horizon `H` of the soft value iteration.
 ///
@@ -247,7 +248,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         w: &[T; NUM_FEATURES],
         config: &Config,
     ) -> Result<(), PlanError> {
-        self.run(grid, w, config, false)
+        self.run(grid, w, config, Outputs::Values)
     }
 
     /// Solves `grid` for reward weights `w` and also the tangents needed by
@@ -258,7 +259,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         w: &[T; NUM_FEATURES],
         config: &Config,
     ) -> Result<(), PlanError> {
-        self.run(grid, w, config, true)
+        self.run(grid, w, config, Outputs::Gradients)
     }
 
     /// [`Planner::solve`] by `kernel`: the same result, bit for bit, computed by another
@@ -276,7 +277,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
             grid,
             w,
             config,
-            gradients: false,
+            outputs: Outputs::Values,
         })
     }
 
@@ -294,7 +295,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
             grid,
             w,
             config,
-            gradients: true,
+            outputs: Outputs::Gradients,
         })
     }
 
@@ -422,7 +423,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
 /// values in the same order, so all give the same bits (`pi`, `v`, gradients); they differ in
 /// how many cells they process at a time.
 ///
-/// The core has two: [`Portable`], the firmware's (`kernel.rs`), and [`Lanes`], blocks of `L`
+/// The core has two, each one width of the one iteration skeleton (`skeleton.rs`):
+/// [`Portable`], one cell at a time, the firmware's (`kernel.rs`), and [`Lanes`], blocks of `L`
 /// cells (`wide.rs`) for a vector unit of `L` lanes. A kernel's [`Kernel::run`] calls
 /// [`Solve::portable`] or [`Solve::lanes`]; both are inlined into it, so a host can implement
 /// `Kernel` with a function compiled for its CPU's vector instructions (`#[target_feature]`)
@@ -441,7 +443,7 @@ pub struct Solve<'a, T: Real, const N: usize> {
     grid: &'a Grid<N>,
     w: &'a [T; NUM_FEATURES],
     config: &'a Config,
-    gradients: bool,
+    outputs: Outputs,
 }
 
 impl<T: Real, const N: usize> Solve<'_, T, N> {
@@ -449,18 +451,17 @@ impl<T: Real, const N: usize> Solve<'_, T, N> {
     #[inline(always)]
     pub fn portable(self) -> Result<(), PlanError> {
         self.planner
-            .run(self.grid, self.w, self.config, self.gradients)
+            .run(self.grid, self.w, self.config, self.outputs)
     }
 
-    /// Runs the solve in blocks of `L` cells (`L = 0` is the portable kernel). Inlined, so the
-    /// caller's target features decide which instructions it uses.
+    /// Runs the solve in blocks of `L >= 1` cells (`L = 0` does not compile: the portable
+    /// kernel is [`Solve::portable`]). Inlined, so the caller's target features decide which
+    /// instructions it uses.
     #[inline(always)]
     pub fn lanes<const L: usize>(self) -> Result<(), PlanError> {
-        if L == 0 {
-            return self.portable();
-        }
+        const { assert!(L > 0, "a block kernel has at least one lane") };
         self.planner
-            .run_lanes::<L>(self.grid, self.w, self.config, self.gradients)
+            .run_lanes::<L>(self.grid, self.w, self.config, self.outputs)
     }
 }
 
@@ -477,7 +478,7 @@ impl Kernel for Portable {
     }
 }
 
-/// Blocks of `L` cells, compiled for whatever the crate is compiled for (a host wraps
+/// Blocks of `L >= 1` cells, compiled for whatever the crate is compiled for (a host wraps
 /// [`Solve::lanes`] in functions compiled for its vector units instead).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Lanes<const L: usize>;

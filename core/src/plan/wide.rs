@@ -1,5 +1,7 @@
-//! The iteration of `kernel.rs` for a vector unit of `L` lanes: the same operations on the same
-//! values, `L` consecutive cells (or edges) at a time.
+//! The block width: the passes of `kernel.rs` for a vector unit of `L` lanes, the same
+//! operations on the same values, `L` consecutive cells (or edges) at a time. The skeleton that
+//! calls them (records, ghost edges, the iterations, the overflow check) is `skeleton.rs`,
+//! shared with the portable width.
 //!
 //! # Why the bits are the portable kernel's
 //!
@@ -24,12 +26,12 @@
 //! other arrays than it reads, so the overlap stores the same bits twice). A pass over fewer
 //! than `L` elements runs one lane at a time, with the same code.
 
-use super::kernel::{
-    CELL_RECORD, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, at, fill_record, put, split, win,
+use super::skeleton::{
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Width, clear, put, win,
 };
-use super::{Config, PlanError, Planner, Solved};
+use super::{Lanes, PlanError};
 use crate::real::Real;
-use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
+use crate::world::{NUM_ACTIONS, NUM_FEATURES};
 use core::ops::{Add, Div, Mul, Sub};
 
 /// `L` consecutive values, one per lane. Arithmetic is lane by lane.
@@ -46,6 +48,11 @@ impl<T: Real, const L: usize> V<T, L> {
     /// drops the check); a block outside would read as zeros rather than panic.
     #[inline(always)]
     fn load(s: &[T], i: usize) -> Self {
+        debug_assert!(
+            i.checked_add(L).is_some_and(|end| end <= s.len()),
+            "block {i} of {}",
+            s.len()
+        );
         match s.get(i..).and_then(|s| s.first_chunk::<L>()) {
             Some(x) => V(*x),
             None => V([T::ZERO; L]),
@@ -95,6 +102,11 @@ impl<T: Real, const L: usize> V<T, L> {
     /// Writes `s[i..i + L]` (nothing if that is out of range, which the passes never ask for).
     #[inline(always)]
     fn store(self, s: &mut [T], i: usize) {
+        debug_assert!(
+            i.checked_add(L).is_some_and(|end| end <= s.len()),
+            "block {i} of {}",
+            s.len()
+        );
         if let Some(x) = s.get_mut(i..).and_then(|s| s.first_chunk_mut::<L>()) {
             *x = self.0;
         }
@@ -299,238 +311,131 @@ macro_rules! wide_or_one {
     };
 }
 
-impl<T: Real, const N: usize> Planner<T, N> {
-    /// The portable kernel's `run` (records, `H` iterations, overflow check) with every pass
-    /// in blocks of `L` (see the module docs). Inlined into its caller, so that a caller
-    /// compiled for wider vectors gets them.
+impl<const L: usize> Width for Lanes<L> {
+    /// The records as planes: field `f` of cell `s` at `f N + s`.
     #[inline(always)]
-    pub(super) fn run_lanes<const L: usize>(
-        &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
-        config: &Config,
-        gradients: bool,
-    ) -> Result<(), PlanError> {
-        if !w.iter().all(|x| x.is_finite()) {
-            return Err(PlanError::NonFiniteWeights);
+    fn store_record<T: Real, const N: usize>(
+        cell: &mut [[T; CELL_RECORD]; N],
+        s: usize,
+        record: [T; CELL_RECORD],
+    ) {
+        let planes = cell.as_flattened_mut();
+        for (f, x) in record.into_iter().enumerate() {
+            put(planes, f * N + s, x);
         }
-        self.solved = Solved::Nothing;
-        self.rows = grid.rows() as u16;
-        self.cols = grid.cols() as u16;
-        self.horizon = config.horizon();
-        let gamma = T::from_f32(config.gamma());
-        let beta = T::from_f32(config.beta());
-        self.beta = beta;
-        let cells = grid.cells();
-        let n = cells.len().min(N);
-        let (rows, cols) = (grid.rows(), grid.cols());
+    }
 
-        let Planner {
-            v,
-            tangent,
-            pi,
-            cell,
+    /// The cells from the record planes, the rest cleared (what is read there only ever meets
+    /// a zero weight; the values are finite either way, and a tangent `e + (own + moves)` with
+    /// `e` 0 or 1 comes out the same for any finite value there, down to the sign of a zero).
+    #[inline(always)]
+    fn start_tangents<T: Real, const N: usize>(
+        half: &mut [[T; N]; 7],
+        cell: &[[T; CELL_RECORD]; N],
+        n: usize,
+        reach: usize,
+        tail: usize,
+    ) {
+        let planes = cell.as_flattened();
+        let [_, t0, t1, t2, t3, t4, _] = half;
+        for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
+            clear(t, n, reach);
+            clear(t, tail, N);
+            let e = win(planes, (RECORD_ONEHOT + k) * N, n);
+            for (t, e) in t.iter_mut().zip(e) {
+                *t = *e;
+            }
+        }
+    }
+
+    /// If the last iteration was wide, this one probably is too: then its edge exponentials
+    /// are not computed unless the exact test says they are needed. That only skips work
+    /// whose results would not be used (an edge outside the domain always has a flag that is
+    /// not sure, so where the flags are skipped the exact test alone decides the same).
+    #[inline(always)]
+    fn edges<T: Real, const N: usize>(
+        edges: EdgePass<'_, T, N>,
+        expect_wide: bool,
+    ) -> Result<bool, PlanError> {
+        let EdgePass {
+            n,
+            rows,
+            cols,
+            beta,
+            v_prev,
             dh,
             dvert,
             eh,
             ev,
-            ..
-        } = self;
-
-        // The records as planes: field `f` of cell `s` at `f N + s`.
-        {
-            let planes = cell.as_flattened_mut();
-            for (s, colour) in cells.iter().enumerate().take(n) {
-                let r = at(w, colour.index());
-                let mut record = [T::ZERO; CELL_RECORD];
-                fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
-                for (f, x) in record.into_iter().enumerate() {
-                    put(planes, f * N + s, x);
-                }
-                put(&mut v[0], s, r);
-            }
-        }
-        if gradients {
-            // What the shifted reads can reach besides the cells, as in the portable kernel:
-            // the `cols` entries after a slot's cells and the `cols` at its end. The portable
-            // kernel fills the first half's feature planes whole from its records; here the
-            // cells come from the record planes and the rest is cleared like the second half.
-            // (What is read there only ever meets a zero weight; the values are finite either
-            // way, and a tangent `e + (own + moves)` with `e` 0 or 1 comes out the same for any
-            // finite value there, down to the sign of a zero.)
-            let reach = n.saturating_add(cols).min(N);
-            let tail = N.saturating_sub(cols);
-            let clear = |x: &mut [T; N], start: usize, end: usize| {
-                for x in x.iter_mut().take(end).skip(start) {
-                    *x = T::ZERO;
-                }
-            };
-            for half in tangent.iter_mut() {
-                let [s0, s1, s2, s3, s4, s5, s6] = half;
-                clear(s0, tail, N);
-                clear(s6, 0, reach);
-                for s in [s1, s2, s3, s4, s5] {
-                    clear(s, n, reach);
-                    clear(s, tail, N);
-                }
-            }
-            let planes = cell.as_flattened();
-            let [_, t0, t1, t2, t3, t4, _] = &mut tangent[0];
-            for (k, t) in [t0, t1, t2, t3, t4].into_iter().enumerate() {
-                let e = win(planes, (RECORD_ONEHOT + k) * N, n);
-                for (t, e) in t.iter_mut().zip(e) {
-                    *t = *e;
-                }
-            }
-        }
-        // Ghost edges, as in the portable kernel.
-        {
-            let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
-            let [eh_p, eh_m] = &mut *eh;
-            let [ev_p, ev_m] = &mut *ev;
-            let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
-            let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-            for i in [0, n] {
-                put(dh, i, T::ZERO);
-                put(eh_p, i, T::ONE);
-                put(eh_m, i, T::ONE);
-            }
-            for i in (0..cols).chain(n..n + cols) {
-                put(dvert, i, T::ZERO);
-                put(ev_p, i, T::ONE);
-                put(ev_m, i, T::ONE);
-            }
-        }
-
-        let horizon = usize::from(self.horizon);
-        // Whether the last iteration was wide: then this one probably is too, and its edge
-        // exponentials are not computed unless the exact test says they are needed. That only
-        // skips work whose results would not be used; which path an iteration takes is decided
-        // as in the portable kernel.
-        let mut expect_wide = false;
-        for h in 1..=horizon {
-            let src = (h - 1) & 1;
-            let (v_prev, v_next) = split(v, src);
-            let wide = {
-                let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
-                let [eh_p, eh_m] = &mut *eh;
-                let [ev_p, ev_m] = &mut *ev;
-                let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
-                let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-                // Edges of the cells: the loads stay below `n` (horizontal: `n - 1` from index
-                // 1, vertical: `n - cols` from index `cols`), so every view is in range.
-                let x: &[T] = v_prev;
-                let (tail_h, tail_v) = (n.saturating_sub(1), n.saturating_sub(cols));
-                let (Some(x1), Some(xc), Some(d1), Some(dc)) = (
-                    x.get(1..),
-                    x.get(cols..),
-                    dh.get_mut(1..),
-                    dvert.get_mut(cols..),
-                ) else {
-                    return Err(PlanError::NotSolved);
-                };
-                wide_or_one!(tail_h, differences::<T, L>(x, x1, d1, tail_h));
-                for r in 1..rows {
-                    put(dh, r * cols, T::ZERO);
-                }
-                let (Some(d1), Some(p1), Some(m1), Some(pc), Some(mc)) = (
-                    dh.get(1..),
-                    eh_p.get_mut(1..),
-                    eh_m.get_mut(1..),
-                    ev_p.get_mut(cols..),
-                    ev_m.get_mut(cols..),
-                ) else {
-                    return Err(PlanError::NotSolved);
-                };
-                // The portable kernel's decision: wide if some |beta d| is outside the pair's
-                // domain. (Such an edge always has a flag that is not sure, so where the flags
-                // are skipped the exact test alone decides the same.)
-                if expect_wide {
-                    wide_or_one!(tail_v, differences::<T, L>(x, xc, dc, tail_v));
-                    let dc: &[T] = dc;
-                    let wide = wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta))
-                        || wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta));
-                    if !wide {
-                        wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
-                        wide_or_one!(tail_v, edge_exps::<T, L>(dc, pc, mc, tail_v, beta));
-                    }
-                    wide
-                } else {
-                    let flags_h = wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
-                    let flags_v =
-                        wide_or_one!(tail_v, edge_terms::<T, L>(x, xc, dc, pc, mc, tail_v, beta));
-                    let dc: &[T] = dc;
-                    (flags_h >= T::EXP_PAIR_SURE
-                        && wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta)))
-                        || (flags_v >= T::EXP_PAIR_SURE
-                            && wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta)))
-                }
-            };
-            expect_wide = wide;
-            let last = h == horizon;
-            let (t_prev, t_next) = split(tangent, src);
-            let pass = Pass {
-                n,
-                cols,
-                gamma,
-                beta,
-                pi,
-                eh,
-                ev,
-                dh,
-                dvert,
-                v_prev,
-                v_next,
-                cell,
-                t_prev,
-                t_next,
-            };
-            // The plain softmax (wide iterations) is computed in the cell pass itself.
-            match (wide, gradients && !last, last) {
-                (false, true, _) => pass.run::<L, true, true, false>(),
-                (false, false, false) => pass.run::<L, true, false, false>(),
-                (false, false, true) => pass.run::<L, true, false, true>(),
-                (true, true, _) => pass.run::<L, false, true, false>(),
-                (true, false, last) => {
-                    if last {
-                        pass.run::<L, false, false, true>()
-                    } else {
-                        pass.run::<L, false, false, false>()
-                    }
-                }
-            }
-        }
-
-        let last = usize::from(self.horizon) & 1;
-        if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
-            return Err(PlanError::Overflow);
-        }
-        self.solved = if gradients {
-            Solved::Gradients
-        } else {
-            Solved::Values
+        } = edges;
+        let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+        let [eh_p, eh_m] = eh;
+        let [ev_p, ev_m] = ev;
+        let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+        let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+        // Edges of the cells: the loads stay below `n` (horizontal: `n - 1` from index 1,
+        // vertical: `n - cols` from index `cols`), so every view is in range.
+        let x: &[T] = v_prev;
+        let (tail_h, tail_v) = (n.saturating_sub(1), n.saturating_sub(cols));
+        debug_assert!(cols <= N, "rows of {cols} in planes of {N}");
+        let (Some(x1), Some(xc), Some(d1), Some(dc)) = (
+            x.get(1..),
+            x.get(cols..),
+            dh.get_mut(1..),
+            dvert.get_mut(cols..),
+        ) else {
+            return Err(PlanError::NotSolved);
         };
-        Ok(())
+        wide_or_one!(tail_h, differences::<T, L>(x, x1, d1, tail_h));
+        // The flat difference at a row's end pairs it with the next row's start: not an edge.
+        for r in 1..rows {
+            put(dh, r * cols, T::ZERO);
+        }
+        let (Some(d1), Some(p1), Some(m1), Some(pc), Some(mc)) = (
+            dh.get(1..),
+            eh_p.get_mut(1..),
+            eh_m.get_mut(1..),
+            ev_p.get_mut(cols..),
+            ev_m.get_mut(cols..),
+        ) else {
+            debug_assert!(false, "edge planes shorter than a row");
+            return Err(PlanError::NotSolved);
+        };
+        if expect_wide {
+            wide_or_one!(tail_v, differences::<T, L>(x, xc, dc, tail_v));
+            let dc: &[T] = dc;
+            let wide = wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta))
+                || wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta));
+            if !wide {
+                wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
+                wide_or_one!(tail_v, edge_exps::<T, L>(dc, pc, mc, tail_v, beta));
+            }
+            Ok(wide)
+        } else {
+            let flags_h = wide_or_one!(tail_h, edge_exps::<T, L>(d1, p1, m1, tail_h, beta));
+            let flags_v = wide_or_one!(tail_v, edge_terms::<T, L>(x, xc, dc, pc, mc, tail_v, beta));
+            let dc: &[T] = dc;
+            Ok((flags_h >= T::EXP_PAIR_SURE
+                && wide_or_one!(tail_h, outside::<T, L>(d1, tail_h, beta)))
+                || (flags_v >= T::EXP_PAIR_SURE
+                    && wide_or_one!(tail_v, outside::<T, L>(dc, tail_v, beta))))
+        }
     }
-}
 
-/// What one iteration's cell pass reads and writes (as in the portable kernel).
-struct Pass<'a, T, const N: usize> {
-    n: usize,
-    cols: usize,
-    gamma: T,
-    beta: T,
-    pi: &'a mut [[T; N]; NUM_ACTIONS],
-    eh: &'a [[[T; N]; 2]; 2],
-    ev: &'a [[[T; N]; 2]; 2],
-    dh: &'a [[T; N]; 2],
-    dvert: &'a [[T; N]; 2],
-    v_prev: &'a [T; N],
-    v_next: &'a mut [T; N],
-    /// The record planes (field `f` of cell `s` at `f N + s`).
-    cell: &'a [[T; CELL_RECORD]; N],
-    t_prev: &'a [[T; N]; 7],
-    t_next: &'a mut [[T; N]; 7],
+    /// Nothing: the plain softmax is computed in the cell pass itself.
+    #[inline(always)]
+    fn plain_policy<T: Real, const N: usize>(_pass: &mut Pass<'_, T, N>) {}
+
+    #[inline(always)]
+    fn cells<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
+        pass: Pass<'_, T, N>,
+    ) {
+        if pass.n >= L {
+            blocks::<T, N, L, EXPS, TANGENTS, STORE>(pass);
+        } else {
+            blocks::<T, N, 1, EXPS, TANGENTS, STORE>(pass);
+        }
+    }
 }
 
 /// The five tangent planes of a padded half (see `Planner::tangent`) seen from the cells: the
@@ -577,117 +482,120 @@ fn planes<T, const N: usize>(
     ])
 }
 
-impl<T: Real, const N: usize> Pass<'_, T, N> {
-    #[inline(always)]
-    fn run<const L: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(self) {
-        if self.n >= L {
-            self.cells::<L, EXPS, TANGENTS, STORE>();
-        } else {
-            self.cells::<1, EXPS, TANGENTS, STORE>();
-        }
+/// The portable kernel's `cell_pass` in blocks of `W` cells (`n >= W`), with the plain
+/// softmax (the portable kernel's `policy_plain`) computed here for `!EXPS`.
+#[inline(always)]
+fn blocks<
+    T: Real,
+    const N: usize,
+    const W: usize,
+    const EXPS: bool,
+    const TANGENTS: bool,
+    const STORE: bool,
+>(
+    pass: Pass<'_, T, N>,
+) {
+    let Pass {
+        n,
+        cols,
+        gamma,
+        beta,
+        pi,
+        eh,
+        ev,
+        dh,
+        dvert,
+        v_prev,
+        v_next,
+        cell,
+        t_prev,
+        t_next,
+    } = pass;
+    debug_assert!(
+        n <= N && cols <= N,
+        "{n} cells, rows of {cols}, planes of {N}"
+    );
+    if n > N || cols > N {
+        return;
     }
-
-    /// The portable kernel's `cell_pass` in blocks of `W` cells (`n >= W`).
-    #[inline(always)]
-    fn cells<const W: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(self) {
-        let Pass {
-            n,
-            cols,
-            gamma,
-            beta,
-            pi,
-            eh,
-            ev,
-            dh,
-            dvert,
-            v_prev,
-            v_next,
-            cell,
-            t_prev,
-            t_next,
-        } = self;
-        if n > N || cols > N {
-            return;
-        }
-        let [eh_p, eh_m] = eh;
-        let [ev_p, ev_m] = ev;
-        let (eh_p, eh_m) = (eh_p.as_flattened(), eh_m.as_flattened());
-        let (ev_p, ev_m) = (ev_p.as_flattened(), ev_m.as_flattened());
-        let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
-        // The exponentials of the four moves (Up, Right, Down, Left), their differences, the
-        // record planes and the tangents, all as views of `N` (`cols <= N`, so they fit).
-        let (Some(ru), Some(rr), Some(rd), Some(rl)) = (
-            view::<T, N>(ev_m, 0),
-            view::<T, N>(eh_p, 1),
-            view::<T, N>(ev_p, cols),
-            view::<T, N>(eh_m, 0),
-        ) else {
-            return;
-        };
-        let (Some(eu), Some(dr), Some(dd), Some(el)) = (
-            view::<T, N>(dvert, 0),
-            view::<T, N>(dh, 1),
-            view::<T, N>(dvert, cols),
-            view::<T, N>(dh, 0),
-        ) else {
-            return;
-        };
-        let rec: &[[T; N]] = cell.as_flattened().as_chunks::<N>().0;
-        let Some(rec) = rec.first_chunk::<CELL_RECORD>() else {
-            return;
-        };
-        let Some(x) = Around::new(t_prev, cols) else {
-            return;
-        };
-        let [_, o0, o1, o2, o3, o4, _] = t_next;
-        let out = [o0, o1, o2, o3, o4];
-        let [p0, p1, p2, p3, p4] = pi;
-        let mut p_out = [p0, p1, p2, p3, p4];
-        let (zero, one) = (V::<T, W>::splat(T::ZERO), V::<T, W>::splat(T::ONE));
-        let (gamma, beta) = (V::<T, W>::splat(gamma), V::<T, W>::splat(beta));
-        for_blocks!(W, n, N, |i| {
-            // `ld!(s)`: the block of `s` at `i`.
-            macro_rules! ld {
-                ($s:expr) => {
-                    V::<T, W>::load($s, i)
-                };
-            }
-            let (eu, dr, dd, el) = (ld!(eu), ld!(dr), ld!(dd), ld!(el));
-            let [p_u, p_r, p_d, p_l, p_s] = if EXPS {
-                let (ru, rr, rd, rl) = (ld!(ru), ld!(rr), ld!(rd), ld!(rl));
-                let inv = one / (((ru + rr) + (rd + rl)) + one);
-                [ru * inv, rr * inv, rd * inv, rl * inv, inv]
-            } else {
-                // The portable kernel's `policy_plain`: Q_a - V(s) is -eu, dr, dd, -el, 0.
-                softmax(beta, [eu.neg(), dr, dd, el.neg(), zero])
+    let [eh_p, eh_m] = eh;
+    let [ev_p, ev_m] = ev;
+    let (eh_p, eh_m) = (eh_p.as_flattened(), eh_m.as_flattened());
+    let (ev_p, ev_m) = (ev_p.as_flattened(), ev_m.as_flattened());
+    let (dh, dvert) = (dh.as_flattened(), dvert.as_flattened());
+    // The exponentials of the four moves (Up, Right, Down, Left), their differences, the
+    // record planes and the tangents, all as views of `N` (`cols <= N`, so they fit).
+    let (Some(ru), Some(rr), Some(rd), Some(rl)) = (
+        view::<T, N>(ev_m, 0),
+        view::<T, N>(eh_p, 1),
+        view::<T, N>(ev_p, cols),
+        view::<T, N>(eh_m, 0),
+    ) else {
+        return;
+    };
+    let (Some(eu), Some(dr), Some(dd), Some(el)) = (
+        view::<T, N>(dvert, 0),
+        view::<T, N>(dh, 1),
+        view::<T, N>(dvert, cols),
+        view::<T, N>(dh, 0),
+    ) else {
+        return;
+    };
+    let rec: &[[T; N]] = cell.as_flattened().as_chunks::<N>().0;
+    let Some(rec) = rec.first_chunk::<CELL_RECORD>() else {
+        return;
+    };
+    let Some(x) = Around::new(t_prev, cols) else {
+        return;
+    };
+    let [_, o0, o1, o2, o3, o4, _] = t_next;
+    let out = [o0, o1, o2, o3, o4];
+    let [p0, p1, p2, p3, p4] = pi;
+    let mut p_out = [p0, p1, p2, p3, p4];
+    let (zero, one) = (V::<T, W>::splat(T::ZERO), V::<T, W>::splat(T::ONE));
+    let (gamma, beta) = (V::<T, W>::splat(gamma), V::<T, W>::splat(beta));
+    for_blocks!(W, n, N, |i| {
+        // `ld!(s)`: the block of `s` at `i`.
+        macro_rules! ld {
+            ($s:expr) => {
+                V::<T, W>::load($s, i)
             };
-            if STORE {
-                for (plane, p) in p_out.iter_mut().zip([p_u, p_r, p_d, p_l, p_s]) {
-                    p.store(&mut plane[..], i);
-                }
+        }
+        let (eu, dr, dd, el) = (ld!(eu), ld!(dr), ld!(dd), ld!(el));
+        let [p_u, p_r, p_d, p_l, p_s] = if EXPS {
+            let (ru, rr, rd, rl) = (ld!(ru), ld!(rr), ld!(rd), ld!(rl));
+            let inv = one / (((ru + rr) + (rd + rl)) + one);
+            [ru * inv, rr * inv, rd * inv, rl * inv, inv]
+        } else {
+            // The portable kernel's `policy_plain`: Q_a - V(s) is -eu, dr, dd, -el, 0.
+            softmax(beta, [eu.neg(), dr, dd, el.neg(), zero])
+        };
+        if STORE {
+            for (plane, p) in p_out.iter_mut().zip([p_u, p_r, p_d, p_l, p_s]) {
+                p.store(&mut plane[..], i);
             }
-            let dbar = (p_r * dr - p_u * eu) + (p_d * dd - p_l * el);
-            (ld!(&rec[RECORD_REWARD]) + gamma * (ld!(v_prev) + dbar)).store(&mut v_next[..], i);
-            if TANGENTS {
-                let u = p_u * (one - beta * (eu + dbar));
-                let rt = p_r * (one + beta * (dr - dbar));
-                let dn = p_d * (one + beta * (dd - dbar));
-                let l = p_l * (one - beta * (el + dbar));
-                let st = p_s * (one - beta * dbar);
-                let (wu, wr, wd, wl) = (
-                    u * ld!(&rec[0]),
-                    rt * ld!(&rec[1]),
-                    dn * ld!(&rec[2]),
-                    l * ld!(&rec[3]),
-                );
-                let stay = st * ld!(&rec[RECORD_BUMPS]);
-                for k in 0..NUM_FEATURES {
-                    let own = stay * ld!(x.c[k]);
-                    let moves = (wu * ld!(x.up[k]) + wr * ld!(x.right[k]))
-                        + (wd * ld!(x.down[k]) + wl * ld!(x.left[k]));
-                    (ld!(&rec[RECORD_ONEHOT + k]) + (own + moves)).store(&mut out[k][..], i);
-                }
+        }
+        let dbar = (p_r * dr - p_u * eu) + (p_d * dd - p_l * el);
+        (ld!(&rec[RECORD_REWARD]) + gamma * (ld!(v_prev) + dbar)).store(&mut v_next[..], i);
+        if TANGENTS {
+            let u = p_u * (one - beta * (eu + dbar));
+            let rt = p_r * (one + beta * (dr - dbar));
+            let dn = p_d * (one + beta * (dd - dbar));
+            let l = p_l * (one - beta * (el + dbar));
+            let st = p_s * (one - beta * dbar);
+            let (wu, wr, wd, wl) = (
+                u * ld!(&rec[0]),
+                rt * ld!(&rec[1]),
+                dn * ld!(&rec[2]),
+                l * ld!(&rec[3]),
+            );
+            let stay = st * ld!(&rec[RECORD_BUMPS]);
+            for k in 0..NUM_FEATURES {
+                let own = stay * ld!(x.c[k]);
+                let moves = (wu * ld!(x.up[k]) + wr * ld!(x.right[k]))
+                    + (wd * ld!(x.down[k]) + wl * ld!(x.left[k]));
+                (ld!(&rec[RECORD_ONEHOT + k]) + (own + moves)).store(&mut out[k][..], i);
             }
-        });
-    }
+        }
+    });
 }

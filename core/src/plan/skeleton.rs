@@ -1,0 +1,431 @@
+//! The solver's iteration, once for every width: the cell records, the ghost edges, the `H`
+//! iterations with the choice between the edge exponentials and the plain softmax, and the
+//! overflow check. What depends on how many cells are processed at a time (how the records are
+//! laid out, the edge passes, the cell pass) is a [`Width`]: [`Portable`] (`kernel.rs`, one cell
+//! at a time, the firmware's) or [`Lanes`] (`wide.rs`, blocks of `L` cells for a vector unit).
+//! Both apply the same IEEE operations to every cell in the same order, so the bit-identity of
+//! the kernels rests on this one skeleton and on passes that are element-wise.
+//!
+//! # How it is computed
+//!
+//! The moves are deterministic, so everything a cell needs is the difference to each neighbour,
+//! `d_a(s) = V(next(s,a)) - V(s)` (0 for Stay and for a move clipped at the border), and such a
+//! difference belongs to a grid *edge*: the edge between `s` and its right neighbour gives
+//! `d_Right(s) = -d_Left(s+1)`. So per iteration:
+//!
+//! 1. The edge differences are computed once, laid out flat with zeros on the border edges
+//!    (horizontal edge `s -> s+1` at index `s + 1`, vertical `s -> s+cols` at `s + cols`).
+//! 2. Each edge's `e^{beta d}` and `e^{-beta d}` come from one [`Real::exp_pair`] (one range
+//!    reduction and one polynomial for both): about two pairs per cell instead of five `exp`.
+//! 3. `pi_a(s) = r_a / (1 + sum_b r_b)` with `r_a = e^{beta d_a(s)}` (Stay's is 1). This
+//!    shifts the softmax by `V(s)` instead of the row maximum; it is the same function, finite
+//!    as long as every `|beta d| <= EXP_PAIR_MAX`. If any edge exceeds that, the iteration
+//!    computes `pi` the plain way instead: shifted by the maximum, five exponentials per cell,
+//!    each `Real::exp_pair` of `beta (Q_a - max Q) <= 0` and exactly 0 below `-EXP_PAIR_MAX`
+//!    (`flushed_exp`), so the solver stays finite for any finite weights and no probability
+//!    is subnormal.
+//! 4. One pass over the cells then computes `pi`, `V_h(s) = R(s) + gamma (V(s) + sum_a pi_a
+//!    d_a)` (the rounding falls on the small differences), the tangent weights `w_a = pi_a (1 +
+//!    beta (d_a - sum_b pi_b d_b))` (the formula above with `Q_a - sum_b pi_b Q_b` written as a
+//!    difference of the small `d`), and all five tangent planes in direct form,
+//!    `dV_h(s) = e_colour(s) + gamma sum_a w_a dV(next(s,a))`. The planes are padded, so the
+//!    four neighbours are shifted reads without a branch; a move that bumps gets weight 0 and its
+//!    weight is added to Stay's, so what is read across a border does not count. The weights are
+//!    computed once per cell for all five planes.
+//!
+//! Every step is a loop over the flat cells without branches, which the compiler vectorises on
+//! the host (or a [`Lanes`] width runs in blocks); the operations are the same on every target
+//! (no fused multiply-add, no target-specific path), so host and microcontroller give identical
+//! bits. `core/tests/accuracy.rs` checks the result against a straightforward `f64` solver: it is at least as accurate as the
+//! straightforward algorithm run in `f32`.
+
+use super::{Config, Lanes, PlanError, Planner, Portable, Solved};
+use crate::real::Real;
+use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
+
+/// Length of a per-cell record of constants (see `Planner::cell`).
+pub(super) const CELL_RECORD: usize = 11;
+/// Where `R(s)` is in a cell record.
+pub(super) const RECORD_REWARD: usize = 4;
+/// Where `e_colour(s)` starts in a cell record.
+pub(super) const RECORD_ONEHOT: usize = 5;
+/// Where Stay's tangent gain `gamma (1 + bumps)` is in a cell record, `bumps` the number of
+/// moves that bump (they leave the agent where it is, as Stay does).
+pub(super) const RECORD_BUMPS: usize = 10;
+
+/// What a solve computes: the policy and values, or the tangents `dV/dw` as well (for
+/// [`Planner::grad_log_pi`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Outputs {
+    /// `pi`, `Q` and `V`.
+    Values,
+    /// `pi`, `Q`, `V` and the tangents.
+    Gradients,
+}
+
+/// The part of the iteration that depends on how many cells are processed at a time. The
+/// skeleton ([`Planner::run_with`]) calls these in a fixed order; every implementation applies
+/// to each cell (or edge) the same IEEE operations in the same order, so all give the same
+/// bits.
+///
+/// Every method is `#[inline(always)]` in the implementations, down to the loops, so that a
+/// skeleton inlined into a function compiled for wider vectors (`#[target_feature]`, as the
+/// host's kernels are) gets its loops compiled for them too.
+pub(super) trait Width {
+    /// Stores the record of cell `s` into `cell` (laid out as the width reads it).
+    fn store_record<T: Real, const N: usize>(
+        cell: &mut [[T; CELL_RECORD]; N],
+        s: usize,
+        record: [T; CELL_RECORD],
+    );
+
+    /// Writes `dV_0 = e_colour` into the feature planes (slots 1 to 5) of the first tangent
+    /// half from the records of the `n` cells, and clears what the shifted reads of those
+    /// planes can reach beyond the cells (`n..reach` and `tail..N`) unless it is written.
+    fn start_tangents<T: Real, const N: usize>(
+        half: &mut [[T; N]; 7],
+        cell: &[[T; CELL_RECORD]; N],
+        n: usize,
+        reach: usize,
+        tail: usize,
+    );
+
+    /// The edge differences of `V_{h-1}` and their exponentials, and whether some edge is too
+    /// wide for them (then the iteration takes the plain softmax). `expect_wide` is what the
+    /// previous iteration decided: a width may use it to skip exponentials that would not be
+    /// used, never to decide differently.
+    fn edges<T: Real, const N: usize>(
+        edges: EdgePass<'_, T, N>,
+        expect_wide: bool,
+    ) -> Result<bool, PlanError>;
+
+    /// The policy of a wide iteration the plain way into `pi`, if this width computes it
+    /// before the cell pass (else the cell pass computes it).
+    fn plain_policy<T: Real, const N: usize>(pass: &mut Pass<'_, T, N>);
+
+    /// One pass over the cells: the policy (from the edge exponentials with `EXPS`, else the
+    /// plain way), stored in `pi` with `STORE` (a width that computed the plain policy before
+    /// need not store it again), `V_h`, and with `TANGENTS` the tangents of `V_h`.
+    fn cells<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
+        pass: Pass<'_, T, N>,
+    );
+}
+
+/// What one iteration's edge passes read and write.
+pub(super) struct EdgePass<'a, T, const N: usize> {
+    pub(super) n: usize,
+    pub(super) rows: usize,
+    pub(super) cols: usize,
+    pub(super) beta: T,
+    pub(super) v_prev: &'a [T; N],
+    pub(super) dh: &'a mut [[T; N]; 2],
+    pub(super) dvert: &'a mut [[T; N]; 2],
+    pub(super) eh: &'a mut [[[T; N]; 2]; 2],
+    pub(super) ev: &'a mut [[[T; N]; 2]; 2],
+}
+
+/// Everything one iteration's cell pass reads and writes (see `Planner`'s fields). The arrays
+/// are indexed directly (flat cell index `i < n <= N`, neighbours at `i + 1` and `i + cols`),
+/// so that each group of planes is one base address with constant offsets.
+pub(super) struct Pass<'a, T, const N: usize> {
+    pub(super) n: usize,
+    pub(super) cols: usize,
+    pub(super) gamma: T,
+    pub(super) beta: T,
+    pub(super) pi: &'a mut [[T; N]; NUM_ACTIONS],
+    /// `(e^{beta dh}, e^{-beta dh})` and `(e^{beta dvert}, e^{-beta dvert})` (used with `EXPS`).
+    pub(super) eh: &'a [[[T; N]; 2]; 2],
+    pub(super) ev: &'a [[[T; N]; 2]; 2],
+    /// The edge differences of `V_{h-1}`.
+    pub(super) dh: &'a [[T; N]; 2],
+    pub(super) dvert: &'a [[T; N]; 2],
+    pub(super) v_prev: &'a [T; N],
+    pub(super) v_next: &'a mut [T; N],
+    /// The records, laid out by the width.
+    pub(super) cell: &'a [[T; CELL_RECORD]; N],
+    /// The padded tangent half of `V_{h-1}`.
+    pub(super) t_prev: &'a [[T; N]; 7],
+    /// The padded tangent half of `V_h`.
+    pub(super) t_next: &'a mut [[T; N]; 7],
+}
+
+/// Splits a two-slot buffer into (read `src`, write the other).
+#[inline]
+pub(super) fn split<X>(pair: &mut [X; 2], src: usize) -> (&X, &mut X) {
+    let [a, b] = pair;
+    if src == 0 { (a, b) } else { (b, a) }
+}
+
+/// Reads `a[i]`; out-of-range reads (which the solver never makes) give zero instead of a panic
+/// in a release build.
+#[inline(always)]
+pub(super) fn at<X: Copy + Default>(a: &[X], i: usize) -> X {
+    debug_assert!(i < a.len(), "read {i} of {}", a.len());
+    a.get(i).copied().unwrap_or_default()
+}
+
+/// `a[start..start + len]`, or an empty slice if that is out of range (never, for the ranges
+/// the solver asks for: the loops then simply do nothing rather than panic in a release build).
+#[inline(always)]
+pub(super) fn win<X>(a: &[X], start: usize, len: usize) -> &[X] {
+    debug_assert!(
+        start.checked_add(len).is_some_and(|end| end <= a.len()),
+        "window {start} + {len} of {}",
+        a.len()
+    );
+    start
+        .checked_add(len)
+        .and_then(|end| a.get(start..end))
+        .unwrap_or(&[])
+}
+
+/// Mutable [`win`].
+#[inline(always)]
+pub(super) fn win_mut<X>(a: &mut [X], start: usize, len: usize) -> &mut [X] {
+    debug_assert!(
+        start.checked_add(len).is_some_and(|end| end <= a.len()),
+        "window {start} + {len} of {}",
+        a.len()
+    );
+    match start.checked_add(len) {
+        Some(end) if end <= a.len() => a.get_mut(start..end).unwrap_or(&mut []),
+        _ => &mut [],
+    }
+}
+
+/// Sets `a[i] = x` if `i` is in range (it always is; out of range, a release build writes
+/// nothing rather than panic).
+#[inline(always)]
+pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
+    debug_assert!(i < a.len(), "write {i} of {}", a.len());
+    if let Some(slot) = a.get_mut(i) {
+        *slot = x;
+    }
+}
+
+/// The constants of cell `s` (see `Planner::cell`): its colour's index, reward `r`, and where
+/// it lies in a grid of `n` cells in rows of `cols`.
+#[inline(always)]
+fn record<T: Real>(
+    s: usize,
+    colour: usize,
+    r: T,
+    gamma: T,
+    cols: usize,
+    n: usize,
+) -> [T; CELL_RECORD] {
+    let c = s % cols.max(1);
+    let inside = |x: bool| if x { gamma } else { T::ZERO };
+    let moves = [
+        inside(s >= cols),
+        inside(c + 1 < cols),
+        inside(s + cols < n),
+        inside(c > 0),
+    ];
+    // gamma for each move that bumps (`gamma - moves[a]`: gamma or 0), summed in the order the
+    // weights were summed before (pairs first).
+    let out = |m: T| gamma - m;
+    let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
+    // Stay's own gamma too: one product per cell in the pass instead of two.
+    let stay_gain = gamma + bumps;
+    let mut record = [
+        moves[0],
+        moves[1],
+        moves[2],
+        moves[3],
+        r,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        T::ZERO,
+        stay_gain,
+    ];
+    put(&mut record, RECORD_ONEHOT + colour, T::ONE);
+    record
+}
+
+/// Sets `x[start..end]` to zero (the part of it that exists).
+#[inline(always)]
+pub(super) fn clear<T: Real, const N: usize>(x: &mut [T; N], start: usize, end: usize) {
+    for x in x.iter_mut().take(end).skip(start) {
+        *x = T::ZERO;
+    }
+}
+
+impl<T: Real, const N: usize> Planner<T, N> {
+    /// One solve with the portable width: the firmware's entry, a function of its own (as the
+    /// skeleton is inlined into it).
+    pub(super) fn run(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+        outputs: Outputs,
+    ) -> Result<(), PlanError> {
+        self.run_with::<Portable>(grid, w, config, outputs)
+    }
+
+    /// One solve in blocks of `L` cells, inlined into its caller so that a caller compiled for
+    /// wider vectors gets them.
+    #[inline(always)]
+    pub(super) fn run_lanes<const L: usize>(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+        outputs: Outputs,
+    ) -> Result<(), PlanError> {
+        self.run_with::<Lanes<L>>(grid, w, config, outputs)
+    }
+
+    /// One solve by width `W`: the cell records, `H` iterations, and the overflow check (see
+    /// the module docs).
+    #[inline(always)]
+    fn run_with<W: Width>(
+        &mut self,
+        grid: &Grid<N>,
+        w: &[T; NUM_FEATURES],
+        config: &Config,
+        outputs: Outputs,
+    ) -> Result<(), PlanError> {
+        if !w.iter().all(|x| x.is_finite()) {
+            return Err(PlanError::NonFiniteWeights);
+        }
+        let gradients = outputs == Outputs::Gradients;
+        self.solved = Solved::Nothing;
+        self.rows = grid.rows() as u16;
+        self.cols = grid.cols() as u16;
+        self.horizon = config.horizon();
+        let gamma = T::from_f32(config.gamma());
+        let beta = T::from_f32(config.beta());
+        self.beta = beta;
+        let cells = grid.cells();
+        let n = cells.len().min(N);
+        let (rows, cols) = (grid.rows(), grid.cols());
+
+        let Planner {
+            v,
+            tangent,
+            pi,
+            cell,
+            dh,
+            dvert,
+            eh,
+            ev,
+            ..
+        } = self;
+
+        for (s, colour) in cells.iter().enumerate().take(n) {
+            let r = at(w, colour.index());
+            W::store_record(cell, s, record(s, colour.index(), r, gamma, cols, n));
+            put(&mut v[0], s, r);
+        }
+        if gradients {
+            // What the shifted reads can reach besides the planes' cells: the `cols` entries
+            // after the cells of a slot and the `cols` at its end (a host planner has a large
+            // `N`, so the whole buffer is not cleared). Of that, only what can be read before
+            // it is written needs clearing: the first half's feature planes are the width's
+            // (`Width::start_tangents`), the second half's cells are written by the first
+            // iteration; slot 0 is only read at its end (above feature 0's first row) and
+            // slot 6 only at its start (below feature 4's last row).
+            let reach = n.saturating_add(cols).min(N);
+            let tail = N.saturating_sub(cols);
+            for (h, half) in tangent.iter_mut().enumerate() {
+                let [s0, s1, s2, s3, s4, s5, s6] = half;
+                clear(s0, tail, N);
+                clear(s6, 0, reach);
+                if h == 1 {
+                    for s in [s1, s2, s3, s4, s5] {
+                        clear(s, n, reach);
+                        clear(s, tail, N);
+                    }
+                }
+            }
+            W::start_tangents(&mut tangent[0], cell, n, reach, tail);
+        }
+        // Ghost edges (borders): difference 0, exponentials exactly 1. The edge passes only
+        // write inside them, except the row ends, which they reset every time.
+        {
+            let (dh, dvert) = (dh.as_flattened_mut(), dvert.as_flattened_mut());
+            let [eh_p, eh_m] = &mut *eh;
+            let [ev_p, ev_m] = &mut *ev;
+            let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
+            let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
+            for i in [0, n] {
+                put(dh, i, T::ZERO);
+                put(eh_p, i, T::ONE);
+                put(eh_m, i, T::ONE);
+            }
+            for i in (0..cols).chain(n..n + cols) {
+                put(dvert, i, T::ZERO);
+                put(ev_p, i, T::ONE);
+                put(ev_m, i, T::ONE);
+            }
+        }
+
+        let horizon = usize::from(self.horizon);
+        // Whether the last iteration was wide (see `Width::edges`).
+        let mut expect_wide = false;
+        for h in 1..=horizon {
+            let src = (h - 1) & 1;
+            let (v_prev, v_next) = split(v, src);
+            let edges = EdgePass {
+                n,
+                rows,
+                cols,
+                beta,
+                v_prev,
+                dh,
+                dvert,
+                eh,
+                ev,
+            };
+            // Wide if some |beta d| is outside the exponential pair's domain: then this
+            // iteration's policy is the plain softmax.
+            let wide = W::edges(edges, expect_wide)?;
+            expect_wide = wide;
+            // The tangents of the last iteration, dV_H, are never read (the gradient of
+            // log pi_H needs dV_{H-1}), and pi is only kept from the last iteration.
+            let last = h == horizon;
+            let (t_prev, t_next) = split(tangent, src);
+            let mut pass = Pass {
+                n,
+                cols,
+                gamma,
+                beta,
+                pi,
+                eh,
+                ev,
+                dh,
+                dvert,
+                v_prev,
+                v_next,
+                cell,
+                t_prev,
+                t_next,
+            };
+            if wide {
+                W::plain_policy(&mut pass);
+            }
+            match (wide, gradients && !last, last) {
+                (false, true, _) => W::cells::<T, N, true, true, false>(pass),
+                (false, false, false) => W::cells::<T, N, true, false, false>(pass),
+                (false, false, true) => W::cells::<T, N, true, false, true>(pass),
+                (true, true, _) => W::cells::<T, N, false, true, false>(pass),
+                (true, false, false) => W::cells::<T, N, false, false, false>(pass),
+                (true, false, true) => W::cells::<T, N, false, false, true>(pass),
+            }
+        }
+
+        let last = usize::from(self.horizon) & 1;
+        if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
+            return Err(PlanError::Overflow);
+        }
+        self.solved = match outputs {
+            Outputs::Values => Solved::Values,
+            Outputs::Gradients => Solved::Gradients,
+        };
+        Ok(())
+    }
+}
