@@ -3,8 +3,8 @@
 //! them is `skeleton.rs`, which also says how the iteration is computed.
 
 use super::skeleton::{
-    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Width, put, win,
-    win_mut,
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, at,
+    fill_record, put, win, win_mut,
 };
 use super::{PlanError, Portable, max};
 use crate::real::Real;
@@ -12,12 +12,23 @@ use crate::world::NUM_ACTIONS;
 
 impl Width for Portable {
     #[inline(always)]
-    fn store_record<T: Real, const N: usize>(
+    fn start<T: Real, const N: usize>(
         cell: &mut [[T; CELL_RECORD]; N],
-        s: usize,
-        record: [T; CELL_RECORD],
+        v0: &mut [T; N],
+        start: Start<'_, T>,
     ) {
-        put(cell, s, record);
+        let Start {
+            cells,
+            w,
+            gamma,
+            cols,
+            n,
+        } = start;
+        for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
+            let r = at(w, colour.index());
+            fill_record(record, s, colour.index(), r, gamma, cols, n);
+            put(v0, s, r);
+        }
     }
 
     /// The feature planes whole from the records (beyond the `n` cells, from the records of

@@ -41,7 +41,7 @@
 
 use super::{Config, Lanes, PlanError, Planner, Portable, Solved};
 use crate::real::Real;
-use crate::world::{Grid, NUM_ACTIONS, NUM_FEATURES};
+use crate::world::{Colour, Grid, NUM_ACTIONS, NUM_FEATURES};
 
 /// Length of a per-cell record of constants (see `Planner::cell`).
 pub(super) const CELL_RECORD: usize = 11;
@@ -72,11 +72,12 @@ pub(super) enum Outputs {
 /// skeleton inlined into a function compiled for wider vectors (`#[target_feature]`, as the
 /// host's kernels are) gets its loops compiled for them too.
 pub(super) trait Width {
-    /// Stores the record of cell `s` into `cell` (laid out as the width reads it).
-    fn store_record<T: Real, const N: usize>(
+    /// Writes the records of the grid's first `n` cells into `cell` (laid out as the width
+    /// reads them, each filled by [`fill_record`]) and `V_0 = R` into `v0`.
+    fn start<T: Real, const N: usize>(
         cell: &mut [[T; CELL_RECORD]; N],
-        s: usize,
-        record: [T; CELL_RECORD],
+        v0: &mut [T; N],
+        start: Start<'_, T>,
     );
 
     /// Writes `dV_0 = e_colour` into the feature planes (slots 1 to 5) of the first tangent
@@ -109,6 +110,16 @@ pub(super) trait Width {
     fn cells<T: Real, const N: usize, const EXPS: bool, const TANGENTS: bool, const STORE: bool>(
         pass: Pass<'_, T, N>,
     );
+}
+
+/// What the records of a solve are made of.
+#[derive(Clone, Copy)]
+pub(super) struct Start<'a, T> {
+    pub(super) cells: &'a [Colour],
+    pub(super) w: &'a [T; NUM_FEATURES],
+    pub(super) gamma: T,
+    pub(super) cols: usize,
+    pub(super) n: usize,
 }
 
 /// What one iteration's edge passes read and write.
@@ -203,17 +214,19 @@ pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
     }
 }
 
-/// The constants of cell `s` (see `Planner::cell`): its colour's index, reward `r`, and where
-/// it lies in a grid of `n` cells in rows of `cols`.
+/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its colour's index,
+/// reward `r`, and where it lies in a grid of `n` cells in rows of `cols`. (In place: on the
+/// Cortex-M4, a record returned by value and copied costs about 30 instructions per cell.)
 #[inline(always)]
-fn record<T: Real>(
+pub(super) fn fill_record<T: Real>(
+    record: &mut [T; CELL_RECORD],
     s: usize,
     colour: usize,
     r: T,
     gamma: T,
     cols: usize,
     n: usize,
-) -> [T; CELL_RECORD] {
+) {
     let c = s % cols.max(1);
     let inside = |x: bool| if x { gamma } else { T::ZERO };
     let moves = [
@@ -228,7 +241,7 @@ fn record<T: Real>(
     let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
     // Stay's own gamma too: one product per cell in the pass instead of two.
     let stay_gain = gamma + bumps;
-    let mut record = [
+    *record = [
         moves[0],
         moves[1],
         moves[2],
@@ -241,8 +254,7 @@ fn record<T: Real>(
         T::ZERO,
         stay_gain,
     ];
-    put(&mut record, RECORD_ONEHOT + colour, T::ONE);
-    record
+    put(record, RECORD_ONEHOT + colour, T::ONE);
 }
 
 /// Sets `x[start..end]` to zero (the part of it that exists).
@@ -254,8 +266,10 @@ pub(super) fn clear<T: Real, const N: usize>(x: &mut [T; N], start: usize, end: 
 }
 
 impl<T: Real, const N: usize> Planner<T, N> {
-    /// One solve with the portable width: the firmware's entry, a function of its own (as the
-    /// skeleton is inlined into it).
+    /// One solve with the portable width: the firmware's entry. Never inlined: the skeleton is
+    /// inlined into it (about 8 KB of Cortex-M4 code), and every caller (`solve`,
+    /// `solve_with_gradients`, `Portable`'s `Kernel::run`) would get a copy of its own.
+    #[inline(never)]
     pub(super) fn run(
         &mut self,
         grid: &Grid<N>,
@@ -316,11 +330,14 @@ impl<T: Real, const N: usize> Planner<T, N> {
             ..
         } = self;
 
-        for (s, colour) in cells.iter().enumerate().take(n) {
-            let r = at(w, colour.index());
-            W::store_record(cell, s, record(s, colour.index(), r, gamma, cols, n));
-            put(&mut v[0], s, r);
-        }
+        let start = Start {
+            cells,
+            w,
+            gamma,
+            cols,
+            n,
+        };
+        W::start(cell, &mut v[0], start);
         if gradients {
             // What the shifted reads can reach besides the planes' cells: the `cols` entries
             // after the cells of a slot and the `cols` at its end (a host planner has a large
@@ -422,9 +439,10 @@ impl<T: Real, const N: usize> Planner<T, N> {
         if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
             return Err(PlanError::Overflow);
         }
-        self.solved = match outputs {
-            Outputs::Values => Solved::Values,
-            Outputs::Gradients => Solved::Gradients,
+        self.solved = if gradients {
+            Solved::Gradients
+        } else {
+            Solved::Values
         };
         Ok(())
     }

@@ -27,7 +27,8 @@
 //! than `L` elements runs one lane at a time, with the same code.
 
 use super::skeleton::{
-    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Width, clear, put, win,
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, at,
+    clear, fill_record, put, win,
 };
 use super::{Lanes, PlanError};
 use crate::real::Real;
@@ -314,14 +315,27 @@ macro_rules! wide_or_one {
 impl<const L: usize> Width for Lanes<L> {
     /// The records as planes: field `f` of cell `s` at `f N + s`.
     #[inline(always)]
-    fn store_record<T: Real, const N: usize>(
+    fn start<T: Real, const N: usize>(
         cell: &mut [[T; CELL_RECORD]; N],
-        s: usize,
-        record: [T; CELL_RECORD],
+        v0: &mut [T; N],
+        start: Start<'_, T>,
     ) {
+        let Start {
+            cells,
+            w,
+            gamma,
+            cols,
+            n,
+        } = start;
         let planes = cell.as_flattened_mut();
-        for (f, x) in record.into_iter().enumerate() {
-            put(planes, f * N + s, x);
+        for (s, colour) in cells.iter().enumerate().take(n) {
+            let r = at(w, colour.index());
+            let mut record = [T::ZERO; CELL_RECORD];
+            fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
+            for (f, x) in record.into_iter().enumerate() {
+                put(planes, f * N + s, x);
+            }
+            put(v0, s, r);
         }
     }
 
