@@ -2,7 +2,9 @@
 //! by the environment variable `TUTELAGE_KERNEL` (`portable`, `sse2`, `avx2`, `avx512`).
 //!
 //! Every kernel gives the same bits (see `tutelage_core::plan::Kernel`; `tests/kernels.rs`
-//! checks it on this machine), so the choice changes only the time. The binary runs on any
+//! checks it on this machine), so the choice changes only the time: all run the core's one
+//! iteration skeleton, with the portable width (`Solve::portable`) or the block width
+//! (`Solve::lanes`). The binary runs on any
 //! x86-64: the wide kernels are compiled for their instruction sets in functions of their own
 //! (`#[target_feature]`), and a kernel is only ever called after the CPU was seen to have it.
 //!
@@ -209,8 +211,9 @@ mod x86 {
     use tutelage_core::plan::{PlanError, Solve};
     use tutelage_core::real::Real;
 
-    /// The block kernel, 8 lanes, compiled for AVX2 (`Solve::lanes` is inlined into this
-    /// function, so it gets the function's target features).
+    /// The block kernel, 8 lanes, compiled for AVX2 (`Solve::lanes`, the skeleton and the
+    /// block width's passes are all `#[inline(always)]` into this function, so they get its
+    /// target features).
     #[target_feature(enable = "avx2")]
     pub(super) fn avx2<T: Real, const N: usize>(solve: Solve<'_, T, N>) -> Result<(), PlanError> {
         solve.lanes::<8>()
