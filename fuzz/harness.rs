@@ -1,13 +1,10 @@
 // The decoder-and-session harness shared by the cargo-fuzz target (fuzz_targets/decoder.rs)
 // and the bounded property test (core/tests/decoder_fuzz.rs), both of which `include!` it.
 
-use tutelage_core::learn::Hyper;
-use tutelage_core::plan::Config;
-use tutelage_core::session::Session;
 use tutelage_core::wire::{self, Decoder, FromRobot, MAX_BODY, MAX_FRAME, ToRobot, VERSION};
-use tutelage_core::world::Grid;
+use tutelage_core::{Config, Grid, Hyper, Session};
 
-type Robot = Session<64, 128>;
+type FuzzSession = Session<64, 128>;
 
 /// The robots' hyper-parameters: the paper's planner at horizon 10 instead of 50, one gradient
 /// step per instruction on a batch of one instead of 100 on 100. What is fuzzed is the decoder
@@ -18,7 +15,11 @@ pub fn hyper() -> Hyper {
     Hyper::new(plan, 0.001, 1, 1).expect("valid hyper-parameters")
 }
 
-fn send(robot: &mut Robot, decoder: &mut Decoder<MAX_BODY>, msg: &ToRobot<'_>) -> Vec<FromRobot> {
+fn send(
+    robot: &mut FuzzSession,
+    decoder: &mut Decoder<MAX_BODY>,
+    msg: &ToRobot<'_>,
+) -> Vec<FromRobot> {
     let mut buf = [0u8; MAX_FRAME];
     let n = wire::write_message(msg, &mut buf).expect("encodes");
     let mut out = Vec::new();
@@ -31,7 +32,7 @@ fn send(robot: &mut Robot, decoder: &mut Decoder<MAX_BODY>, msg: &ToRobot<'_>) -
 }
 
 /// What a garbage frame must not change.
-fn state(robot: &Robot) -> ([u32; 5], usize, u32, bool) {
+fn state(robot: &FuzzSession) -> ([u32; 5], usize, u32, bool) {
     let l = robot.learner();
     (
         l.weights().map(f32::to_bits),
@@ -44,12 +45,20 @@ fn state(robot: &Robot) -> ([u32; 5], usize, u32, bool) {
 /// Feeds `data` to a greeted robot in the middle of an episode. Never panics; every frame gets
 /// an answer; frames that fail to decode change nothing; afterwards a delimiter and a valid
 /// frame are understood again. Returns the robot, for tests that check what valid frames did.
-pub fn exercise(data: &[u8]) -> Robot {
-    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
+pub fn exercise(data: &[u8]) -> FuzzSession {
+    let mut robot = FuzzSession::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
     let mut decoder = Decoder::<MAX_BODY>::new();
-    let hello = send(&mut robot, &mut decoder, &ToRobot::Hello { version: VERSION });
+    let hello = send(
+        &mut robot,
+        &mut decoder,
+        &ToRobot::Hello { version: VERSION },
+    );
     assert!(matches!(hello[..], [FromRobot::Hello { .. }]));
-    let start = send(&mut robot, &mut decoder, &ToRobot::StartEpisode { start: 40 });
+    let start = send(
+        &mut robot,
+        &mut decoder,
+        &ToRobot::StartEpisode { start: 40 },
+    );
     assert!(matches!(start[..], [FromRobot::Proposal { .. }]));
 
     for &b in data {
@@ -67,7 +76,10 @@ pub fn exercise(data: &[u8]) -> Robot {
 
     let _ = decoder.feed(0);
     let weights = send(&mut robot, &mut decoder, &ToRobot::GetWeights);
-    assert_eq!(weights[..], [FromRobot::Weights(*robot.learner().weights())]);
+    assert_eq!(
+        weights[..],
+        [FromRobot::Weights(*robot.learner().weights())]
+    );
     robot
 }
 
@@ -79,12 +91,12 @@ pub fn exercise(data: &[u8]) -> Robot {
 pub fn exercise_keyed(data: &[u8]) {
     use tutelage_core::wire::auth::{self, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME};
     let key = || Key::new([7; auth::KEY_LEN]);
-    let mut robot = Robot::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
+    let mut robot = FuzzSession::new(Grid::builtin(1).expect("world 1"), hyper(), 1);
     robot.require_key(key());
     let mut pendant = Channel::pendant(key());
     pendant.begin(0x0bad_cafe);
     let mut decoder = Decoder::<MAX_SEALED_BODY>::new();
-    let mut ask = |robot: &mut Robot, pendant: &mut Channel, msg: &ToRobot<'_>| {
+    let mut ask = |robot: &mut FuzzSession, pendant: &mut Channel, msg: &ToRobot<'_>| {
         let mut buf = [0u8; MAX_SEALED_FRAME];
         let n = auth::write_sealed(msg, pendant, &mut buf).expect("seals");
         let mut out = Vec::new();
@@ -95,9 +107,17 @@ pub fn exercise_keyed(data: &[u8]) {
         }
         out
     };
-    let hello = ask(&mut robot, &mut pendant, &ToRobot::Hello { version: VERSION });
+    let hello = ask(
+        &mut robot,
+        &mut pendant,
+        &ToRobot::Hello { version: VERSION },
+    );
     assert!(matches!(hello[..], [FromRobot::Hello { .. }]));
-    let start = ask(&mut robot, &mut pendant, &ToRobot::StartEpisode { start: 40 });
+    let start = ask(
+        &mut robot,
+        &mut pendant,
+        &ToRobot::StartEpisode { start: 40 },
+    );
     assert!(matches!(start[..], [FromRobot::Proposal { .. }]));
 
     let mut random = Decoder::<MAX_SEALED_BODY>::new();
@@ -110,5 +130,8 @@ pub fn exercise_keyed(data: &[u8]) {
     }
     assert_eq!((state(&robot), robot.revision(), robot.sessions()), before);
     let weights = ask(&mut robot, &mut pendant, &ToRobot::GetWeights);
-    assert_eq!(weights[..], [FromRobot::Weights(*robot.learner().weights())]);
+    assert_eq!(
+        weights[..],
+        [FromRobot::Weights(*robot.learner().weights())]
+    );
 }

@@ -9,9 +9,7 @@ use core::time::Duration;
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
-use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::world::{Action, Colour, Grid, WORLD_1};
+use tutelage_core::{Action, Colour, Config, Grid, Hyper, Learner, Planner, WORLD_1};
 
 /// Weights near the teacher's true reward (a realistic, non-uniform policy).
 const W: [f32; 5] = [-0.0049, -0.5110, -0.5086, -0.6423, 0.2599];

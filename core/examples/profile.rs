@@ -10,9 +10,8 @@
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
-use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::plan::{Config, Kernel, Lanes, Planner, Portable};
-use tutelage_core::world::{Action, Grid};
+use tutelage_core::kernel::{Kernel, Lanes, Portable};
+use tutelage_core::{Action, Config, Grid, Hyper, Learner, Planner};
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -17,7 +17,7 @@
 //! stream are as before).
 
 use crate::buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};
-use crate::plan::{Config, ConfigError, Kernel, PlanError, Planner, Portable};
+use crate::plan::{Bumps, Config, ConfigError, Kernel, PlanError, Planner, Portable};
 use crate::teachers::{Fits, MAX_TEACHERS, Teacher};
 use crate::trace::{Recent, Trace};
 use crate::world::{Action, Grid, NUM_FEATURES};
@@ -484,7 +484,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     /// that do not bump into the border, ties to the lowest index.
     pub fn act(&self, s: usize) -> Result<Action, LearnError> {
         self.check_state(s)?;
-        Ok(self.planner.greedy(&self.grid, s, true)?)
+        Ok(self.planner.greedy(&self.grid, s, Bumps::Avoid)?)
     }
 
     /// Learns from the instruction "at `s`, do `a`" (see the module docs), given by the first

@@ -9,6 +9,28 @@
 //! `#![no_std]`, no allocator, no `unsafe`; every buffer is a fixed array sized by const
 //! generics, and no input makes it panic: bad input is an error value.
 //!
+//! ## The API
+//!
+//! The crate root is the API: every type, function and constant a robot, a host or a test
+//! needs is re-exported there (`tutelage_core::Learner`, `tutelage_core::Session`,
+//! `tutelage_core::Server`, ...). The modules listed under "The layers" are the implementation
+//! and are private. Two modules are public, because their items belong together under a name of
+//! their own (as postcard's `ser_flavors` do):
+//!
+//! - [`wire`]: the protocol between a pendant and a robot (`docs/protocol.md`): the messages
+//!   ([`wire::ToRobot`], [`wire::FromRobot`], ...), the frame codec ([`wire::Decoder`],
+//!   [`wire::write_frame`]), their limits ([`wire::MAX_FRAME`], ...) and, with the feature
+//!   `auth`, the keyed channel (`wire::auth`). A robot needs none of it (the [`Server`] speaks
+//!   it); a pendant, a protocol test or a fuzzer needs all of it, and names such as `VERSION` or
+//!   `MAX_BODY` only mean something as the protocol's.
+//! - [`kernel`]: the planner's kernels, for a host that brings its own: it implements
+//!   [`kernel::Kernel`] by running a [`kernel::Solve`]; the core's own kernels are
+//!   [`kernel::Portable`] and [`kernel::Lanes`]. A firmware uses the default and never names it.
+//!
+//! The feature `bench-hooks` adds `Session::learner_for_benchmarks`, a mutable view of a
+//! session's learner that bypasses the protocol, for benchmarks only (the firmware's `bench`
+//! mode); it is not part of the stable API.
+//!
 //! ## The layers
 //!
 //! Each module is one concept; each uses only the ones above it in this list:
@@ -27,7 +49,7 @@
 //! session   Session: the robot's state machine, messages in -> answers out, no I/O;
 //!           Settings, and State (what a restart must keep)
 //! snapshot  a State in a record of its own format, two power-cut-safe NOR-flash slots
-//! serve     Robot: the one serving loop, a link (embedded-io) + a flash -> a taught robot
+//! serve     Server: the one serving loop, a link (embedded-io) + a flash -> a taught robot
 //! ```
 //!
 //! One feedback flows one way: frame -> `wire` -> `session` -> `learn` (-> `plan`) ->
@@ -36,7 +58,7 @@
 //! ## A robot in a firmware
 //!
 //! ```no_run
-//! use tutelage_core::{Grid, Hyper, Robot, StaticSession, Stopped, Volatile};
+//! use tutelage_core::{Grid, Hyper, Server, StaticSession, Stopped, Volatile};
 //! # fn uart() -> embedded_io_adapters_stub::Uart { embedded_io_adapters_stub::Uart }
 //! # mod embedded_io_adapters_stub {
 //! #     pub struct Uart;
@@ -58,8 +80,8 @@
 //! let session = cell.boot(Grid::builtin(1).unwrap(), Hyper::PAPER, 0);
 //! // With a flash: `Autosave::open(Slots::new(flash, SLOT)?, scratch, session)` instead of
 //! // `Volatile`, and the robot keeps what it learnt across power cuts.
-//! let mut robot = Robot::new(session, uart(), Volatile);
-//! match robot.serve() {
+//! let mut server = Server::new(session, uart(), Volatile);
+//! match server.serve() {
 //!     Ok(Stopped::Shutdown) => { /* the pendant said goodbye */ }
 //!     Ok(Stopped::LinkClosed) | Err(_) => { /* report and stop */ }
 //! }
@@ -86,30 +108,46 @@
 //! ```
 #![no_std]
 #![forbid(unsafe_code)]
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
-pub mod buffer;
-pub mod learn;
-pub mod metrics;
-pub mod plan;
-pub mod random;
-pub mod real;
-pub mod serve;
-pub mod session;
-pub mod snapshot;
-pub mod teachers;
-pub mod trace;
+mod buffer;
+mod learn;
+mod metrics;
+mod plan;
+mod random;
+mod real;
+mod serve;
+mod session;
+mod snapshot;
+mod teachers;
+mod trace;
 pub mod wire;
-pub mod world;
+mod world;
 
-pub use buffer::{Instruction, InstructionBuffer};
-pub use learn::{Hyper, HyperError, LearnError, Learner, Weights};
+/// The planner's kernels: how a solve runs its iterations, for a host that picks its own
+/// (e.g. one compiled for its CPU's vector unit). Every kernel gives the same bits; see
+/// [`Kernel`](kernel::Kernel).
+///
+/// A [`Learner`] (and a [`Planner`] through [`Planner::solve_by`]) is generic over its
+/// kernel; the default, [`Portable`](kernel::Portable), is the firmware's.
+pub mod kernel {
+    pub use crate::plan::{Kernel, Lanes, Portable, Solve};
+}
+
+pub use buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};
+pub use learn::{Hyper, HyperError, LearnError, Learner, Weights, mean_nll};
 pub use metrics::{Metrics, measure};
-pub use plan::{Config, ConfigError, PlanError, Planner};
-pub use random::{Stream, StreamRng, stream_rng};
-pub use serve::{Persist, Robot, ServeError, Stopped, Volatile};
-pub use session::{Session, Settings, SettingsError, State, StaticSession};
-pub use snapshot::{Autosave, Restored, Slots, SnapshotError};
-pub use teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
-pub use trace::{Trace, TraceError};
-pub use world::{Action, Colour, Grid, GridError, ParseError};
+pub use plan::{Bumps, Config, ConfigError, PlanError, Planner};
+pub use random::{Stream, StreamRng, below, stream_rng};
+pub use real::Real;
+pub use serve::{Persist, ServeError, Server, Stopped, Volatile};
+pub use session::{
+    DEFAULT_MAX_STEPS, Replies, Session, Settings, SettingsError, State, StaticSession,
+};
+pub use snapshot::{Autosave, Restored, Slots, SnapshotError, max_record_len};
+pub use teachers::{Fit, Fits, MAX_TEACHERS, Teacher, TeachersError};
+pub use trace::{MAX_TRACE, Trace, TraceError};
+pub use world::{
+    Action, BUILTIN_WORLDS, Colour, Grid, GridError, NUM_ACTIONS, NUM_FEATURES, ParseError,
+    ParseErrorKind, WORLD_1, WORLD_2, WORLD_3,
+};

@@ -10,7 +10,7 @@
 //!   Stay on a white cell counts 1; a move clipped at the border does not. The metric is the
 //!   mean count over all cells.
 
-use crate::plan::{PlanError, Planner};
+use crate::plan::{Bumps, PlanError, Planner};
 use crate::real::Real;
 use crate::world::{Action, Colour, Grid};
 
@@ -36,7 +36,7 @@ pub fn measure<T: Real, const N: usize>(
     }
     let mut greedy = [Action::Stay; N];
     for (s, g) in greedy.iter_mut().enumerate().take(n) {
-        *g = planner.greedy(grid, s, false)?;
+        *g = planner.greedy(grid, s, Bumps::Allow)?;
     }
     let policy = |s: usize| greedy.get(s).copied().unwrap_or(Action::Stay);
     let colour = |s: usize| grid.colour(s).unwrap_or(Colour::White);
@@ -102,7 +102,7 @@ mod tests {
     fn arrows(grid: &G, p: &Planner<f64, 64>) -> [char; 64] {
         let mut out = [' '; 64];
         for (s, o) in out.iter_mut().enumerate().take(grid.len()) {
-            *o = p.greedy(grid, s, false).unwrap().arrow();
+            *o = p.greedy(grid, s, Bumps::Allow).unwrap().arrow();
         }
         out
     }

@@ -7,7 +7,7 @@
 //!   -> Session::write_reply -> link (embedded_io::Write)
 //! ```
 //!
-//! [`Robot::serve`] runs until the pendant sends `Shutdown` or the link ends; [`Robot::feed`]
+//! [`Server::serve`] runs until the pendant sends `Shutdown` or the link ends; [`Server::feed`]
 //! does the same work for bytes the caller already has (an interrupt-driven UART, a test).
 //!
 //! ## When a save fails
@@ -31,17 +31,17 @@ use embedded_storage::nor_flash::NorFlash;
 /// authenticated one with the feature `auth`. A session without a key accepts only
 /// [`wire::MAX_BODY`] (the decoder's limit is set per session).
 #[cfg(feature = "auth")]
-pub const RX_BODY: usize = wire::auth::MAX_SEALED_BODY;
+pub(crate) const RX_BODY: usize = wire::auth::MAX_SEALED_BODY;
 /// The longest frame body (payload and CRC) a robot of this build may receive.
 #[cfg(not(feature = "auth"))]
-pub const RX_BODY: usize = wire::MAX_BODY;
+pub(crate) const RX_BODY: usize = wire::MAX_BODY;
 
 /// The longest frame a robot of this build sends.
 #[cfg(feature = "auth")]
-pub const TX_FRAME: usize = wire::auth::MAX_SEALED_FRAME;
+pub(crate) const TX_FRAME: usize = wire::auth::MAX_SEALED_FRAME;
 /// The longest frame a robot of this build sends.
 #[cfg(not(feature = "auth"))]
-pub const TX_FRAME: usize = wire::MAX_FRAME;
+pub(crate) const TX_FRAME: usize = wire::MAX_FRAME;
 
 /// Where a robot keeps its snapshots: [`Autosave`] over a NOR flash, or [`Volatile`].
 pub trait Persist<const N: usize, const B: usize> {
@@ -74,7 +74,7 @@ impl<const N: usize, const B: usize, P: Persist<N, B> + ?Sized> Persist<N, B> fo
     }
 }
 
-/// Why [`Robot::serve`] returned normally.
+/// Why [`Server::serve`] returned normally.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stopped {
     /// The pendant ended the session ([`crate::wire::ToRobot::Shutdown`], answered `Done`).
@@ -106,8 +106,9 @@ impl<E: fmt::Debug> fmt::Display for ServeError<E> {
 
 impl<E: fmt::Debug> core::error::Error for ServeError<E> {}
 
-/// A robot at work: a session, the link it is taught over, and where it keeps its snapshots.
-pub struct Robot<'a, L, P, const N: usize, const B: usize> {
+/// The serving loop: a robot at work, with its session, the link it is taught over, and where
+/// it keeps its snapshots.
+pub struct Server<'a, L, P, const N: usize, const B: usize> {
     session: &'a mut Session<N, B>,
     link: L,
     persist: P,
@@ -116,7 +117,7 @@ pub struct Robot<'a, L, P, const N: usize, const B: usize> {
     frames: u64,
 }
 
-impl<'a, L, P, const N: usize, const B: usize> Robot<'a, L, P, N, B>
+impl<'a, L, P, const N: usize, const B: usize> Server<'a, L, P, N, B>
 where
     L: Read + Write,
     P: Persist<N, B>,
@@ -126,7 +127,7 @@ where
     pub fn new(session: &'a mut Session<N, B>, link: L, persist: P) -> Self {
         let mut decoder = Decoder::new();
         decoder.set_limit(session.max_body());
-        Robot {
+        Server {
             session,
             link,
             persist,

@@ -59,13 +59,13 @@ use serde::{Deserialize, Serialize};
 
 /// The body format version written. A record of another version is not restored, except
 /// format 2 (read as a robot with one teacher).
-pub const FORMAT: u16 = 3;
+pub(crate) const FORMAT: u16 = 3;
 
 /// The format before the teachers' fits.
 const FORMAT_ONE_TEACHER: u16 = 2;
 
 /// The first bytes of every record.
-pub const MAGIC: &[u8; 4] = b"TUTL";
+pub(crate) const MAGIC: &[u8; 4] = b"TUTL";
 const HEADER: usize = 12;
 const CRC_LEN: usize = 4;
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
@@ -198,7 +198,7 @@ impl Writer<'_> {
 }
 
 /// Writes the record of `state` with `generation` into `out`; returns its length (unpadded).
-pub fn write_record<const N: usize, I>(
+pub(crate) fn write_record<const N: usize, I>(
     state: &State<N, I>,
     generation: u32,
     out: &mut [u8],
@@ -272,7 +272,7 @@ fn open_record(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
 
 /// The buffered instructions of a record, oldest first, read from its bytes.
 #[derive(Clone, Debug)]
-pub struct Entries<'a> {
+pub(crate) struct Entries<'a> {
     entries: core::slice::ChunksExact<'a, u8>,
 }
 
@@ -328,7 +328,7 @@ fn read_fits<'a>(
 
 /// Reads a record (see [`write_record`]): its generation and the state it holds, for a session
 /// of up to `N` cells (the instructions are read from `record` as they are iterated).
-pub fn read_record<const N: usize>(
+pub(crate) fn read_record<const N: usize>(
     record: &[u8],
 ) -> Result<(u32, State<N, Entries<'_>>), SnapshotError> {
     let (generation, body) = open_record(record)?;

@@ -98,7 +98,7 @@ impl Trace {
 
 /// The episode's last steps, most recent first, at most [`MAX_TRACE`]` - 1` of them.
 #[derive(Clone, Debug)]
-pub struct Recent {
+pub(crate) struct Recent {
     steps: [(u16, u8); MAX_TRACE - 1],
     // Index of the most recent step; steps before it at head - 1, head - 2, ... (mod size).
     head: u8,
@@ -107,7 +107,7 @@ pub struct Recent {
 
 impl Recent {
     /// No steps.
-    pub const fn new() -> Self {
+    pub(crate) const fn new() -> Self {
         Recent {
             steps: [(0, 0); MAX_TRACE - 1],
             head: 0,
@@ -116,12 +116,12 @@ impl Recent {
     }
 
     /// Forgets every step (a new episode).
-    pub fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         self.len = 0;
     }
 
     /// Records a step, forgetting the oldest when full.
-    pub fn push(&mut self, state: u16, action: Action) {
+    pub(crate) fn push(&mut self, state: u16, action: Action) {
         let size = self.steps.len();
         let head = (usize::from(self.head) + 1) % size;
         if let Some(slot) = self.steps.get_mut(head) {
@@ -132,7 +132,7 @@ impl Recent {
     }
 
     /// The steps, most recent first.
-    pub fn iter(&self) -> impl Iterator<Item = (usize, Action)> + '_ {
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (usize, Action)> + '_ {
         let size = self.steps.len();
         (0..usize::from(self.len)).filter_map(move |k| {
             let i = (usize::from(self.head) + size - k) % size;

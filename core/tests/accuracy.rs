@@ -6,8 +6,7 @@ mod common;
 
 use rand_core::{Rng, SeedableRng};
 use rand_xorshift::XorShiftRng;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::world::{Action, Colour, Grid, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::{Action, Colour, Config, Grid, NUM_ACTIONS, NUM_FEATURES, Planner};
 
 const N: usize = 64;
 

@@ -8,16 +8,16 @@
 
 use proptest::prelude::*;
 use serde::Serialize;
-use tutelage_core::learn::Hyper;
-use tutelage_core::session::Session;
 use tutelage_core::wire::auth::{
     self, AuthError, Channel, Key, MAX_SEALED_BODY, MAX_SEALED_FRAME, MAX_SEALED_PAYLOAD, TRAILER,
 };
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, MAX_PAYLOAD, MAX_WIRE_CELLS, ToRobot, VERSION,
-    WireFeedback, frame,
+    WireFeedback, write_frame,
 };
-use tutelage_core::world::Grid;
+use tutelage_core::{Grid, Hyper, Session, Slots};
+
+mod flash;
 
 const NONCE: u32 = 0x1234_5678;
 
@@ -62,20 +62,20 @@ fn payload_of(bytes: &[u8]) -> Vec<u8> {
 /// A payload framed again with a correct CRC: what an attacker who changed bytes would send.
 fn reframe(payload: &[u8]) -> Vec<u8> {
     let mut out = [0u8; MAX_SEALED_FRAME + 16];
-    let n = frame::write_frame(payload, &mut out).unwrap();
+    let n = write_frame(payload, &mut out).unwrap();
     out[..n].to_vec()
 }
 
 /// The robot: a session behind a channel, and the handshake count it persisted.
-struct Robot {
+struct RobotEnd {
     session: Session<50, 256>,
     ch: Channel,
     persisted: u32,
 }
 
-impl Robot {
+impl RobotEnd {
     fn new(sessions: u32) -> Self {
-        Robot {
+        RobotEnd {
             session: Session::new(Grid::builtin(1).unwrap(), Hyper::default(), 1),
             ch: Channel::robot(key(), sessions),
             persisted: sessions,
@@ -97,7 +97,7 @@ impl Robot {
                         self.session.handle_frame(Ok(opened.message))
                     }
                     Err(e) => {
-                        let mut r = tutelage_core::session::Replies::new();
+                        let mut r = tutelage_core::Replies::new();
                         let _ = r.push(FromRobot::Error {
                             code: e.code(),
                             seq: 0,
@@ -127,9 +127,9 @@ fn receive(ch: &mut Channel, bytes: &[u8]) -> Vec<Result<FromRobot, AuthError>> 
 }
 
 /// A pendant and a robot after the handshake (session 1).
-fn connected() -> (Channel, Robot) {
+fn connected() -> (Channel, RobotEnd) {
     let mut pendant = Channel::pendant(key());
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     pendant.begin(NONCE);
     let answer = robot.serve(&frame_of(
         &ToRobot::Hello { version: VERSION },
@@ -144,7 +144,7 @@ fn connected() -> (Channel, Robot) {
 /// The pendant sends `msg` and reads the answers.
 fn ask(
     pendant: &mut Channel,
-    robot: &mut Robot,
+    robot: &mut RobotEnd,
     msg: &ToRobot<'_>,
 ) -> Vec<Result<FromRobot, AuthError>> {
     let bytes = frame_of(msg, pendant);
@@ -159,7 +159,7 @@ fn refused(code: ErrorCode) -> Vec<Result<FromRobot, AuthError>> {
 #[test]
 fn handshake_and_a_taught_episode_step() {
     let mut pendant = Channel::pendant(key());
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     // Before its handshake a pendant can neither send nor read.
     let mut buf = [0u8; MAX_SEALED_PAYLOAD];
     assert_eq!(pendant.seal(&mut buf, 1), Err(AuthError::NoSession));
@@ -380,7 +380,7 @@ fn a_frame_of_an_older_session_is_refused() {
 #[test]
 fn a_replayed_hello_starts_a_new_session_that_ends_the_old_one() {
     let mut pendant = Channel::pendant(key());
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     // An earlier connection's Hello, recorded by an eavesdropper.
     pendant.begin(NONCE - 1);
     let old_hello = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
@@ -428,7 +428,7 @@ fn a_replayed_hello_starts_a_new_session_that_ends_the_old_one() {
 
 #[test]
 fn the_answer_to_another_nonce_is_refused() {
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     // Another pendant's handshake (or one of this pendant's earlier connections).
     let mut earlier = Channel::pendant(key());
     earlier.begin(NONCE);
@@ -457,7 +457,7 @@ fn the_answer_to_another_nonce_is_refused() {
 
 #[test]
 fn the_robot_frames_outside_sessions_are_never_accepted_by_a_pendant() {
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     let mut pendant = Channel::pendant(key());
     assert_eq!(
         receive(&mut pendant, &frame_of(&FromRobot::Done, &mut robot.ch)),
@@ -504,7 +504,7 @@ fn frames_sent_back_to_their_sender_are_refused() {
 #[test]
 fn a_resent_hello_keeps_its_session() {
     let mut pendant = Channel::pendant(key());
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     pendant.begin(NONCE);
     let first = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
     let second = frame_of(&ToRobot::Hello { version: VERSION }, &mut pendant);
@@ -556,7 +556,7 @@ fn a_resent_hello_keeps_its_session() {
 
 #[test]
 fn a_restarted_robot_never_reuses_a_session_number() {
-    let mut robot = Robot::new(0);
+    let mut robot = RobotEnd::new(0);
     let mut pendant = Channel::pendant(key());
     let mut recorded = Vec::new();
     for i in 0..3 {
@@ -569,7 +569,7 @@ fn a_restarted_robot_never_reuses_a_session_number() {
     assert_eq!((robot.ch.session(), robot.persisted), (3, 3));
     // A restart: the robot knows only what it persisted. An eavesdropper replays the last
     // session's Hello (same nonce, so the same challenge) and then its frames.
-    let mut restarted = Robot::new(robot.persisted);
+    let mut restarted = RobotEnd::new(robot.persisted);
     assert_eq!(
         restarted.ch.open(&payload_of(&recorded[1])),
         Err(AuthError::NoSession)
@@ -805,10 +805,10 @@ proptest! {
 
 /// A robot `Session` that authenticates by itself (`Session::require_key`), as the firmware
 /// and the host robot run it.
-type KeyedRobot = Session<50, 64>;
+type KeyedSession = Session<50, 64>;
 
-fn keyed_robot() -> Box<KeyedRobot> {
-    let mut s = Box::new(KeyedRobot::new(
+fn keyed_robot() -> Box<KeyedSession> {
+    let mut s = Box::new(KeyedSession::new(
         Grid::builtin(1).unwrap(),
         Hyper::default(),
         1,
@@ -818,7 +818,7 @@ fn keyed_robot() -> Box<KeyedRobot> {
 }
 
 /// `robot` answers every frame in `bytes`; the answers' frames.
-fn keyed_serve(robot: &mut KeyedRobot, bytes: &[u8]) -> Vec<u8> {
+fn keyed_serve(robot: &mut KeyedSession, bytes: &[u8]) -> Vec<u8> {
     let mut d = Decoder::<MAX_SEALED_BODY>::new();
     let mut out = Vec::new();
     for &b in bytes {
@@ -835,7 +835,6 @@ fn keyed_serve(robot: &mut KeyedRobot, bytes: &[u8]) -> Vec<u8> {
 
 #[test]
 fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
-    use tutelage_core::snapshot;
     let mut robot = keyed_robot();
     // A plain frame, and one sealed with another key, are refused and change nothing.
     let mut plain = [0u8; 64];
@@ -874,11 +873,11 @@ fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
 
     // Restart from a snapshot: the count comes back, so a recorded Hello opens session 2 and
     // the recorded frames of session 1 are refused.
-    let mut buf = vec![0u8; snapshot::max_record_len(50, 64)];
-    let len = snapshot::write_record(&robot.state(), 1, &mut buf).unwrap();
+    let mut buf = vec![0u8; flash::SLOT as usize];
+    let mut slots = Slots::new(flash::flash(), flash::SLOT).unwrap();
+    slots.save(&robot, &mut buf).unwrap();
     let mut restarted = keyed_robot();
-    let (_, state) = snapshot::read_record::<50>(&buf[..len]).unwrap();
-    restarted.restore(state).unwrap();
+    slots.restore(&mut restarted, &mut buf).unwrap();
     assert_eq!(restarted.sessions(), 1);
     let weights = *restarted.learner().weights();
     let _ = keyed_serve(&mut restarted, &hello);
@@ -900,7 +899,7 @@ fn a_keyed_session_authenticates_and_its_session_count_survives_a_snapshot() {
 #[test]
 fn a_handshake_mid_episode_is_saved_at_once() {
     use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashErrorKind, ReadNorFlash};
-    use tutelage_core::snapshot::{Autosave, Slots};
+    use tutelage_core::{Autosave, Slots};
     /// A RAM flash.
     struct Ram(Vec<u8>);
     impl ErrorType for Ram {

@@ -85,7 +85,7 @@ proptest! {
 fn clean_transcript_is_applied() {
     let framed = exercise(&transcript());
 
-    let mut direct = Robot::new(Grid::builtin(1).unwrap(), hyper(), 1);
+    let mut direct = FuzzSession::new(Grid::builtin(1).unwrap(), hyper(), 1);
     let zero = *direct.learner().weights();
     let hello = direct.handle(&ToRobot::Hello { version: VERSION });
     assert!(matches!(hello[..], [FromRobot::Hello { .. }]));

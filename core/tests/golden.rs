@@ -5,10 +5,7 @@
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
-use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::metrics;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::world::{Action, Grid, NUM_FEATURES};
+use tutelage_core::{Action, Bumps, Config, Grid, Hyper, Learner, NUM_FEATURES, Planner, measure};
 
 #[path = "../../tests/independent/golden_file.rs"]
 mod golden_file;
@@ -39,7 +36,7 @@ fn arrows<const N: usize>(grid: &Grid<N>, p: &Planner<f32, N>) -> String {
     for r in 0..grid.rows() {
         for c in 0..grid.cols() {
             let s = grid.state(r, c).unwrap();
-            out.push(p.greedy(grid, s, false).unwrap().arrow());
+            out.push(p.greedy(grid, s, Bumps::Allow).unwrap().arrow());
         }
         out.push('\n');
     }
@@ -65,7 +62,7 @@ fn greedy_policy_of_the_true_reward() {
     // "Golden values").
     let expected = golden("greedy(w*), gamma 0.9, beta 10, H 50");
     assert_eq!(arrows(&grid, &p), map(&expected[..grid.rows()]));
-    let m = metrics::measure(&grid, &p).unwrap();
+    let m = measure(&grid, &p).unwrap();
     assert_eq!(m.goal_success, fraction(&expected, "goal success"));
     assert_eq!(m.violations, fraction(&expected, "violations"));
 }
@@ -84,7 +81,7 @@ fn zero_weights_policy_is_uniform() {
     // reach it, and the walks up enter 48 prohibited cells in all.
     let expected = golden("greedy(0), gamma 0.9, beta 10, H 50");
     assert_eq!(arrows(&grid, &p), map(&expected[..grid.rows()]));
-    let m = metrics::measure(&grid, &p).unwrap();
+    let m = measure(&grid, &p).unwrap();
     assert_eq!(m.goal_success, fraction(&expected, "goal success"));
     assert_eq!(m.violations, fraction(&expected, "violations"));
     // The same count once more without the metrics code: from (r, c), the cells entered going

@@ -1,8 +1,7 @@
 //! Property tests of the planner: exact gradients, normalised policies, finite values.
 
 use proptest::prelude::*;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::world::{Action, Colour, Grid};
+use tutelage_core::{Action, Colour, Config, Grid, Planner};
 
 const N: usize = 64;
 

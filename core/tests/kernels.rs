@@ -5,7 +5,7 @@
 mod kernel_cases;
 
 use kernel_cases::check_against_portable;
-use tutelage_core::plan::Lanes;
+use tutelage_core::kernel::Lanes;
 
 #[test]
 fn one_lane() {

@@ -6,13 +6,14 @@ mod flash;
 
 use core::convert::Infallible;
 use flash::{SLOT, flash, slots_over};
-use tutelage_core::serve::{Robot, ServeError, Stopped, Volatile};
-use tutelage_core::snapshot::{Autosave, Restored, Slots, SnapshotError};
 use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, MAX_BODY, MAX_FRAME, MAX_PAYLOAD, ToRobot, VERSION,
     WireFeedback,
 };
-use tutelage_core::{Grid, Hyper, Session};
+use tutelage_core::{
+    Autosave, Grid, Hyper, Restored, ServeError, Server, Session, Slots, SnapshotError, Stopped,
+    Volatile,
+};
 
 type S = Session<64, 128>;
 
@@ -123,7 +124,7 @@ fn the_loop_answers_what_the_session_answers() {
         .collect();
 
     let mut served = session();
-    let mut robot = Robot::new(&mut *served, Memory::new(frames(&msgs)), Volatile);
+    let mut robot = Server::new(&mut *served, Memory::new(frames(&msgs)), Volatile);
     assert_eq!(robot.serve(), Ok(Stopped::Shutdown));
     assert_eq!(robot.frames(), msgs.len() as u64 - 1);
     let (link, _) = robot.into_parts();
@@ -138,7 +139,7 @@ fn the_loop_answers_what_the_session_answers() {
 #[test]
 fn a_closed_link_ends_the_loop() {
     let mut s = session();
-    let mut robot = Robot::new(&mut *s, Memory::new(frames(&lesson())), Volatile);
+    let mut robot = Server::new(&mut *s, Memory::new(frames(&lesson())), Volatile);
     assert_eq!(robot.serve(), Ok(Stopped::LinkClosed));
     assert_eq!(robot.frames(), lesson().len() as u64);
 }
@@ -150,7 +151,7 @@ fn the_loop_saves_before_it_answers() {
     let (keeper, restored) =
         Autosave::open(Slots::new(flash(), SLOT).unwrap(), &mut buf, &mut *s).unwrap();
     assert_eq!(restored, Restored::Blank);
-    let mut robot = Robot::new(&mut *s, Memory::new(frames(&lesson())), keeper);
+    let mut robot = Server::new(&mut *s, Memory::new(frames(&lesson())), keeper);
     assert_eq!(robot.serve(), Ok(Stopped::LinkClosed));
     let (_, keeper) = robot.into_parts();
     // A robot started on that flash has what the first one had after its episode.
@@ -181,14 +182,14 @@ fn a_failed_save_withholds_the_answers_and_stops_serving() {
             &mut *s,
         )
         .unwrap();
-        let mut robot = Robot::new(&mut *s, Memory::new(frames(&msgs[..4])), keeper);
+        let mut robot = Server::new(&mut *s, Memory::new(frames(&msgs[..4])), keeper);
         robot.serve().unwrap();
         let (_, keeper) = robot.into_parts();
         usize::MAX - keeper.into_slots().into_inner().budget
     };
     let slots = slots_over(vec![0xFF; 2 * SLOT as usize], probe);
     let (keeper, _) = Autosave::open(slots, &mut buf, &mut *s).unwrap();
-    let mut robot = Robot::new(&mut *s, Memory::new(frames(&msgs)), keeper);
+    let mut robot = Server::new(&mut *s, Memory::new(frames(&msgs)), keeper);
     assert_eq!(robot.serve(), Err(ServeError::Save(SnapshotError::Flash)));
     let (link, keeper) = robot.into_parts();
     let got = answers(&link.output);
@@ -221,7 +222,7 @@ fn frame_of_payload(len: usize) -> Vec<u8> {
     // message it cannot carry out), beyond it it must not.
     let payload: Vec<u8> = (0..len).map(|i| (i % 200) as u8 + 1).collect();
     let mut out = vec![0u8; len + len / 254 + 8];
-    let n = wire::frame::write_frame(&payload, &mut out).unwrap();
+    let n = wire::write_frame(&payload, &mut out).unwrap();
     out.truncate(n);
     out
 }
@@ -232,7 +233,7 @@ fn frames_longer_than_the_limit_are_oversize_and_no_others() {
     s.handle(&ToRobot::Hello { version: VERSION });
     for len in MAX_PAYLOAD - 8..=MAX_PAYLOAD + 40 {
         let bytes = frame_of_payload(len);
-        let mut robot = Robot::new(&mut *s, Memory::new(bytes.clone()), Volatile);
+        let mut robot = Server::new(&mut *s, Memory::new(bytes.clone()), Volatile);
         robot.serve().unwrap();
         let (link, _) = robot.into_parts();
         let got = answers(&link.output);

@@ -1,26 +1,27 @@
 //! Snapshots survive power cuts at every point of a save, and corruption is detected.
 
 use rand_core::Rng;
-use tutelage_core::learn::Hyper;
-use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Restored, Slots, SnapshotError};
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
-use tutelage_core::world::Grid;
+use tutelage_core::{Autosave, Colour, Grid, Hyper, Restored, Session, Slots, SnapshotError};
 
-type Robot = Session<64, 128>;
+type TestSession = Session<64, 128>;
 
 mod flash;
 
 use flash::{SLOT, WORD, flash, slots_over};
 
-fn robot() -> Box<Robot> {
-    let mut r = Box::new(Robot::new(Grid::builtin(1).unwrap(), Hyper::default(), 9));
+fn robot() -> Box<TestSession> {
+    let mut r = Box::new(TestSession::new(
+        Grid::builtin(1).unwrap(),
+        Hyper::default(),
+        9,
+    ));
     r.handle(&ToRobot::Hello { version: VERSION });
     r
 }
 
 /// Teaches `robot` one short episode of alternating instructions and scores.
-fn teach(robot: &mut Robot, start: u16, steps: u32) {
+fn teach(robot: &mut TestSession, start: u16, steps: u32) {
     let mut replies = robot.handle(&ToRobot::StartEpisode { start });
     for i in 0..steps {
         let Some(&FromRobot::Proposal { seq, .. }) = replies.last() else {
@@ -48,7 +49,7 @@ fn teach(robot: &mut Robot, start: u16, steps: u32) {
 }
 
 /// Everything a restore must bring back, comparable bit for bit.
-fn fingerprint(robot: &Robot) -> (Vec<u32>, Vec<(u16, u8)>, u32, u32, u32) {
+fn fingerprint(robot: &TestSession) -> (Vec<u32>, Vec<(u16, u8)>, u32, u32, u32) {
     let l = robot.learner();
     let mut rng = l.rng().clone();
     (
@@ -63,16 +64,25 @@ fn fingerprint(robot: &Robot) -> (Vec<u32>, Vec<(u16, u8)>, u32, u32, u32) {
     )
 }
 
+/// The length of the record at the start of `slot`, from its header (the record's layout is in
+/// the snapshot module's docs: magic, generation, body length L, body, CRC).
+fn record_len(slot: &[u8]) -> usize {
+    assert_eq!(&slot[..4], b"TUTL", "a record starts the slot");
+    12 + u32::from_le_bytes(slot[8..12].try_into().unwrap()) as usize + 4
+}
+
 #[test]
 fn a_record_round_trips() {
     let mut a = robot();
     teach(&mut a, 40, 6);
-    let mut buf = vec![0u8; snapshot::max_record_len(64, 128)];
-    let n = snapshot::write_record(&a.state(), 7, &mut buf).unwrap();
+    let mut buf = vec![0u8; SLOT as usize];
+    let mut slots = Slots::new(flash(), SLOT).unwrap();
+    assert_eq!(slots.save(&a, &mut buf), Ok(1));
     let mut b = robot();
-    let (generation, state) = snapshot::read_record::<64>(&buf[..n]).unwrap();
-    assert_eq!(generation, 7);
-    b.restore(state).unwrap();
+    assert_eq!(
+        slots.restore(&mut b, &mut buf),
+        Ok(Restored::Snapshot { generation: 1 })
+    );
     assert_eq!(fingerprint(&a), fingerprint(&b));
     // Both go on to learn the same.
     b.handle(&ToRobot::Hello { version: VERSION });
@@ -80,13 +90,12 @@ fn a_record_round_trips() {
     teach(&mut b, 41, 4);
     assert_eq!(fingerprint(&a), fingerprint(&b));
     // Too small a buffer is an error, not a panic.
-    assert_eq!(
-        snapshot::write_record(&a.state(), 1, &mut buf[..20]),
-        Err(SnapshotError::TooSmall)
-    );
+    assert_eq!(slots.save(&a, &mut buf[..20]), Err(SnapshotError::TooSmall));
     // A record for a larger grid than the session holds is refused.
+    let one_cell = Grid::<49>::new(1, 1, &[Colour::Green]).unwrap();
+    let mut smaller = Box::new(Session::<49, 128>::new(one_cell, Hyper::default(), 9));
     assert_eq!(
-        snapshot::read_record::<49>(&buf[..n]).map(|(g, _)| g),
+        slots.restore(&mut smaller, &mut buf),
         Err(SnapshotError::Incompatible)
     );
 }
@@ -146,9 +155,10 @@ fn bit_flips_are_detected() {
     teach(&mut robot, 30, 4);
     let g2 = slots.save(&robot, &mut buf).unwrap();
     assert_eq!(g2, g1 + 1);
-    let len = snapshot::write_record(&robot.state(), g2, &mut buf).unwrap();
     let image = slots.into_inner().mem;
     // The newest record is in slot B (the second save).
+    let len = record_len(&image[SLOT as usize..]);
+    assert!(len > 100 && len <= SLOT as usize, "{len}");
     for bit in 0..len * 8 {
         let mut mem = image.clone();
         mem[SLOT as usize + bit / 8] ^= 1 << (bit % 8);
@@ -211,7 +221,7 @@ fn only_an_erased_flash_is_a_new_robot() {
         Err(SnapshotError::NotErased)
     );
     // A robot that keeps snapshots refuses such a flash, and writes nothing to it.
-    let opened = snapshot::Autosave::open(slots_over(keep.clone(), 0), &mut buf, &mut *fresh);
+    let opened = Autosave::open(slots_over(keep.clone(), 0), &mut buf, &mut *fresh);
     assert_eq!(opened.err(), Some(SnapshotError::NotErased));
     assert_eq!(fingerprint(&fresh), before);
     // Erasing is the explicit way to start over.
@@ -226,10 +236,16 @@ fn only_an_erased_flash_is_a_new_robot() {
 #[test]
 fn a_format_2_record_of_an_earlier_release_restores() {
     let record = include_bytes!("fixtures/snapshot-format-2.bin");
-    let (generation, state) = snapshot::read_record::<64>(record).unwrap();
-    assert_eq!(generation, 7);
+    let mut buf = vec![0u8; SLOT as usize];
+    // The record in slot A of an otherwise erased flash, as that release saved it.
+    let mut mem = flash().mem;
+    mem[..record.len()].copy_from_slice(record);
+    let mut slots = slots_over(mem, usize::MAX);
     let mut b = robot();
-    b.restore(state).unwrap();
+    assert_eq!(
+        slots.restore(&mut b, &mut buf),
+        Ok(Restored::Snapshot { generation: 7 })
+    );
     assert_eq!(
         fingerprint(&b),
         (
@@ -243,11 +259,14 @@ fn a_format_2_record_of_an_earlier_release_restores() {
     let s = b.settings();
     assert_eq!((s.buffer_limit(), s.max_steps()), (128, 100));
     assert_eq!(*s.hyper(), Hyper::PAPER);
-    // The code writes it back as format 3: the format, then one byte more (no fits), the
-    // rest byte for byte; and that record restores to the same robot.
-    let mut buf = vec![0u8; record.len() + 1];
-    let n = snapshot::write_record(&b.state(), 7, &mut buf).unwrap();
+    // The code writes it back as format 3 (into slot B, generation 8): the format, then one
+    // byte more (no fits), the rest byte for byte; and that record restores to the same robot.
+    assert_eq!(slots.save(&b, &mut buf), Ok(8));
+    let image = slots.into_inner().mem;
+    let buf = &image[SLOT as usize..];
+    let n = record_len(buf);
     assert_eq!(n, record.len() + 1);
+    assert_eq!(buf[4..8], 8u32.to_le_bytes(), "the generation");
     assert_eq!(
         (record[12], buf[12]),
         (2, 3),
@@ -256,9 +275,11 @@ fn a_format_2_record_of_an_earlier_release_restores() {
     let at = (13..n).find(|&i| buf[i] != record[i]).unwrap();
     assert_eq!(buf[at], 0, "the fits' count");
     assert_eq!(&buf[at + 1..n - 4], &record[at..record.len() - 4]);
-    let (_, again) = snapshot::read_record::<64>(&buf[..n]).unwrap();
     let mut c = robot();
-    c.restore(again).unwrap();
+    assert_eq!(
+        slots_over(image.clone(), usize::MAX).restore(&mut c, &mut vec![0u8; SLOT as usize]),
+        Ok(Restored::Snapshot { generation: 8 })
+    );
     assert_eq!(fingerprint(&c), fingerprint(&b));
 }
 
@@ -267,7 +288,7 @@ fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
     let mut robot = robot();
     let mut buf = vec![0u8; SLOT as usize];
     let slots = Slots::new(flash(), SLOT).unwrap();
-    let (mut keeper, restored) = snapshot::Autosave::open(slots, &mut buf, &mut *robot).unwrap();
+    let (mut keeper, restored) = Autosave::open(slots, &mut buf, &mut *robot).unwrap();
     assert_eq!(restored, Restored::Blank);
     assert_eq!(keeper.after(&*robot), Ok(None), "nothing changed");
 
@@ -291,10 +312,14 @@ fn autosave_saves_between_episodes_only_and_restores_the_last_save() {
     assert_ne!(fingerprint(&robot), saved);
 
     // A power cut now: the new robot comes back as it was after the last episode.
-    let mut again = Box::new(Robot::new(Grid::builtin(1).unwrap(), Hyper::default(), 0));
+    let mut again = Box::new(TestSession::new(
+        Grid::builtin(1).unwrap(),
+        Hyper::default(),
+        0,
+    ));
     let slots = keeper.into_slots();
     let mut buf = vec![0u8; SLOT as usize];
-    let (_, restored) = snapshot::Autosave::open(slots, &mut buf, &mut *again).unwrap();
+    let (_, restored) = Autosave::open(slots, &mut buf, &mut *again).unwrap();
     assert_eq!(restored, Restored::Snapshot { generation: 1 });
     assert_eq!(fingerprint(&again), saved);
 }

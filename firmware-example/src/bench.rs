@@ -10,10 +10,7 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::exception;
-use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::plan::Planner;
-use tutelage_core::random::{Stream, StreamRng};
-use tutelage_core::world::{Action, Grid};
+use tutelage_core::{Action, Grid, Hyper, Learner, Planner, Stream, StreamRng};
 
 /// Instructions per SysTick tick on QEMU's mps2 with `-icount shift=0`.
 const INSTRUCTIONS_PER_TICK: u64 = 40;

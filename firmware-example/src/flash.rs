@@ -13,7 +13,7 @@ use embedded_storage::nor_flash::{
 
 /// Bytes in a sector (the erase unit). One snapshot slot is one sector.
 pub const SECTOR: u32 = 4096;
-/// Two slots (see `tutelage_core::snapshot::Slots`).
+/// Two slots (see `tutelage_core::Slots`).
 pub const CAPACITY: usize = 2 * SECTOR as usize;
 
 /// A flash operation failed.

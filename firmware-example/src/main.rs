@@ -4,12 +4,12 @@
 //! All memory is static or on the stack; there is no heap. The panic handler calls a symbol
 //! that does not exist, so with LTO the firmware links only if no panic path remains.
 //!
-//! The serving loop is the core's (`tutelage_core::serve::Robot`); this file only wires the
+//! The serving loop is the core's (`tutelage_core::Server`); this file only wires the
 //! board to it: the UART, the flash, where the session lives (`StaticSession`, in `.bss`).
 //!
 //! The whole learning state is saved after every episode (and after every change between
 //! episodes: handshake, reset, world, hyper-parameters) into two slots of the board's flash
-//! (`tutelage_core::snapshot::Slots`), *before* the answer that reports it is sent; at boot the
+//! (`tutelage_core::Slots`), *before* the answer that reports it is sent; at boot the
 //! newest valid snapshot is restored, so a power cut loses at most the running episode. A flash
 //! that holds no valid snapshot and is not erased (damaged, or another robot's) is never
 //! overwritten: the firmware refuses to serve (exit code 6); erase it (delete the file under
@@ -41,10 +41,10 @@ mod uart;
 
 use cortex_m_rt::entry;
 use flash::FileFlash;
-use tutelage_core::serve::{Persist, Robot, ServeError, Stopped, Volatile};
-use tutelage_core::session::{Session, StaticSession};
-use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
-use tutelage_core::{Grid, Hyper};
+use tutelage_core::{
+    Autosave, Grid, Hyper, Persist, Restored, ServeError, Server, Session, Slots, SnapshotError,
+    StaticSession, Stopped, Volatile, max_record_len,
+};
 use uart::CmsdkUart;
 
 /// Most cells of a world this robot learns on (world 1 has 50).
@@ -53,7 +53,7 @@ pub const CELLS: usize = 64;
 pub const BUFFER: usize = 1024;
 
 /// The robot's session type.
-pub type Robot64 = Session<CELLS, BUFFER>;
+pub type FirmwareSession = Session<CELLS, BUFFER>;
 
 const UART0: usize = 0x4000_4000;
 
@@ -62,7 +62,7 @@ const UART0: usize = 0x4000_4000;
 static mut ROBOT: StaticSession<CELLS, BUFFER> = StaticSession::new();
 
 /// The largest snapshot record of the robot, in whole flash words.
-const RECORD: usize = snapshot::max_record_len(CELLS, BUFFER).next_multiple_of(4);
+const RECORD: usize = max_record_len(CELLS, BUFFER).next_multiple_of(4);
 const _: () = assert!(
     RECORD <= flash::SECTOR as usize,
     "a snapshot must fit its slot"
@@ -95,7 +95,7 @@ fn print_number(label: &[u8], value: u32) {
 /// holds something it cannot restore. `None` if there is no flash file.
 fn open_store(
     path: &[u8],
-    robot: &mut Robot64,
+    robot: &mut FirmwareSession,
     scratch: &'static mut [u8; RECORD],
 ) -> Option<Autosave<FileFlash, &'static mut [u8]>> {
     let Ok(slots) = FileFlash::open(path)
@@ -172,7 +172,7 @@ fn main() -> ! {
         Some(store) => store,
         None => &mut volatile,
     };
-    let served = Robot::new(robot, uart, persist).serve();
+    let served = Server::new(robot, uart, persist).serve();
     let code = match served {
         Ok(Stopped::Shutdown | Stopped::LinkClosed) => 0,
         Err(ServeError::Save(e)) => {

@@ -26,10 +26,9 @@ use crate::teacher::{SimTeacher, SpecError, TeachError};
 use crate::{CELLS, HostGrid};
 use serde::Serialize;
 use std::time::Instant;
-use tutelage_core::learn::LearnError;
-use tutelage_core::plan::{Config, ConfigError, PlanError, Planner};
-use tutelage_core::random::{Stream, stream_rng};
-use tutelage_core::world::Action;
+use tutelage_core::{
+    Action, Config, ConfigError, LearnError, PlanError, Planner, Stream, stream_rng,
+};
 
 /// The teacher of the full-run benchmark.
 pub const RUN_TEACHER: &str = "mix:action=0.7,path-cost=0.3";
@@ -65,13 +64,13 @@ pub enum BenchError {
     Kernel(#[from] KernelError),
     /// A grid of the cost-growth table could not be built.
     #[error("a grid of the cost-growth table could not be built")]
-    World(#[from] tutelage_core::world::GridError),
+    World(#[from] tutelage_core::GridError),
     /// A horizon of the cost-growth table is invalid.
     #[error("a horizon of the cost-growth table is invalid")]
     Config(#[from] ConfigError),
     /// The learner's hyper-parameters are invalid.
     #[error("the benchmark's hyper-parameters are invalid")]
-    Hyper(#[from] tutelage_core::learn::HyperError),
+    Hyper(#[from] tutelage_core::HyperError),
 }
 
 /// The results, in the order and with the names `--json` prints.
@@ -321,7 +320,7 @@ pub fn growth(quick: bool) -> Result<Vec<Growth>, BenchError> {
             },
         )?;
         // A learner with 100 instructions in its buffer, set without gradient steps.
-        let quiet = tutelage_core::learn::Hyper::new(config, hyper.alpha(), 0, hyper.batch())?;
+        let quiet = tutelage_core::Hyper::new(config, hyper.alpha(), 0, hyper.batch())?;
         let mut base = Box::new(HostLearner::new(
             grid,
             quiet,

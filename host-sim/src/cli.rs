@@ -20,11 +20,10 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tutelage_core::learn::{Hyper, LearnError, Weights};
-use tutelage_core::metrics;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::trace::Trace;
-use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::{
+    Action, Bumps, Config, Hyper, LearnError, NUM_ACTIONS, NUM_FEATURES, Planner, Trace, Weights,
+    measure,
+};
 
 /// tutelage: a robot learns what its teacher wants from action instructions and evaluative
 /// scores (HRI 2022, "Learning Reward Functions from a Combination of Demonstration and
@@ -615,7 +614,7 @@ struct MetricsJson {
 
 fn metrics_cmd(args: &SolveArgs) -> anyhow::Result<()> {
     let Solved { grid, planner } = solve_args(args, false)?;
-    let m = metrics::measure(&grid, &planner)?;
+    let m = measure(&grid, &planner)?;
     if args.json {
         let out = MetricsJson {
             goal_success: m.goal_success,
@@ -634,7 +633,11 @@ pub fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<
     let mut text = String::new();
     for r in 0..grid.rows() {
         for c in 0..grid.cols() {
-            text.push(planner.greedy(grid, r * grid.cols() + c, false)?.arrow());
+            text.push(
+                planner
+                    .greedy(grid, r * grid.cols() + c, Bumps::Allow)?
+                    .arrow(),
+            );
         }
         text.push('\n');
     }
@@ -643,10 +646,10 @@ pub fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::Result<
 
 fn robot(args: &RobotArgs) -> anyhow::Result<()> {
     use crate::robot::{self, Served};
-    use tutelage_core::serve::Stopped;
+    use tutelage_core::Stopped;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
-    let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
+    let grid = tutelage_core::Grid::new(host.rows(), host.cols(), host.cells())
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
     let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
     let mut store = match &args.flash {
@@ -671,9 +674,9 @@ fn robot(args: &RobotArgs) -> anyhow::Result<()> {
         session.require_key(key);
     }
     let mut frames = 0;
-    let mut volatile = tutelage_core::serve::Volatile;
+    let mut volatile = tutelage_core::Volatile;
     let mut cut;
-    let persist: &mut dyn tutelage_core::serve::Persist<_, _> =
+    let persist: &mut dyn tutelage_core::Persist<_, _> =
         match (args.crash_after_frames, store.as_mut()) {
             (Some(frames), store) => {
                 cut = robot::PowerCut { frames, store };
@@ -714,7 +717,7 @@ fn overview() -> anyhow::Result<()> {
     let w = teacher::true_weights();
     let config = Config::default();
     let planner = solve_weights(&grid, &w, &config, false)?;
-    let m = metrics::measure(&grid, &planner)?;
+    let m = measure(&grid, &planner)?;
     println!("tutelage: world 1 of the paper (0 white, 1-3 prohibited rooms, 4 goal):");
     println!("{grid}\n");
     println!(
@@ -905,7 +908,7 @@ fn train(args: &TrainArgs) -> anyhow::Result<()> {
 }
 
 fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
-    use crate::pendant::{Connected, Reconnect, RemoteAgent, RemoteRobot, Start};
+    use crate::pendant::{Connected, Reconnect, RemoteAgent, RobotLink, Start};
     use std::time::Duration;
     // Everything that can be checked is checked before the link is opened: a robot that
     // serves one connection must not be used up by a pendant that then fails on its options.
@@ -945,7 +948,7 @@ fn pendant(args: &PendantArgs) -> anyhow::Result<()> {
         if let Some(faults) = faults {
             link = Box::new(crate::faults::FaultyLink::new(link, faults));
         }
-        let robot = RemoteRobot::new(link, timeout, retries);
+        let robot = RobotLink::new(link, timeout, retries);
         Ok(match key {
             Some(key) => robot.with_key(key),
             None => robot,

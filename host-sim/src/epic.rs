@@ -17,7 +17,7 @@
 //! value for uncorrelated rewards).
 
 use crate::HostGrid;
-use tutelage_core::world::Action;
+use tutelage_core::Action;
 
 /// The EPIC distance between the rewards of weights `a` and `b` on `grid`.
 pub fn distance(grid: &HostGrid, a: &[f32; 5], b: &[f32; 5]) -> f64 {

@@ -178,7 +178,7 @@ impl Injector {
                 continue;
             }
             if chance(&mut self.rng, self.faults.corrupt) && frame.len() > 1 {
-                let i = tutelage_core::random::below(&mut self.rng, frame.len() as u32 - 1);
+                let i = tutelage_core::below(&mut self.rng, frame.len() as u32 - 1);
                 frame[i as usize] ^= (self.rng.next_u32() % 255 + 1) as u8;
                 self.counts.corrupted += 1;
             }

@@ -1,7 +1,7 @@
 //! Which planner kernel the host runs: the CPU's widest, found at run time, or the one named
 //! by the environment variable `TUTELAGE_KERNEL` (`portable`, `sse2`, `avx2`, `avx512`).
 //!
-//! Every kernel gives the same bits (see `tutelage_core::plan::Kernel`; `tests/kernels.rs`
+//! Every kernel gives the same bits (see `tutelage_core::kernel::Kernel`; `tests/kernels.rs`
 //! checks it on this machine), so the choice changes only the time. The binary runs on any
 //! x86-64: the wide kernels are compiled for their instruction sets in functions of their own
 //! (`#[target_feature]`), and a kernel is only ever called after the CPU was seen to have it.
@@ -18,8 +18,8 @@
 
 use std::fmt;
 use std::sync::OnceLock;
-use tutelage_core::plan::{Kernel, PlanError, Solve};
-use tutelage_core::real::Real;
+use tutelage_core::kernel::{Kernel, Solve};
+use tutelage_core::{PlanError, Real};
 
 /// The environment variable that forces a kernel.
 pub const ENV: &str = "TUTELAGE_KERNEL";
@@ -206,8 +206,8 @@ const SSE2_LANES: usize = 8;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use tutelage_core::plan::{PlanError, Solve};
-    use tutelage_core::real::Real;
+    use tutelage_core::kernel::Solve;
+    use tutelage_core::{PlanError, Real};
 
     /// The block kernel, 8 lanes, compiled for AVX2 (`Solve::lanes` is inlined into this
     /// function, so it gets the function's target features).

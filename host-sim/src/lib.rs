@@ -31,4 +31,4 @@ pub mod world_spec;
 pub const CELLS: usize = 1040;
 
 /// A grid as the host holds it.
-pub type HostGrid = tutelage_core::world::Grid<CELLS>;
+pub type HostGrid = tutelage_core::Grid<CELLS>;

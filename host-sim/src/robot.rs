@@ -1,4 +1,4 @@
-//! `host-sim robot`: the core's serving loop ([`tutelage_core::serve::Robot`], the very loop
+//! `host-sim robot`: the core's serving loop ([`tutelage_core::Server`], the very loop
 //! the firmware runs) over a std link, with its snapshots in a file flash.
 //!
 //! The only code here is glue: an `embedded-io` view of a [`Link`], the flash file, and the
@@ -9,10 +9,12 @@ use crate::flash::{FileFlash, FlashError};
 use crate::link::Link;
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
-use tutelage_core::serve::{self, Persist, ServeError, Stopped, Volatile};
-use tutelage_core::session::Session;
-use tutelage_core::snapshot::{self, Autosave, Restored, Slots, SnapshotError};
+use tutelage_core::Session;
 use tutelage_core::wire::{self, WireError};
+use tutelage_core::{
+    Autosave, Persist, Restored, ServeError, Server, Slots, SnapshotError, Stopped, Volatile,
+    max_record_len,
+};
 
 /// Why a host robot could not start or stopped serving.
 #[derive(Debug, thiserror::Error)]
@@ -67,7 +69,7 @@ pub type HostSession = Session<ROBOT_CELLS, ROBOT_BUFFER>;
 
 /// One snapshot slot of a host robot's flash: large enough for a [`HostSession`].
 pub const SLOT: usize =
-    snapshot::max_record_len(ROBOT_CELLS, ROBOT_BUFFER).next_multiple_of(crate::flash::SECTOR);
+    max_record_len(ROBOT_CELLS, ROBOT_BUFFER).next_multiple_of(crate::flash::SECTOR);
 
 /// A host robot's snapshots: two slots in a file flash, saved as the firmware saves them.
 pub type Store = Autosave<FileFlash, Vec<u8>>;
@@ -180,7 +182,7 @@ pub fn serve_with(
     persist: &mut dyn Persist<ROBOT_CELLS, ROBOT_BUFFER>,
 ) -> Result<Served, RobotError> {
     link.set_timeout(None).map_err(RobotError::Link)?;
-    let mut robot = serve::Robot::new(session, Blocking(link), persist);
+    let mut robot = Server::new(session, Blocking(link), persist);
     let (result, frames) = (robot.serve(), robot.frames());
     let stopped = match result {
         Ok(stopped) => stopped,

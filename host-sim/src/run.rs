@@ -38,13 +38,10 @@ use crate::teacher::{Feedback, Reply, Teach, TeachError, View, true_weights};
 use crate::{CELLS, HostGrid};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
-use tutelage_core::learn::{Hyper, LearnError, Learner, Weights};
-use tutelage_core::metrics;
-use tutelage_core::plan::{Config, PlanError, Planner};
-use tutelage_core::random::{Stream, below, stream_rng};
-use tutelage_core::teachers::Teacher;
-use tutelage_core::trace::Trace;
-use tutelage_core::world::{Action, Colour};
+use tutelage_core::{
+    Action, Colour, Config, Hyper, LearnError, Learner, PlanError, Planner, Stream, Teacher, Trace,
+    Weights, below, measure, stream_rng,
+};
 
 /// Capacity of the host's instruction buffer: a 100 x 100-step run (10,000 instructions) plus
 /// a prepopulation never evicts anything at the default limit.
@@ -356,7 +353,7 @@ pub trait Agent {
         last: bool,
     ) -> Result<(), Self::Error>;
     /// Tells `teachers` teachers apart from now on: a fit per teacher beside the joint
-    /// weights (1: none; see `tutelage_core::teachers`). A new number starts the fits over.
+    /// weights (1: none; see `tutelage_core::Fits`). A new number starts the fits over.
     fn set_teachers(&mut self, teachers: usize) -> Result<(), Self::Error>;
     /// The teachers' fits in teacher order (empty with one teacher).
     fn fits(&mut self) -> Result<Vec<Weights>, Self::Error>;
@@ -622,11 +619,10 @@ pub fn run_observed<A: Agent + ?Sized>(
             };
             let announced = agent.announce(s).map_err(agent_error)?;
             let ask = !opts.request_feedback || {
-                let m =
-                    metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
-                        episode: episode + 1,
-                        source,
-                    })?;
+                let m = measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+                    episode: episode + 1,
+                    source,
+                })?;
                 m.goal_success < 1.0 || m.violations > REQUEST_VIOLATIONS
             };
             observer.step(&Seen {
@@ -714,7 +710,7 @@ pub fn run_observed<A: Agent + ?Sized>(
                 break;
             }
         }
-        let m = metrics::measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
+        let m = measure(grid, agent.policy()).map_err(|source| RunError::Metrics {
             episode: episode + 1,
             source,
         })?;

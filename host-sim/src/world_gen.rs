@@ -13,8 +13,7 @@ use crate::{CELLS, HostGrid};
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 use std::collections::VecDeque;
-use tutelage_core::random::below;
-use tutelage_core::world::{Colour, GridError};
+use tutelage_core::{Colour, GridError, below};
 
 /// The smallest side of a generated world.
 pub const MIN_SIDE: usize = 2;

@@ -1,10 +1,9 @@
 //! Worlds and weights named on the command line: `builtin:1`, `builtin:2`, `builtin:3`, a
 //! generated `random:RxC:SEED` ([`crate::world_gen`]), or the path of a text file in the format
-//! of [`tutelage_core::world::Grid::parse`].
+//! of [`tutelage_core::Grid::parse`].
 
 use crate::HostGrid;
-use tutelage_core::learn::Weights;
-use tutelage_core::world::ParseError;
+use tutelage_core::{ParseError, Weights};
 
 /// A world or weights that cannot be loaded.
 #[derive(Debug, thiserror::Error)]

@@ -10,9 +10,8 @@ use host_sim::kernel::{Choice, HostKernel, KernelError};
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
 use std::process::Command;
-use tutelage_core::learn::{Hyper, Learner};
-use tutelage_core::plan::{Config, Kernel, Portable};
-use tutelage_core::world::{Action, Grid};
+use tutelage_core::kernel::{Kernel, Portable};
+use tutelage_core::{Action, Config, Grid, Hyper, Learner};
 
 /// The kernels to check here, with a note on stderr for each one this CPU cannot run.
 fn available() -> Vec<HostKernel> {

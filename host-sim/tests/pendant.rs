@@ -8,26 +8,26 @@ use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 
 /// A `host-sim robot` listening on a free loopback port; killed on drop.
-struct Robot {
+struct RobotProcess {
     child: Child,
     port: u16,
     /// What it said before it listened.
     said: Vec<String>,
 }
 
-impl Drop for Robot {
+impl Drop for RobotProcess {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
 
-fn robot_with(extra: &[&str]) -> Robot {
+fn robot_with(extra: &[&str]) -> RobotProcess {
     robot_on("listen:127.0.0.1:0", extra)
 }
 
 /// A `host-sim robot` on the link `link` (e.g. `listen:127.0.0.1:PORT`).
-fn robot_on(link: &str, extra: &[&str]) -> Robot {
+fn robot_on(link: &str, extra: &[&str]) -> RobotProcess {
     let mut child = Command::new(BIN)
         .args(["robot", "--link", link])
         .args(extra)
@@ -48,7 +48,7 @@ fn robot_on(link: &str, extra: &[&str]) -> Robot {
     };
     // Keep draining stderr so the robot never blocks on it.
     std::thread::spawn(move || for _ in lines {});
-    Robot { child, port, said }
+    RobotProcess { child, port, said }
 }
 
 fn compare(teacher: &str, extra: &[&str]) {

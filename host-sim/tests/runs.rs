@@ -127,8 +127,7 @@ fn prepopulate_instructs_every_cell_before_the_first_episode() {
     o.episodes = 1;
     o.prepopulate = true;
     o.hyper =
-        tutelage_core::learn::Hyper::new(*o.hyper.plan(), o.hyper.alpha(), 5, o.hyper.batch())
-            .unwrap();
+        tutelage_core::Hyper::new(*o.hyper.plan(), o.hyper.alpha(), 5, o.hyper.batch()).unwrap();
     let out = run(&o, &mut t_for(&o), |_| {}).unwrap();
     assert_eq!(out.prepopulated, 12);
     assert!(out.episodes[0].nll > 0.0);
@@ -222,7 +221,7 @@ fn shards_merge_into_the_unsharded_result() {
 /// each step's `(episode, state, announced)`.
 struct Recorder {
     best: host_sim::teacher::path_cost::PathCosts,
-    seen: Vec<(usize, usize, tutelage_core::world::Action)>,
+    seen: Vec<(usize, usize, tutelage_core::Action)>,
 }
 
 impl host_sim::teacher::Teach for Recorder {
@@ -277,7 +276,7 @@ fn an_agent_that_follows_instructions_goes_where_it_is_told() {
 
 #[test]
 fn a_trace_of_decay_zero_keeps_every_bit_and_a_real_one_changes_the_run() {
-    use tutelage_core::trace::Trace;
+    use tutelage_core::Trace;
     let grid = HostGrid::builtin(1).unwrap();
     let mut o = RunOptions::paper(grid);
     o.episodes = 3;

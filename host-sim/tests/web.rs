@@ -989,16 +989,16 @@ fn a_reload_resumes_and_a_second_tab_only_watches() {
 }
 
 /// `host-sim robot` on a free loopback port; killed on drop.
-struct Robot(Child, u16);
+struct RobotProcess(Child, u16);
 
-impl Drop for Robot {
+impl Drop for RobotProcess {
     fn drop(&mut self) {
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
 }
 
-fn robot() -> Robot {
+fn robot() -> RobotProcess {
     let mut child = Command::new(BIN)
         .args(["robot", "--link", "listen:127.0.0.1:0"])
         .stdin(Stdio::null())
@@ -1016,7 +1016,7 @@ fn robot() -> Robot {
         }
     };
     std::thread::spawn(move || for _ in lines {});
-    Robot(child, port)
+    RobotProcess(child, port)
 }
 
 #[test]

@@ -7,7 +7,7 @@
 
 use host_sim::faults::{Faults, FaultyLink};
 use host_sim::link::{self, Link};
-use host_sim::pendant::{Next, PendantError, RemoteAgent, RemoteRobot, Start};
+use host_sim::pendant::{Next, PendantError, RemoteAgent, RobotLink, Start};
 use host_sim::run::{self, RunOptions};
 use host_sim::teacher::{SimTeacher, Teach, TeacherSpec};
 use std::io::{self, Read, Write};
@@ -16,10 +16,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tutelage_core::learn::Hyper;
-use tutelage_core::session::Session;
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
-use tutelage_core::world::Grid;
+use tutelage_core::{Grid, Hyper, Session};
 
 /// The firmware binary.
 fn firmware() -> PathBuf {
@@ -129,9 +127,9 @@ fn qemu_on(binary: &PathBuf, flash: &std::path::Path) -> Qemu {
     Qemu { child, port }
 }
 
-fn connect(vm: &Qemu, timeout: Duration, retries: u32) -> RemoteRobot {
+fn connect(vm: &Qemu, timeout: Duration, retries: u32) -> RobotLink {
     let link = link::open(&link::LinkSpec::Tcp(format!("127.0.0.1:{}", vm.port)), 0).unwrap();
-    RemoteRobot::new(link, timeout, retries)
+    RobotLink::new(link, timeout, retries)
 }
 
 impl Qemu {
@@ -319,7 +317,7 @@ enum Between {
 
 /// Teaches the firmware the mixed run and checks it learns what `train` learns; returns the
 /// pendant's client (its error and retransmission counts).
-fn teach_firmware(between: Between) -> RemoteRobot {
+fn teach_firmware(between: Between) -> RobotLink {
     let binary = firmware();
     let spec = match between {
         Between::TwoTeachers => "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
@@ -355,7 +353,7 @@ fn teach_firmware(between: Between) -> RemoteRobot {
             (Duration::from_millis(500), 50)
         }
     };
-    let robot = RemoteRobot::new(link, timeout, retries);
+    let robot = RobotLink::new(link, timeout, retries);
     let mut agent = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap().0;
     let (_, mut teacher) = run_of(spec);
     let got = run::run_with(&opts, &mut agent, &mut *teacher, |_, _| {}).unwrap();
@@ -555,7 +553,7 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
         left: frames as u64 / 2,
         vm: Arc::clone(&vm),
     };
-    let robot = RemoteRobot::new(Box::new(cut), Duration::from_secs(60), 3);
+    let robot = RobotLink::new(Box::new(cut), Duration::from_secs(60), 3);
     let (agent, _) = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap();
     let (booted, binary_again, flash_path) = (Arc::clone(&vm), binary.clone(), flash.0.clone());
     let mut agent = agent.with_reconnect(Reconnect {
@@ -567,7 +565,7 @@ fn a_killed_firmware_resumes_from_its_last_snapshot() {
             let port = slot.as_ref().map(|vm| vm.port).unwrap_or(0);
             drop(slot);
             let link = tcp(port).map_err(host_sim::pendant::PendantError::Unreachable)?;
-            Ok(RemoteRobot::new(link, Duration::from_secs(60), 3))
+            Ok(RobotLink::new(link, Duration::from_secs(60), 3))
         }),
         within: Duration::from_secs(120),
     });

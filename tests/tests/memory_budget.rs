@@ -3,12 +3,8 @@
 
 use std::collections::BTreeMap;
 use std::mem::size_of;
-use tutelage_core::buffer::InstructionBuffer;
-use tutelage_core::learn::Learner;
-use tutelage_core::plan::Planner;
-use tutelage_core::random::StreamRng;
-use tutelage_core::session::Session;
 use tutelage_core::wire::{Decoder, MAX_BODY};
+use tutelage_core::{InstructionBuffer, Learner, Planner, Session, StreamRng};
 
 /// The `key = value` lines of memory-budget.md's ```text blocks.
 pub fn measured() -> BTreeMap<String, u64> {

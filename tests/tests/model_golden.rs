@@ -12,9 +12,7 @@ use host_sim::teacher::true_weights_f64;
 use host_sim::{CELLS, HostGrid};
 use std::path::Path;
 use std::process::Command;
-use tutelage_core::metrics;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::real::Real;
+use tutelage_core::{Bumps, Config, Planner, Real, measure};
 
 #[path = "../independent/golden_file.rs"]
 mod golden_file;
@@ -109,11 +107,17 @@ fn check_greedy<T: Real>(grid: &HostGrid, planner: &Planner<T, CELLS>, title: &s
     let expected = golden(title);
     let map = rows(
         grid,
-        |s| planner.greedy(grid, s, false).unwrap().arrow().to_string(),
+        |s| {
+            planner
+                .greedy(grid, s, Bumps::Allow)
+                .unwrap()
+                .arrow()
+                .to_string()
+        },
         "",
     );
     assert_eq!(map, expected[..grid.rows()], "{title}");
-    let m = metrics::measure(grid, planner).unwrap();
+    let m = measure(grid, planner).unwrap();
     assert_eq!(
         m.goal_success,
         fraction(&expected, "goal success"),

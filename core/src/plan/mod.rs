@@ -398,14 +398,14 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 
     /// The greedy action at `s`: the most probable one, ties to the lowest index. With
-    /// `avoid_bumps`, actions that would bump into the border are left out (Stay never is).
-    pub fn greedy(&self, grid: &Grid<N>, s: usize, avoid_bumps: bool) -> Result<Action, PlanError> {
+    /// [`Bumps::Avoid`], actions that would bump into the border are left out (Stay never is).
+    pub fn greedy(&self, grid: &Grid<N>, s: usize, bumps: Bumps) -> Result<Action, PlanError> {
         let p = self.pi(s)?;
         let mut best = Action::Stay;
         let mut best_p = p[Action::Stay.index()];
         // Scanning from the highest index and replacing on >= leaves the lowest index on ties.
         for a in Action::ALL.iter().rev().skip(1) {
-            if avoid_bumps && grid.bumps(s, *a) {
+            if bumps == Bumps::Avoid && grid.bumps(s, *a) {
                 continue;
             }
             let pa = p[a.index()];
@@ -416,6 +416,15 @@ impl<T: Real, const N: usize> Planner<T, N> {
         }
         Ok(best)
     }
+}
+
+/// Whether [`Planner::greedy`] may pick an action that bumps into the border (and so stays).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bumps {
+    /// Leave such actions out: the robot's choice (a bump is a wasted step).
+    Avoid,
+    /// Keep them: the policy's own greedy action, as the paper's metrics measure it.
+    Allow,
 }
 
 /// How a solve runs its iterations. Every kernel computes the same operations on the same
@@ -566,7 +575,7 @@ mod tests {
         // d log pi(Right|8)/dw_green = beta * (1 - pi(Right)).
         let g4 = p.grad_log_pi(8, Action::Right).unwrap()[4];
         assert!((g4 - 2.0 * (1.0 - pi[1])).abs() < 1e-12);
-        assert_eq!(p.greedy(&g, 8, true).unwrap(), Action::Right);
+        assert_eq!(p.greedy(&g, 8, Bumps::Avoid).unwrap(), Action::Right);
         assert_eq!(p.pi(50), Err(PlanError::StateOutOfRange));
     }
 
@@ -590,9 +599,9 @@ mod tests {
         let g = G::builtin(1).unwrap();
         let mut p = Planner::<f32, 64>::new();
         p.solve(&g, &[0.0; 5], &Config::default()).unwrap();
-        assert_eq!(p.greedy(&g, 15, false).unwrap(), Action::Up);
-        assert_eq!(p.greedy(&g, 0, false).unwrap(), Action::Up);
+        assert_eq!(p.greedy(&g, 15, Bumps::Allow).unwrap(), Action::Up);
+        assert_eq!(p.greedy(&g, 0, Bumps::Allow).unwrap(), Action::Up);
         // At the top-left corner Up and Left bump: Right is the lowest index left.
-        assert_eq!(p.greedy(&g, 0, true).unwrap(), Action::Right);
+        assert_eq!(p.greedy(&g, 0, Bumps::Avoid).unwrap(), Action::Right);
     }
 }

@@ -224,7 +224,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
 
     /// The learner, mutably, for the firmware's benchmark only: changes made here bypass the
     /// protocol's checks and the revision (e.g. mid-episode). Not part of the stable API.
-    #[doc(hidden)]
+    #[cfg(feature = "bench-hooks")]
     pub fn learner_for_benchmarks(&mut self) -> &mut Learner<N, B, StreamRng> {
         &mut self.learner
     }
@@ -635,7 +635,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
 /// returns it:
 ///
 /// ```
-/// use tutelage_core::{Grid, Hyper, session::StaticSession};
+/// use tutelage_core::{Grid, Hyper, StaticSession};
 ///
 /// static mut ROBOT: StaticSession<64, 1024> = StaticSession::new();
 /// # fn main() {

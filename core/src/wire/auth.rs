@@ -123,11 +123,15 @@ impl Key {
         // zero-padded to the 64-byte block is the same key, and a block-sized key can go
         // through the infallible `KeyInit::new` instead of `new_from_slice`, whose `Result`
         // would need an error path that can never be taken.
-        let mut block = [0u8; 64];
-        for (b, k) in block.iter_mut().zip(self.0) {
-            *b = k;
+        let mut block = hmac::digest::Key::<HmacSha256>::default();
+        for (b, k) in block.iter_mut().zip(self.0.iter()) {
+            *b = *k;
         }
-        HmacSha256::new(&block.into())
+        let mac = HmacSha256::new(&block);
+        // The block is the key: erase it as `Key`'s drop erases the key, so no copy stays on
+        // the stack (the MAC keeps only the padded key's hash states, not the key).
+        zeroize::Zeroize::zeroize(block.as_mut_slice());
+        mac
     }
 }
 

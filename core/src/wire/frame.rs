@@ -17,11 +17,11 @@ use crc::{CRC_32_ISO_HDLC, Crc};
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Length of the CRC that ends every frame body.
-pub const CRC_LEN: usize = 4;
+pub(crate) const CRC_LEN: usize = 4;
 
 /// The encoded length of a frame carrying `payload` bytes: the COBS overhead (one code byte per
 /// started 254-byte block), the CRC and the delimiter.
-pub const fn encoded_len(payload: usize) -> usize {
+pub(crate) const fn encoded_len(payload: usize) -> usize {
     let body = payload + CRC_LEN;
     body + body / 254 + 1 + 1
 }

@@ -1,8 +1,8 @@
 //! The wire protocol between a teaching pendant and a robot over a serial link.
 //!
 //! Every message is one frame: its postcard serialisation, then a CRC-32, COBS-encoded and
-//! ended by `0x00` (see [`frame`]). The pendant sends [`ToRobot`], the robot answers with
-//! [`FromRobot`]. `docs/protocol.md` lists every message with example bytes.
+//! ended by `0x00` (see [`write_frame`] and [`Decoder`]). The pendant sends [`ToRobot`], the
+//! robot answers with [`FromRobot`]. `docs/protocol.md` lists every message with example bytes.
 //!
 //! With the feature `auth`, the module `auth` adds an HMAC tag, a session and a counter to
 //! every payload.
@@ -12,12 +12,12 @@
 
 #[cfg(feature = "auth")]
 pub mod auth;
-pub mod frame;
+pub(crate) mod frame;
 
 use core::fmt;
 use serde::{Deserialize, Serialize};
 
-pub use frame::{Decoder, FrameError};
+pub use frame::{Decoder, FrameError, write_frame};
 
 /// The protocol version both ends announce in their handshake. Version 2 added the teacher of
 /// each feedback, the number of teachers in [`WireHyper`], [`ToRobot::GetFit`] and
@@ -81,7 +81,7 @@ pub enum ToRobot<'a> {
         version: u16,
     },
     /// Forget everything learned: weights 0, empty buffer, no episode, the learner's random
-    /// stream seeded from `seed` (see [`crate::random::stream_rng`]). Answer: [`FromRobot::Done`].
+    /// stream seeded from `seed` (see [`crate::stream_rng`]). Answer: [`FromRobot::Done`].
     Reset {
         /// The run's seed.
         seed: u64,

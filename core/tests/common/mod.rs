@@ -2,8 +2,7 @@
 //! five neighbour lookups, a max-shifted softmax with five `exp` per cell, and per-cell
 //! `[T; 5]` tangents. The tests use it in `f64` as the truth and in `f32` as the accuracy bar.
 
-use tutelage_core::real::Real;
-use tutelage_core::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::{Action, Grid, NUM_ACTIONS, NUM_FEATURES, Real};
 
 /// `pi_H(.|s)` and `d log pi_H(a|s) / dw` for every state.
 pub struct Solution<T> {

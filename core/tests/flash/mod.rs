@@ -5,7 +5,7 @@
 use embedded_storage::nor_flash::{
     ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
 };
-use tutelage_core::snapshot::Slots;
+use tutelage_core::Slots;
 
 pub const WORD: usize = 4;
 pub const ERASE: usize = 256;

@@ -5,8 +5,8 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_xorshift::XorShiftRng;
-use tutelage_core::plan::{Config, Kernel, PlanError, Planner, Portable};
-use tutelage_core::world::{Action, Colour, Grid, NUM_FEATURES};
+use tutelage_core::kernel::{Kernel, Portable};
+use tutelage_core::{Action, Colour, Config, Grid, NUM_FEATURES, PlanError, Planner};
 
 /// Largest grid of the cases.
 pub const CELLS: usize = 1024;

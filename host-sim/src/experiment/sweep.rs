@@ -27,8 +27,7 @@ use crate::run::{BUFFER_CAPACITY, RunOptions};
 use crate::teacher::{SpecError, TeacherSpec, check_noise};
 use crate::world_spec::{WorldError, load_world};
 use serde::{Deserialize, Serialize};
-use tutelage_core::plan::ConfigError;
-use tutelage_core::trace::{Trace, TraceError};
+use tutelage_core::{ConfigError, Trace, TraceError};
 
 /// A sweep that cannot be read or cannot run.
 #[derive(Debug, thiserror::Error)]

@@ -16,21 +16,17 @@
 //!   robot answers with the very same weights, which is checked), and the run goes on as if
 //!   nothing happened.
 
-use super::client::RemoteRobot;
+use super::client::RobotLink;
 use super::{Next, PendantError};
 use crate::kernel::HostKernel;
 use crate::run::{Agent, BUFFER_CAPACITY, RunError, RunOptions};
 use crate::teacher::Feedback;
 use crate::{CELLS, HostGrid};
 use std::time::{Duration, Instant};
-use tutelage_core::buffer::{Instruction, InstructionBuffer};
-use tutelage_core::learn::{Weights, mean_nll};
-use tutelage_core::metrics;
-use tutelage_core::plan::Planner;
-use tutelage_core::session::Settings;
-use tutelage_core::teachers::Teacher;
 use tutelage_core::wire::{ErrorCode, FromRobot, WireFeedback, WireHyper};
-use tutelage_core::world::Action;
+use tutelage_core::{
+    Action, Instruction, InstructionBuffer, Planner, Settings, Teacher, Weights, mean_nll, measure,
+};
 
 /// What to do with what a robot already holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,7 +62,7 @@ impl Connected {
 /// (with the same key), and how long to keep trying.
 pub struct Reconnect {
     /// Opens a new client of the robot.
-    pub open: Box<dyn FnMut() -> Result<RemoteRobot, PendantError> + Send>,
+    pub open: Box<dyn FnMut() -> Result<RobotLink, PendantError> + Send>,
     /// Give up after this long without a robot.
     pub within: Duration,
 }
@@ -115,9 +111,9 @@ impl Said {
 
 /// A robot across a link as the learner of a run ([`crate::run::Agent`]).
 pub struct RemoteAgent {
-    robot: RemoteRobot,
+    robot: RobotLink,
     grid: HostGrid,
-    config: tutelage_core::plan::Config,
+    config: tutelage_core::Config,
     mirror: Box<Planner<f32, CELLS>>,
     /// The instructions this pendant gave (for the NLL; a continued robot's earlier ones are
     /// not known to the pendant).
@@ -142,7 +138,7 @@ impl RemoteAgent {
     /// limit and the episode length; a robot that holds teaching is continued from it
     /// ([`Start::Continue`]), which needs its settings to be the run's.
     pub fn connect(
-        mut robot: RemoteRobot,
+        mut robot: RobotLink,
         opts: &RunOptions,
         start: Start,
     ) -> Result<(Self, Connected), PendantError> {
@@ -258,7 +254,7 @@ impl RemoteAgent {
     /// episodes it ended, the instructions buffered and the weights), as a robot that saves
     /// after every episode has. A robot that lost more, or holds something else, is refused and
     /// the old link is kept.
-    pub fn reconnect(&mut self, robot: RemoteRobot) -> Result<(), PendantError> {
+    pub fn reconnect(&mut self, robot: RobotLink) -> Result<(), PendantError> {
         if matches!(self.next, Some(Next::Proposal { .. })) {
             return Err(PendantError::EpisodeRunning);
         }
@@ -272,7 +268,7 @@ impl RemoteAgent {
     /// away.
     fn resume_with(
         &mut self,
-        mut robot: RemoteRobot,
+        mut robot: RobotLink,
         pending: Option<(Said, bool)>,
     ) -> Result<Resumed, PendantError> {
         let hello = robot.hello()?;
@@ -369,12 +365,12 @@ impl RemoteAgent {
     }
 
     /// The link's client (retransmission counts, shutdown).
-    pub fn robot(&mut self) -> &mut RemoteRobot {
+    pub fn robot(&mut self) -> &mut RobotLink {
         &mut self.robot
     }
 
     /// The link's client, back.
-    pub fn into_robot(self) -> RemoteRobot {
+    pub fn into_robot(self) -> RobotLink {
         self.robot
     }
 
@@ -481,8 +477,7 @@ impl Agent for RemoteAgent {
                     // The robot's own end-of-episode metrics were lost with its answer: its
                     // policy is the mirror's of these weights.
                     self.mirror(weights)?;
-                    let m =
-                        metrics::measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
+                    let m = measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
                     (
                         weights,
                         Next::End {
@@ -521,7 +516,7 @@ impl Agent for RemoteAgent {
             ) => {
                 self.episodes = self.episodes.wrapping_add(1);
                 self.journal = None;
-                let m = metrics::measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
+                let m = measure(&self.grid, &self.mirror).map_err(PendantError::Mirror)?;
                 if (m.goal_success.to_bits(), m.violations.to_bits())
                     != (goal_success.to_bits(), violations.to_bits())
                 {

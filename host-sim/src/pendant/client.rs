@@ -1,4 +1,4 @@
-//! [`RemoteRobot`]: the pendant's client of a robot across a link. It frames (and, with a
+//! [`RobotLink`]: the pendant's client of a robot across a link. It frames (and, with a
 //! key, seals) each request, sends it again when no answer comes within the adaptive
 //! retransmission timeout ([`super::rto`]) or at once when the robot says it could not read
 //! the frame, and keeps the answers that belong to the request. The robot's sequence numbers
@@ -17,7 +17,7 @@ use tutelage_core::wire::{
 
 /// The pendant's view of a robot across a link. Requests are retransmitted when no answer
 /// arrives in time; the robot's sequence numbers make that safe.
-pub struct RemoteRobot {
+pub struct RobotLink {
     link: Box<dyn Link>,
     decoder: Decoder<MAX_SEALED_BODY>,
     /// With a pairing key: the authentication of every frame.
@@ -37,12 +37,12 @@ pub struct RemoteRobot {
     pub rejected: u64,
 }
 
-impl RemoteRobot {
+impl RobotLink {
     /// Wraps `link`. A request waits for its answer as long as the retransmission timer says
     /// (measured round trips, doubled after each timeout, at most `max_wait`), and is sent at
     /// most `1 + retries` times after timeouts.
     pub fn new(link: Box<dyn Link>, max_wait: Duration, retries: u32) -> Self {
-        RemoteRobot {
+        RobotLink {
             link,
             decoder: Decoder::new(),
             channel: None,
@@ -56,7 +56,7 @@ impl RemoteRobot {
     }
 
     /// Authenticates every frame with the pairing `key` (the robot must have the same one):
-    /// each [`RemoteRobot::hello`] opens a new session with a fresh random nonce, and frames
+    /// each [`RobotLink::hello`] opens a new session with a fresh random nonce, and frames
     /// that fail authentication are dropped (counted in `rejected`).
     pub fn with_key(mut self, key: Key) -> Self {
         self.channel = Some(Channel::pendant(key));
@@ -447,10 +447,7 @@ mod tests {
     use super::*;
     use crate::robot::{HostSession, serve};
     use std::net::{TcpListener, TcpStream};
-    use tutelage_core::learn::Hyper;
-    use tutelage_core::session::Settings;
-    use tutelage_core::world::Action;
-    use tutelage_core::world::Grid;
+    use tutelage_core::{Action, Grid, Hyper, Settings};
 
     #[test]
     fn a_reset_or_closed_link_counts_as_the_robot_gone() {
@@ -468,7 +465,7 @@ mod tests {
         assert!(!said.is_link_closed());
     }
 
-    fn pair() -> (RemoteRobot, std::thread::JoinHandle<Box<HostSession>>) {
+    fn pair() -> (RobotLink, std::thread::JoinHandle<Box<HostSession>>) {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         let addr = listener.local_addr().unwrap();
         let robot = std::thread::spawn(move || {
@@ -483,7 +480,7 @@ mod tests {
             session
         });
         let link = Box::new(TcpStream::connect(addr).unwrap());
-        (RemoteRobot::new(link, Duration::from_secs(10), 2), robot)
+        (RobotLink::new(link, Duration::from_secs(10), 2), robot)
     }
 
     #[test]
@@ -527,7 +524,7 @@ mod tests {
     }
 
     /// Teaches two episodes through `remote`; returns the weights after every feedback.
-    fn lesson(remote: &mut RemoteRobot) -> Vec<[u32; 5]> {
+    fn lesson(remote: &mut RobotLink) -> Vec<[u32; 5]> {
         remote.hello().unwrap();
         remote.reset(11).unwrap();
         remote
@@ -570,7 +567,7 @@ mod tests {
         // The pendant's link drops, corrupts and duplicates 5% of the frames each, both ways.
         let (remote, robot) = pair();
         let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=1".parse().unwrap();
-        let mut remote = RemoteRobot::new(
+        let mut remote = RobotLink::new(
             Box::new(FaultyLink::new(remote.link, faults)),
             Duration::from_millis(200),
             50,
@@ -588,7 +585,7 @@ mod tests {
         // the second NoEpisode reaches the pendant while it waits for its Reset's Done.
         let (remote, robot) = pair();
         let faults: Faults = "dup=1,seed=3".parse().unwrap();
-        let mut remote = RemoteRobot::new(
+        let mut remote = RobotLink::new(
             Box::new(FaultyLink::new(remote.link, faults)),
             Duration::from_secs(10),
             2,

@@ -1,5 +1,5 @@
 //! The pendant's side of a link: a client of the robot on the other side
-//! ([`RemoteRobot`], `client.rs`: framing, authentication, adaptive retransmission, `rto.rs`)
+//! ([`RobotLink`], `client.rs`: framing, authentication, adaptive retransmission, `rto.rs`)
 //! and that robot as the learner of a run ([`RemoteAgent`], `agent.rs`: continue or reset, the
 //! mirror of its policy, waiting for a robot that restarts).
 
@@ -8,18 +8,15 @@ mod client;
 pub mod rto;
 
 pub use agent::{Connected, Reconnect, RemoteAgent, Said, Start};
-pub use client::RemoteRobot;
+pub use client::RobotLink;
 
 use crate::link::LinkError;
 use crate::run::RunError;
 use std::io::ErrorKind;
 use std::time::Duration;
-use tutelage_core::learn::Weights;
-use tutelage_core::plan::PlanError;
-use tutelage_core::session::SettingsError;
 use tutelage_core::wire::auth::AuthError;
 use tutelage_core::wire::{ErrorCode, FromRobot, WireError, WireHyper};
-use tutelage_core::world::Action;
+use tutelage_core::{Action, PlanError, SettingsError, Weights};
 
 /// Why the pendant could not teach the robot. Requests are named by their `Debug` text.
 #[derive(Debug, thiserror::Error)]

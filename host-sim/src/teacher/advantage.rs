@@ -16,8 +16,7 @@
 
 use super::path_cost::ranked_ascending;
 use crate::{CELLS, HostGrid};
-use tutelage_core::plan::{Config, PlanError, Planner};
-use tutelage_core::world::{Action, NUM_ACTIONS};
+use tutelage_core::{Action, Config, NUM_ACTIONS, PlanError, Planner};
 
 /// Discount of the forward-looking teacher's policy evaluation.
 pub const POLICY_GAMMA: f64 = 0.99;

@@ -17,8 +17,7 @@ use crate::HostGrid;
 use rand_core::Rng;
 use std::fmt;
 use std::str::FromStr;
-use tutelage_core::learn::Weights;
-use tutelage_core::world::Colour;
+use tutelage_core::{Colour, Weights};
 
 /// The most teachers a `disagree:` teacher holds.
 pub const MAX_TEACHERS: usize = 4;

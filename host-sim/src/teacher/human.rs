@@ -25,7 +25,7 @@ use std::fmt;
 use std::fs::File;
 use std::io::{self, BufRead, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use tutelage_core::world::{Action, Colour};
+use tutelage_core::{Action, Colour};
 
 /// The widest grid the terminal teacher draws.
 pub const MAX_COLUMNS: usize = 200;
@@ -611,7 +611,7 @@ mod tests {
         let mut replay = Replay::open(&log, &header).unwrap();
         std::fs::remove_file(&log).unwrap();
         let grid = HostGrid::builtin(1).unwrap();
-        let policy: Box<tutelage_core::plan::Planner<f32, { crate::CELLS }>> = Box::default();
+        let policy: Box<tutelage_core::Planner<f32, { crate::CELLS }>> = Box::default();
         let view = View {
             grid: &grid,
             state: 13,
@@ -620,7 +620,7 @@ mod tests {
             episode: 0,
             step: 0,
         };
-        let mut rng = tutelage_core::random::stream_rng(0, tutelage_core::random::Stream::World);
+        let mut rng = tutelage_core::stream_rng(0, tutelage_core::Stream::World);
         let e = replay.reply(&view, &mut rng).unwrap_err();
         let TeachError::Human(HumanError::Diverged { line, logged, run }) = &e else {
             panic!("{e}");

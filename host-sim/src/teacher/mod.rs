@@ -19,7 +19,7 @@
 //! * **Random draws** (all from the world-and-teacher stream, never the learner's), in this
 //!   order on every step the teacher is asked: a mixture draws one `next_u64` to pick the
 //!   strategy (a systematic rule draws nothing); then, if `P > 0`, one `next_u64` decides whether this answer is noisy; a noisy
-//!   answer then draws one `below(5)` ([`tutelage_core::random::below`]). A plain strategy
+//!   answer then draws one `below(5)` ([`tutelage_core::below`]). A plain strategy
 //!   with `P = 0` draws nothing. Uniform numbers in `[0, 1)` are `(next_u64 >> 11) * 2^-53`.
 
 pub mod advantage;
@@ -39,10 +39,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 use systematic::{Chooser, RULE_NAMES, Rule};
-use tutelage_core::learn::Weights;
-use tutelage_core::plan::{PlanError, Planner};
-use tutelage_core::random::below;
-use tutelage_core::world::{Action, NUM_ACTIONS};
+use tutelage_core::{Action, NUM_ACTIONS, PlanError, Planner, Weights, below};
 
 /// A teacher spec (`--teacher`, a sweep's `teacher`, a mixture) that does not parse.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -620,7 +617,7 @@ mod tests {
     use super::*;
     use rand_core::SeedableRng;
     use rand_xorshift::XorShiftRng;
-    use tutelage_core::plan::Config;
+    use tutelage_core::{Bumps, Config};
 
     #[test]
     fn true_weights_match_spec() {
@@ -640,7 +637,7 @@ mod tests {
             .unwrap();
         let mut text = String::new();
         for s in 0..grid.len() {
-            text.push(p.greedy(&grid, s, false).unwrap().arrow());
+            text.push(p.greedy(&grid, s, Bumps::Allow).unwrap().arrow());
             if s % 10 == 9 {
                 text.push('\n');
             }
@@ -649,7 +646,7 @@ mod tests {
             text,
             "vv>>>vv>>^\n>vv>>>>>>^\n>>>>>>>>^^\n>^^^^^^^^^\n^^<<^^^>^^\n"
         );
-        let m = tutelage_core::metrics::measure(&grid, &p).unwrap();
+        let m = tutelage_core::measure(&grid, &p).unwrap();
         assert_eq!(m.goal_success, 1.0);
         assert!((m.violations - 0.1).abs() < 1e-6);
     }

@@ -15,7 +15,7 @@
 use crate::HostGrid;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
-use tutelage_core::world::{Action, NUM_ACTIONS};
+use tutelage_core::{Action, NUM_ACTIONS};
 
 /// The cost of entering a prohibited cell.
 pub const PROHIBITED_STEP: u32 = 100;

@@ -30,7 +30,7 @@ use crate::HostGrid;
 use rand_core::Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, Sender};
-use tutelage_core::world::Action;
+use tutelage_core::Action;
 
 /// The lowest and highest score the page gives.
 pub const SCORE_RANGE: (f32, f32) = (-2.0, 2.0);

@@ -12,8 +12,7 @@ use std::collections::BTreeMap;
 use std::sync::mpsc::Sender;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
-use tutelage_core::learn::Weights;
-use tutelage_core::world::Action;
+use tutelage_core::{Action, Bumps, Weights};
 
 /// What the run is doing, as the page says it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -193,7 +192,7 @@ impl Page {
         // A cell the planner cannot answer for cannot exist (the policy is the grid's); the
         // page then shows Stay and 0 rather than stopping the run.
         self.greedy = (0..grid.len())
-            .map(|s| ActionName(policy.greedy(grid, s, true).unwrap_or(Action::Stay)))
+            .map(|s| ActionName(policy.greedy(grid, s, Bumps::Avoid).unwrap_or(Action::Stay)))
             .collect();
         self.values = (0..grid.len())
             .map(|s| policy.v(s).unwrap_or(0.0))
