@@ -1,6 +1,6 @@
 //! Frame authentication (feature `auth`): HMAC-SHA256 tags, sessions and counters.
 //!
-//! An authenticated frame is an ordinary frame (see [`super::frame`]) whose payload is the
+//! An authenticated frame is an ordinary frame (see [`super::write_frame`]) whose payload is the
 //! message followed by a [`TRAILER`]:
 //!
 //! ```text
