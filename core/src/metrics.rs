@@ -11,7 +11,7 @@
 //!   closes the loop too. Choosing Stay on a white cell counts 1 more; a clipped move there
 //!   does not (a bump is not a Stay). The metric is the mean count over all cells.
 
-use crate::plan::{PlanError, Planner};
+use crate::plan::{Bumps, PlanError, Planner};
 use crate::real::Real;
 use crate::world::{Action, Colour, Grid};
 
@@ -37,7 +37,7 @@ pub fn measure<T: Real, const N: usize>(
     }
     let mut greedy = [Action::Stay; N];
     for (s, g) in greedy.iter_mut().enumerate().take(n) {
-        *g = planner.greedy(grid, s, false)?;
+        *g = planner.greedy(grid, s, Bumps::Allow)?;
     }
     let policy = |s: usize| greedy.get(s).copied().unwrap_or(Action::Stay);
     let colour = |s: usize| grid.colour(s).unwrap_or(Colour::White);
@@ -103,7 +103,7 @@ mod tests {
     fn arrows(grid: &G, p: &Planner<f64, 64>) -> [char; 64] {
         let mut out = [' '; 64];
         for (s, o) in out.iter_mut().enumerate().take(grid.len()) {
-            *o = p.greedy(grid, s, false).unwrap().arrow();
+            *o = p.greedy(grid, s, Bumps::Allow).unwrap().arrow();
         }
         out
     }

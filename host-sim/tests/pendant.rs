@@ -5,36 +5,36 @@ mod common;
 
 use common::{BIN, Temp, fails_with, succeeds};
 use host_sim::link::Link;
-use host_sim::pendant::{PendantError, RemoteAgent, RemoteRobot, Start, Unsupported};
+use host_sim::pendant::{PendantError, RemoteAgent, RobotLink, Start, Unsupported};
 use host_sim::robot::{HostSession, serve};
 use host_sim::run::{self, Agent, LocalAgent, RunOptions};
 use std::io::{BufRead, BufReader, Read};
 use std::net::{TcpListener, TcpStream};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
-use tutelage_core::trace::Trace;
+use tutelage_core::Trace;
 
 /// A `host-sim robot` listening on a free loopback port; killed on drop.
-struct Robot {
+struct RobotProcess {
     child: Child,
     port: u16,
     /// What it said before it listened.
     said: Vec<String>,
 }
 
-impl Drop for Robot {
+impl Drop for RobotProcess {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
 
-fn robot_with(extra: &[&str]) -> Robot {
+fn robot_with(extra: &[&str]) -> RobotProcess {
     robot_on("listen:127.0.0.1:0", extra)
 }
 
 /// A `host-sim robot` on the link `link` (e.g. `listen:127.0.0.1:PORT`).
-fn robot_on(link: &str, extra: &[&str]) -> Robot {
+fn robot_on(link: &str, extra: &[&str]) -> RobotProcess {
     let mut child = Command::new(BIN)
         .args(["robot", "--link", link])
         .args(extra)
@@ -55,7 +55,7 @@ fn robot_on(link: &str, extra: &[&str]) -> Robot {
     };
     // Keep draining stderr so the robot never blocks on it.
     std::thread::spawn(move || for _ in lines {});
-    Robot { child, port, said }
+    RobotProcess { child, port, said }
 }
 
 fn compare(teacher: &str, extra: &[&str]) {
@@ -539,9 +539,9 @@ fn action_teacher(opts: &RunOptions) -> Box<dyn host_sim::teacher::Teach + Send>
     host_sim::teacher::simulated(&opts.grid, "action".parse().unwrap(), 0.0, false).unwrap()
 }
 
-fn pendant_to(port: u16) -> RemoteRobot {
+fn pendant_to(port: u16) -> RobotLink {
     let link: Box<dyn Link> = Box::new(TcpStream::connect(("127.0.0.1", port)).unwrap());
-    RemoteRobot::new(link, Duration::from_secs(30), 3)
+    RobotLink::new(link, Duration::from_secs(30), 3)
 }
 
 /// A robot continued by a second pendant reports the NLL of every instruction it holds, the
@@ -554,8 +554,8 @@ fn a_continued_robot_reports_the_nll_of_all_it_holds() {
     // The robot serves two pendants one after the other, keeping what it learnt.
     let robot = std::thread::spawn(move || {
         let mut session = Box::new(HostSession::new(
-            tutelage_core::world::Grid::builtin(1).unwrap(),
-            tutelage_core::learn::Hyper::default(),
+            tutelage_core::Grid::builtin(1).unwrap(),
+            tutelage_core::Hyper::default(),
             0,
         ));
         for _ in 0..2 {

@@ -9,9 +9,9 @@ use crate::world_spec::load_world;
 use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use tutelage_core::learn::Hyper;
-use tutelage_core::plan::Config;
-use tutelage_core::trace::Trace;
+use tutelage_core::Config;
+use tutelage_core::Hyper;
+use tutelage_core::Trace;
 
 /// The planner's parameters (soft value iteration), shared by every command that solves.
 #[derive(Args, Debug, Clone, Copy)]

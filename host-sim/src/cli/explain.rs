@@ -3,12 +3,12 @@
 
 use crate::experiment::ExperimentError;
 use crate::experiment::sweep::SweepError;
-use crate::pendant::PendantError;
+use crate::pendant::{PendantError, Unsupported};
 use crate::run::RunError;
 use crate::teacher::TeachError;
 use crate::teacher::human::{HeaderDifference, HumanError};
 use anyhow::anyhow;
-use tutelage_core::learn::LearnError;
+use tutelage_core::LearnError;
 
 /// A library error in the user's words: where a flag's value is wrong, the flag and the value;
 /// otherwise the library's own sentence and its causes.
@@ -131,6 +131,14 @@ impl Explain for PendantError {
             ),
             PendantError::PrepopulateUnavailable => anyhow!(
                 "--prepopulate is not available over a link (the protocol instructs only in episodes)"
+            ),
+            PendantError::Unsupported(Unsupported::FollowInstructions) => anyhow!(
+                "--follow-instructions is for train and experiment: a robot takes its own announced \
+                 action (its protocol has no setting to follow instructions)"
+            ),
+            PendantError::Unsupported(Unsupported::Trace) => anyhow!(
+                "--trace-lambda and --trace-len are for train and experiment: the robot's protocol \
+                 cannot set a trace yet"
             ),
             PendantError::Options(e) => e.explain(),
             PendantError::Unreachable(e) => anyhow::Error::new(e),

@@ -3,7 +3,7 @@
 use super::args::SolveArgs;
 use super::solve::{Solved, solve_args};
 use serde::Serialize;
-use tutelage_core::metrics;
+use tutelage_core::measure;
 
 #[derive(Serialize)]
 struct MetricsJson {
@@ -13,7 +13,7 @@ struct MetricsJson {
 
 pub(super) fn run(args: &SolveArgs) -> anyhow::Result<()> {
     let Solved { grid, planner } = solve_args(args, false)?;
-    let m = metrics::measure(&grid, &planner)?;
+    let m = measure(&grid, &planner)?;
     if args.json {
         let out = MetricsJson {
             goal_success: m.goal_success,

@@ -3,15 +3,15 @@
 use super::solve::{arrows, solve_weights};
 use crate::teacher;
 use crate::world_spec::load_world;
-use tutelage_core::metrics;
-use tutelage_core::plan::Config;
+use tutelage_core::Config;
+use tutelage_core::measure;
 
 pub(super) fn run() -> anyhow::Result<()> {
     let grid = load_world("builtin:1")?;
     let w = teacher::true_weights();
     let config = Config::default();
     let planner = solve_weights(&grid, &w, &config, false)?;
-    let m = metrics::measure(&grid, &planner)?;
+    let m = measure(&grid, &planner)?;
     println!("tutelage: world 1 of the paper (0 white, 1-3 prohibited rooms, 4 goal):");
     println!("{grid}\n");
     println!(

@@ -8,7 +8,6 @@ use crate::teacher::TeacherSpec;
 use anyhow::{Context, bail};
 use clap::Args;
 use std::path::PathBuf;
-use tutelage_core::trace::Trace;
 
 /// The pendant: a link to a robot, and the run to teach it.
 #[derive(Args, Debug)]
@@ -58,23 +57,13 @@ pub(super) struct PendantArgs {
 }
 
 pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
-    use crate::pendant::{Connected, Reconnect, RemoteAgent, RemoteRobot, Start};
+    use crate::pendant::{Connected, Reconnect, RemoteAgent, RobotLink, Start};
     use std::time::Duration;
     // Everything that can be checked is checked before the link is opened: a robot that
     // serves one connection must not be used up by a pendant that then fails on its options.
     let mut opts = run_options(&args.train)?;
-    if opts.follow_instructions {
-        bail!(
-            "--follow-instructions is for train and experiment: a robot takes its own announced \
-             action (its protocol has no setting to follow instructions)"
-        );
-    }
-    if opts.trace != Trace::OFF {
-        bail!(
-            "--trace-lambda and --trace-len are for train and experiment: the robot's protocol \
-             cannot set a trace yet"
-        );
-    }
+    // Refused before the link is opened, as connect would refuse it after.
+    RemoteAgent::supports(&opts).map_err(Explain::explain)?;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let stdio = args.link == LinkSpec::Stdio;
     if stdio && (args.train.teacher == Some(TeacherSpec::Human) && args.train.replay.is_none()) {
@@ -98,7 +87,7 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
         if let Some(faults) = faults {
             link = Box::new(crate::faults::FaultyLink::new(link, faults));
         }
-        let robot = RemoteRobot::new(link, timeout, retries);
+        let robot = RobotLink::new(link, timeout, retries);
         Ok(match key {
             Some(key) => robot.with_key(key),
             None => robot,

@@ -6,7 +6,7 @@ use crate::world_spec::load_world;
 use anyhow::anyhow;
 use clap::Args;
 use std::path::PathBuf;
-use tutelage_core::learn::Hyper;
+use tutelage_core::Hyper;
 
 /// Where the robot listens and what it starts with.
 #[derive(Args, Debug)]
@@ -47,10 +47,10 @@ pub(super) struct RobotArgs {
 
 pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
     use crate::robot::{self, Served};
-    use tutelage_core::serve::Stopped;
+    use tutelage_core::Stopped;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
-    let grid = tutelage_core::world::Grid::new(host.rows(), host.cols(), host.cells())
+    let grid = tutelage_core::Grid::new(host.rows(), host.cols(), host.cells())
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
     let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
     let mut store = match &args.flash {
@@ -75,9 +75,9 @@ pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
         session.require_key(key);
     }
     let mut frames = 0;
-    let mut volatile = tutelage_core::serve::Volatile;
+    let mut volatile = tutelage_core::Volatile;
     let mut cut;
-    let persist: &mut dyn tutelage_core::serve::Persist<_, _> =
+    let persist: &mut dyn tutelage_core::Persist<_, _> =
         match (args.crash_after_frames, store.as_mut()) {
             (Some(frames), store) => {
                 cut = robot::PowerCut { frames, store };

@@ -5,9 +5,9 @@ use super::args::SolveArgs;
 use crate::world_spec::{load_world, parse_weights};
 use crate::{CELLS, HostGrid};
 use serde::Serialize;
-use tutelage_core::learn::Weights;
-use tutelage_core::plan::{Config, Planner};
-use tutelage_core::world::{Action, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::Weights;
+use tutelage_core::{Action, Bumps, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::{Config, Planner};
 
 /// A world and its planner, solved for the weights of the command line.
 pub(super) struct Solved {
@@ -128,7 +128,11 @@ pub(super) fn arrows(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> anyhow::
     let mut text = String::new();
     for r in 0..grid.rows() {
         for c in 0..grid.cols() {
-            text.push(planner.greedy(grid, r * grid.cols() + c, false)?.arrow());
+            text.push(
+                planner
+                    .greedy(grid, r * grid.cols() + c, Bumps::Allow)?
+                    .arrow(),
+            );
         }
         text.push('\n');
     }
