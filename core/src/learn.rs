@@ -303,7 +303,10 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         self.weights = [0.0; NUM_FEATURES];
         self.buffer.clear();
         // Cannot fail: the number of teachers is the one already checked.
-        self.fits = Fits::new(self.fits.teachers(), &rng).unwrap_or_else(|_| Fits::none(&rng));
+        self.fits = Fits::new(self.fits.teachers(), &rng).unwrap_or_else(|_| {
+            debug_assert!(false, "the number of teachers was checked when it was set");
+            Fits::none(&rng)
+        });
         self.rng = rng;
         let solved = self.resolve();
         debug_assert!(solved.is_ok(), "zero weights overflowed: {solved:?}");

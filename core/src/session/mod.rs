@@ -469,7 +469,10 @@ impl<const N: usize, const B: usize> Session<N, B> {
                 }),
                 &self.learner.rng().state(),
             )
-            .unwrap_or_else(|_| Fits::none(&self.learner.rng().state())),
+            .unwrap_or_else(|_| {
+                debug_assert!(false, "the learner's fits are valid");
+                Fits::none(&self.learner.rng().state())
+            }),
             instructions: self.learner.buffer().iter(),
         }
     }
@@ -655,7 +658,10 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let follow = if reached_goal || steps >= self.max_steps {
             self.episode = Episode::NONE;
             self.episodes = self.episodes.wrapping_add(1);
-            let m = metrics::measure(&grid, self.learner.policy()).unwrap_or_default();
+            // Cannot fail: after a successful update the learner's policy is solved.
+            let m = metrics::measure(&grid, self.learner.policy());
+            debug_assert!(m.is_ok(), "the policy of an updated learner is solved");
+            let m = m.unwrap_or_default();
             FromRobot::EpisodeEnd {
                 episode: self.episodes,
                 steps,
@@ -666,7 +672,14 @@ impl<const N: usize, const B: usize> Session<N, B> {
             }
         } else {
             // `next` is a cell of the grid, so it fits in u16 and proposing cannot fail.
-            match self.propose(u16::try_from(next).unwrap_or(0), steps) {
+            let proposal = u16::try_from(next)
+                .map_err(|_| ErrorCode::StateOutOfRange)
+                .and_then(|next| self.propose(next, steps));
+            debug_assert!(
+                proposal.is_ok(),
+                "the next cell of a grid cell is a grid cell"
+            );
+            match proposal {
                 Ok(p) => p,
                 Err(code) => FromRobot::Error { code, seq: 0 },
             }
