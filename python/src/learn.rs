@@ -2,7 +2,7 @@
 //! its snapshot record.
 
 use crate::errors::{self, LearnError};
-use crate::plan::{BETA, GAMMA, HORIZON, config};
+use crate::plan::config;
 use crate::world::{Action, ActionArg, World, WorldArg};
 use embedded_storage::nor_flash::{
     ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
@@ -32,21 +32,26 @@ pub struct Learner {
     learner: Box<HostLearner>,
 }
 
-/// The teacher of `id`, or a `LearnError`.
-fn teacher(id: usize) -> PyResult<Teacher> {
-    u8::try_from(id).ok().and_then(Teacher::new).ok_or_else(|| {
-        LearnError::new_err(format!(
-            "teacher {id} does not exist: teachers are numbered 0 to {}",
-            tutelage_core::MAX_TEACHERS - 1
-        ))
-    })
+/// Teacher `id` of `learner`, or a `LearnError` saying which teachers there are.
+fn teacher(learner: &HostLearner, id: usize) -> PyResult<Teacher> {
+    u8::try_from(id)
+        .ok()
+        .filter(|&id| usize::from(id) < learner.teachers())
+        .and_then(Teacher::new)
+        .ok_or_else(|| {
+            LearnError::new_err(format!(
+                "teacher {id} does not exist: the learner tells {} teacher(s) apart, numbered \
+                 from 0 (set_teachers changes that)",
+                learner.teachers()
+            ))
+        })
 }
 
 #[pymethods]
 impl Learner {
     #[new]
-    #[pyo3(signature = (world, gamma = GAMMA, beta = BETA, horizon = HORIZON, alpha = 0.001,
-        gradient_steps = 100, batch = 100, buffer = BUFFER_CAPACITY, seed = 0))]
+    #[pyo3(signature = (world, gamma = 0.9, beta = 10.0, horizon = 50, alpha = 0.001,
+        gradient_steps = 100, batch = 100, buffer = 16384, seed = 0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         world: WorldArg,
@@ -136,7 +141,7 @@ impl Learner {
         teacher: usize,
     ) -> PyResult<()> {
         let s = crate::world::state(self.learner.grid(), state)?;
-        let t = self::teacher(teacher)?;
+        let t = self::teacher(&self.learner, teacher)?;
         let learner = &mut self.learner;
         py.detach(|| learner.instruct_by(t, s, action.0))
             .map_err(errors::learn)
@@ -155,7 +160,7 @@ impl Learner {
         teacher: usize,
     ) -> PyResult<()> {
         let s = crate::world::state(self.learner.grid(), state)?;
-        let t = self::teacher(teacher)?;
+        let t = self::teacher(&self.learner, teacher)?;
         let learner = &mut self.learner;
         py.detach(|| learner.score_by(t, s, action.0, value))
             .map_err(errors::learn)
@@ -184,7 +189,7 @@ impl Learner {
         self.learner.teachers()
     }
 
-    /// Tells `teachers` teachers apart from now on (1 to 8): beside the joint weights, a fit
+    /// Tells `teachers` teachers apart from now on (1 to 4): beside the joint weights, a fit
     /// per teacher learns from that teacher's feedback alone. A new number starts the fits
     /// over.
     fn set_teachers(&mut self, teachers: usize) -> PyResult<()> {

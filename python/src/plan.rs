@@ -59,12 +59,17 @@ pub fn solved(
 /// The numbers are `host-sim solve --json`'s, bit for bit.
 #[pyclass(module = "tutelage", frozen)]
 pub struct Solution {
+    /// The policy: `(rows, cols, 5)` float32, over up, right, down, left, stay.
     #[pyo3(get)]
     pi: Py<PyAny>,
+    /// The action values: `(rows, cols, 5)` float32.
     #[pyo3(get)]
     q: Py<PyAny>,
+    /// The soft state values: `(rows, cols)` float32.
     #[pyo3(get)]
     v: Py<PyAny>,
+    /// `d log pi(a|s) / dw`: `(rows, cols, 5 actions, 5 features)` float32, or `None` unless
+    /// solved with `gradients=True`.
     #[pyo3(get)]
     grad_log_pi: Option<Py<PyAny>>,
 }
@@ -140,7 +145,7 @@ pub fn solution(
 /// `host-sim solve --json`. Raises `WorldError` for a bad world, `PlanError` for bad weights
 /// or settings or values that overflow. Releases the GIL while it solves.
 #[pyfunction]
-#[pyo3(signature = (world, weights, gamma = GAMMA, beta = BETA, horizon = HORIZON, gradients = false))]
+#[pyo3(signature = (world, weights, gamma = 0.9, beta = 10.0, horizon = 50, gradients = false))]
 pub fn solve(
     py: Python<'_>,
     world: WorldArg,
@@ -164,7 +169,7 @@ pub fn solve(
 /// the goal, and the mean number of prohibited cells entered per start. The numbers are
 /// `host-sim metrics --json`'s.
 #[pyfunction]
-#[pyo3(signature = (world, weights, gamma = GAMMA, beta = BETA, horizon = HORIZON))]
+#[pyo3(signature = (world, weights, gamma = 0.9, beta = 10.0, horizon = 50))]
 pub fn metrics(
     py: Python<'_>,
     world: WorldArg,
@@ -197,6 +202,12 @@ pub fn epic(world: WorldArg, w1: &Bound<'_, PyAny>, w2: &Bound<'_, PyAny>) -> Py
 /// Adds the functions to the module.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Solution>()?;
+    // The true reward of docs/model.md ("The true reward"), as the teachers and metrics use it.
+    let w_star: Vec<f64> = host_sim::teacher::true_weights()
+        .iter()
+        .map(|&w| f64::from(w))
+        .collect();
+    m.add("TRUE_WEIGHTS", pyo3::types::PyTuple::new(m.py(), w_star)?)?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
     m.add_function(wrap_pyfunction!(metrics, m)?)?;
     m.add_function(wrap_pyfunction!(epic, m)?)?;

@@ -168,9 +168,10 @@ impl World {
             .collect())
     }
 
-    /// The world file: `World.parse(str(world)) == world`.
+    /// The world file (rows of digits, each line ending in a newline, as `host-sim world`
+    /// prints it): `World.parse(str(world)) == world`.
     fn __str__(&self) -> String {
-        self.grid.to_string()
+        format!("{}\n", self.grid)
     }
 
     fn __repr__(&self) -> String {
@@ -268,7 +269,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for ActionArg {
     }
 }
 
-/// A world argument: a [`World`] or a spec string as [`World::load`] takes.
+/// A world argument: a [`World`] or a spec string as `World.load` takes.
 pub struct WorldArg(pub HostGrid);
 
 impl<'a, 'py> FromPyObject<'a, 'py> for WorldArg {

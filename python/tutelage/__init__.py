@@ -8,6 +8,9 @@ Worlds are :class:`World`; states are ``(row, col)`` tuples counted from 0; acti
 :class:`Action` members or their lower-case names (``"up"``). Errors are exceptions of the
 classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError`` are
 ``ValueError``\\ s; ``RunError`` and ``LinkError`` are ``RuntimeError``\\ s), never a crash.
+
+``TRUE_WEIGHTS`` is the true reward the simulated teachers and the metrics use (white, blue,
+orange, yellow, green; docs/model.md of the repository).
 """
 
 from ._tutelage import (
@@ -18,6 +21,7 @@ from ._tutelage import (
     PlanError,
     RunError,
     Solution,
+    TRUE_WEIGHTS,
     TeacherError,
     World,
     WorldError,
@@ -34,6 +38,7 @@ __all__ = [
     "PlanError",
     "RunError",
     "Solution",
+    "TRUE_WEIGHTS",
     "TeacherError",
     "World",
     "WorldError",
