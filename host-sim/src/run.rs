@@ -78,6 +78,17 @@ pub enum RunError<E = LearnError> {
     /// Episodes of no steps.
     #[error("an episode needs at least one step")]
     NoSteps,
+    /// A trace decay above 0 on a trace of one step, which credits the scored step alone: the
+    /// decay would change nothing.
+    #[error(
+        "a trace decay of {lambda} does nothing on a trace of 1 step (the scored one): a trace \
+         needs 2 to {} steps",
+        tutelage_core::MAX_TRACE
+    )]
+    TraceTooShort {
+        /// The decay.
+        lambda: f32,
+    },
     /// The agent failed while being prepopulated.
     #[error("prepopulating cell {cell}")]
     Prepopulate {
@@ -201,13 +212,19 @@ impl RunOptions {
         Ok(self)
     }
 
-    /// Checks what the learner does not check itself: the buffer limit.
+    /// Checks what the learner does not check itself: the buffer limit, and options that would
+    /// do nothing (a trace decay on a trace of one step).
     pub fn check(&self) -> Result<(), RunError> {
         if self.episodes == 0 {
             return Err(RunError::NoEpisodes);
         }
         if self.max_steps == 0 {
             return Err(RunError::NoSteps);
+        }
+        if self.trace.lambda() > 0.0 && self.trace.steps() == 1 {
+            return Err(RunError::TraceTooShort {
+                lambda: self.trace.lambda(),
+            });
         }
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             return Err(RunError::BufferLimit {

@@ -128,6 +128,134 @@ fn bad_input_is_a_one_line_error() {
     );
 }
 
+/// An option that would change nothing is refused, saying why, and one a robot cannot run is
+/// refused before the link is opened and left out of `pendant --help` (issue 25, item 6).
+#[test]
+fn options_that_do_nothing_say_so() {
+    // A decay on the default one-step trace, on the command line and in a sweep file.
+    fails_with(
+        &["train", "--teacher", "path-cost", "--trace-lambda", "0.5"],
+        "--trace-lambda 0.5 does nothing with --trace-len 1 (the default",
+    );
+    let cfg = Temp::new(
+        "trace-too-short.toml",
+        Some(
+            "[[curve]]\npanel = \"x\"\nlabel = \"t\"\nteacher = \"path-cost\"\ngamma = 0.9\ntrace_lambda = 0.5\n",
+        ),
+    );
+    fails_with(
+        &["experiment", "--config", cfg.arg(), "--quiet"],
+        "curve \"t\": trace_lambda 0.5 does nothing with trace_len 1",
+    );
+    // The reference's indexing with teachers that never look a state up.
+    for teacher in [
+        "path-cost",
+        "action",
+        "correct-mistakes",
+        "mix:action=0.5,path-cost=0.5",
+    ] {
+        fails_with(
+            &["train", "--teacher", teacher, "--compat-state-index"],
+            &format!("it does nothing to --teacher {teacher}"),
+        );
+    }
+    fails_with(
+        &[
+            "experiment",
+            "--panel",
+            "b",
+            "--compat-state-index",
+            "--seeds",
+            "1",
+        ],
+        "no curve of this sweep has one",
+    );
+    let cfg = Temp::new(
+        "compat-unused.toml",
+        Some(
+            "[[curve]]\npanel = \"x\"\nlabel = \"c\"\nteacher = \"action\"\ngamma = 0.9\ncompat_state_index = true\n",
+        ),
+    );
+    fails_with(
+        &["experiment", "--config", cfg.arg(), "--quiet"],
+        "curve \"c\": compat_state_index changes only the advantage-based teachers",
+    );
+    // A teacher it changes takes it, in a mixture too; a panel with both kinds says how many.
+    common::succeeds(&[
+        "train",
+        "--teacher",
+        "mix:ranked-advantage=0.5,path-cost=0.5",
+        "--compat-state-index",
+        "--episodes",
+        "1",
+    ]);
+    let cfg = Temp::new(
+        "compat-some.toml",
+        Some(concat!(
+            "seeds = 1\nepisodes = 1\n",
+            "[[curve]]\npanel = \"x\"\nlabel = \"adv\"\nteacher = \"ranked-advantage\"\ngamma = 0.9\n",
+            "[[curve]]\npanel = \"x\"\nlabel = \"pc\"\nteacher = \"path-cost\"\ngamma = 0.9\n",
+        )),
+    );
+    let out = Temp::new("compat-some", None);
+    let o = host_sim(&[
+        "experiment",
+        "--config",
+        cfg.arg(),
+        "--compat-state-index",
+        "--quiet",
+        "--out",
+        out.arg(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--compat-state-index: changes 1 of the 2 curves"),
+        "{err}"
+    );
+
+    // What a robot cannot run: refused before the link is opened (nothing listens on port 1).
+    for (extra, want) in [
+        (
+            &["--max-steps", "70000"][..],
+            "--max-steps 70000 is too long for the wire (at most 65535)",
+        ),
+        (
+            &["--prepopulate"][..],
+            "--prepopulate is not available over a link",
+        ),
+    ] {
+        let mut args = vec![
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+        ];
+        args.extend(extra);
+        fails_with(&args, want);
+    }
+    // ... and not offered by its help, which train's lists.
+    let pendant = common::succeeds(&["pendant", "--help"]);
+    let train = common::succeeds(&["train", "--help"]);
+    for flag in [
+        "--follow-instructions",
+        "--trace-lambda",
+        "--trace-len",
+        "--prepopulate",
+    ] {
+        assert!(
+            !pendant.contains(flag),
+            "pendant --help lists {flag}:\n{pendant}"
+        );
+        assert!(train.contains(flag), "train --help leaves out {flag}");
+    }
+    assert!(
+        pendant.contains("--teacher") && pendant.contains("--reset"),
+        "{pendant}"
+    );
+}
+
 #[test]
 fn train_json_has_the_documented_fields() {
     let out = host_sim(&[

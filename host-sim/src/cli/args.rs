@@ -121,7 +121,8 @@ pub(super) struct TrainArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub(super) teacher_noise: f64,
     /// Reproduce the reference's r*rows+c state-indexing bug in the advantage-based teachers
-    /// (off by default; only for comparing with published curves).
+    /// (off by default; only for comparing with published curves). Refused with a teacher it
+    /// does not change (action, path-cost, the rules, a person).
     #[arg(long)]
     pub(super) compat_state_index: bool,
     /// Ask for feedback only while the learner's own goal success is below 1 or its
@@ -137,7 +138,8 @@ pub(super) struct TrainArgs {
     #[arg(long)]
     pub(super) follow_instructions: bool,
     /// Eligibility trace of scores: a score also credits the episode's earlier steps, the k-th
-    /// before it with weight LAMBDA^k (0: only the scored step, the paper's update).
+    /// before it with weight LAMBDA^k (0: only the scored step, the paper's update). Needs
+    /// --trace-len 2 or more: above 0 with the default length 1 it is refused.
     #[arg(
         long,
         default_value_t = 0.0,

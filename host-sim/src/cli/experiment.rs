@@ -41,7 +41,8 @@ pub(super) struct ExperimentArgs {
     /// Worker threads (0: all cores). Results never depend on it.
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Reproduce the reference's state-indexing bug in every curve's teacher.
+    /// Reproduce the reference's state-indexing bug in the curves whose teachers it changes
+    /// (the advantage-based ones; refused if there are none).
     #[arg(long)]
     compat_state_index: bool,
 }
@@ -66,8 +67,26 @@ fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
         sweep.episodes = e;
     }
     if args.compat_state_index {
+        // Only the curves whose teachers it changes: the others would be refused as doing
+        // nothing, and are the same runs without it.
+        let mut changed = 0;
         for c in &mut sweep.curves {
-            c.compat_state_index = true;
+            if c.teacher_spec().is_ok_and(|t| t.reads_state_index()) {
+                c.compat_state_index = true;
+                changed += 1;
+            }
+        }
+        if changed == 0 {
+            anyhow::bail!(
+                "--compat-state-index changes only {}: no curve of this sweep has one",
+                crate::teacher::COMPAT_TEACHERS
+            );
+        }
+        if changed < sweep.curves.len() {
+            eprintln!(
+                "--compat-state-index: changes {changed} of the {} curves (those with                  advantage-based teachers); the others run as without it",
+                sweep.curves.len()
+            );
         }
     }
     sweep.check().map_err(Explain::explain)?;

@@ -29,6 +29,12 @@ impl<E: Explain> Explain for RunError<E> {
             }
             RunError::NoEpisodes => anyhow!("--episodes must be at least 1"),
             RunError::NoSteps => anyhow!("--max-steps must be at least 1"),
+            RunError::TraceTooShort { lambda } => anyhow!(
+                "--trace-lambda {lambda} does nothing with --trace-len 1 (the default: the scored \
+                 step alone): give the steps the trace reaches, --trace-len 2..={} (e.g. 8, as \
+                 the traces panel)",
+                tutelage_core::MAX_TRACE
+            ),
             RunError::Prepopulate { cell, source } => source
                 .explain()
                 .context(format!("prepopulating cell {cell}")),

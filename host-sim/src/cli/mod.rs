@@ -61,6 +61,16 @@ enum Command {
     Robot(robot::RobotArgs),
     /// Teach a robot across a link (serial, TCP, stdio) with a simulated or human teacher:
     /// the same run as `train`, with the learner on the robot.
+    ///
+    /// `train`'s options that a robot cannot run (following instructions, score traces,
+    /// prepopulating) are left out of this help; given, they are refused before the link is
+    /// opened.
+    #[command(
+        mut_arg("follow_instructions", |a| a.hide(true)),
+        mut_arg("trace_lambda", |a| a.hide(true)),
+        mut_arg("trace_len", |a| a.hide(true)),
+        mut_arg("prepopulate", |a| a.hide(true))
+    )]
     Pendant(pendant::PendantArgs),
     /// Time a short fixed set (world 1, H 50): solve with gradients, one instruction and one
     /// evaluative update, one full mixed-teacher run; prints medians.

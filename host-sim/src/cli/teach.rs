@@ -28,6 +28,12 @@ pub(super) fn make_teacher(
     if spec.is_person() && args.teacher_noise > 0.0 {
         bail!("--teacher-noise applies to simulated teachers, not to a human");
     }
+    if args.compat_state_index && !spec.reads_state_index() {
+        bail!(
+            "--compat-state-index changes only {}: it does nothing to --teacher {spec}",
+            teacher::COMPAT_TEACHERS
+        );
+    }
     if spec != TeacherSpec::Web && (args.web.listen.is_some() || args.web.open) {
         bail!("--listen and --open are for the web teacher (--teacher web)");
     }

@@ -110,6 +110,29 @@ pub enum SweepError {
         /// What is wrong.
         error: TraceError,
     },
+    /// A curve's trace decay is above 0 on a trace of one step, where it does nothing.
+    #[error(
+        "curve {label:?}: trace_lambda {lambda} does nothing with trace_len 1 (the default: the \
+         scored step alone): give trace_len 2..={}",
+        tutelage_core::MAX_TRACE
+    )]
+    TraceTooShort {
+        /// The curve.
+        label: String,
+        /// The decay.
+        lambda: f32,
+    },
+    /// A curve asks for the reference's state indexing with a teacher it does not change.
+    #[error(
+        "curve {label:?}: compat_state_index changes only {}: it does nothing to {teacher}",
+        crate::teacher::COMPAT_TEACHERS
+    )]
+    CompatUnused {
+        /// The curve.
+        label: String,
+        /// Its teacher.
+        teacher: String,
+    },
 }
 
 /// A TOML error as one line.
@@ -230,14 +253,27 @@ impl Curve {
         Ok(o)
     }
 
-    /// Checks everything that can be checked before running.
+    /// Checks everything that can be checked before running, options that would do nothing
+    /// included.
     pub fn check(&self) -> Result<(), SweepError> {
-        self.teacher_spec()?;
+        let spec = self.teacher_spec()?;
+        if self.compat_state_index && !spec.reads_state_index() {
+            return Err(SweepError::CompatUnused {
+                label: self.label.clone(),
+                teacher: self.teacher.clone(),
+            });
+        }
         check_noise(self.noise).map_err(|_| SweepError::Noise {
             label: self.label.clone(),
             noise: self.noise,
         })?;
-        self.options(0, 1)?;
+        let o = self.options(0, 1)?;
+        if o.trace.lambda() > 0.0 && o.trace.steps() == 1 {
+            return Err(SweepError::TraceTooShort {
+                label: self.label.clone(),
+                lambda: self.trace_lambda,
+            });
+        }
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             return Err(SweepError::Buffer {
                 label: self.label.clone(),

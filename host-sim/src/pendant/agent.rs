@@ -143,7 +143,9 @@ pub struct RemoteAgent {
 
 impl RemoteAgent {
     /// Whether a robot can run `opts` as they are: not if they follow instructions or set an
-    /// eligibility trace, which the protocol cannot carry ([`PendantError::Unsupported`]).
+    /// eligibility trace, which the protocol cannot carry ([`PendantError::Unsupported`]), nor
+    /// if they prepopulate ([`PendantError::PrepopulateUnavailable`]) or ask for episodes
+    /// longer than the wire carries ([`PendantError::MaxSteps`]).
     /// [`RemoteAgent::connect`] checks it first; a caller may check before it opens a link.
     pub fn supports(opts: &RunOptions) -> Result<(), PendantError> {
         if opts.follow_instructions {
@@ -151,6 +153,14 @@ impl RemoteAgent {
         }
         if opts.trace != Trace::OFF {
             return Err(PendantError::Unsupported(Unsupported::Trace));
+        }
+        if opts.prepopulate {
+            return Err(PendantError::PrepopulateUnavailable);
+        }
+        if u16::try_from(opts.max_steps).is_err() {
+            return Err(PendantError::MaxSteps {
+                max_steps: opts.max_steps,
+            });
         }
         Ok(())
     }

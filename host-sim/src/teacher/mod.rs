@@ -129,6 +129,10 @@ fn tidy(x: f64) -> String {
     s.strip_suffix('.').unwrap_or(s).to_string()
 }
 
+/// The teachers `--compat-state-index` changes, for messages.
+pub const COMPAT_TEACHERS: &str = "the advantage-based teachers (advantage, ranked-advantage, \
+     policy-advantage, policy-ranked-advantage, and mixtures or disagree: teachers that use them)";
+
 fn strategy_names() -> String {
     Strategy::ALL.map(|s| s.name()).join(", ")
 }
@@ -296,6 +300,12 @@ impl Strategy {
         }
     }
 
+    /// Whether it looks the agent's state up in tables of states, which
+    /// `--compat-state-index` changes: the four advantage-based strategies.
+    pub const fn reads_state_index(self) -> bool {
+        !matches!(self, Strategy::Action | Strategy::PathCost)
+    }
+
     /// Whether it reads the learner's current policy.
     pub const fn needs_policy(self) -> bool {
         matches!(
@@ -355,6 +365,21 @@ impl TeacherSpec {
             TeacherSpec::Single(s) => s.needs_policy(),
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
             TeacherSpec::Disagree { inner, .. } => inner.needs_policy(),
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
+        }
+    }
+
+    /// Whether `--compat-state-index` changes it: whether any strategy it can use looks a
+    /// state up as the advantage-based teachers do ([`advantage::lookup_state`]). `action`,
+    /// `path-cost`, the rules (which choose between those two) and a person do not.
+    pub fn reads_state_index(&self) -> bool {
+        match self {
+            TeacherSpec::Single(s) => s.reads_state_index(),
+            TeacherSpec::Mix(m) => m
+                .parts()
+                .iter()
+                .any(|&(s, p)| p > 0.0 && s.reads_state_index()),
+            TeacherSpec::Disagree { inner, .. } => inner.reads_state_index(),
             TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
         }
     }
