@@ -256,6 +256,52 @@ fn options_that_do_nothing_say_so() {
     );
 }
 
+/// After each episode, teachers who disagree are described one by one, the third too, each
+/// with its norm, and their fits' distance beside the calibrated threshold of their kind of
+/// feedback (issue 25, item 7).
+#[test]
+fn every_disagreeing_teacher_is_described_after_each_episode() {
+    let text = common::succeeds(&[
+        "train",
+        "--teacher",
+        "disagree:orange/blue+yellow/blue:path-cost",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+    ]);
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("teachers' fits"))
+        .collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    for l in lines {
+        assert!(
+            l.contains("taken to disagree above 0.990, calibrated for scores alone"),
+            "{l}"
+        );
+        for norm in [
+            "1 (forbids orange) ",
+            "2 (forbids blue+yellow) ",
+            "3 (forbids blue) ",
+        ] {
+            assert!(l.contains(norm), "{norm}: {l}");
+        }
+        assert!(!l.contains("disagree on nothing"), "{l}");
+    }
+    let mixed = common::succeeds(&[
+        "train",
+        "--teacher",
+        "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
+        "--episodes",
+        "1",
+    ]);
+    assert!(
+        mixed.contains("taken to disagree above 0.585, calibrated for instructions"),
+        "{mixed}"
+    );
+}
+
 #[test]
 fn train_json_has_the_documented_fields() {
     let out = host_sim(&[

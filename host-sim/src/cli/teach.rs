@@ -83,6 +83,10 @@ where
     A::Error: Explain,
 {
     let spec = args.teacher.clone().unwrap_or(TeacherSpec::Human);
+    let norms = match &spec {
+        TeacherSpec::Disagree { norms, .. } => Some(&norms[..]),
+        _ => None,
+    };
     if !args.json {
         writeln!(
             out,
@@ -123,20 +127,15 @@ where
                 e.weights.map(|w| format!("{w:.3}")).join(", "),
                 status.map(|s| format!("  {s}")).unwrap_or_default()
             );
-            if let (Some(apart), [a, b, ..], true) = (e.fits_apart, &e.fits[..], written.is_ok()) {
-                let on: Vec<&str> = teacher::disagree::disagreements(a, b)
-                    .into_iter()
-                    .map(teacher::disagree::colour_name)
-                    .collect();
+            if let (Some(apart), true) = (e.fits_apart, written.is_ok()) {
+                let kind = crate::experiment::report::FeedbackKind::of(&spec);
                 written = writeln!(
                     out,
-                    "     teachers' fits: {} apart (EPIC); the first two disagree on {}",
-                    format_args!("{apart:.3}"),
-                    if on.is_empty() {
-                        "nothing".to_string()
-                    } else {
-                        on.join(", ")
-                    }
+                    "     teachers' fits: {apart:.3} apart (EPIC, the farthest two; taken to \
+                     disagree above {:.3}, calibrated for {}); rooms each rates below the floor: {}",
+                    kind.apart_above(),
+                    kind.name(),
+                    teacher::disagree::describe_fits(norms, &e.fits)
                 );
             }
         }

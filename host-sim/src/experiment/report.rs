@@ -5,6 +5,7 @@ use super::RunResult;
 use super::plot::panel_title;
 use super::summary::CurveSummary;
 use super::sweep::Sweep;
+use crate::teacher::TeacherSpec;
 use std::fmt::Write as _;
 
 fn find<'a>(curves: &'a [CurveSummary], panel: &str, label: &str) -> Option<&'a CurveSummary> {
@@ -275,8 +276,47 @@ fn label_width<'a>(labels: impl Iterator<Item = &'a str>) -> usize {
 /// The goal success below which a run counts as stuck.
 pub const STUCK_BELOW: f32 = 0.5;
 
-/// The EPIC distance between two teachers' fits above which they are taken to disagree.
-pub const APART_ABOVE: f64 = 0.2;
+/// What a curve's teachers give, which decides how far apart two agreeing teachers' fits end
+/// (scores alone pin a fit down far more loosely than instructions do), and so the distance
+/// above which two fits are taken to disagree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FeedbackKind {
+    /// Scores only: no instruction is ever given (`path-cost`, the advantages, their mixtures).
+    Scores,
+    /// Instructions, alone or with scores (`action`, mixtures with it, the rules).
+    Instructions,
+}
+
+impl FeedbackKind {
+    /// The kind of `spec`'s feedback.
+    pub fn of(spec: &TeacherSpec) -> Self {
+        if spec.instructs() {
+            FeedbackKind::Instructions
+        } else {
+            FeedbackKind::Scores
+        }
+    }
+
+    /// The EPIC distance between two teachers' final fits above which they are taken to
+    /// disagree: the 95th percentile of the final distance of two teachers with the same norm
+    /// (docs/results.md, "Teachers who disagree": `--panel disagree`, world 1, 50 seeds; about
+    /// one agreeing pair in twenty is taken for a disagreeing one). Scores alone were
+    /// calibrated with `path-cost`, instructions with `A=0.5, E=0.5`.
+    pub const fn apart_above(self) -> f64 {
+        match self {
+            FeedbackKind::Scores => 0.990,
+            FeedbackKind::Instructions => 0.585,
+        }
+    }
+
+    /// Its name in the tables.
+    pub const fn name(self) -> &'static str {
+        match self {
+            FeedbackKind::Scores => "scores alone",
+            FeedbackKind::Instructions => "instructions",
+        }
+    }
+}
 
 /// How the seeds of one curve escaped (or not) from a policy that rarely reaches the goal.
 #[derive(Clone, Debug, PartialEq)]
@@ -296,9 +336,12 @@ pub struct Escapes {
     pub instructions: f64,
     /// Non-zero scores per run, mean over seeds.
     pub scores: f64,
+    /// The kind of the curve's feedback, whose [`FeedbackKind::apart_above`] tells apart
+    /// disagreeing teachers' fits.
+    pub feedback: FeedbackKind,
     /// With several teachers: per seed, the first episode after which the fits stayed more
-    /// than [`APART_ABOVE`] apart to the end (seeds whose fits end closer are not listed),
-    /// sorted.
+    /// than the curve's [`FeedbackKind::apart_above`] apart to the end (seeds whose fits end
+    /// closer are not listed), sorted.
     pub apart_from: Vec<usize>,
     /// With several teachers: the final episode's fits' distance per seed, sorted.
     pub apart_final: Vec<f64>,
@@ -319,6 +362,11 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
         .iter()
         .enumerate()
         .map(|(i, c)| {
+            // A checked sweep's teachers parse; one that does not has run nothing.
+            let feedback = c
+                .teacher_spec()
+                .map_or(FeedbackKind::Scores, |t| FeedbackKind::of(&t));
+            let above = feedback.apart_above();
             let mut e = Escapes {
                 panel: c.panel.clone(),
                 label: c.label.clone(),
@@ -327,6 +375,7 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 escaped_at: Vec::new(),
                 instructions: 0.0,
                 scores: 0.0,
+                feedback,
                 apart_from: Vec::new(),
                 apart_final: Vec::new(),
             };
@@ -338,11 +387,11 @@ pub fn escapes(sweep: &Sweep, results: &[RunResult]) -> Vec<Escapes> {
                 }
                 if let Some(last) = r.episodes.last().and_then(|ep| ep.fits_apart) {
                     e.apart_final.push(last);
-                    if last > APART_ABOVE {
+                    if last > above {
                         let close = r
                             .episodes
                             .iter()
-                            .rposition(|ep| ep.fits_apart.is_some_and(|x| x <= APART_ABOVE));
+                            .rposition(|ep| ep.fits_apart.is_some_and(|x| x <= above));
                         e.apart_from
                             .push(close.map_or(1, |k| r.episodes[k].episode + 1));
                     }
@@ -400,24 +449,33 @@ pub fn escape_table(escapes: &[Escapes]) -> String {
         );
     }
     if escapes.iter().any(|e| !e.apart_final.is_empty()) {
+        let (scores, instructions) = (FeedbackKind::Scores, FeedbackKind::Instructions);
         let _ = writeln!(
             out,
-            "\nteachers' fits: apart = their EPIC distance above {APART_ABOVE} at the end; since = the \
-             first episode after which it stayed above"
+            "\nteachers' fits: apart = their EPIC distance at the end above the threshold of the \
+             teachers' feedback, calibrated on agreeing teachers (docs/results.md, \"Teachers who \
+             disagree\"): {:.3} for {}, {:.3} for {} (alone or with scores); since = the first \
+             episode after which it stayed above",
+            scores.apart_above(),
+            scores.name(),
+            instructions.apart_above(),
+            instructions.name()
         );
         let _ = writeln!(
             out,
-            "  {:<10} {:<w$} {:>8} {:>15} {:>15}",
-            "panel", "curve", "apart", "median since", "median final"
+            "  {:<10} {:<w$} {:<12} {:>9} {:>8} {:>15} {:>15}",
+            "panel", "curve", "feedback", "threshold", "apart", "median since", "median final"
         );
         for e in escapes.iter().filter(|e| !e.apart_final.is_empty()) {
             let since = e.apart_from.get((e.apart_from.len().max(1) - 1) / 2);
             let fin = e.apart_final[(e.apart_final.len() - 1) / 2];
             let _ = writeln!(
                 out,
-                "  {:<10} {:<w$} {:>8} {:>15} {:>15.3}",
+                "  {:<10} {:<w$} {:<12} {:>9.3} {:>8} {:>15} {:>15.3}",
                 e.panel,
                 e.label,
+                e.feedback.name(),
+                e.feedback.apart_above(),
                 format!("{}/{}", e.apart_from.len(), e.apart_final.len()),
                 since.map_or("-".to_string(), |x| format!("episode {x}")),
                 fin
@@ -540,7 +598,8 @@ mod tests {
         assert!(text.contains("1/3") && text.contains("episode 4"), "{text}");
         assert!(!text.contains("teachers' fits"), "{text}");
 
-        // Two teachers: apart since the last episode at or below the threshold.
+        // Two teachers: apart since the last episode at or below the threshold, which for an
+        // instructing teacher is 0.585.
         let apart = |seed, xs: [f64; 4]| {
             let mut r = run(seed, [1.0; 4]);
             for (ep, x) in r.episodes.iter_mut().zip(xs) {
@@ -554,11 +613,82 @@ mod tests {
             apart(2, [0.9, 0.5, 0.3, 0.1]),
         ];
         let e = escapes(&sweep, &results);
-        assert_eq!(e[0].apart_from, vec![1, 3]);
+        assert_eq!(e[0].feedback, FeedbackKind::Instructions);
+        assert_eq!(e[0].apart_from, vec![1, 4]);
         assert_eq!(e[0].apart_final, vec![0.1, 0.6, 0.6]);
         let text = escape_table(&e);
         assert!(
             text.contains("teachers' fits") && text.contains("2/3"),
+            "{text}"
+        );
+    }
+
+    /// Fits of teachers who agree end far apart when they only score: the report holds them to
+    /// the threshold calibrated for their kind of feedback, not to one fixed cut-off, and says
+    /// which (issue 25, item 7).
+    #[test]
+    fn fits_are_apart_by_the_threshold_of_their_feedback() {
+        use crate::experiment::sweep::Curve;
+        use crate::run::EpisodeRecord;
+        let sweep = Sweep {
+            seeds: 3,
+            episodes: 2,
+            curves: vec![
+                Curve::new(
+                    "d",
+                    "agree, path-cost",
+                    "disagree:orange/orange:path-cost",
+                    0.9,
+                ),
+                Curve::new(
+                    "d",
+                    "agree, mixed",
+                    "disagree:orange/orange:mix:action=0.5,path-cost=0.5",
+                    0.9,
+                ),
+            ],
+        };
+        let run = |curve, seed, x: f64| RunResult {
+            curve,
+            seed,
+            episodes: (1..=2)
+                .map(|episode| EpisodeRecord {
+                    episode,
+                    goal_success: 1.0,
+                    fits_apart: Some(x),
+                    ..EpisodeRecord::default()
+                })
+                .collect(),
+        };
+        // The same distances for both curves: 0.8 is within what two scoring teachers of one
+        // norm reach, and beyond it for teachers who instruct.
+        let results: Vec<RunResult> = (0..2)
+            .flat_map(|c| (0..3).map(move |s| run(c, s, 0.8)))
+            .collect();
+        let e = escapes(&sweep, &results);
+        assert_eq!(
+            (e[0].feedback, e[1].feedback),
+            (FeedbackKind::Scores, FeedbackKind::Instructions)
+        );
+        assert_eq!(e[0].apart_from, Vec::<usize>::new(), "0.8 < 0.990");
+        assert_eq!(e[1].apart_from, vec![1, 1, 1], "0.8 > 0.585");
+        let text = escape_table(&e);
+        assert!(
+            text.contains("0.990 for scores alone, 0.585 for instructions (alone or with scores)"),
+            "{text}"
+        );
+        let fits = text.split("teachers' fits").nth(1).unwrap();
+        let rows: Vec<&str> = fits.lines().filter(|l| l.contains("agree, ")).collect();
+        assert!(
+            rows[0].contains("scores alone")
+                && rows[0].contains("0.990")
+                && rows[0].contains("0/3"),
+            "{text}"
+        );
+        assert!(
+            rows[1].contains("instructions")
+                && rows[1].contains("0.585")
+                && rows[1].contains("3/3"),
             "{text}"
         );
     }

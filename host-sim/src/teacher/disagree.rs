@@ -220,11 +220,42 @@ pub fn colour_name(c: Colour) -> &'static str {
 
 /// The room colours on which two fits disagree: those one rates below white and the other not.
 pub fn disagreements(a: &Weights, b: &Weights) -> Vec<Colour> {
-    let below = |w: &Weights, c: Colour| w[c.index()] < w[Colour::White.index()];
+    let (a, b) = (below_white(a), below_white(b));
     ROOMS
         .into_iter()
-        .filter(|&c| below(a, c) != below(b, c))
+        .filter(|c| a.contains(c) != b.contains(c))
         .collect()
+}
+
+/// The room colours a fit rates below white (the floor): the rooms it has learnt to avoid.
+pub fn below_white(w: &Weights) -> Vec<Colour> {
+    ROOMS
+        .into_iter()
+        .filter(|&c| w[c.index()] < w[Colour::White.index()])
+        .collect()
+}
+
+/// Every teacher's fit in words, beside the norm it was taught with (`norms`, if known): the
+/// rooms each fit rates below white, e.g. `1 (forbids orange) orange; 2 (forbids
+/// blue+yellow) blue, orange`. A fit that rates no room below white avoids `no room`.
+pub fn describe_fits(norms: Option<&[Norm]>, fits: &[Weights]) -> String {
+    fits.iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let rooms: Vec<&str> = below_white(w).into_iter().map(colour_name).collect();
+            let norm = norms
+                .and_then(|n| n.get(i))
+                .map(|n| format!(" (forbids {n})"))
+                .unwrap_or_default();
+            let rooms = if rooms.is_empty() {
+                "no room".to_string()
+            } else {
+                rooms.join(", ")
+            };
+            format!("{}{norm} {rooms}", i + 1)
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 #[cfg(test)]
@@ -256,6 +287,32 @@ mod tests {
         assert_eq!(
             disagreements(&w, &"orange".parse::<Norm>().unwrap().weights()),
             vec![Colour::Blue, Colour::Orange, Colour::Yellow]
+        );
+    }
+
+    /// Every teacher is described, the third too, with the norm it holds: not only whether
+    /// the first two fits differ (issue 25, item 7).
+    #[test]
+    fn every_fit_is_described_beside_its_norm() {
+        let norms: Vec<Norm> = ["orange", "blue+yellow", "blue"]
+            .iter()
+            .map(|n| n.parse().unwrap())
+            .collect();
+        // Two fits that avoid the same rooms although their norms differ, and one that avoids
+        // none yet.
+        let fits = [
+            [0.0, -0.5, -0.5, 0.1, 1.0],
+            [0.0, -0.4, -0.2, 0.3, 1.0],
+            [0.0, 0.1, 0.2, 0.0, 1.0],
+        ];
+        assert_eq!(
+            describe_fits(Some(&norms), &fits),
+            "1 (forbids orange) blue, orange; 2 (forbids blue+yellow) blue, orange; 3 (forbids \
+             blue) no room"
+        );
+        assert_eq!(
+            describe_fits(None, &fits[..2]),
+            "1 blue, orange; 2 blue, orange"
         );
     }
 

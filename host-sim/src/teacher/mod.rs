@@ -384,6 +384,20 @@ impl TeacherSpec {
         }
     }
 
+    /// Whether it ever gives an action instruction: `action`, a mixture with it, a rule (each
+    /// chooses between instructing and scoring), a person. Otherwise it only scores.
+    pub fn instructs(&self) -> bool {
+        match self {
+            TeacherSpec::Single(s) => s.kind() == Kind::Instruction,
+            TeacherSpec::Mix(m) => m
+                .parts()
+                .iter()
+                .any(|&(s, p)| p > 0.0 && s.kind() == Kind::Instruction),
+            TeacherSpec::Disagree { inner, .. } => inner.instructs(),
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => true,
+        }
+    }
+
     /// Whether a person teaches (`human` or `web`): no simulation, no sweep, no noise.
     pub fn is_person(&self) -> bool {
         matches!(self, TeacherSpec::Human | TeacherSpec::Web)
