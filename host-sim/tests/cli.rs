@@ -403,6 +403,76 @@ fn human_session_logs_and_replays_exactly() {
     fails_with(&args, "replay diverged at line 3: the state differs (");
 }
 
+/// The terminal teacher holds a person to the page's scores, -2 to 2, says why it refuses
+/// another, shows what its map letters mean and counts rows and columns from 0 as the page
+/// does; a replayed log is held to the same range (issue 25, item 9).
+#[test]
+fn the_terminal_teacher_takes_what_the_page_takes() {
+    let dir = Temp::new("human-range", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
+    let log_s = log.to_str().unwrap();
+    let run = [
+        "train",
+        "--teacher",
+        "human",
+        "--episodes",
+        "1",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let mut args = run.to_vec();
+    args.extend(["--log", log_s]);
+    let out = common::with_input(&args, b"9\n1e9\n-2.5\n2\nq\n");
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    for v in ["9", "1000000000", "-2.5"] {
+        assert!(
+            screen.contains(&format!(
+                "not taken: a score is a number from -2 to 2, not {v} ("
+            )),
+            "{v}: {screen}"
+        );
+    }
+    assert!(
+        screen.contains(". floor, B blue room, O orange room, Y yellow room, G goal, @ the robot"),
+        "{screen}"
+    );
+    assert!(screen.contains("rows and columns count from 0"), "{screen}");
+    // The state the log names, in world 1's 10 columns, counted from 0.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().nth(1).unwrap()).unwrap();
+    let s = first["state"].as_u64().unwrap();
+    assert!(
+        screen.contains(&format!(
+            "the robot at row {}, column {} plans",
+            s / 10,
+            s % 10
+        )),
+        "{screen}"
+    );
+    // Only the score in range was taken, and logged.
+    assert_eq!(
+        first["feedback"],
+        serde_json::json!({"kind": "score", "value": 2.0})
+    );
+    assert_eq!(
+        text.lines().count(),
+        3,
+        "header, the score, the quit: {text}"
+    );
+
+    // A log edited to a score no person could give is refused on replay, with its line.
+    std::fs::write(&log, text.replace("\"value\":2.0", "\"value\":9.0")).unwrap();
+    let mut args = run.to_vec();
+    args.extend(["--replay", log_s]);
+    fails_with(
+        &args,
+        "line 2: a score is a number from -2 to 2, not 9 (a person scores from -2 to 2)",
+    );
+}
+
 #[test]
 fn experiment_and_merge_from_the_command_line() {
     let tmp = Temp::new("cli-exp", None);

@@ -1,10 +1,16 @@
 //! A person teaching at the terminal, the JSON-lines log of what they gave, and its replay.
 //!
 //! The terminal shows the grid (`.` white, `B` blue, `O` orange, `Y` yellow, `G` green, `@` the
-//! robot), the robot's planned action, and reads one line: `w a s d x` instruct up, left,
-//! down, right, stay; a number (e.g. `-2` .. `2`) scores the planned action; an empty line
-//! gives no feedback; `?` shows help; `q` (or the end of the input) ends the session cleanly.
-//! Anything else gets a one-line hint and the question again.
+//! robot) with a legend of those letters, the robot's planned action, and reads one line:
+//! `w a s d x` instruct up, left, down, right, stay; a number in [`SCORE_RANGE`] (`-2` ..
+//! `2`) scores the planned action; an empty line gives no feedback; `?` shows help; `q` (or
+//! the end of the input) ends the session cleanly. Anything else, a score out of range
+//! included, gets a one-line hint and the question again.
+//!
+//! Both human teachers, this one and the page ([`super::web`]), speak of cells as docs/model.md
+//! does: rows and columns count from 0, row 0 the top one, column 0 the left one; both take
+//! scores in [`SCORE_RANGE`] only ([`check_score`]), and a replayed log is held to the same
+//! range.
 //!
 //! The log (`--log FILE`) starts with a header line `{"header": {...}}` describing the run
 //! (seed, world, options), then one line per step the teacher was asked:
@@ -29,6 +35,30 @@ use tutelage_core::{Action, Colour};
 
 /// The widest grid the terminal teacher draws.
 pub const MAX_COLUMNS: usize = 200;
+
+/// The lowest and highest score a person gives: at the terminal, on the page, in a log.
+pub const SCORE_RANGE: (f32, f32) = (-2.0, 2.0);
+
+/// A person's score outside [`SCORE_RANGE`], or not a number.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("a score is a number from -2 to 2, not {value}")]
+pub struct ScoreOutOfRange {
+    /// The score.
+    pub value: f32,
+}
+
+/// `value` if it is a score a person may give (in [`SCORE_RANGE`]).
+pub fn check_score(value: f32) -> Result<f32, ScoreOutOfRange> {
+    if (SCORE_RANGE.0..=SCORE_RANGE.1).contains(&value) {
+        Ok(value)
+    } else {
+        Err(ScoreOutOfRange { value })
+    }
+}
+
+/// The legend of the terminal's map, and how it numbers the cells.
+pub const LEGEND: &str = ". floor, B blue room, O orange room, Y yellow room, G goal, @ the robot \
+     (rows and columns count from 0, at the top left)";
 
 /// Why the person at the terminal, the log or its replay failed.
 #[derive(Debug, thiserror::Error)]
@@ -88,6 +118,16 @@ pub enum HumanError {
         path: PathBuf,
         /// The header entries that differ, in key order.
         differences: Vec<HeaderDifference>,
+    },
+    /// A line of the replay log holds a score no person could have given.
+    #[error("{}, line {line}: {error} (a person scores from -2 to 2)", path.display())]
+    BadScore {
+        /// The file.
+        path: PathBuf,
+        /// The line, from 1.
+        line: usize,
+        /// The score.
+        error: ScoreOutOfRange,
     },
     /// A line of the replay log is not a logged step.
     #[error("{}, line {line}: {error}", path.display())]
@@ -264,10 +304,13 @@ const HELP: &str = "\
 keys: w up, a left, s down, d right, x stay: teach that this action is the right one here
       (the robot learns from it, but still takes the step it announced, unless
       the run follows instructions)
-      a number such as -2, -1, 0, 1, 2: score the action the robot announced
-      Enter: no feedback (the robot just takes its step), ? this help, q end the session";
+      a number from -2 (very bad) to 2 (very good), such as -2, -1, 0, 1, 2: score the
+      action the robot announced
+      Enter: no feedback (the robot just takes its step), ? this help, q end the session
+map:  . floor, B blue room, O orange room, Y yellow room, G goal, @ the robot;
+      rows and columns count from 0, at the top left";
 
-const HINT: &str = "w a s d x instruct, a number scores, Enter skips, ? help, q quits";
+const HINT: &str = "w a s d x instruct, a number from -2 to 2 scores, Enter skips, ? help, q quits";
 
 /// A session's JSON-lines log: the header, then one line per step a person was asked. Each
 /// line is flushed as it is written, so that a session cut off keeps what it taught.
@@ -361,6 +404,7 @@ impl<I: BufRead, O: Write> Human<I, O> {
                 .collect();
             writeln!(o, "  {row}")?;
         }
+        writeln!(o, "  {LEGEND}")?;
         let (r, c) = grid.position(view.state);
         writeln!(
             o,
@@ -407,6 +451,8 @@ pub enum Key {
     Help,
     /// End the session.
     Quit,
+    /// A number that is not a score a person may give.
+    BadScore(ScoreOutOfRange),
     /// Not understood.
     Bad,
 }
@@ -425,7 +471,10 @@ pub fn parse_key(line: &str) -> Key {
         "d" => instruct(Action::Right),
         "x" => instruct(Action::Stay),
         _ => match line.parse::<f32>() {
-            Ok(f) if f.is_finite() => Key::Give(Feedback::score(f)),
+            Ok(f) if f.is_finite() => match check_score(f) {
+                Ok(f) => Key::Give(Feedback::score(f)),
+                Err(e) => Key::BadScore(e),
+            },
             _ => Key::Bad,
         },
     }
@@ -446,6 +495,7 @@ impl<I: BufRead, O: Write> Human<I, O> {
             match parse_key(&line) {
                 Key::Help => writeln!(self.output, "{HELP}")?,
                 Key::Bad => writeln!(self.output, "not understood: {:?} ({HINT})", line.trim())?,
+                Key::BadScore(e) => writeln!(self.output, "not taken: {e} ({HINT})")?,
                 key => return Ok(key),
             }
         }
@@ -507,6 +557,15 @@ impl Replay {
                 line: i + 1,
                 error,
             })?;
+            // The range the terminal and the page hold a person to, so that an edited log
+            // teaches nothing they could not have.
+            if let Some(Feedback::Score { value }) = e.feedback {
+                check_score(value).map_err(|error| HumanError::BadScore {
+                    path: path.to_path_buf(),
+                    line: i + 1,
+                    error,
+                })?;
+            }
             entries.push((i + 1, e));
         }
         Ok(Replay { entries, next: 0 })
@@ -568,6 +627,15 @@ mod tests {
         assert_eq!(parse_key("x"), Key::Give(Feedback::instruct(Action::Stay)));
         assert_eq!(parse_key(" -2 "), Key::Give(Feedback::score(-2.0)));
         assert_eq!(parse_key("1.5"), Key::Give(Feedback::score(1.5)));
+        assert_eq!(parse_key("2"), Key::Give(Feedback::score(2.0)));
+        // The page's range: nothing beyond it is taken (issue 25, item 9).
+        for (text, value) in [("9", 9.0), ("1e9", 1e9), ("-2.5", -2.5), ("2.01", 2.01)] {
+            assert_eq!(
+                parse_key(text),
+                Key::BadScore(ScoreOutOfRange { value }),
+                "{text}"
+            );
+        }
         assert_eq!(parse_key(""), Key::Give(Feedback::None));
         assert_eq!(parse_key("?"), Key::Help);
         assert_eq!(parse_key("q"), Key::Quit);

@@ -32,8 +32,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, Sender};
 use tutelage_core::Action;
 
-/// The lowest and highest score the page gives.
-pub const SCORE_RANGE: (f32, f32) = (-2.0, 2.0);
+/// The lowest and highest score the page gives: the terminal's ([`super::human`]).
+pub use super::human::SCORE_RANGE;
 
 /// What the page asks the teacher about: the robot at a state, with its announced action.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -94,10 +94,10 @@ pub enum Refused {
     /// A click on a cell that is neither the robot's nor next to it.
     #[error(
         "row {}, column {} is not next to the robot (row {}, column {}): click one of the cells beside it, or the robot itself for Stay",
-        cell.0 + 1, cell.1 + 1, robot.0 + 1, robot.1 + 1
+        cell.0, cell.1, robot.0, robot.1
     )]
     NotNextToRobot {
-        /// The clicked cell's (row, column), from 0.
+        /// The clicked cell's (row, column), from 0 (as printed: the terminal's numbering).
         cell: (usize, usize),
         /// The robot's (row, column), from 0.
         robot: (usize, usize),
@@ -155,9 +155,8 @@ pub fn interpret(grid: &HostGrid, state: usize, input: Input) -> Result<Decision
             Decision::Give(Feedback::instruct(clicked_action(grid, state, cell)?))
         }
         Input::Score { value } => {
-            if !(SCORE_RANGE.0..=SCORE_RANGE.1).contains(&value) {
-                return Err(Refused::Score { value });
-            }
+            let value =
+                super::human::check_score(value).map_err(|e| Refused::Score { value: e.value })?;
             Decision::Give(Feedback::score(value))
         }
         Input::Nothing => Decision::Give(Feedback::None),
@@ -308,7 +307,7 @@ mod tests {
         );
         assert!(
             e.to_string()
-                .starts_with("row 2, column 4 is not next to the robot (row 2, column 2)"),
+                .starts_with("row 1, column 3 is not next to the robot (row 1, column 1)"),
             "{e}"
         );
         // Diagonals are not neighbours; the row wraps at the border, the grid does not.

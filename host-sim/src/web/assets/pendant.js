@@ -82,7 +82,7 @@
         x: c * CELL, y: r * CELL, width: CELL, height: CELL,
       }, cellsG);
       const title = el('title', {}, rect);
-      title.textContent = `row ${r + 1}, column ${c + 1}: ${COLOUR_NAMES[colour]}`;
+      title.textContent = `row ${r}, column ${c}: ${COLOUR_NAMES[colour]}`;
       rect.addEventListener('click', () => send({ kind: 'cell', cell: s }));
       el('rect', {
         class: 'room-mark', id: `mark-${s}`, x: c * CELL + 6, y: r * CELL + 6,
@@ -293,7 +293,7 @@
     const q = $('question');
     if (state.phase === 'asking' && at) {
       const [r, c] = rowCol(at.state);
-      q.innerHTML = `The robot at row ${r + 1}, column ${c + 1} will move <span class="move"></span>. What should it learn?`;
+      q.innerHTML = `The robot at row ${r}, column ${c} will move <span class="move"></span>. What should it learn?`;
       q.querySelector('.move').textContent = `${ARROW[at.announced]} ${WORDS[at.announced]}`;
     } else if (state.phase === 'working') {
       q.textContent = 'The robot is learning and moving…';
