@@ -302,6 +302,47 @@ fn every_disagreeing_teacher_is_described_after_each_episode() {
     );
 }
 
+/// The README and the unknown-teacher error name every teacher, the rules and `disagree:`
+/// too; the README states the host's world limit; `experiment --help` points to the sweep
+/// file's docs (issue 25, item 11).
+#[test]
+fn the_docs_and_the_errors_name_every_teacher() {
+    let readme = include_str!("../../README.md");
+    let teachers = readme
+        .split("\nTeachers: ")
+        .nth(1)
+        .and_then(|t| t.split("\n\n").next())
+        .unwrap();
+    let e = fails_with(&["train", "--teacher", "walk"], "unknown teacher strategy");
+    for name in [
+        "action",
+        "path-cost",
+        "policy-ranked-advantage",
+        "mix:",
+        "correct-mistakes",
+        "instruct-first:K",
+        "evaluate-then-instruct",
+        "disagree:",
+        "human",
+        "web",
+    ] {
+        assert!(
+            teachers.contains(name),
+            "README's Teachers: leaves out {name}"
+        );
+        assert!(e.contains(name), "the error leaves out {name}: {e}");
+    }
+    let cells = host_sim::CELLS;
+    let cells = format!("{},{:03}", cells / 1000, cells % 1000);
+    assert!(
+        readme.contains(&format!("worlds of up to {cells} cells")),
+        "README states {cells} cells"
+    );
+    let help = common::succeeds(&["experiment", "--help"]);
+    assert!(help.contains("docs/sweeps.md"), "{help}");
+    assert!(!help.contains("experiment::sweep docs"), "{help}");
+}
+
 #[test]
 fn train_json_has_the_documented_fields() {
     let out = host_sim(&[

@@ -20,7 +20,8 @@ pub(super) struct ExperimentArgs {
     /// and 16x16). Ignored with --config.
     #[arg(long, default_value = "all")]
     panel: String,
-    /// A TOML file listing the curves of a custom sweep (see the experiment::sweep docs).
+    /// A TOML file listing the curves of a custom sweep (docs/sweeps.md explains every key;
+    /// docs/examples/noise-sweep.toml is one).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Seeds per curve, 0..N [default: 50, or the config's].

@@ -60,7 +60,8 @@ pub enum SpecError {
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, web, mix:A=P,B=Q, or a rule: "
+            ", human, web, mix:A=P,B=Q, disagree:NORM/NORM:TEACHER (e.g. \
+             disagree:orange/blue+yellow:path-cost), or a rule: "
         },
         if *mixture_like { "" } else { RULE_NAMES }
     )]
