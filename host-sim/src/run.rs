@@ -243,10 +243,10 @@ impl RunOptions {
         let mut header = serde_json::json!({
             "world": self.grid.to_string(),
             "seed": self.seed,
-            "gamma": plan.gamma(),
-            "beta": plan.beta(),
+            "gamma": real(plan.gamma()),
+            "beta": real(plan.beta()),
             "horizon": plan.horizon(),
-            "alpha": h.alpha(),
+            "alpha": real(h.alpha()),
             "steps": h.gradient_steps(),
             "batch": h.batch(),
             "episodes": self.episodes,
@@ -265,12 +265,22 @@ impl RunOptions {
                 map.insert("follow_instructions".into(), true.into());
             }
             if self.trace != Trace::OFF {
-                map.insert("trace_lambda".into(), self.trace.lambda().into());
+                map.insert("trace_lambda".into(), real(self.trace.lambda()));
                 map.insert("trace_len".into(), self.trace.steps().into());
             }
         }
         header
     }
+}
+
+/// An `f32` of a log's header as JSON: the shortest decimal that reads back as that `f32`
+/// (0.9, not the 0.8999999761581421 of its widening to `f64`).
+pub fn real(x: f32) -> serde_json::Value {
+    x.to_string()
+        .parse::<f64>()
+        .ok()
+        .and_then(serde_json::Number::from_f64)
+        .map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
 /// What one episode did and where it left the learner.

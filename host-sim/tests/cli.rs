@@ -514,6 +514,75 @@ fn the_terminal_teacher_takes_what_the_page_takes() {
     );
 }
 
+/// A log's header and a replay's errors print an f32 option as it was given, 0.9, not its
+/// widening to f64; a log written with the widened numbers still replays (issue 25, item 12).
+#[test]
+fn log_headers_and_replay_errors_print_reals_as_given() {
+    let dir = Temp::new("reals", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
+    let log_s = log.to_str().unwrap();
+    let run = ["train", "--teacher", "human", "--episodes", "1", "--json"];
+    let mut args = run.to_vec();
+    args.extend(["--log", log_s]);
+    let live = common::with_input(&args, b"1\n\nq\n");
+    assert!(live.status.success(), "{}", stderr(&live));
+    let text = std::fs::read_to_string(&log).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.contains("\"gamma\":0.9,") && header.contains("\"alpha\":0.001,"),
+        "{header}"
+    );
+    let mut args = run.to_vec();
+    args.extend(["--gamma", "0.5", "--replay", log_s]);
+    fails_with(
+        &args,
+        ": --gamma 0.9 in the log, 0.5 in this run (replay with",
+    );
+    // As earlier builds wrote it.
+    let widened = text
+        .replacen("\"gamma\":0.9,", "\"gamma\":0.8999999761581421,", 1)
+        .replacen("\"alpha\":0.001,", "\"alpha\":0.0010000000474974513,", 1);
+    assert_ne!(widened, text);
+    std::fs::write(&log, widened).unwrap();
+    let mut args = run.to_vec();
+    args.extend(["--replay", log_s]);
+    let again = common::host_sim(&args);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert_eq!(again.stdout, live.stdout);
+}
+
+/// A negative seed is the seed's error, in words, not an unknown flag (issue 25, item 12).
+#[test]
+fn a_negative_seed_is_a_bad_seed() {
+    fails_with(
+        &["train", "--teacher", "action", "--seed", "-1"],
+        "invalid value '-1' for '--seed <SEED>': a seed is a whole number from 0 to 18446744073709551615",
+    );
+    fails_with(
+        &["experiment", "--seeds", "-1"],
+        "invalid value '-1' for '--seeds <SEEDS>': the number of seeds per curve is a whole number",
+    );
+}
+
+/// A sweep file's own mistakes are the file's: its `seeds = 0` (not `--seeds`), and two
+/// curves of one panel with one label (issue 25, item 12).
+#[test]
+fn a_sweep_file_reports_its_own_mistakes() {
+    let curve = "[[curve]]\npanel = \"x\"\nlabel = \"same\"\nteacher = \"action\"\ngamma = 0.9\n";
+    let zero = Temp::new("zero-seeds.toml", Some(&format!("seeds = 0\n{curve}")));
+    let e = fails_with(
+        &["experiment", "--config", zero.arg()],
+        "seeds = 0: a sweep needs at least 1 seed",
+    );
+    assert!(e.contains(zero.arg()) && !e.contains("--seeds"), "{e}");
+    let twice = Temp::new("twice.toml", Some(&format!("{curve}{curve}")));
+    fails_with(
+        &["experiment", "--config", twice.arg(), "--seeds", "1"],
+        "two curves of panel \"x\" are labelled \"same\"",
+    );
+}
+
 #[test]
 fn experiment_and_merge_from_the_command_line() {
     let tmp = Temp::new("cli-exp", None);
@@ -798,6 +867,34 @@ fn solve_text_shows_v_q_and_the_gradient() {
     }
     assert_eq!(text.matches("       Q ").count(), 50, "{text}");
     assert_eq!(text.matches("dlogpi(").count(), 250);
+}
+
+/// `solve`'s per-cell columns line up, at any weights: every label in one column, every number
+/// ending where the one above it ends (issue 25, item 12).
+#[test]
+fn solve_text_columns_line_up() {
+    for weights in ["0,-1,-1,-1,1", "1000,-1,-1,-1,1", "-3,-90,-90,-90,90"] {
+        let text = common::succeeds(&["solve", "--weights", weights]);
+        let block: Vec<&str> = text
+            .split("orange yellow green\n")
+            .nth(1)
+            .unwrap()
+            .lines()
+            .collect();
+        assert_eq!(block.len(), 50 * 7, "{text}");
+        // Where each of the line's five numbers ends.
+        let ends = |l: &str| -> Vec<usize> {
+            let b = l.as_bytes();
+            let e: Vec<usize> = (0..b.len())
+                .filter(|&i| b[i] != b' ' && (i + 1 == b.len() || b[i + 1] == b' '))
+                .collect();
+            e[e.len() - 5..].to_vec()
+        };
+        let first = ends(block[0]);
+        for l in &block {
+            assert_eq!(ends(l), first, "{weights}: {l:?} against {:?}", block[0]);
+        }
+    }
 }
 
 /// The example sweep of docs/sweeps.md runs as documented (here with fewer seeds and

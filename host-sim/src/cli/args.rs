@@ -113,8 +113,13 @@ pub(super) struct TrainArgs {
     /// Steps per episode at most.
     #[arg(long, default_value_t = run::MAX_STEPS)]
     pub(super) max_steps: usize,
-    /// The run's seed (fixes start cells, mixing, noise and batches).
-    #[arg(long, default_value_t = 0)]
+    /// The run's seed, a whole number from 0 (fixes start cells, mixing, noise and batches).
+    #[arg(
+        long,
+        default_value_t = 0,
+        allow_negative_numbers = true,
+        value_parser = parse_seed
+    )]
     pub(super) seed: u64,
     /// Probability that the simulated teacher answers a uniformly random feedback of the same
     /// kind instead.
@@ -182,6 +187,21 @@ pub(super) struct WebArgs {
     /// With --teacher web: open the page in the system's browser.
     #[arg(long)]
     pub(super) open: bool,
+}
+
+/// A seed: a whole number from 0 to `u64::MAX`. A negative one is this value's error, not an
+/// unknown flag (`--seed -1`).
+pub(super) fn parse_seed(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| format!("a seed is a whole number from 0 to {}", u64::MAX))
+}
+
+/// A number of seeds: a whole number (0 is the sweep's error: `--seeds must be at least 1`).
+pub(super) fn parse_seeds(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| "the number of seeds per curve is a whole number, at least 1".into())
 }
 
 /// The pairing key in the file at `path`: 64 hex digits, surrounding white space ignored.

@@ -25,7 +25,7 @@ pub(super) struct ExperimentArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Seeds per curve, 0..N [default: 50, or the config's].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::args::parse_seeds)]
     seeds: Option<u64>,
     /// Episodes per run [default: 100, or the config's].
     #[arg(long)]

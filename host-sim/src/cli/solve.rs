@@ -97,11 +97,30 @@ fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
         let row: Vec<String> = row.iter().map(|v| format!("{v:>width$}")).collect();
         let _ = writeln!(t, "{}", row.join(" "));
     }
-    let list = |xs: &[f32]| {
-        xs.iter()
-            .map(|x| format!("{x:9.4}"))
-            .collect::<Vec<_>>()
-            .join(" ")
+    // One width for every number (the widest's) and one for every label, right-aligned: the
+    // columns line up whatever the values.
+    let all = out
+        .pi
+        .iter()
+        .chain(&out.q)
+        .flatten()
+        .chain(out.grad_log_pi.iter().flatten().flatten());
+    let nw = all.map(|x| format!("{x:.4}").len()).max().unwrap_or(0);
+    let labels: Vec<String> = Action::ALL
+        .iter()
+        .map(|a| format!("dlogpi({a:?})"))
+        .collect();
+    let lw = (0..grid.len())
+        .map(|s| {
+            let (r, c) = grid.position(s);
+            format!("({r},{c}) pi").len()
+        })
+        .chain(labels.iter().map(String::len))
+        .max()
+        .unwrap_or(0);
+    let line = |t: &mut String, label: &str, xs: &[f32]| {
+        let xs: Vec<String> = xs.iter().map(|x| format!("{x:>nw$.4}")).collect();
+        let _ = writeln!(t, "{label:>lw$}  {}", xs.join(" "));
     };
     let _ = writeln!(
         t,
@@ -110,14 +129,10 @@ fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
     );
     for s in 0..grid.len() {
         let (r, c) = grid.position(s);
-        let _ = writeln!(t, "({r},{c})  pi {}", list(&out.pi[s]));
-        let _ = writeln!(t, "       Q  {}", list(&out.q[s]));
-        for a in Action::ALL {
-            let _ = writeln!(
-                t,
-                "   dlogpi({a:?}) {}",
-                list(&out.grad_log_pi[s][a.index()])
-            );
+        line(&mut t, &format!("({r},{c}) pi"), &out.pi[s]);
+        line(&mut t, "Q", &out.q[s]);
+        for (a, label) in Action::ALL.iter().zip(&labels) {
+            line(&mut t, label, &out.grad_log_pi[s][a.index()]);
         }
     }
     t

@@ -244,8 +244,11 @@ pub fn table(curves: &[CurveSummary]) -> String {
     if let Some(c) = curves.first() {
         let _ = writeln!(
             out,
-            "\n(final episode {} of {}, mean +- std over {} seeds)",
-            c.episodes, c.episodes, c.seeds
+            "\n(final episode {} of {}, mean +- std over {} seed{})",
+            c.episodes,
+            c.episodes,
+            c.seeds,
+            if c.seeds == 1 { "" } else { "s" }
         );
     }
     let cl = claims(curves);
@@ -505,6 +508,16 @@ mod tests {
             goal_success: band(goal),
             violations: band(violations),
         }
+    }
+
+    /// One seed is "1 seed" (issue 25, item 12).
+    #[test]
+    fn the_table_counts_its_seeds_in_words() {
+        let mut c = curve("x", "one", 0.5, 0.1);
+        let one = table(std::slice::from_ref(&c));
+        assert!(one.contains("mean +- std over 1 seed)"), "{one}");
+        c.seeds = 2;
+        assert!(table(&[c]).contains("mean +- std over 2 seeds)"));
     }
 
     #[test]

@@ -41,6 +41,24 @@ pub enum SweepError {
     /// Zero seeds.
     #[error("a sweep needs at least 1 seed")]
     NoSeeds,
+    /// A sweep file's `seeds = 0`.
+    #[error("seeds = 0: a sweep needs at least 1 seed")]
+    FileNoSeeds,
+    /// A sweep file's `episodes = 0`.
+    #[error("episodes = 0: a run needs at least 1 episode")]
+    FileNoEpisodes,
+    /// Two curves of one panel with the same label: the legend and the tables could not tell
+    /// them apart.
+    #[error(
+        "two curves of panel {panel:?} are labelled {label:?}: give each curve of a panel its own \
+         label"
+    )]
+    DuplicateLabel {
+        /// The panel.
+        panel: String,
+        /// The label.
+        label: String,
+    },
     /// Zero episodes.
     #[error("a run needs at least 1 episode")]
     NoEpisodes,
@@ -319,6 +337,14 @@ impl Sweep {
         if f.curve.is_empty() {
             return Err(SweepError::NoCurveListed);
         }
+        // The file's own zeros are the file's errors (not those of --seeds or --episodes,
+        // which override them).
+        if f.seeds == Some(0) {
+            return Err(SweepError::FileNoSeeds);
+        }
+        if f.episodes == Some(0) {
+            return Err(SweepError::FileNoEpisodes);
+        }
         Ok(Sweep {
             seeds: f.seeds.unwrap_or(DEFAULT_SEEDS),
             episodes: f.episodes.unwrap_or(DEFAULT_EPISODES),
@@ -337,8 +363,17 @@ impl Sweep {
         if self.curves.is_empty() {
             return Err(SweepError::NoCurves);
         }
-        for c in &self.curves {
+        for (i, c) in self.curves.iter().enumerate() {
             c.check()?;
+            if self.curves[..i]
+                .iter()
+                .any(|d| d.panel == c.panel && d.label == c.label)
+            {
+                return Err(SweepError::DuplicateLabel {
+                    panel: c.panel.clone(),
+                    label: c.label.clone(),
+                });
+            }
         }
         Ok(())
     }
@@ -609,6 +644,25 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("unknown teacher strategy"));
+        // A file's zero seeds or episodes, and two curves of one panel with one label, are the
+        // file's errors (issue 25, item 12).
+        let curve = "[[curve]]\npanel = \"x\"\nlabel = \"l\"\nteacher = \"action\"\ngamma = 0.5\n";
+        let e = Sweep::from_toml(&format!("seeds = 0\n{curve}")).unwrap_err();
+        assert_eq!(e.to_string(), "seeds = 0: a sweep needs at least 1 seed");
+        let e = Sweep::from_toml(&format!("episodes = 0\n{curve}")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "episodes = 0: a run needs at least 1 episode"
+        );
+        let twice = Sweep::from_toml(&format!("{curve}{curve}")).unwrap();
+        let e = twice.check().unwrap_err();
+        assert!(
+            matches!(&e, SweepError::DuplicateLabel { panel, label } if panel == "x" && label == "l"),
+            "{e}"
+        );
+        let other_panel =
+            Sweep::from_toml(&format!("{curve}{}", curve.replace("\"x\"", "\"y\""))).unwrap();
+        other_panel.check().unwrap();
         let mut zero = s.clone();
         zero.seeds = 0;
         assert!(matches!(zero.check(), Err(SweepError::NoSeeds)));

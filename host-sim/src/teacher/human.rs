@@ -539,11 +539,14 @@ impl Replay {
                 path: path.to_path_buf(),
             });
         };
-        let logged: Header =
+        let mut logged: Header =
             serde_json::from_str(first).map_err(|error| HumanError::NotAHeader {
                 path: path.to_path_buf(),
                 error,
             })?;
+        // Logs written before headers held their reals as f32 (`run::real`) hold them widened
+        // to f64 (0.8999999761581421 for 0.9): read back as the f32 they are.
+        reals_as_f32(&mut logged.header);
         if &logged.header != header {
             return Err(HumanError::OtherRun {
                 path: path.to_path_buf(),
@@ -603,6 +606,21 @@ impl Teach for Replay {
             Some(f) => Reply::Give(f),
             None => Reply::Quit,
         })
+    }
+}
+
+/// Every number of `v` that is not a whole one, as the `f32` it was written from
+/// ([`crate::run::real`]).
+fn reals_as_f32(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Number(n) if !(n.is_u64() || n.is_i64()) => {
+            if let Some(x) = n.as_f64() {
+                *v = crate::run::real(x as f32);
+            }
+        }
+        serde_json::Value::Object(map) => map.values_mut().for_each(reals_as_f32),
+        serde_json::Value::Array(items) => items.iter_mut().for_each(reals_as_f32),
+        _ => {}
     }
 }
 
