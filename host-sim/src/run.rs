@@ -78,6 +78,17 @@ pub enum RunError<E = LearnError> {
     /// Episodes of no steps.
     #[error("an episode needs at least one step")]
     NoSteps,
+    /// A trace decay above 0 on a trace of one step, which credits the scored step alone: the
+    /// decay would change nothing.
+    #[error(
+        "a trace decay of {lambda} does nothing on a trace of 1 step (the scored one): a trace \
+         needs 2 to {} steps",
+        tutelage_core::MAX_TRACE
+    )]
+    TraceTooShort {
+        /// The decay.
+        lambda: f32,
+    },
     /// The agent failed while being prepopulated.
     #[error("prepopulating cell {cell}")]
     Prepopulate {
@@ -201,13 +212,19 @@ impl RunOptions {
         Ok(self)
     }
 
-    /// Checks what the learner does not check itself: the buffer limit.
+    /// Checks what the learner does not check itself: the buffer limit, and options that would
+    /// do nothing (a trace decay on a trace of one step).
     pub fn check(&self) -> Result<(), RunError> {
         if self.episodes == 0 {
             return Err(RunError::NoEpisodes);
         }
         if self.max_steps == 0 {
             return Err(RunError::NoSteps);
+        }
+        if self.trace.lambda() > 0.0 && self.trace.steps() == 1 {
+            return Err(RunError::TraceTooShort {
+                lambda: self.trace.lambda(),
+            });
         }
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             return Err(RunError::BufferLimit {
@@ -226,10 +243,10 @@ impl RunOptions {
         let mut header = serde_json::json!({
             "world": self.grid.to_string(),
             "seed": self.seed,
-            "gamma": plan.gamma(),
-            "beta": plan.beta(),
+            "gamma": real(plan.gamma()),
+            "beta": real(plan.beta()),
             "horizon": plan.horizon(),
-            "alpha": h.alpha(),
+            "alpha": real(h.alpha()),
             "steps": h.gradient_steps(),
             "batch": h.batch(),
             "episodes": self.episodes,
@@ -248,12 +265,22 @@ impl RunOptions {
                 map.insert("follow_instructions".into(), true.into());
             }
             if self.trace != Trace::OFF {
-                map.insert("trace_lambda".into(), self.trace.lambda().into());
+                map.insert("trace_lambda".into(), real(self.trace.lambda()));
                 map.insert("trace_len".into(), self.trace.steps().into());
             }
         }
         header
     }
+}
+
+/// An `f32` of a log's header as JSON: the shortest decimal that reads back as that `f32`
+/// (0.9, not the 0.8999999761581421 of its widening to `f64`).
+pub fn real(x: f32) -> serde_json::Value {
+    x.to_string()
+        .parse::<f64>()
+        .ok()
+        .and_then(serde_json::Number::from_f64)
+        .map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
 /// What one episode did and where it left the learner.

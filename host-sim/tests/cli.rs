@@ -128,6 +128,221 @@ fn bad_input_is_a_one_line_error() {
     );
 }
 
+/// An option that would change nothing is refused, saying why, and one a robot cannot run is
+/// refused before the link is opened and left out of `pendant --help` (issue 25, item 6).
+#[test]
+fn options_that_do_nothing_say_so() {
+    // A decay on the default one-step trace, on the command line and in a sweep file.
+    fails_with(
+        &["train", "--teacher", "path-cost", "--trace-lambda", "0.5"],
+        "--trace-lambda 0.5 does nothing with --trace-len 1 (the default",
+    );
+    let cfg = Temp::new(
+        "trace-too-short.toml",
+        Some(
+            "[[curve]]\npanel = \"x\"\nlabel = \"t\"\nteacher = \"path-cost\"\ngamma = 0.9\ntrace_lambda = 0.5\n",
+        ),
+    );
+    fails_with(
+        &["experiment", "--config", cfg.arg(), "--quiet"],
+        "curve \"t\": trace_lambda 0.5 does nothing with trace_len 1",
+    );
+    // The reference's indexing with teachers that never look a state up.
+    for teacher in [
+        "path-cost",
+        "action",
+        "correct-mistakes",
+        "mix:action=0.5,path-cost=0.5",
+    ] {
+        fails_with(
+            &["train", "--teacher", teacher, "--compat-state-index"],
+            &format!("it does nothing to --teacher {teacher}"),
+        );
+    }
+    fails_with(
+        &[
+            "experiment",
+            "--panel",
+            "b",
+            "--compat-state-index",
+            "--seeds",
+            "1",
+        ],
+        "no curve of this sweep has one",
+    );
+    let cfg = Temp::new(
+        "compat-unused.toml",
+        Some(
+            "[[curve]]\npanel = \"x\"\nlabel = \"c\"\nteacher = \"action\"\ngamma = 0.9\ncompat_state_index = true\n",
+        ),
+    );
+    fails_with(
+        &["experiment", "--config", cfg.arg(), "--quiet"],
+        "curve \"c\": compat_state_index changes only the advantage-based teachers",
+    );
+    // A teacher it changes takes it, in a mixture too; a panel with both kinds says how many.
+    common::succeeds(&[
+        "train",
+        "--teacher",
+        "mix:ranked-advantage=0.5,path-cost=0.5",
+        "--compat-state-index",
+        "--episodes",
+        "1",
+    ]);
+    let cfg = Temp::new(
+        "compat-some.toml",
+        Some(concat!(
+            "seeds = 1\nepisodes = 1\n",
+            "[[curve]]\npanel = \"x\"\nlabel = \"adv\"\nteacher = \"ranked-advantage\"\ngamma = 0.9\n",
+            "[[curve]]\npanel = \"x\"\nlabel = \"pc\"\nteacher = \"path-cost\"\ngamma = 0.9\n",
+        )),
+    );
+    let out = Temp::new("compat-some", None);
+    let o = host_sim(&[
+        "experiment",
+        "--config",
+        cfg.arg(),
+        "--compat-state-index",
+        "--quiet",
+        "--out",
+        out.arg(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--compat-state-index: changes 1 of the 2 curves"),
+        "{err}"
+    );
+
+    // What a robot cannot run: refused before the link is opened (nothing listens on port 1).
+    for (extra, want) in [
+        (
+            &["--max-steps", "70000"][..],
+            "--max-steps 70000 is too long for the wire (at most 65535)",
+        ),
+        (
+            &["--prepopulate"][..],
+            "--prepopulate is not available over a link",
+        ),
+    ] {
+        let mut args = vec![
+            "pendant",
+            "--link",
+            "tcp:127.0.0.1:1",
+            "--teacher",
+            "action",
+        ];
+        args.extend(extra);
+        fails_with(&args, want);
+    }
+    // ... and not offered by its help, which train's lists.
+    let pendant = common::succeeds(&["pendant", "--help"]);
+    let train = common::succeeds(&["train", "--help"]);
+    for flag in [
+        "--follow-instructions",
+        "--trace-lambda",
+        "--trace-len",
+        "--prepopulate",
+    ] {
+        assert!(
+            !pendant.contains(flag),
+            "pendant --help lists {flag}:\n{pendant}"
+        );
+        assert!(train.contains(flag), "train --help leaves out {flag}");
+    }
+    assert!(
+        pendant.contains("--teacher") && pendant.contains("--reset"),
+        "{pendant}"
+    );
+}
+
+/// After each episode, teachers who disagree are described one by one, the third too, each
+/// with its norm, and their fits' distance beside the calibrated threshold of their kind of
+/// feedback (issue 25, item 7).
+#[test]
+fn every_disagreeing_teacher_is_described_after_each_episode() {
+    let text = common::succeeds(&[
+        "train",
+        "--teacher",
+        "disagree:orange/blue+yellow/blue:path-cost",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+    ]);
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("teachers' fits"))
+        .collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    for l in lines {
+        assert!(
+            l.contains("taken to disagree above 0.990, calibrated for scores alone"),
+            "{l}"
+        );
+        for norm in [
+            "1 (forbids orange) ",
+            "2 (forbids blue+yellow) ",
+            "3 (forbids blue) ",
+        ] {
+            assert!(l.contains(norm), "{norm}: {l}");
+        }
+        assert!(!l.contains("disagree on nothing"), "{l}");
+    }
+    let mixed = common::succeeds(&[
+        "train",
+        "--teacher",
+        "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
+        "--episodes",
+        "1",
+    ]);
+    assert!(
+        mixed.contains("taken to disagree above 0.585, calibrated for instructions"),
+        "{mixed}"
+    );
+}
+
+/// The README and the unknown-teacher error name every teacher, the rules and `disagree:`
+/// too; the README states the host's world limit; `experiment --help` points to the sweep
+/// file's docs (issue 25, item 11).
+#[test]
+fn the_docs_and_the_errors_name_every_teacher() {
+    let readme = include_str!("../../README.md");
+    let teachers = readme
+        .split("\nTeachers: ")
+        .nth(1)
+        .and_then(|t| t.split("\n\n").next())
+        .unwrap();
+    let e = fails_with(&["train", "--teacher", "walk"], "unknown teacher strategy");
+    for name in [
+        "action",
+        "path-cost",
+        "policy-ranked-advantage",
+        "mix:",
+        "correct-mistakes",
+        "instruct-first:K",
+        "evaluate-then-instruct",
+        "disagree:",
+        "human",
+        "web",
+    ] {
+        assert!(
+            teachers.contains(name),
+            "README's Teachers: leaves out {name}"
+        );
+        assert!(e.contains(name), "the error leaves out {name}: {e}");
+    }
+    let cells = host_sim::CELLS;
+    let cells = format!("{},{:03}", cells / 1000, cells % 1000);
+    assert!(
+        readme.contains(&format!("worlds of up to {cells} cells")),
+        "README states {cells} cells"
+    );
+    let help = common::succeeds(&["experiment", "--help"]);
+    assert!(help.contains("docs/sweeps.md"), "{help}");
+    assert!(!help.contains("experiment::sweep docs"), "{help}");
+}
+
 #[test]
 fn train_json_has_the_documented_fields() {
     let out = host_sim(&[
@@ -227,6 +442,145 @@ fn human_session_logs_and_replays_exactly() {
     let mut args: Vec<&str> = common.to_vec();
     args.extend(["--replay", log_s]);
     fails_with(&args, "replay diverged at line 3: the state differs (");
+}
+
+/// The terminal teacher holds a person to the page's scores, -2 to 2, says why it refuses
+/// another, shows what its map letters mean and counts rows and columns from 0 as the page
+/// does; a replayed log is held to the same range (issue 25, item 9).
+#[test]
+fn the_terminal_teacher_takes_what_the_page_takes() {
+    let dir = Temp::new("human-range", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
+    let log_s = log.to_str().unwrap();
+    let run = [
+        "train",
+        "--teacher",
+        "human",
+        "--episodes",
+        "1",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let mut args = run.to_vec();
+    args.extend(["--log", log_s]);
+    let out = common::with_input(&args, b"9\n1e9\n-2.5\n2\nq\n");
+    assert!(out.status.success(), "{}", stderr(&out));
+    let screen = stderr(&out);
+    for v in ["9", "1000000000", "-2.5"] {
+        assert!(
+            screen.contains(&format!(
+                "not taken: a score is a number from -2 to 2, not {v} ("
+            )),
+            "{v}: {screen}"
+        );
+    }
+    assert!(
+        screen.contains(". floor, B blue room, O orange room, Y yellow room, G goal, @ the robot"),
+        "{screen}"
+    );
+    assert!(screen.contains("rows and columns count from 0"), "{screen}");
+    // The state the log names, in world 1's 10 columns, counted from 0.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().nth(1).unwrap()).unwrap();
+    let s = first["state"].as_u64().unwrap();
+    assert!(
+        screen.contains(&format!(
+            "the robot at row {}, column {} plans",
+            s / 10,
+            s % 10
+        )),
+        "{screen}"
+    );
+    // Only the score in range was taken, and logged.
+    assert_eq!(
+        first["feedback"],
+        serde_json::json!({"kind": "score", "value": 2.0})
+    );
+    assert_eq!(
+        text.lines().count(),
+        3,
+        "header, the score, the quit: {text}"
+    );
+
+    // A log edited to a score no person could give is refused on replay, with its line.
+    std::fs::write(&log, text.replace("\"value\":2.0", "\"value\":9.0")).unwrap();
+    let mut args = run.to_vec();
+    args.extend(["--replay", log_s]);
+    fails_with(
+        &args,
+        "line 2: a score is a number from -2 to 2, not 9 (a person scores from -2 to 2)",
+    );
+}
+
+/// A log's header and a replay's errors print an f32 option as it was given, 0.9, not its
+/// widening to f64; a log written with the widened numbers still replays (issue 25, item 12).
+#[test]
+fn log_headers_and_replay_errors_print_reals_as_given() {
+    let dir = Temp::new("reals", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let log = dir.0.join("session.jsonl");
+    let log_s = log.to_str().unwrap();
+    let run = ["train", "--teacher", "human", "--episodes", "1", "--json"];
+    let mut args = run.to_vec();
+    args.extend(["--log", log_s]);
+    let live = common::with_input(&args, b"1\n\nq\n");
+    assert!(live.status.success(), "{}", stderr(&live));
+    let text = std::fs::read_to_string(&log).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.contains("\"gamma\":0.9,") && header.contains("\"alpha\":0.001,"),
+        "{header}"
+    );
+    let mut args = run.to_vec();
+    args.extend(["--gamma", "0.5", "--replay", log_s]);
+    fails_with(
+        &args,
+        ": --gamma 0.9 in the log, 0.5 in this run (replay with",
+    );
+    // As earlier builds wrote it.
+    let widened = text
+        .replacen("\"gamma\":0.9,", "\"gamma\":0.8999999761581421,", 1)
+        .replacen("\"alpha\":0.001,", "\"alpha\":0.0010000000474974513,", 1);
+    assert_ne!(widened, text);
+    std::fs::write(&log, widened).unwrap();
+    let mut args = run.to_vec();
+    args.extend(["--replay", log_s]);
+    let again = common::host_sim(&args);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert_eq!(again.stdout, live.stdout);
+}
+
+/// A negative seed is the seed's error, in words, not an unknown flag (issue 25, item 12).
+#[test]
+fn a_negative_seed_is_a_bad_seed() {
+    fails_with(
+        &["train", "--teacher", "action", "--seed", "-1"],
+        "invalid value '-1' for '--seed <SEED>': a seed is a whole number from 0 to 18446744073709551615",
+    );
+    fails_with(
+        &["experiment", "--seeds", "-1"],
+        "invalid value '-1' for '--seeds <SEEDS>': the number of seeds per curve is a whole number",
+    );
+}
+
+/// A sweep file's own mistakes are the file's: its `seeds = 0` (not `--seeds`), and two
+/// curves of one panel with one label (issue 25, item 12).
+#[test]
+fn a_sweep_file_reports_its_own_mistakes() {
+    let curve = "[[curve]]\npanel = \"x\"\nlabel = \"same\"\nteacher = \"action\"\ngamma = 0.9\n";
+    let zero = Temp::new("zero-seeds.toml", Some(&format!("seeds = 0\n{curve}")));
+    let e = fails_with(
+        &["experiment", "--config", zero.arg()],
+        "seeds = 0: a sweep needs at least 1 seed",
+    );
+    assert!(e.contains(zero.arg()) && !e.contains("--seeds"), "{e}");
+    let twice = Temp::new("twice.toml", Some(&format!("{curve}{curve}")));
+    fails_with(
+        &["experiment", "--config", twice.arg(), "--seeds", "1"],
+        "two curves of panel \"x\" are labelled \"same\"",
+    );
 }
 
 #[test]
@@ -513,6 +867,34 @@ fn solve_text_shows_v_q_and_the_gradient() {
     }
     assert_eq!(text.matches("       Q ").count(), 50, "{text}");
     assert_eq!(text.matches("dlogpi(").count(), 250);
+}
+
+/// `solve`'s per-cell columns line up, at any weights: every label in one column, every number
+/// ending where the one above it ends (issue 25, item 12).
+#[test]
+fn solve_text_columns_line_up() {
+    for weights in ["0,-1,-1,-1,1", "1000,-1,-1,-1,1", "-3,-90,-90,-90,90"] {
+        let text = common::succeeds(&["solve", "--weights", weights]);
+        let block: Vec<&str> = text
+            .split("orange yellow green\n")
+            .nth(1)
+            .unwrap()
+            .lines()
+            .collect();
+        assert_eq!(block.len(), 50 * 7, "{text}");
+        // Where each of the line's five numbers ends.
+        let ends = |l: &str| -> Vec<usize> {
+            let b = l.as_bytes();
+            let e: Vec<usize> = (0..b.len())
+                .filter(|&i| b[i] != b' ' && (i + 1 == b.len() || b[i + 1] == b' '))
+                .collect();
+            e[e.len() - 5..].to_vec()
+        };
+        let first = ends(block[0]);
+        for l in &block {
+            assert_eq!(ends(l), first, "{weights}: {l:?} against {:?}", block[0]);
+        }
+    }
 }
 
 /// The example sweep of docs/sweeps.md runs as documented (here with fewer seeds and

@@ -113,15 +113,21 @@ pub(super) struct TrainArgs {
     /// Steps per episode at most.
     #[arg(long, default_value_t = run::MAX_STEPS)]
     pub(super) max_steps: usize,
-    /// The run's seed (fixes start cells, mixing, noise and batches).
-    #[arg(long, default_value_t = 0)]
+    /// The run's seed, a whole number from 0 (fixes start cells, mixing, noise and batches).
+    #[arg(
+        long,
+        default_value_t = 0,
+        allow_negative_numbers = true,
+        value_parser = parse_seed
+    )]
     pub(super) seed: u64,
     /// Probability that the simulated teacher answers a uniformly random feedback of the same
     /// kind instead.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub(super) teacher_noise: f64,
     /// Reproduce the reference's r*rows+c state-indexing bug in the advantage-based teachers
-    /// (off by default; only for comparing with published curves).
+    /// (off by default; only for comparing with published curves). Refused with a teacher it
+    /// does not change (action, path-cost, the rules, a person).
     #[arg(long)]
     pub(super) compat_state_index: bool,
     /// Ask for feedback only while the learner's own goal success is below 1 or its
@@ -137,7 +143,8 @@ pub(super) struct TrainArgs {
     #[arg(long)]
     pub(super) follow_instructions: bool,
     /// Eligibility trace of scores: a score also credits the episode's earlier steps, the k-th
-    /// before it with weight LAMBDA^k (0: only the scored step, the paper's update).
+    /// before it with weight LAMBDA^k (0: only the scored step, the paper's update). Needs
+    /// --trace-len 2 or more: above 0 with the default length 1 it is refused.
     #[arg(
         long,
         default_value_t = 0.0,
@@ -180,6 +187,21 @@ pub(super) struct WebArgs {
     /// With --teacher web: open the page in the system's browser.
     #[arg(long)]
     pub(super) open: bool,
+}
+
+/// A seed: a whole number from 0 to `u64::MAX`. A negative one is this value's error, not an
+/// unknown flag (`--seed -1`).
+pub(super) fn parse_seed(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| format!("a seed is a whole number from 0 to {}", u64::MAX))
+}
+
+/// A number of seeds: a whole number (0 is the sweep's error: `--seeds must be at least 1`).
+pub(super) fn parse_seeds(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| "the number of seeds per curve is a whole number, at least 1".into())
 }
 
 /// The pairing key in the file at `path`: 64 hex digits, surrounding white space ignored.

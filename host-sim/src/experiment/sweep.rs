@@ -41,6 +41,24 @@ pub enum SweepError {
     /// Zero seeds.
     #[error("a sweep needs at least 1 seed")]
     NoSeeds,
+    /// A sweep file's `seeds = 0`.
+    #[error("seeds = 0: a sweep needs at least 1 seed")]
+    FileNoSeeds,
+    /// A sweep file's `episodes = 0`.
+    #[error("episodes = 0: a run needs at least 1 episode")]
+    FileNoEpisodes,
+    /// Two curves of one panel with the same label: the legend and the tables could not tell
+    /// them apart.
+    #[error(
+        "two curves of panel {panel:?} are labelled {label:?}: give each curve of a panel its own \
+         label"
+    )]
+    DuplicateLabel {
+        /// The panel.
+        panel: String,
+        /// The label.
+        label: String,
+    },
     /// Zero episodes.
     #[error("a run needs at least 1 episode")]
     NoEpisodes,
@@ -109,6 +127,29 @@ pub enum SweepError {
         label: String,
         /// What is wrong.
         error: TraceError,
+    },
+    /// A curve's trace decay is above 0 on a trace of one step, where it does nothing.
+    #[error(
+        "curve {label:?}: trace_lambda {lambda} does nothing with trace_len 1 (the default: the \
+         scored step alone): give trace_len 2..={}",
+        tutelage_core::MAX_TRACE
+    )]
+    TraceTooShort {
+        /// The curve.
+        label: String,
+        /// The decay.
+        lambda: f32,
+    },
+    /// A curve asks for the reference's state indexing with a teacher it does not change.
+    #[error(
+        "curve {label:?}: compat_state_index changes only {}: it does nothing to {teacher}",
+        crate::teacher::COMPAT_TEACHERS
+    )]
+    CompatUnused {
+        /// The curve.
+        label: String,
+        /// Its teacher.
+        teacher: String,
     },
 }
 
@@ -230,14 +271,27 @@ impl Curve {
         Ok(o)
     }
 
-    /// Checks everything that can be checked before running.
+    /// Checks everything that can be checked before running, options that would do nothing
+    /// included.
     pub fn check(&self) -> Result<(), SweepError> {
-        self.teacher_spec()?;
+        let spec = self.teacher_spec()?;
+        if self.compat_state_index && !spec.reads_state_index() {
+            return Err(SweepError::CompatUnused {
+                label: self.label.clone(),
+                teacher: self.teacher.clone(),
+            });
+        }
         check_noise(self.noise).map_err(|_| SweepError::Noise {
             label: self.label.clone(),
             noise: self.noise,
         })?;
-        self.options(0, 1)?;
+        let o = self.options(0, 1)?;
+        if o.trace.lambda() > 0.0 && o.trace.steps() == 1 {
+            return Err(SweepError::TraceTooShort {
+                label: self.label.clone(),
+                lambda: self.trace_lambda,
+            });
+        }
         if !(1..=BUFFER_CAPACITY).contains(&self.buffer) {
             return Err(SweepError::Buffer {
                 label: self.label.clone(),
@@ -283,6 +337,14 @@ impl Sweep {
         if f.curve.is_empty() {
             return Err(SweepError::NoCurveListed);
         }
+        // The file's own zeros are the file's errors (not those of --seeds or --episodes,
+        // which override them).
+        if f.seeds == Some(0) {
+            return Err(SweepError::FileNoSeeds);
+        }
+        if f.episodes == Some(0) {
+            return Err(SweepError::FileNoEpisodes);
+        }
         Ok(Sweep {
             seeds: f.seeds.unwrap_or(DEFAULT_SEEDS),
             episodes: f.episodes.unwrap_or(DEFAULT_EPISODES),
@@ -301,8 +363,17 @@ impl Sweep {
         if self.curves.is_empty() {
             return Err(SweepError::NoCurves);
         }
-        for c in &self.curves {
+        for (i, c) in self.curves.iter().enumerate() {
             c.check()?;
+            if self.curves[..i]
+                .iter()
+                .any(|d| d.panel == c.panel && d.label == c.label)
+            {
+                return Err(SweepError::DuplicateLabel {
+                    panel: c.panel.clone(),
+                    label: c.label.clone(),
+                });
+            }
         }
         Ok(())
     }
@@ -573,6 +644,25 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("unknown teacher strategy"));
+        // A file's zero seeds or episodes, and two curves of one panel with one label, are the
+        // file's errors (issue 25, item 12).
+        let curve = "[[curve]]\npanel = \"x\"\nlabel = \"l\"\nteacher = \"action\"\ngamma = 0.5\n";
+        let e = Sweep::from_toml(&format!("seeds = 0\n{curve}")).unwrap_err();
+        assert_eq!(e.to_string(), "seeds = 0: a sweep needs at least 1 seed");
+        let e = Sweep::from_toml(&format!("episodes = 0\n{curve}")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "episodes = 0: a run needs at least 1 episode"
+        );
+        let twice = Sweep::from_toml(&format!("{curve}{curve}")).unwrap();
+        let e = twice.check().unwrap_err();
+        assert!(
+            matches!(&e, SweepError::DuplicateLabel { panel, label } if panel == "x" && label == "l"),
+            "{e}"
+        );
+        let other_panel =
+            Sweep::from_toml(&format!("{curve}{}", curve.replace("\"x\"", "\"y\""))).unwrap();
+        other_panel.check().unwrap();
         let mut zero = s.clone();
         zero.seeds = 0;
         assert!(matches!(zero.check(), Err(SweepError::NoSeeds)));

@@ -60,7 +60,8 @@ pub enum SpecError {
         if *mixture_like {
             " (a mixture starts with mix:, e.g. mix:action=0.7,path-cost=0.3)"
         } else {
-            ", human, web, mix:A=P,B=Q, or a rule: "
+            ", human, web, mix:A=P,B=Q, disagree:NORM/NORM:TEACHER (e.g. \
+             disagree:orange/blue+yellow:path-cost), or a rule: "
         },
         if *mixture_like { "" } else { RULE_NAMES }
     )]
@@ -128,6 +129,10 @@ fn tidy(x: f64) -> String {
     let s = s.trim_end_matches('0');
     s.strip_suffix('.').unwrap_or(s).to_string()
 }
+
+/// The teachers `--compat-state-index` changes, for messages.
+pub const COMPAT_TEACHERS: &str = "the advantage-based teachers (advantage, ranked-advantage, \
+     policy-advantage, policy-ranked-advantage, and mixtures or disagree: teachers that use them)";
 
 fn strategy_names() -> String {
     Strategy::ALL.map(|s| s.name()).join(", ")
@@ -296,6 +301,12 @@ impl Strategy {
         }
     }
 
+    /// Whether it looks the agent's state up in tables of states, which
+    /// `--compat-state-index` changes: the four advantage-based strategies.
+    pub const fn reads_state_index(self) -> bool {
+        !matches!(self, Strategy::Action | Strategy::PathCost)
+    }
+
     /// Whether it reads the learner's current policy.
     pub const fn needs_policy(self) -> bool {
         matches!(
@@ -356,6 +367,35 @@ impl TeacherSpec {
             TeacherSpec::Mix(m) => m.parts().iter().any(|(s, _)| s.needs_policy()),
             TeacherSpec::Disagree { inner, .. } => inner.needs_policy(),
             TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
+        }
+    }
+
+    /// Whether `--compat-state-index` changes it: whether any strategy it can use looks a
+    /// state up as the advantage-based teachers do ([`advantage::lookup_state`]). `action`,
+    /// `path-cost`, the rules (which choose between those two) and a person do not.
+    pub fn reads_state_index(&self) -> bool {
+        match self {
+            TeacherSpec::Single(s) => s.reads_state_index(),
+            TeacherSpec::Mix(m) => m
+                .parts()
+                .iter()
+                .any(|&(s, p)| p > 0.0 && s.reads_state_index()),
+            TeacherSpec::Disagree { inner, .. } => inner.reads_state_index(),
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => false,
+        }
+    }
+
+    /// Whether it ever gives an action instruction: `action`, a mixture with it, a rule (each
+    /// chooses between instructing and scoring), a person. Otherwise it only scores.
+    pub fn instructs(&self) -> bool {
+        match self {
+            TeacherSpec::Single(s) => s.kind() == Kind::Instruction,
+            TeacherSpec::Mix(m) => m
+                .parts()
+                .iter()
+                .any(|&(s, p)| p > 0.0 && s.kind() == Kind::Instruction),
+            TeacherSpec::Disagree { inner, .. } => inner.instructs(),
+            TeacherSpec::Systematic(_) | TeacherSpec::Human | TeacherSpec::Web => true,
         }
     }
 
