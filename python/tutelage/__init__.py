@@ -8,6 +8,8 @@ Worlds are :class:`World`; states are ``(row, col)`` tuples counted from 0; acti
 :class:`Action` members or their lower-case names (``"up"``). Errors are exceptions of the
 classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError`` are
 ``ValueError``\\ s; ``RunError`` and ``LinkError`` are ``RuntimeError``\\ s), never a crash.
+
+:mod:`tutelage.gym` is a Gymnasium environment of the worlds (``tutelage/GridWorld-v0``).
 """
 
 from ._tutelage import (
@@ -41,3 +43,17 @@ __all__ = [
     "metrics",
     "solve",
 ]
+
+# The Gymnasium environment `tutelage/GridWorld-v0` (tutelage.gym), registered when Gymnasium
+# is installed: Gymnasium 1.x loads no entry points, so `gymnasium.make` finds it only once
+# `import tutelage` has registered it.
+import importlib.util as _util
+
+if _util.find_spec("gymnasium") is not None:
+    try:
+        from . import gym as _gym
+    except ImportError:  # a Gymnasium that cannot be imported: tutelage works without it
+        pass
+    else:
+        _gym.register()
+del _util
