@@ -268,7 +268,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for ActionArg {
     }
 }
 
-/// A world argument: a [`World`] or a spec string as [`World::load`] takes.
+/// A world argument: a [`World`] or a spec string as `World.load` takes.
 pub struct WorldArg(pub HostGrid);
 
 impl<'a, 'py> FromPyObject<'a, 'py> for WorldArg {
