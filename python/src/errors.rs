@@ -47,6 +47,15 @@ create_exception!(
 );
 create_exception!(
     tutelage,
+    LinkArgumentError,
+    PyValueError,
+    "An argument of `tutelage.Robot` that cannot name or open a link: a link spec that names \
+     no kind of link (or one a script cannot use: `stdio`, `listen:`), a pairing key that is \
+     not 32 bytes or 64 hex digits, a key file that cannot be read, a timeout that is not a \
+     positive number of seconds, a robot whose world the pendant does not know."
+);
+create_exception!(
+    tutelage,
     LinkError,
     PyRuntimeError,
     "The robot across a link: not there, not answering after every retransmission, refusing \
@@ -93,5 +102,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TeacherError", py.get_type::<TeacherError>())?;
     m.add("RunError", py.get_type::<RunError>())?;
     m.add("LinkError", py.get_type::<LinkError>())?;
+    m.add("LinkArgumentError", py.get_type::<LinkArgumentError>())?;
     Ok(())
 }

@@ -8,13 +8,14 @@
 //!
 //! One module per concept, as in the crates it binds: [`errors`] (the exception classes),
 //! [`world`] (worlds, states and actions), [`plan`] (solving, metrics, EPIC), [`learn`] (the
-//! learner and its snapshot).
+//! learner and its snapshot), [`robot`] (a robot across a link, taught from Python).
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod errors;
 pub mod learn;
 pub mod plan;
+pub mod robot;
 pub mod world;
 
 use pyo3::prelude::*;
@@ -26,5 +27,6 @@ fn _tutelage(m: &Bound<'_, PyModule>) -> PyResult<()> {
     world::register(m)?;
     plan::register(m)?;
     learn::register(m)?;
+    robot::register(m)?;
     Ok(())
 }

@@ -9,7 +9,9 @@ Worlds are :class:`World`; states are ``(row, col)`` tuples counted from 0; acti
 classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError`` are
 ``ValueError``\\ s; ``RunError`` and ``LinkError`` are ``RuntimeError``\\ s), never a crash.
 
-:mod:`tutelage.gym` is a Gymnasium environment of the worlds (``tutelage/GridWorld-v0``).
+A robot across a link is taught with :class:`Robot` (its bad arguments are
+``LinkArgumentError``\\ s, a ``ValueError``); :mod:`tutelage.gym` is a Gymnasium
+environment of the worlds (``tutelage/GridWorld-v0``).
 """
 
 from ._tutelage import (
@@ -28,6 +30,9 @@ from ._tutelage import (
     solve,
 )
 
+# --- robot ---
+from ._tutelage import EpisodeEnd, LinkArgumentError, Proposal, Robot, RobotHello
+
 __all__ = [
     "Action",
     "LearnError",
@@ -42,6 +47,12 @@ __all__ = [
     "epic",
     "metrics",
     "solve",
+    # --- robot ---
+    "EpisodeEnd",
+    "LinkArgumentError",
+    "Proposal",
+    "Robot",
+    "RobotHello",
 ]
 
 # The Gymnasium environment `tutelage/GridWorld-v0` (tutelage.gym), registered when Gymnasium
