@@ -11,7 +11,7 @@ import pytest
 import tutelage
 
 
-def test_builtin_worlds_are_the_cli_world_files(host_sim: pathlib.Path) -> None:
+def test_builtin_worlds_are_the_cli_world_files(host_sim: str) -> None:
     for k in (1, 2, 3):
         cli = subprocess.run(
             [str(host_sim), "world", f"builtin:{k}"], check=True, capture_output=True, text=True
@@ -22,7 +22,7 @@ def test_builtin_worlds_are_the_cli_world_files(host_sim: pathlib.Path) -> None:
         assert tutelage.World.load(f"builtin:{k}") == world
 
 
-def test_random_worlds_are_the_cli_ones(host_sim: pathlib.Path) -> None:
+def test_random_worlds_are_the_cli_ones(host_sim: str) -> None:
     for rows, cols, seed in ((8, 8, 1), (16, 12, 7)):
         cli = subprocess.run(
             [str(host_sim), "world", f"random:{rows}x{cols}:{seed}"],

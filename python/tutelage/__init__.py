@@ -11,6 +11,10 @@ classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError`` a
 
 ``TRUE_WEIGHTS`` is the true reward the simulated teachers and the metrics use (white, blue,
 orange, yellow, green; docs/model.md of the repository).
+
+A robot across a link is taught with :class:`Robot` (its bad arguments are
+``LinkArgumentError``\\ s, a ``ValueError``); :mod:`tutelage.gym` is a Gymnasium
+environment of the worlds (``tutelage/GridWorld-v0``).
 """
 
 from ._tutelage import (
@@ -30,6 +34,9 @@ from ._tutelage import (
     solve,
 )
 
+# --- robot ---
+from ._tutelage import EpisodeEnd, LinkArgumentError, Proposal, Robot, RobotHello
+
 __all__ = [
     "Action",
     "LearnError",
@@ -45,4 +52,24 @@ __all__ = [
     "epic",
     "metrics",
     "solve",
+    # --- robot ---
+    "EpisodeEnd",
+    "LinkArgumentError",
+    "Proposal",
+    "Robot",
+    "RobotHello",
 ]
+
+# The Gymnasium environment `tutelage/GridWorld-v0` (tutelage.gym), registered when Gymnasium
+# is installed: Gymnasium 1.x loads no entry points, so `gymnasium.make` finds it only once
+# `import tutelage` has registered it.
+import importlib.util as _util
+
+if _util.find_spec("gymnasium") is not None:
+    try:
+        from . import gym as _gym
+    except ImportError:  # a Gymnasium that cannot be imported: tutelage works without it
+        pass
+    else:
+        _gym.register()
+del _util
