@@ -228,7 +228,7 @@ impl host_sim::teacher::Teach for Recorder {
     fn reply(
         &mut self,
         view: &host_sim::teacher::View<'_>,
-        _rng: &mut dyn rand_core::Rng,
+        _rng: &mut rand_xorshift::XorShiftRng,
     ) -> Result<host_sim::teacher::Reply, host_sim::teacher::TeachError> {
         self.seen.push((view.episode, view.state, view.announced));
         Ok(host_sim::teacher::Reply::Give(

@@ -41,6 +41,13 @@ create_exception!(
 );
 create_exception!(
     tutelage,
+    OptionsError,
+    PyValueError,
+    "Options of a run or an experiment that cannot run: no episodes, episodes of no steps, an \
+     unknown panel, a sweep config that does not parse, no seeds."
+);
+create_exception!(
+    tutelage,
     RunError,
     PyRuntimeError,
     "A run or experiment that failed while it ran (its episode and step in the message)."
@@ -100,6 +107,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PlanError", py.get_type::<PlanError>())?;
     m.add("LearnError", py.get_type::<LearnError>())?;
     m.add("TeacherError", py.get_type::<TeacherError>())?;
+    m.add("OptionsError", py.get_type::<OptionsError>())?;
     m.add("RunError", py.get_type::<RunError>())?;
     m.add("LinkError", py.get_type::<LinkError>())?;
     m.add("LinkArgumentError", py.get_type::<LinkArgumentError>())?;

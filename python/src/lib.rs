@@ -8,7 +8,8 @@
 //!
 //! One module per concept, as in the crates it binds: [`errors`] (the exception classes),
 //! [`world`] (worlds, states and actions), [`plan`] (solving, metrics, EPIC), [`learn`] (the
-//! learner and its snapshot), [`robot`] (a robot across a link, taught from Python).
+//! learner and its snapshot), [`teach`] (teachers, built-in and in Python, and what they
+//! see), [`run`] (runs and experiments), [`robot`] (a robot across a link, taught from Python).
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
@@ -16,6 +17,8 @@ pub mod errors;
 pub mod learn;
 pub mod plan;
 pub mod robot;
+pub mod run;
+pub mod teach;
 pub mod world;
 
 use pyo3::prelude::*;
@@ -27,6 +30,8 @@ fn _tutelage(m: &Bound<'_, PyModule>) -> PyResult<()> {
     world::register(m)?;
     plan::register(m)?;
     learn::register(m)?;
+    teach::register(m)?;
+    run::register(m)?;
     robot::register(m)?;
     Ok(())
 }

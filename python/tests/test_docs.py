@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import inspect
 import pathlib
+import typing
 
 import tutelage
 
@@ -24,7 +25,8 @@ def test_every_public_name_has_a_docstring() -> None:
     missing = []
     for name in tutelage.__all__:
         obj = getattr(tutelage, name)
-        if not callable(obj):  # constants: documented in the module's docstring
+        # Constants and type aliases (`Feedback`): documented in the module's docstring.
+        if not callable(obj) or typing.get_origin(obj) is not None:
             continue
         if not (obj.__doc__ or "").strip():
             missing.append(name)
@@ -37,12 +39,20 @@ def test_every_public_name_has_a_docstring() -> None:
     assert not missing, f"undocumented: {missing}"
 
 
+def typing_only(node: ast.stmt) -> bool:
+    """A class of the stub that only type checkers see (a `Protocol` or a `TypedDict`): the
+    extension has no such object."""
+    if not isinstance(node, ast.ClassDef):
+        return False
+    return any(isinstance(b, ast.Name) and b.id in ("Protocol", "TypedDict") for b in node.bases)
+
+
 def test_the_stub_declares_every_name_of_the_extension() -> None:
     tree = ast.parse(STUB.read_text())
     declared = {
         node.name
         for node in tree.body
-        if isinstance(node, (ast.ClassDef, ast.FunctionDef))
+        if isinstance(node, (ast.ClassDef, ast.FunctionDef)) and not typing_only(node)
     } | {
         node.target.id
         for node in tree.body

@@ -6,8 +6,9 @@ project tutelage, for Python and numpy. All the work is done by the same Rust co
 
 Worlds are :class:`World`; states are ``(row, col)`` tuples counted from 0; actions are
 :class:`Action` members or their lower-case names (``"up"``). Errors are exceptions of the
-classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError`` are
-``ValueError``\\ s; ``RunError`` and ``LinkError`` are ``RuntimeError``\\ s), never a crash.
+classes below (``WorldError``, ``PlanError``, ``LearnError``, ``TeacherError``,
+``OptionsError`` are ``ValueError``\\ s; ``RunError`` and ``LinkError`` are
+``RuntimeError``\\ s), never a crash.
 
 ``TRUE_WEIGHTS`` is the true reward the simulated teachers and the metrics use (white, blue,
 orange, yellow, green; docs/model.md of the repository).
@@ -17,42 +18,70 @@ A robot across a link is taught with :class:`Robot` (its bad arguments are
 environment of the worlds (``tutelage/GridWorld-v0``).
 """
 
+from typing import Union
+
 from ._tutelage import (
     Action,
+    Experiment,
+    Instruct,
     LearnError,
     Learner,
     LinkError,
+    Observation,
+    OptionsError,
     PlanError,
+    Policy,
+    Random,
+    Run,
     RunError,
+    Score,
     Solution,
     TRUE_WEIGHTS,
+    Teacher,
     TeacherError,
     World,
     WorldError,
     epic,
+    experiment,
     metrics,
     solve,
+    teacher,
+    train,
 )
 
-# --- robot ---
 from ._tutelage import EpisodeEnd, LinkArgumentError, Proposal, Robot, RobotHello
+
+#: What a teacher's ``feedback(obs)`` returns: an instruction, a score, or nothing.
+Feedback = Union[Instruct, Score, None]
 
 __all__ = [
     "Action",
+    "Experiment",
+    "Feedback",
+    "Instruct",
     "LearnError",
     "Learner",
     "LinkError",
+    "Observation",
+    "OptionsError",
     "PlanError",
+    "Policy",
+    "Random",
+    "Run",
     "RunError",
+    "Score",
     "Solution",
     "TRUE_WEIGHTS",
+    "Teacher",
     "TeacherError",
     "World",
     "WorldError",
     "epic",
+    "experiment",
     "metrics",
     "solve",
-    # --- robot ---
+    "teacher",
+    "train",
     "EpisodeEnd",
     "LinkArgumentError",
     "Proposal",

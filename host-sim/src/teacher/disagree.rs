@@ -14,7 +14,7 @@
 
 use super::{Reply, SimTeacher, Teach, TeachError, TeacherSpec, View, true_weights};
 use crate::HostGrid;
-use rand_core::Rng;
+use rand_xorshift::XorShiftRng;
 use std::fmt;
 use std::str::FromStr;
 use tutelage_core::{Colour, Weights};
@@ -187,7 +187,7 @@ impl Disagreeing {
 }
 
 impl Teach for Disagreeing {
-    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+    fn reply(&mut self, view: &View<'_>, rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         let n = self.teachers.len().max(1);
         let t = self.asked % n;
         self.asked += 1;

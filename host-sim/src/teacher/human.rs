@@ -25,7 +25,7 @@
 
 use super::{Feedback, Reply, Teach, TeachError, View, action_name};
 use crate::HostGrid;
-use rand_core::Rng;
+use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::fs::File;
@@ -503,7 +503,7 @@ impl<I: BufRead, O: Write> Human<I, O> {
 }
 
 impl<I: BufRead, O: Write> Teach for Human<I, O> {
-    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+    fn reply(&mut self, view: &View<'_>, _rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         match self.ask(view).map_err(HumanError::Terminal)? {
             Key::Give(f) => {
                 self.log(view, Some(f))?;
@@ -576,7 +576,7 @@ impl Replay {
 }
 
 impl Teach for Replay {
-    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+    fn reply(&mut self, view: &View<'_>, _rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         let Some((line, e)) = self.entries.get(self.next) else {
             // The log ends here: the recorded session ended (or was cut off) at this point.
             return Ok(Reply::Quit);

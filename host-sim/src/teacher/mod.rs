@@ -35,6 +35,7 @@ use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_r
 use mix::Mixture;
 use path_cost::PathCosts;
 use rand_core::Rng;
+use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -159,6 +160,10 @@ pub enum TeachError {
     /// The person at the terminal, the log or the replay.
     #[error(transparent)]
     Human(#[from] human::HumanError),
+    /// A teacher from outside this crate (a Python one, for the `tutelage` package) failed;
+    /// its error is the source, which the caller can downcast back.
+    #[error("the teacher failed")]
+    Foreign(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// The ground-truth reward `w* = normalise(g - g[0] - 0.01)` with
@@ -480,8 +485,10 @@ pub enum Reply {
 
 /// Anything that teaches: simulated strategies, a person, a replayed log.
 pub trait Teach {
-    /// The teacher's reply on one step. `rng` is the world-and-teacher stream.
-    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError>;
+    /// The teacher's reply on one step. `rng` is the world-and-teacher stream: the run loop's
+    /// own generator (not a `dyn Rng`), so that a teacher in another language can be handed a
+    /// copy of it and the advanced copy written back, with the same bits as drawing in place.
+    fn reply(&mut self, view: &View<'_>, rng: &mut XorShiftRng) -> Result<Reply, TeachError>;
 
     /// How many teachers speak through it (more than 1: [`disagree`]).
     fn teachers(&self) -> usize {
@@ -511,7 +518,7 @@ pub fn simulated(
 }
 
 /// A uniform number in `[0, 1)` from one `next_u64`.
-pub fn unit(rng: &mut dyn Rng) -> f64 {
+pub fn unit<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
@@ -619,7 +626,7 @@ pub fn check_noise(noise: f64) -> Result<(), TeachError> {
 }
 
 impl Teach for SimTeacher {
-    fn reply(&mut self, view: &View<'_>, rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+    fn reply(&mut self, view: &View<'_>, rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         let strategy = match (&self.spec, &self.chooser) {
             (TeacherSpec::Single(s), _) => *s,
             (TeacherSpec::Mix(m), _) => m.pick(unit(rng)),

@@ -27,7 +27,7 @@
 use super::human::{HumanError, Log, LogEntry};
 use super::{ActionName, Feedback, Reply, Teach, TeachError, View};
 use crate::HostGrid;
-use rand_core::Rng;
+use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, Sender};
 use tutelage_core::Action;
@@ -225,7 +225,7 @@ impl WebTeacher {
 }
 
 impl Teach for WebTeacher {
-    fn reply(&mut self, view: &View<'_>, _rng: &mut dyn Rng) -> Result<Reply, TeachError> {
+    fn reply(&mut self, view: &View<'_>, _rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         if self.ended == Some(view.episode) {
             self.log(view, Some(Feedback::None), true)?;
             return Ok(Reply::Give(Feedback::None));
