@@ -15,13 +15,21 @@ same arguments, interleaved, 5 pairs: the medians and the median of the pairs' r
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
+import sys
 import threading
 import time
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-import tutelage
+# Run as `python python/bench.py`, this file's folder (python/, which holds the package's
+# source but not its compiled extension) comes first on sys.path and would shadow the
+# installed package.
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+
+import tutelage  # noqa: E402
 
 # `host-sim bench`'s weights: the true reward to 4 decimals.
 WEIGHTS = [-0.0049, -0.5110, -0.5086, -0.6423, 0.2599]
@@ -34,6 +42,20 @@ def per_call_ns(call: Callable[[], Any], calls: int, batches: int = 7) -> float:
         start = time.perf_counter_ns()
         for _ in range(calls):
             call()
+        samples.append((time.perf_counter_ns() - start) / calls)
+    return statistics.median(samples)
+
+
+def per_fresh_call_ns(record: bytes, call: Callable[[tutelage.Learner], Any], calls: int,
+                      batches: int = 7) -> float:
+    """As `per_call_ns`, each call on a fresh copy of the learner `record` holds (restored
+    before the batch is timed), as `host-sim bench` clones its learner for every call."""
+    samples = []
+    for _ in range(batches):
+        copies = [tutelage.Learner.restore(record) for _ in range(calls)]
+        start = time.perf_counter_ns()
+        for learner in copies:
+            call(learner)
         samples.append((time.perf_counter_ns() - start) / calls)
     return statistics.median(samples)
 
@@ -114,12 +136,14 @@ def main() -> None:
     world = tutelage.World.builtin(1)
     solve = per_call_ns(lambda: tutelage.solve(world, WEIGHTS), 500)
     grad = per_call_ns(lambda: tutelage.solve(world, WEIGHTS, gradients=True), 500)
-    base = learner()
-    score = per_call_ns(lambda: base.score((1, 7), "right", 1.0), 50)
+    record = learner().state()
+    score = per_fresh_call_ns(record, lambda l: l.score((1, 7), "right", 1.0), 50)
+    instruct = per_fresh_call_ns(record, lambda l: l.instruct((1, 7), "right"), 10)
     rows: List[Tuple[str, float, Optional[float]]] = [
         ("solve", solve, None),
         ("solve(gradients=True)", grad, float(rust["solve_grad_ns"]) if rust else None),
         ("Learner.score", score, float(rust["evaluative_update_ns"]) if rust else None),
+        ("Learner.instruct", instruct, float(rust["instruction_update_ns"]) if rust else None),
     ]
     print(f"{'call':<24} {'python us':>10} {'rust us':>10} {'overhead us':>12}")
     for name, py_ns, rust_ns in rows:

@@ -39,3 +39,19 @@ def test_the_readmes_python_example_runs(tmp_path: pathlib.Path) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("goal success after 30 episodes: "), out.stdout
+
+
+def test_the_benchmark_runs() -> None:
+    """`python python/bench.py` (the command docs/performance.md gives) runs from the
+    repository's root, where python/ would shadow the installed package, and prints its
+    table."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, "python/bench.py"], capture_output=True, text=True, timeout=600, cwd=root
+    )
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].split() == ["call", "python", "us", "rust", "us", "overhead", "us"]
+    assert [line.split()[0] for line in lines[1:5]] == [
+        "solve", "solve(gradients=True)", "Learner.score", "Learner.instruct"
+    ]

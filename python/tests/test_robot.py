@@ -1,6 +1,7 @@
 """tutelage.Robot: a pendant in Python teaching a `host-sim robot` started by the test.
 
-The robot runs the same learner as tutelage.Learner, and Reset seeds its learner stream
+The robot runs the same learner as tutelage.Learner (and a robot taught as `train` teaches
+has `train`'s bits: the last test), and Reset seeds its learner stream
 exactly as Learner(seed=...) seeds its own (docs/protocol.md, "Seeds"); the world stream
 (starts, the teacher's coin) is the pendant's, here Python's own. So a local learner given
 the same feedback in the same order must announce the robot's actions, hold the robot's
@@ -420,3 +421,82 @@ def test_the_example_teaches_a_robot(robot_process):
     assert lines[0].startswith("robot: protocol 3")
     assert sum(line.startswith("episode ") for line in lines) == 3
     assert lines[-1].startswith("weights ")
+
+
+def teach_as_train_does(
+    robot: Robot, world: tutelage.World, spec: str, noise: float, seed: int, episodes: int,
+    max_steps: int,
+) -> List[Dict[str, object]]:
+    """Plays world and teacher as `tutelage.train` does (docs/model.md, "Episodes and runs"):
+    the world-and-teacher stream `Random(seed)` picks each start among the white cells in
+    state order, then the teacher draws from it on every step; the robot learns."""
+    robot.reset(seed)
+    robot.load_world(world)
+    robot.set_settings(max_steps=max_steps)
+    teacher = tutelage.teacher(spec, world, noise=noise)
+    rng = tutelage.Random(seed)
+    whites = world.cells_of(0)
+    rows: List[Dict[str, object]] = []
+    for episode in range(episodes):
+        state = whites[rng.below(len(whites))]
+        proposal: Optional[tutelage.Proposal] = robot.start_episode(state)
+        step = instructions = scores = 0
+        while proposal is not None:
+            announced = proposal.action
+            obs = tutelage.Observation(world, state, announced, episode, step, rng=rng)
+            answer = teacher.feedback(obs)
+            if isinstance(answer, tutelage.Instruct):
+                instructions += 1
+                proposal = robot.instruct(answer.action)
+            elif isinstance(answer, tutelage.Score):
+                scores += answer.value != 0.0
+                proposal = robot.score(answer.value)
+            else:
+                proposal = robot.skip()
+            state = world.next(state, announced)
+            step += 1
+        end = robot.end_episode()
+        rows.append(
+            {
+                "episode": episode + 1,
+                "steps": end.steps,
+                "reached_goal": end.reached_goal,
+                "goal_success": bits([end.goal_success]),
+                "violations": bits([end.violations]),
+                "instructions": instructions,
+                "scores": scores,
+                "weights": bits(robot.weights()),
+                "nll": bits([end.instruction_nll]),
+            }
+        )
+    return rows
+
+
+@pytest.mark.parametrize(
+    "world, spec, noise, seed",
+    [
+        ("builtin:1", "path-cost", 0.0, 3),
+        ("builtin:2", "mix:action=0.5,path-cost=0.5", 0.2, 8),
+        ("builtin:1", "action", 0.0, 1),
+    ],
+)
+def test_a_robot_taught_as_train_teaches_has_trains_bits(
+    robot_process, world: str, spec: str, noise: float, seed: int
+) -> None:
+    robot_proc = robot_process()
+    w = tutelage.World.load(world)
+    with Robot(robot_proc.link, timeout=20) as robot:
+        got = teach_as_train_does(robot, w, spec, noise, seed, episodes=4, max_steps=40)
+    run = tutelage.train(w, spec, episodes=4, seed=seed, max_steps=40, teacher_noise=noise)
+    want = [
+        {
+            **{k: e[k] for k in ("episode", "steps", "reached_goal", "instructions", "scores")},
+            "goal_success": bits([e["goal_success"]]),
+            "violations": bits([e["violations"]]),
+            "weights": bits(e["weights"]),
+            "nll": bits([e["nll"]]),
+        }
+        for e in run.episodes
+    ]
+    assert got == want
+    assert sum(int(e["instructions"]) + int(e["scores"]) for e in got) > 0, "it was taught"

@@ -296,3 +296,47 @@ def test_mypy_strict_accepts_the_examples() -> None:
         text=True,
     )
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def spins_while(work: Any) -> Tuple[int, float]:
+    """How often this thread goes round a Python loop while `work()` runs in another thread,
+    and how long `work` took: a call that holds the GIL leaves this thread almost no turns."""
+    done = threading.Event()
+
+    def run() -> None:
+        try:
+            work()
+        finally:
+            done.set()
+
+    thread = threading.Thread(target=run)
+    spins = 0
+    started = time.monotonic()
+    thread.start()
+    while not done.is_set():
+        spins += 1
+    thread.join()
+    return spins, time.monotonic() - started
+
+
+@pytest.mark.parametrize(
+    "what",
+    ["train", "experiment", "instruct"],
+)
+def test_long_calls_release_the_gil(what: str) -> None:
+    world = tutelage.World.random(16, 16, 1)
+    learner = tutelage.Learner(world, gradient_steps=2000)
+    learner.instruct((0, 0), "right")
+    work = {
+        "train": lambda: tutelage.train(world, "action", episodes=3),
+        "experiment": lambda: tutelage.experiment(panel="a", seeds=1, episodes=2, threads=1),
+        "instruct": lambda: learner.instruct((1, 1), "down"),
+    }[what]
+    spins, seconds = spins_while(work)
+    assert seconds > 0.05, "the work is long enough to measure"
+    # The rate of a thread that has the GIL to itself, beside a thread that waits.
+    free, free_seconds = spins_while(lambda: time.sleep(seconds))
+    # Holding the GIL, the call would leave the spinning thread next to no turns; released,
+    # it spins all along, slowed only by the cores it shares (a tenth is a wide margin on a
+    # loaded two-core machine).
+    assert spins / seconds > 0.1 * free / free_seconds, (spins, seconds, free, free_seconds)
