@@ -76,7 +76,7 @@ def learner() -> tutelage.Learner:
 def train_seconds(threads: int, episodes: int = 20) -> float:
     """Wall time of `threads` trains of `episodes` episodes, each in its own thread."""
     def work() -> None:
-        tutelage.train("builtin:1", "path-cost", episodes=episodes)
+        tutelage.train("builtin:1", "mix:action=0.7,path-cost=0.3", episodes=episodes)
 
     pool = [threading.Thread(target=work) for _ in range(threads)]
     start = time.perf_counter()
@@ -87,8 +87,9 @@ def train_seconds(threads: int, episodes: int = 20) -> float:
     return time.perf_counter() - start
 
 
-#: The run `--train` times: the CLI's flags (`train_pairs` passes `tutelage.train` the same).
-TRAIN_FLAGS = ["--teacher", "path-cost", "--episodes", "100", "--seed", "1"]
+#: The run `--train` times (host-sim bench's full run, about 3 s): the CLI's flags
+#: (`train_pairs` passes `tutelage.train` the same).
+TRAIN_FLAGS = ["--teacher", "mix:action=0.7,path-cost=0.3", "--episodes", "100", "--seed", "1"]
 
 
 def train_pairs(host_sim: str, pairs: int = 5) -> None:
@@ -103,7 +104,7 @@ def train_pairs(host_sim: str, pairs: int = 5) -> None:
         ).stdout
         cli_s.append(time.perf_counter() - start)
         start = time.perf_counter()
-        run = tutelage.train("builtin:1", "path-cost", episodes=100, seed=1)
+        run = tutelage.train("builtin:1", "mix:action=0.7,path-cost=0.3", episodes=100, seed=1)
         py_s.append(time.perf_counter() - start)
         if run.episodes != json.loads(out)["episodes"]:
             raise SystemExit("tutelage.train and host-sim train differ: not the same run")
