@@ -107,6 +107,7 @@ const EXTERNAL: &[(&str, &str)] = &[
 /// everything under it.
 const NOT_IN_REPO: &[(&str, &str)] = &[
     ("big.txt", "a world file the README's example writes"),
+    ("curve.png", "the plot the README's Python example writes"),
     ("my-world.txt", "a user's world file"),
     ("my-sweep.toml", "a user's sweep file"),
     (
