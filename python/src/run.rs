@@ -2,7 +2,7 @@
 //! same bits (docs/model.md, "Episodes and runs"; docs/results.md for the panels).
 //!
 //! The run loop is host-sim's ([`host_sim::run::run_with`]), on a learner in this process or
-//! any other [`Agent`] ([`run_agent`] is generic over it). It runs with the GIL released;
+//! any other [`Agent`] (`run_agent` is generic over it). It runs with the GIL released;
 //! the GIL is taken back only to call a Python teacher, and to look for Ctrl-C at most every
 //! [`SIGNAL_PERIOD`] (a `KeyboardInterrupt` then ends the run).
 
