@@ -280,15 +280,21 @@ fn a_trace_of_decay_zero_keeps_every_bit_and_a_real_one_changes_the_run() {
     let grid = HostGrid::builtin(1).unwrap();
     let mut o = RunOptions::paper(grid);
     o.episodes = 3;
-    let go = |trace: Trace| {
+    let try_run = |trace: Trace| {
         let mut o = o.clone();
         o.trace = trace;
         let mut t = SimTeacher::new(&o.grid, "path-cost".parse().unwrap(), 0.0, false).unwrap();
-        run(&o, &mut t, |_| {}).unwrap()
+        run(&o, &mut t, |_| {})
     };
+    let go = |trace: Trace| try_run(trace).unwrap();
     let plain = go(Trace::OFF);
     assert_eq!(go(Trace::new(0.0, 16).unwrap()), plain);
-    assert_eq!(go(Trace::new(0.9, 1).unwrap()), plain);
+    // A decay over a trace of one step would be the plain run: a run refuses it as an option
+    // that does nothing.
+    assert!(matches!(
+        try_run(Trace::new(0.9, 1).unwrap()),
+        Err(host_sim::run::RunError::TraceTooShort { .. })
+    ));
     assert_ne!(go(Trace::new(0.9, 8).unwrap()), plain);
 }
 

@@ -722,7 +722,11 @@ mod tests {
         let e = e.to_string();
         assert!(e.contains("unknown teacher strategy \"walk\""), "{e}");
         assert!(
-            e.ends_with(", human, web, mix:A=P,B=Q, or a rule: correct-mistakes, instruct-first:K, evaluate-then-instruct"),
+            e.ends_with(
+                ", human, web, mix:A=P,B=Q, disagree:NORM/NORM:TEACHER (e.g. \
+                 disagree:orange/blue+yellow:path-cost), or a rule: correct-mistakes, \
+                 instruct-first:K, evaluate-then-instruct"
+            ),
             "{e}"
         );
         let e = "action=0.7,path-cost=0.3"
