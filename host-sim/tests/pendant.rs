@@ -421,6 +421,48 @@ fn a_missing_robot_is_a_clear_error() {
     assert!(e.starts_with("error: cannot connect"), "{e}");
 }
 
+/// A link on which answers stop coming is said while the pendant waits (a line each time 5 s
+/// have gone to waits that ended without an answer), not only when it gives up.
+#[test]
+fn waits_for_answers_that_do_not_come_are_said_as_they_pile_up() {
+    // Something that accepts the connection and never says a word.
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let quiet = std::thread::spawn(move || listener.accept().map(|(stream, _)| stream));
+    let link = format!("tcp:127.0.0.1:{port}");
+    // Six sendings of the handshake, each waited for a second.
+    let out = common::host_sim(&[
+        "pendant",
+        "--link",
+        &link,
+        "--teacher",
+        "action",
+        "--timeout-ms",
+        "1000",
+        "--retries",
+        "5",
+    ]);
+    let err = common::stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    let said: Vec<&str> = err.lines().filter(|l| l.starts_with("link: ")).collect();
+    assert_eq!(said.len(), 1, "{err}");
+    // Five waits of a second (a little more on a busy machine).
+    let (lost, rest) = said[0]
+        .strip_prefix("link: ")
+        .and_then(|l| l.split_once(" s lost"))
+        .unwrap_or_else(|| panic!("{err}"));
+    let lost: f64 = lost.parse().unwrap();
+    assert!((5.0..7.0).contains(&lost), "{err}");
+    assert!(
+        rest.starts_with(
+            " waiting for answers that did not come (5 requests unanswered); the wait for an \
+             answer is 1.00 s now; last unanswered: the handshake"
+        ),
+        "{err}"
+    );
+    drop(quiet.join());
+}
+
 const KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f\n";
 
 /// `compare` with both ends holding `KEY`, the robot keeping its session count in a flash.

@@ -87,7 +87,10 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
         if let Some(faults) = faults {
             link = Box::new(crate::faults::FaultyLink::new(link, faults));
         }
-        let robot = RobotLink::new(link, timeout, retries);
+        // Time lost to answers that do not come is said as it piles up, not only at the
+        // episode's end.
+        let robot = RobotLink::new(link, timeout, retries)
+            .report_stalls(crate::pendant::STALL_EVERY, |stall| eprintln!("{stall}"));
         Ok(match key {
             Some(key) => robot.with_key(key),
             None => robot,

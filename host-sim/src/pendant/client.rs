@@ -15,6 +15,81 @@ use tutelage_core::wire::{
     self, Decoder, ErrorCode, FromRobot, ToRobot, VERSION, WireFeedback, WireHyper,
 };
 
+/// How often the pendant says that answers are being lost: each time this much time has gone
+/// to waits that ended without an answer.
+pub const STALL_EVERY: Duration = Duration::from_secs(5);
+
+/// What [`RobotLink::report_stalls`] reports: time lost waiting for answers that did not come,
+/// since the last report.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stall {
+    /// Time spent in waits that ended without an answer.
+    pub lost: Duration,
+    /// Requests that went unanswered in that time (each then sent again, or given up).
+    pub unanswered: u64,
+    /// Frames the robot said it could not read in that time (each sent again at once).
+    pub garbled: u64,
+    /// How long the pendant waits for an answer now.
+    pub timeout: Duration,
+    /// The request that went unanswered last.
+    pub request: Request,
+}
+
+impl std::fmt::Display for Stall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "link: {:.1} s lost waiting for answers that did not come ({} requests unanswered",
+            self.lost.as_secs_f64(),
+            self.unanswered
+        )?;
+        if self.garbled > 0 {
+            write!(f, ", {} frames garbled", self.garbled)?;
+        }
+        write!(
+            f,
+            "); the wait for an answer is {:.2} s now; last unanswered: {}",
+            self.timeout.as_secs_f64(),
+            self.request
+        )
+    }
+}
+
+/// The waits that ended without an answer since the last [`Stall`] report.
+#[derive(Default)]
+struct StallWatch {
+    every: Duration,
+    report: Option<Box<dyn FnMut(&Stall) + Send>>,
+    lost: Duration,
+    unanswered: u64,
+    /// [`RobotLink::garbled`] at the last report.
+    garbled_before: u64,
+}
+
+impl StallWatch {
+    /// A wait of `waited` for `request` ended without an answer; `garbled` is the link's count
+    /// so far, `timeout` the next wait.
+    fn timed_out(&mut self, waited: Duration, garbled: u64, timeout: Duration, request: Request) {
+        let Some(report) = self.report.as_mut() else {
+            return;
+        };
+        self.lost += waited;
+        self.unanswered += 1;
+        if self.lost >= self.every {
+            report(&Stall {
+                lost: self.lost,
+                unanswered: self.unanswered,
+                garbled: garbled.saturating_sub(self.garbled_before),
+                timeout,
+                request,
+            });
+            self.lost = Duration::ZERO;
+            self.unanswered = 0;
+            self.garbled_before = garbled;
+        }
+    }
+}
+
 /// The pendant's view of a robot across a link. Requests are retransmitted when no answer
 /// arrives in time; the robot's sequence numbers make that safe.
 pub struct RobotLink {
@@ -35,6 +110,8 @@ pub struct RobotLink {
     pub garbled: u64,
     /// Frames that failed authentication (another key, tampered, replayed, stale).
     pub rejected: u64,
+    /// Says when waits for answers that do not come pile up.
+    stall: StallWatch,
 }
 
 impl RobotLink {
@@ -52,7 +129,22 @@ impl RobotLink {
             errors: 0,
             garbled: 0,
             rejected: 0,
+            stall: StallWatch::default(),
         }
+    }
+
+    /// Calls `report` each time another `every` has been spent waiting for answers that did
+    /// not come (timeouts, summed across requests): a lossy link or a robot that went quiet is
+    /// said, with how many requests went unanswered and the wait now. The pendant prints it
+    /// every [`STALL_EVERY`].
+    pub fn report_stalls(
+        mut self,
+        every: Duration,
+        report: impl FnMut(&Stall) + Send + 'static,
+    ) -> Self {
+        self.stall.every = every;
+        self.stall.report = Some(Box::new(report));
+        self
     }
 
     /// Authenticates every frame with the pairing `key` (the robot must have the same one):
@@ -186,7 +278,8 @@ impl RobotLink {
                 self.retransmissions += 1;
             }
             self.send(msg)?;
-            let deadline = Instant::now() + self.timers[timer].timeout();
+            let sent = Instant::now();
+            let deadline = sent + self.timers[timer].timeout();
             let mut got = Vec::new();
             let mut resends = 0;
             while let Some(reply) = self.receive(deadline)? {
@@ -238,9 +331,11 @@ impl RobotLink {
                     Some(true) => {
                         got.push(reply);
                         // Karn's rule: only an exchange whose request went out once measures
-                        // the round trip.
+                        // the round trip; any answer undoes the back-off.
                         if attempt == 0 && resends == 0 {
                             self.timers[timer].sample(first_sent.elapsed());
+                        } else {
+                            self.timers[timer].answered();
                         }
                         return Ok(got);
                     }
@@ -249,6 +344,9 @@ impl RobotLink {
                 }
             }
             self.timers[timer].back_off();
+            let (garbled, timeout) = (self.garbled, self.timers[timer].timeout());
+            self.stall
+                .timed_out(sent.elapsed(), garbled, timeout, Request::from(msg));
         }
         Err(PendantError::NoAnswer {
             request: Request::from(msg),
@@ -576,6 +674,70 @@ mod tests {
         assert_eq!(got, want);
         assert!(remote.retransmissions > 0, "the faults did something");
         robot.join().unwrap();
+    }
+
+    /// A link on which nothing ever answers: reads wait out their timeout.
+    struct Silent(Option<Duration>);
+
+    impl std::io::Read for Silent {
+        fn read(&mut self, _: &mut [u8]) -> std::io::Result<usize> {
+            std::thread::sleep(self.0.unwrap_or(Duration::from_secs(1)));
+            Err(ErrorKind::TimedOut.into())
+        }
+    }
+
+    impl std::io::Write for Silent {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Link for Silent {
+        fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()> {
+            self.0 = timeout;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn waits_that_end_without_an_answer_are_reported_as_they_pile_up() {
+        use std::sync::{Arc, Mutex};
+        let stalls = Arc::new(Mutex::new(Vec::new()));
+        let seen = Arc::clone(&stalls);
+        // Every wait is the floor, 50 ms; a report for each 120 ms lost: after the 3rd, 6th
+        // and 9th of the 10 sendings.
+        let mut remote = RobotLink::new(Box::new(Silent(None)), RetransmitTimer::MIN, 9)
+            .report_stalls(Duration::from_millis(120), move |s| {
+                seen.lock().unwrap().push(*s)
+            });
+        let e = remote.hello().unwrap_err();
+        assert!(
+            matches!(e, PendantError::NoAnswer { attempts: 10, .. }),
+            "{e}"
+        );
+        let stalls = stalls.lock().unwrap();
+        assert_eq!(stalls.len(), 3, "{stalls:?}");
+        for s in stalls.iter() {
+            assert_eq!(s.unanswered, 3);
+            assert!(s.lost >= Duration::from_millis(150), "{s:?}");
+            assert_eq!(s.timeout, RetransmitTimer::MIN);
+            assert_eq!(s.request, Request::Hello { version: VERSION });
+        }
+        let text = stalls[0].to_string();
+        assert!(
+            text.starts_with("link: 0.")
+                && text.contains(
+                    " s lost waiting for answers that did not come (3 requests unanswered); the \
+                     wait for an answer is 0.05 s now; last unanswered: the handshake"
+                ),
+            "{text}"
+        );
+        // Without report_stalls, nothing is reported (and nothing breaks).
+        let mut quiet = RobotLink::new(Box::new(Silent(None)), RetransmitTimer::MIN, 1);
+        assert!(quiet.hello().is_err());
     }
 
     #[test]

@@ -11,7 +11,7 @@ mod client;
 pub mod rto;
 
 pub use agent::{Connected, Reconnect, RemoteAgent, Said, Start};
-pub use client::RobotLink;
+pub use client::{RobotLink, STALL_EVERY, Stall};
 
 use crate::link::LinkError;
 use crate::run::RunError;
