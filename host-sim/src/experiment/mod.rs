@@ -136,7 +136,7 @@ pub fn run_sweep(
         let (curve, seed) = sweep.run_at(i);
         (seed, curve)
     });
-    let progress = if exec.quiet {
+    let mut progress = if exec.quiet {
         Progress::hidden()
     } else {
         Progress::stderr(mine.len() as u64)
