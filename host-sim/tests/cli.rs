@@ -971,6 +971,143 @@ fn outputs_name_their_build_and_merge_refuses_to_mix_builds() {
     );
 }
 
+/// An `--out` that cannot be written, or that holds another sweep's results, is refused
+/// before any run; `--replace` removes the other results (an old plot must not stay beside
+/// new runs).
+#[test]
+fn an_unwritable_or_foreign_out_is_refused_before_any_run() {
+    let dir = Temp::new("foreign-out", None);
+    std::fs::create_dir_all(&dir.0).unwrap();
+    let file = dir.0.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let under_a_file = file.join("results");
+    let sweep = |panel: &'static str, out: &std::path::Path| {
+        vec![
+            "experiment".to_string(),
+            "--panel".into(),
+            panel.into(),
+            "--seeds".into(),
+            "1".into(),
+            "--episodes".into(),
+            "1".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let args = sweep("b", &under_a_file);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = host_sim(&args);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    common::one_error_line(&args, &err, "cannot create");
+    // Nothing ran: no progress line, no table.
+    assert!(!err.contains("runs "), "{err}");
+    assert!(o.stdout.is_empty());
+
+    let out = dir.0.join("results");
+    let b = sweep("b", &out);
+    let b: Vec<&str> = b.iter().map(String::as_str).collect();
+    common::succeeds(&b);
+    let c = sweep("c", &out);
+    let mut c: Vec<&str> = c.iter().map(String::as_str).collect();
+    let e = fails_with(
+        &c,
+        "holds the results of a different sweep (panels b there, c here): use --replace to \
+         replace them, or another --out",
+    );
+    assert!(e.contains(out.to_str().unwrap()), "{e}");
+    assert!(
+        out.join("panel-b.svg").exists(),
+        "a refusal removes nothing"
+    );
+    c.push("--replace");
+    let o = host_sim(&c);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--replace: removed manifest.json, panel-b.svg, runs.csv, summary.json from"),
+        "{err}"
+    );
+    assert!(!out.join("panel-b.svg").exists());
+    assert!(out.join("panel-c.svg").exists());
+}
+
+/// `experiment` stopped by SIGINT (as Ctrl-C stops it) keeps every run that had ended; the
+/// same command again goes on from them, says so, and writes the bytes of an uninterrupted
+/// sweep.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
+    let dir = Temp::new("interrupted-cli", None);
+    let (cut, whole) = (dir.0.join("cut"), dir.0.join("whole"));
+    let args = |out: &std::path::Path| {
+        [
+            "experiment",
+            "--panel",
+            "b",
+            "--seeds",
+            "10",
+            "--episodes",
+            "20",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+    };
+    let mut child = Command::new(common::BIN)
+        .args(args(&cut))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // A run is 20 rows; the header is one line.
+    let partial = cut.join("runs.partial.csv");
+    let started = std::time::Instant::now();
+    loop {
+        let lines = std::fs::read_to_string(&partial).map_or(0, |t| t.lines().count());
+        if lines > 2 * 20 {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before it was interrupted"
+        );
+        assert!(started.elapsed() < std::time::Duration::from_secs(300));
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // SAFETY: kill(2) on the child's pid, which has not been waited for yet.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let status = child.wait().unwrap();
+    assert!(!status.success());
+    assert!(!cut.join("runs.csv").exists(), "it was interrupted");
+    let kept = std::fs::read_to_string(&partial).unwrap();
+    let done = (kept.lines().count() - 1) / 20;
+    assert!((2..40).contains(&done), "{kept}");
+
+    let a = args(&cut);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let o = host_sim(&a);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!(
+            "holds {done} of the 40 runs of this sweep: going on from them (--replace starts over)"
+        )),
+        "{err}"
+    );
+    assert!(!partial.exists());
+    let w = args(&whole);
+    let w: Vec<&str> = w.iter().map(String::as_str).collect();
+    common::succeeds(&w);
+    for f in ["manifest.json", "runs.csv", "summary.json", "panel-b.svg"] {
+        assert!(
+            std::fs::read(cut.join(f)).unwrap() == std::fs::read(whole.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+}
+
 #[test]
 fn a_generated_world_is_written_out_as_a_world_file_that_loads_back() {
     let out = host_sim(&["world", "random:10x10:3"]);

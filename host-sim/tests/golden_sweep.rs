@@ -8,7 +8,7 @@
 //!
 //! ```sh
 //! cargo run -p host-sim --release -- experiment --panel b --seeds 3 --episodes 20 \
-//!     --quiet --out /tmp/golden && cp /tmp/golden/summary.json \
+//!     --quiet --replace --out /tmp/golden && cp /tmp/golden/summary.json \
 //!     host-sim/tests/golden/panel-b-3-seeds-20-episodes.summary.json
 //! ```
 //!

@@ -1,9 +1,12 @@
 //! Runs, sweeps, shards and merges end to end (small sizes).
 
 use host_sim::HostGrid;
+use host_sim::experiment::output::{Existing, Found, Other, Output, PARTIAL};
 use host_sim::experiment::shard::{Shard, ShardError, merge};
 use host_sim::experiment::sweep::{Curve, Sweep};
-use host_sim::experiment::{Exec, ExperimentError, experiment, run_sweep};
+use host_sim::experiment::{
+    Exec, ExperimentError, experiment, experiment_into, run_one, run_sweep,
+};
 use host_sim::run::{RunOptions, run};
 use host_sim::teacher::{SimTeacher, Strategy, TeacherSpec};
 use std::path::PathBuf;
@@ -215,6 +218,214 @@ fn shards_merge_into_the_unsharded_result() {
     for text in ["noisy ranked", "episode", "goal success", "violations"] {
         assert!(svg.contains(text), "{text}");
     }
+}
+
+/// The bytes of every output file of `dir`, by name.
+fn outputs(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().into_string().unwrap(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// A sweep interrupted after some runs (and in the middle of writing one) goes on, with the
+/// same command, from the runs it had written, to the very bytes of an uninterrupted sweep.
+#[test]
+fn an_interrupted_sweep_goes_on_to_the_same_bytes() {
+    let s = small_sweep();
+    let exec = Exec {
+        threads: 2,
+        quiet: true,
+    };
+    let whole = tmp("uninterrupted");
+    experiment(&s, Shard::WHOLE, exec, &whole).unwrap().unwrap();
+    let want = outputs(&whole);
+    assert!(!want.contains_key(PARTIAL), "{:?}", want.keys());
+
+    // Three runs ended, in the order they ended, then the process died while it wrote a
+    // fourth: its rows cut in the middle of a line.
+    let dir = tmp("interrupted");
+    let (out, found) = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume).unwrap();
+    assert_eq!(found, Found::New);
+    for i in [7, 0, 5] {
+        let (curve, seed) = s.run_at(i);
+        out.record(&run_one(&s, curve, seed).unwrap()).unwrap();
+    }
+    drop(out);
+    let (curve, seed) = s.run_at(9);
+    let mut rows = Vec::new();
+    host_sim::experiment::shard::write_rows(&mut rows, &[run_one(&s, curve, seed).unwrap()])
+        .unwrap();
+    let mut partial = std::fs::read(dir.join(PARTIAL)).unwrap();
+    partial.extend_from_slice(&rows[..rows.len() / 2 + 3]);
+    std::fs::write(dir.join(PARTIAL), &partial).unwrap();
+    assert!(!dir.join("runs.csv").exists());
+
+    let (out, found) = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume).unwrap();
+    assert_eq!(found, Found::Resumed { done: 3, runs: 12 });
+    assert!(found.describe(&dir).unwrap().ends_with(
+        "holds 3 of the 12 runs of this sweep: going on from them (--replace starts over)"
+    ));
+    experiment_into(&s, Shard::WHOLE, exec, out)
+        .unwrap()
+        .unwrap();
+    assert_eq!(outputs(&dir), want, "the outputs differ");
+
+    // Once more on the finished folder: nothing runs, the same bytes.
+    let (out, found) = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume).unwrap();
+    assert_eq!(found, Found::Resumed { done: 12, runs: 12 });
+    experiment_into(&s, Shard::WHOLE, exec, out)
+        .unwrap()
+        .unwrap();
+    assert_eq!(outputs(&dir), want);
+
+    // A shard goes on the same way.
+    let third = Shard { k: 2, n: 3 };
+    let shard_whole = tmp("shard-uninterrupted");
+    experiment(&s, third, exec, &shard_whole).unwrap();
+    let shard_dir = tmp("shard-interrupted");
+    let (out, _) = Output::open(&shard_dir, &s, third, Existing::Resume).unwrap();
+    let (curve, seed) = s.run_at(4);
+    out.record(&run_one(&s, curve, seed).unwrap()).unwrap();
+    drop(out);
+    let (out, found) = Output::open(&shard_dir, &s, third, Existing::Resume).unwrap();
+    assert_eq!(found, Found::Resumed { done: 1, runs: 4 });
+    experiment_into(&s, third, exec, out).unwrap();
+    assert_eq!(outputs(&shard_dir), outputs(&shard_whole));
+}
+
+/// An output folder that holds another sweep's results (or another shard's, another build's,
+/// or outputs without a manifest) is refused before anything runs; with `Existing::Replace`
+/// its outputs, and only they, are removed first.
+#[test]
+fn a_folder_with_other_results_is_refused_unless_replaced() {
+    let s = small_sweep();
+    let exec = Exec {
+        threads: 2,
+        quiet: true,
+    };
+    let dir = tmp("other-results");
+    experiment(&s, Shard::WHOLE, exec, &dir).unwrap().unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let before = outputs(&dir);
+    let refused = |sweep: &Sweep, shard: Shard| {
+        let e = Output::open(&dir, sweep, shard, Existing::Resume)
+            .err()
+            .expect("refused");
+        assert_eq!(outputs(&dir), before, "a refusal changes nothing");
+        assert!(
+            e.to_string()
+                .ends_with(": use --replace to replace them, or another --out"),
+            "{e}"
+        );
+        match e {
+            ShardError::OtherResults { other, .. } => other,
+            e => panic!("{e}"),
+        }
+    };
+    let fewer = Sweep {
+        seeds: 2,
+        ..s.clone()
+    };
+    assert_eq!(
+        refused(&fewer, Shard::WHOLE),
+        Other::Sweep("3 seeds there, 2 here".into())
+    );
+    let mut other_panel = s.clone();
+    other_panel.curves.truncate(1);
+    other_panel.curves[0].panel = "z".into();
+    assert_eq!(
+        refused(&other_panel, Shard::WHOLE),
+        Other::Sweep("panels x, y there, z here".into())
+    );
+    let e = refused(&s, Shard { k: 1, n: 2 });
+    assert_eq!(
+        e.to_string(),
+        "the results of this whole sweep, not of shard 1/2"
+    );
+    // Another build's runs are not gone on from.
+    let other_build = host_sim::experiment::shard::Build {
+        version: "0.0.1".into(),
+        commit: "0123456789ab".into(),
+    };
+    let e = Output::open_as(&dir, &s, Shard::WHOLE, other_build, Existing::Resume)
+        .err()
+        .expect("refused");
+    assert!(
+        matches!(
+            e,
+            ShardError::OtherResults {
+                other: Other::Build(_),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("made by host-sim 0.1.0 (commit"),
+        "{e}"
+    );
+
+    // Replaced: the other sweep's outputs go (an old plot must not stay beside new results),
+    // other files stay.
+    let (out, found) = Output::open(&dir, &other_panel, Shard::WHOLE, Existing::Replace).unwrap();
+    let removed = [
+        "manifest.json",
+        "panel-x.svg",
+        "panel-y.svg",
+        "runs.csv",
+        "summary.json",
+    ];
+    assert_eq!(
+        found,
+        Found::Replaced {
+            removed: removed.map(String::from).to_vec()
+        }
+    );
+    experiment_into(&other_panel, Shard::WHOLE, exec, out)
+        .unwrap()
+        .unwrap();
+    let names: Vec<String> = outputs(&dir).into_keys().collect();
+    assert_eq!(
+        names,
+        [
+            "manifest.json",
+            "notes.txt",
+            "panel-z.svg",
+            "runs.csv",
+            "summary.json"
+        ]
+    );
+
+    // Outputs without a manifest are no sweep's: refused too.
+    let stray = tmp("stray-plot");
+    std::fs::create_dir_all(&stray).unwrap();
+    std::fs::write(stray.join("panel-a.svg"), "<svg/>").unwrap();
+    let e = Output::open(&stray, &s, Shard::WHOLE, Existing::Resume)
+        .err()
+        .expect("refused");
+    assert!(
+        matches!(
+            e,
+            ShardError::OtherResults {
+                other: Other::NoManifest,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // A folder of other files only is used as it is.
+    let notes = tmp("notes-only");
+    std::fs::create_dir_all(&notes).unwrap();
+    std::fs::write(notes.join("README"), "mine").unwrap();
+    let (_, found) = Output::open(&notes, &s, Shard::WHOLE, Existing::Resume).unwrap();
+    assert_eq!(found, Found::New);
 }
 
 /// A teacher that instructs the path-cost teacher's best action on every step and records

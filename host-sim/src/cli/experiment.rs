@@ -2,6 +2,7 @@
 //! summary, plots and the final-episode table.
 
 use super::explain::Explain;
+use crate::experiment::output::{Existing, Output};
 use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, Sweep};
 use crate::experiment::{self as exp, Exec};
@@ -30,9 +31,15 @@ pub(super) struct ExperimentArgs {
     /// Episodes per run [default: 100, or the config's].
     #[arg(long)]
     episodes: Option<usize>,
-    /// Output folder.
+    /// Output folder. Each run is written to it as it ends; the same command again goes on
+    /// from the runs done (after an interruption) and says so. A folder holding other results
+    /// (another sweep, shard or build) is refused before anything runs.
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Remove the experiment outputs --out holds (its manifest, runs, summary and plots, of
+    /// whatever sweep) and run every run again.
+    #[arg(long)]
+    replace: bool,
     /// No progress (a bar on a terminal; otherwise a line at least every 30 s and at the end).
     #[arg(long)]
     quiet: bool,
@@ -101,21 +108,46 @@ pub(super) fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         threads: args.threads,
         quiet: args.quiet,
     };
+    let existing = if args.replace {
+        Existing::Replace
+    } else {
+        Existing::Resume
+    };
+    // Before the first run: a folder that cannot be written, or holds other results, is an
+    // error now, not after the sweep.
+    let (output, found) = Output::open(&args.out, &sweep, shard, existing)
+        .map_err(|e| exp::ExperimentError::from(e).explain())?;
+    if let Some(said) = found.describe(&args.out) {
+        eprintln!("{said}");
+    }
     let start = Instant::now();
-    let summary = exp::experiment(&sweep, shard, exec, &args.out).map_err(Explain::explain)?;
+    let summary = exp::experiment_into(&sweep, shard, exec, output).map_err(Explain::explain)?;
     let secs = start.elapsed().as_secs_f64();
+    // Runs found done were not run by this command.
+    let took = match found {
+        exp::output::Found::Resumed { done, runs } if done == runs => {
+            format!("(all found done) in {secs:.1} s")
+        }
+        exp::output::Found::Resumed { done, runs } if done > 0 => {
+            format!(
+                "({done} found done, {} run now) in {secs:.1} s",
+                runs - done
+            )
+        }
+        _ => format!("in {secs:.1} s"),
+    };
     match summary {
         Some(report) => {
             print!("{}", report.text());
             println!(
-                "\n{} runs in {secs:.1} s by {}; wrote {}",
+                "\n{} runs {took} by {}; wrote {}",
                 sweep.runs(),
                 crate::experiment::shard::Build::this(),
                 args.out.display()
             );
         }
         None => println!(
-            "shard {}/{}: {} of {} runs in {secs:.1} s; wrote {} (combine the shards with `host-sim merge`)",
+            "shard {}/{}: {} of {} runs {took}; wrote {} (combine the shards with `host-sim merge`)",
             shard.k,
             shard.n,
             (0..sweep.runs()).filter(|&i| shard.owns(i)).count(),
@@ -134,6 +166,7 @@ pub(super) fn figure() -> anyhow::Result<()> {
         seeds: None,
         episodes: None,
         out: PathBuf::from("results"),
+        replace: false,
         quiet: false,
         shard: None,
         threads: 0,

@@ -6,12 +6,15 @@
 //!   manifest, and `merge` of shard outputs;
 //! * [`summary`]: per-curve, per-episode mean and std over seeds (`summary.json`);
 //! * [`plot`]: SVG plots like the paper's Figure 1;
+//! * [`output`]: the output folder checked before the first run, each run written as it ends,
+//!   and a sweep gone on from where it was interrupted;
 //! * [`progress`]: a bar on a terminal, plain lines in a log;
 //! * [`report`]: the final-episode table next to the paper's claims.
 //!
 //! Every run is independent and seeded, runs go to a rayon pool in any order, and results are
 //! put back in run order, so the output does not depend on the number of threads or shards.
 
+pub mod output;
 pub mod plot;
 pub mod progress;
 pub mod report;
@@ -127,8 +130,20 @@ pub fn run_sweep(
     shard: Shard,
     exec: Exec,
 ) -> Result<Vec<RunResult>, ExperimentError> {
+    let mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
+    run_these(sweep, &mine, exec, |_| Ok(()))
+}
+
+/// Runs `runs` (indices of `sweep`'s runs) in parallel, calling `ended` with each run as it
+/// ends (an error from it stops the sweep); results in run order.
+fn run_these(
+    sweep: &Sweep,
+    runs: &[usize],
+    exec: Exec,
+    ended: impl Fn(&RunResult) -> Result<(), ExperimentError> + Sync,
+) -> Result<Vec<RunResult>, ExperimentError> {
     sweep.check()?;
-    let mut mine: Vec<usize> = (0..sweep.runs()).filter(|&i| shard.owns(i)).collect();
+    let mut mine = runs.to_vec();
     // Seed-major: every stretch of the work holds each curve's runs, so the progress line's
     // estimate (time per run so far) is not fooled by cheap curves first and dear ones last,
     // and both cores end together. Results go back to run order below.
@@ -141,24 +156,29 @@ pub fn run_sweep(
     } else {
         Progress::stderr(mine.len() as u64)
     };
-    let work = || {
-        mine.par_iter()
-            .map(|&i| {
-                let (curve, seed) = sweep.run_at(i);
-                let r = run_one(sweep, curve, seed);
-                progress.inc();
-                r
-            })
-            .collect::<Result<Vec<_>, _>>()
-    };
-    let results = if exec.threads == 0 {
-        work()
-    } else {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(exec.threads)
-            .build()
-            .map_err(ExperimentError::Threads)?
-            .install(work)
+    let results = {
+        let progress = &progress;
+        let ended = &ended;
+        let work = || {
+            mine.par_iter()
+                .map(|&i| {
+                    let (curve, seed) = sweep.run_at(i);
+                    let r = run_one(sweep, curve, seed)?;
+                    ended(&r)?;
+                    progress.inc();
+                    Ok(r)
+                })
+                .collect::<Result<Vec<_>, ExperimentError>>()
+        };
+        if exec.threads == 0 {
+            work()
+        } else {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(exec.threads)
+                .build()
+                .map_err(ExperimentError::Threads)?
+                .install(work)
+        }
     };
     progress.finish();
     let mut results = results?;
@@ -184,17 +204,40 @@ impl Report {
 }
 
 /// Runs a sweep (or one shard of it) into `out`: always `manifest.json` and `runs.csv`; for a
-/// whole sweep also `summary.json` and the plots. Returns the report of a whole sweep.
+/// whole sweep also `summary.json` and the plots. Returns the report of a whole sweep. The
+/// folder is opened with [`output::Existing::Resume`]: see [`experiment_into`].
 pub fn experiment(
     sweep: &Sweep,
     shard: Shard,
     exec: Exec,
     out: &Path,
 ) -> Result<Option<Report>, ExperimentError> {
-    let results = run_sweep(sweep, shard, exec)?;
-    shard::write_shard(out, sweep, shard, Some(&shard::Build::this()), &results)?;
+    sweep.check()?;
+    let (output, _) = output::Output::open(out, sweep, shard, output::Existing::Resume)?;
+    experiment_into(sweep, shard, exec, output)
+}
+
+/// Runs the runs of `shard` of `sweep` that `out` does not hold done, writing each as it ends,
+/// then `runs.csv` of all of them and, for a whole sweep, `summary.json` and the plots. The
+/// outputs do not depend on how often the sweep was interrupted and gone on with.
+pub fn experiment_into(
+    sweep: &Sweep,
+    shard: Shard,
+    exec: Exec,
+    out: output::Output,
+) -> Result<Option<Report>, ExperimentError> {
+    let done = out.done_set();
+    let left: Vec<usize> = (0..sweep.runs())
+        .filter(|&i| shard.owns(i) && !done.contains(&sweep.run_at(i)))
+        .collect();
+    let new = run_these(sweep, &left, exec, |r| Ok(out.record(r)?))?;
+    let mut results: Vec<RunResult> = out.done().to_vec();
+    results.extend(new);
+    results.sort_by_key(|r| (r.curve, r.seed));
+    let dir = out.dir().to_path_buf();
+    out.complete(&results)?;
     if shard.is_whole() {
-        Ok(Some(finish(out, sweep, &results)?))
+        Ok(Some(finish(&dir, sweep, &results)?))
     } else {
         Ok(None)
     }

@@ -157,6 +157,17 @@ pub enum ShardError {
         /// The number of shards.
         n: usize,
     },
+    /// An output folder that holds results this command would mix with its own.
+    #[error(
+        "{} holds {other}: use --replace to replace them, or another --out",
+        dir.display()
+    )]
+    OtherResults {
+        /// The folder.
+        dir: PathBuf,
+        /// What it holds.
+        other: super::output::Other,
+    },
     /// The shards hold another number of runs than the sweep has.
     #[error("the shards hold {held} runs, the sweep has {runs}")]
     RunCount {
@@ -226,13 +237,14 @@ impl FromStr for Shard {
     }
 }
 
+/// `manifest.json`: what an output folder holds.
 #[derive(Serialize, Deserialize)]
-struct Manifest {
-    sweep: Sweep,
-    shard: Shard,
+pub(super) struct Manifest {
+    pub(super) sweep: Sweep,
+    pub(super) shard: Shard,
     /// Which build made the results (absent in outputs of earlier releases).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    made_by: Option<Build>,
+    pub(super) made_by: Option<Build>,
 }
 
 /// The build that produced an output: host-sim's version and the commit it was built from.
@@ -388,6 +400,18 @@ pub fn write_csv(out: impl Write, results: &[RunResult]) -> Result<(), csv::Erro
         .has_headers(false)
         .from_writer(out);
     w.write_record(CSV_FIELDS)?;
+    rows(&mut w, results)
+}
+
+/// Writes the rows of `results` without the header (what follows a header already written).
+pub fn write_rows(out: impl Write, results: &[RunResult]) -> Result<(), csv::Error> {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(out);
+    rows(&mut w, results)
+}
+
+fn rows<W: Write>(w: &mut csv::Writer<W>, results: &[RunResult]) -> Result<(), csv::Error> {
     for r in results {
         for e in &r.episodes {
             w.serialize(Row::new(r, e))?;
@@ -444,29 +468,40 @@ pub fn write_shard(
         shard,
         made_by: made_by.cloned(),
     };
-    let m = dir.join("manifest.json");
+    write_manifest(dir, &manifest)?;
     let write = |path: &Path, source| ShardError::Write {
         path: path.to_path_buf(),
         source,
     };
-    let json = serde_json::to_string_pretty(&manifest).map_err(|e| write(&m, e.into()))?;
-    std::fs::write(&m, json + "\n").map_err(|e| write(&m, e))?;
     let c = dir.join("runs.csv");
     let file = std::fs::File::create(&c).map_err(|e| write(&c, e))?;
     write_csv(BufWriter::new(file), results).map_err(|e| write(&c, e.into()))?;
     Ok(())
 }
 
-fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
+/// Writes `dir/manifest.json`.
+pub(super) fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), ShardError> {
+    let m = dir.join("manifest.json");
+    let write = |source| ShardError::Write {
+        path: m.clone(),
+        source,
+    };
+    let json = serde_json::to_string_pretty(manifest).map_err(|e| write(e.into()))?;
+    std::fs::write(&m, json + "\n").map_err(write)
+}
+
+/// Reads `dir/manifest.json`.
+pub(super) fn read_manifest(dir: &Path) -> Result<Manifest, ShardError> {
     let m = dir.join("manifest.json");
     let text = std::fs::read_to_string(&m).map_err(|source| ShardError::NoManifest {
         path: m.clone(),
         source,
     })?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|error| ShardError::Manifest {
-        path: m.clone(),
-        error,
-    })?;
+    serde_json::from_str(&text).map_err(|error| ShardError::Manifest { path: m, error })
+}
+
+fn read_dir(dir: &Path) -> Result<(Manifest, Vec<RunResult>), ShardError> {
+    let manifest = read_manifest(dir)?;
     let c = dir.join("runs.csv");
     let file = std::fs::File::open(&c).map_err(|source| ShardError::Read {
         path: c.clone(),
