@@ -7,15 +7,18 @@
 //! [`RetransmitTimer::INITIAL`], one second as RFC 6298 starts (or `max` if that is shorter):
 //! a robot on a fast link answers in microseconds to milliseconds, so a handshake or the first
 //! instruction update whose frame was lost costs a second, not the longest wait; a robot that
-//! is still booting gets the handshake again after 1, 1, 1, 2, 4, ... seconds.
+//! is still booting gets the handshake every second seven times, then after 2, 4, ... seconds.
 //!
 //! Karn's rule: a request that had to be sent again gives no sample (its answer may belong to
 //! either sending). Each timeout after the first [`RetransmitTimer::LINEAR`] doubles the RTO
-//! for the next sending: a request and its first two retransmissions wait one RTO each, as
+//! for the next sending: a request and its first six retransmissions wait one RTO each, as
 //! Linux's linear timeouts for thin streams do (one request outstanding at a time, so a lost
-//! frame is found only by its timeout; Linux keeps six), then the waits double. At 20 % loss per
-//! frame about half the feedback exchanges lose a frame, and doubling from the first timeout
-//! on would make the waits of an exchange grow faster than its losses thin out. What happens to
+//! frame is found only by its timeout; Linux keeps six too), then the waits double. At 20 %
+//! loss per frame about half the sendings of a feedback exchange lose a frame (the request or
+//! one of its two answers), so the chance of `n` losses in a row halves as the doubled wait
+//! doubles: doubling after two timeouts made the rare long streaks cost the longest wait (an
+//! exchange that lost 11 sendings waited 22 s) and the waits of an episode were dominated by
+//! them. What happens to
 //! the back-off when the answer comes:
 //!
 //! - an answer to a request sent once is a sample, and the back-off is gone;
@@ -63,7 +66,7 @@ impl RetransmitTimer {
     pub const INITIAL: Duration = Duration::from_secs(1);
 
     /// Timeouts of a request that do not double the wait.
-    pub const LINEAR: u32 = 2;
+    pub const LINEAR: u32 = 6;
 
     /// After this many answered exchanges in a row that each needed a retransmission, an
     /// answer no longer undoes the back-off: the RTO is likely too short for the robot.
@@ -158,9 +161,10 @@ mod tests {
         t.sample(Duration::from_micros(50));
         // A fast link: the floor.
         assert_eq!(t.timeout(), RetransmitTimer::MIN);
-        // Two timeouts at the same wait, then doubling.
-        t.back_off();
-        t.back_off();
+        // LINEAR timeouts at the same wait, then doubling.
+        for _ in 0..RetransmitTimer::LINEAR {
+            t.back_off();
+        }
         assert_eq!(t.timeout(), RetransmitTimer::MIN);
         t.back_off();
         assert_eq!(t.timeout(), 2 * RetransmitTimer::MIN);
@@ -184,10 +188,10 @@ mod tests {
         // Never above the longest wait, nor below the floor.
         assert_eq!(RetransmitTimer::new(200 * MS).timeout(), 200 * MS);
         assert_eq!(RetransmitTimer::new(MS).timeout(), RetransmitTimer::MIN);
-        // A robot that does not answer yet (still booting) gets the request again after 1, 1,
-        // 1, 2, 4 and then every 5 seconds.
+        // A robot that does not answer yet (still booting) gets the request every second
+        // seven times (LINEAR timeouts without doubling), then after 2, 4 and 5 seconds.
         let mut t = RetransmitTimer::new(5000 * MS);
-        let waits: Vec<Duration> = (0..7)
+        let waits: Vec<Duration> = (0..10)
             .map(|_| {
                 let w = t.timeout();
                 t.back_off();
@@ -196,7 +200,7 @@ mod tests {
             .collect();
         assert_eq!(
             waits,
-            [1000, 1000, 1000, 2000, 4000, 5000, 5000].map(|w| w * MS)
+            [1000, 1000, 1000, 1000, 1000, 1000, 1000, 2000, 4000, 5000].map(|w| w * MS)
         );
     }
 
@@ -207,7 +211,7 @@ mod tests {
         let mut t = RetransmitTimer::new(5000 * MS);
         t.sample(100 * MS);
         assert_eq!(t.timeout(), 300 * MS);
-        for _ in 0..5 {
+        for _ in 0..RetransmitTimer::LINEAR + 3 {
             t.back_off();
         }
         assert_eq!(t.timeout(), 2400 * MS);
@@ -216,7 +220,7 @@ mod tests {
         assert_eq!(t.srtt(), Some(100 * MS), "and the answer was no sample");
         // Before any sample, too: back to the initial second, still unmeasured.
         let mut t = RetransmitTimer::new(5000 * MS);
-        for _ in 0..4 {
+        for _ in 0..RetransmitTimer::LINEAR + 2 {
             t.back_off();
         }
         assert_eq!(t.timeout(), 4000 * MS);
@@ -242,7 +246,7 @@ mod tests {
     /// Losses that keep coming do not pile the waits up to the longest: each lost frame costs
     /// one RTO (the old timer doubled it at every loss until an exchange went through on its
     /// first try: 0.3 + 0.6 + 1.2 + 2.4 + 4.8 + 5 + 5 s), also when an exchange loses three
-    /// sendings in a row (the old timer: 0.3 + 0.6 + 1.2 s for the first).
+    /// sendings in a row (the old timer: 0.3 + 0.6 + 1.2 s for the first), or six.
     #[test]
     fn losses_in_a_row_cost_one_rto_each() {
         let n = RetransmitTimer::KEEP_AFTER - 1;
@@ -254,6 +258,17 @@ mod tests {
         t.sample(100 * MS);
         assert_eq!(lossy_waits(&mut t, n, 3), 3 * n * 300 * MS);
         assert_eq!(t.timeout(), 300 * MS);
+        let lost = RetransmitTimer::LINEAR;
+        let mut t = RetransmitTimer::new(5000 * MS);
+        t.sample(100 * MS);
+        assert_eq!(lossy_waits(&mut t, n, lost), lost * n * 300 * MS);
+        // The seventh loss in a row of one exchange is the first to double the wait.
+        let mut t = RetransmitTimer::new(5000 * MS);
+        t.sample(100 * MS);
+        for _ in 0..=lost {
+            t.back_off();
+        }
+        assert_eq!(t.timeout(), 600 * MS);
     }
 
     /// A robot whose round trip grew past the RTO answers only after a retransmission, which
@@ -283,15 +298,16 @@ mod tests {
                 sendings += 1;
             }
         };
-        let sendings: Vec<u32> = (0..RetransmitTimer::KEEP_AFTER + 4)
+        let sendings: Vec<u32> = (0..RetransmitTimer::KEEP_AFTER + 5)
             .map(|_| exchange(&mut t))
             .collect();
         let keep = RetransmitTimer::KEEP_AFTER as usize;
-        // Waits of 300, 300, 300 and 600 ms: answered at the fourth sending.
+        // Waits of 300 ms: answered at the fourth sending.
         assert!(sendings[..keep].iter().all(|&s| s == 4), "{sendings:?}");
-        // The back-off kept after KEEP_AFTER exchanges: the next wait 600 ms, then 1200; then
+        // The back-off kept after KEEP_AFTER exchanges (3 timeouts): the next exchange waits
+        // 300 ms four times again (6 timeouts kept), the one after 300, 600 and 1200 ms; then
         // sent once, measured, and from then on the RTO covers the round trip.
-        assert_eq!(&sendings[keep..], [2, 1, 1, 1], "{sendings:?}");
+        assert_eq!(&sendings[keep..], [4, 3, 1, 1, 1], "{sendings:?}");
         let mut srtt = 100 * MS;
         for _ in 0..3 {
             srtt = srtt * 7 / 8 + rtt / 8;
