@@ -55,11 +55,14 @@ impl std::fmt::Display for Stall {
     }
 }
 
+/// What is called with each [`Stall`].
+type StallReport = Box<dyn FnMut(&Stall) + Send>;
+
 /// The waits that ended without an answer since the last [`Stall`] report.
 #[derive(Default)]
 struct StallWatch {
     every: Duration,
-    report: Option<Box<dyn FnMut(&Stall) + Send>>,
+    report: Option<StallReport>,
     lost: Duration,
     unanswered: u64,
     /// [`RobotLink::garbled`] at the last report.
