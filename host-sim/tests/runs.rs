@@ -300,6 +300,38 @@ fn an_interrupted_sweep_goes_on_to_the_same_bytes() {
     assert_eq!(outputs(&shard_dir), outputs(&shard_whole));
 }
 
+/// A `runs.partial.csv` whose rows name a run the sweep does not have (a damaged file, a
+/// curve number near `usize::MAX`) is a clear error when the sweep goes on, not a panic.
+#[test]
+fn a_partial_file_naming_runs_of_no_sweep_is_an_error() {
+    let s = small_sweep();
+    let dir = tmp("damaged-partial");
+    let (out, _) = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume).unwrap();
+    out.record(&run_one(&s, 0, 1).unwrap()).unwrap();
+    drop(out);
+    let text = std::fs::read_to_string(dir.join(PARTIAL)).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("curve,"), "{header}");
+    for curve in [u64::MAX.to_string(), s.curves.len().to_string()] {
+        let damaged: String = std::iter::once(header.to_string())
+            .chain(lines.clone().map(|l| {
+                let (_, rest) = l.split_once(',').unwrap();
+                format!("{curve},{rest}")
+            }))
+            .map(|l| l + "\n")
+            .collect();
+        std::fs::write(dir.join(PARTIAL), damaged).unwrap();
+        let e = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume)
+            .err()
+            .expect("refused");
+        assert!(
+            matches!(&e, ShardError::NotTheShards { curve: c, seed: 1, .. } if c.to_string() == curve),
+            "{e}"
+        );
+    }
+}
+
 /// An output folder that holds another sweep's results (or another shard's, another build's,
 /// or outputs without a manifest) is refused before anything runs; with `Existing::Replace`
 /// its outputs, and only they, are removed first.

@@ -412,8 +412,12 @@ fn done_runs(dir: &Path, sweep: &Sweep, shard: Shard) -> Result<Vec<RunResult>, 
     // A run cut short is run again (and a run written twice counted once).
     runs.retain(|r| r.episodes.len() == sweep.episodes && seen.insert((r.curve, r.seed)));
     for r in &runs {
-        let i = r.curve * sweep.seeds as usize + r.seed as usize;
-        if r.curve >= sweep.curves.len() || r.seed >= sweep.seeds || !shard.owns(i) {
+        // Bounds first: the index of a row's run is only computed for a run of this sweep (a
+        // damaged file's huge curve number must not overflow).
+        let owned = r.curve < sweep.curves.len()
+            && r.seed < sweep.seeds
+            && shard.owns(r.curve * sweep.seeds as usize + r.seed as usize);
+        if !owned {
             return Err(ShardError::NotTheShards {
                 dir: dir.to_path_buf(),
                 curve: r.curve,
