@@ -2,6 +2,7 @@
 //! the firmware does (`tutelage_core::snapshot`): erase sets whole sectors to `0xFF`, writes go
 //! in aligned words, and every write is flushed to the disk before it returns. The file may be
 //! shorter than the flash: the bytes past its end read as erased, and opening changes nothing.
+//! An open flash holds the file's OS lock, so that two robots never share one file.
 
 use embedded_storage::nor_flash::{
     self, ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
@@ -30,6 +31,16 @@ pub enum FlashError {
         /// Why.
         #[source]
         source: std::io::Error,
+    },
+    /// Another process (another robot) holds the file's lock.
+    #[error(
+        "{} is in use by another robot (it holds the file's lock): two robots must not share a \
+         flash file; stop the other one, or give this one its own --flash file",
+        path.display()
+    )]
+    InUse {
+        /// The file.
+        path: PathBuf,
     },
     /// The file is longer than the flash: it was made for a robot of another size.
     #[error("{} holds {len} bytes, more than this robot's {capacity}-byte flash", path.display())]
@@ -73,8 +84,11 @@ pub struct FileFlash {
 
 impl FileFlash {
     /// Opens (or creates, empty) the file at `path` as a flash of `capacity` bytes, a
-    /// multiple of [`SECTOR`]. A file longer than that is refused (it was made for a robot of
-    /// another size).
+    /// multiple of [`SECTOR`], and takes its lock: an OS advisory lock on the whole file
+    /// (`flock` on Unix), held as long as this value lives and released by the OS when the
+    /// process ends however it ends (a `kill -9` included). A file another process holds is
+    /// refused ([`FlashError::InUse`]), and so is a file longer than the flash (it was made for
+    /// a robot of another size).
     pub fn open(path: &Path, capacity: usize) -> Result<Self, FlashError> {
         if !capacity.is_multiple_of(SECTOR) {
             return Err(FlashError::Capacity { capacity });
@@ -90,6 +104,15 @@ impl FileFlash {
             .truncate(false)
             .open(path)
             .map_err(open)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(FlashError::InUse {
+                    path: path.to_path_buf(),
+                });
+            }
+            Err(std::fs::TryLockError::Error(source)) => return Err(open(source)),
+        }
         let len = file.metadata().map_err(open)?.len() as usize;
         if len > capacity {
             return Err(FlashError::TooLong {
@@ -203,6 +226,14 @@ mod tests {
             ));
         }
         let mut f = FileFlash::open(&path, 2 * SECTOR).unwrap();
+        // While it is open, the file is locked: a second opening is refused.
+        assert!(
+            matches!(
+                FileFlash::open(&path, 2 * SECTOR),
+                Err(FlashError::InUse { .. })
+            ),
+            "a flash file in use is refused"
+        );
         let mut b = [0u8; 4];
         f.read(SECTOR as u32, &mut b).unwrap();
         assert_eq!(b, [1, 2, 3, 4], "written words survive a reopen");
