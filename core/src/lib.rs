@@ -144,7 +144,7 @@ pub use serve::{Persist, ServeError, Server, Stopped, Volatile};
 pub use session::{
     DEFAULT_MAX_STEPS, Replies, Session, Settings, SettingsError, State, StaticSession,
 };
-pub use snapshot::{Autosave, Restored, Slots, SnapshotError, max_record_len};
+pub use snapshot::{Autosave, Damaged, Restored, SlotHolds, Slots, SnapshotError, max_record_len};
 pub use teachers::{Fit, Fits, MAX_TEACHERS, Teacher, TeachersError};
 pub use trace::{MAX_TRACE, Trace, TraceError};
 pub use world::{

@@ -401,6 +401,34 @@ pub enum Restored {
     Blank,
 }
 
+/// What one slot holds, as [`Slots::survey`] finds it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlotHolds {
+    /// Nothing: every byte is `0xFF`.
+    Erased,
+    /// A valid record (magic and CRC) of this generation.
+    Record {
+        /// Its generation.
+        generation: u32,
+    },
+    /// Neither: a save cut short by a power cut, or damage. Restoring ignores it; the next save
+    /// overwrites it.
+    Damaged(Damaged),
+}
+
+/// What a damaged slot still says of itself, where it can be read: its header's generation
+/// (if its magic is intact) and its fixed part's counts (if they still parse). Unverified: the
+/// CRC that would vouch for them fails.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Damaged {
+    /// The generation in its header.
+    pub generation: Option<u32>,
+    /// The episodes it says it holds.
+    pub episodes: Option<u32>,
+    /// The buffered instructions it says it holds.
+    pub buffered: Option<u32>,
+}
+
 /// Two snapshot slots in a NOR flash: A at offset 0, B at offset `slot_size`.
 pub struct Slots<F> {
     flash: F,
@@ -454,12 +482,20 @@ impl<F: NorFlash> Slots<F> {
 
     /// Whether every byte of both slots is `0xFF` (read through `buf`, a chunk at a time).
     fn erased(&mut self, buf: &mut [u8]) -> Result<bool, SnapshotError> {
+        self.erased_from(0, 2 * self.slot_size, buf)
+    }
+
+    /// Whether every byte in `at..end` is `0xFF`, read through `buf`.
+    fn erased_from(
+        &mut self,
+        mut at: u32,
+        end: u32,
+        buf: &mut [u8],
+    ) -> Result<bool, SnapshotError> {
         let chunk = buf.len().min(self.slot_size as usize);
         if chunk == 0 {
             return Err(SnapshotError::TooSmall);
         }
-        let end = 2 * self.slot_size;
-        let mut at = 0u32;
         while at < end {
             let n = chunk.min((end - at) as usize);
             let part = buf.get_mut(..n).ok_or(SnapshotError::TooSmall)?;
@@ -472,6 +508,41 @@ impl<F: NorFlash> Slots<F> {
             at += n as u32;
         }
         Ok(true)
+    }
+
+    /// What each slot (A, then B) holds: a way to tell, after [`Slots::restore`], whether the
+    /// slot it did not restore was damaged, and if its header says it was the newer one, what
+    /// that record claimed (what the restore lost). Reads through `buf`; changes nothing.
+    pub fn survey(&mut self, buf: &mut [u8]) -> Result<[SlotHolds; 2], SnapshotError> {
+        let mut holds = [SlotHolds::Erased; 2];
+        for (slot, held) in (0u32..).zip(holds.iter_mut()) {
+            let record = self.read_slot(slot, buf)?;
+            *held = match open_record(record) {
+                Ok((generation, _)) => SlotHolds::Record { generation },
+                Err(_) => {
+                    let mut damaged = Damaged::default();
+                    if record.get(..4) == Some(&MAGIC[..]) {
+                        damaged.generation = u32_at(record, 4);
+                        if let Some(Ok((fixed, _))) =
+                            record.get(HEADER..).map(postcard::take_from_bytes::<Fixed>)
+                            && matches!(fixed.format, FORMAT | FORMAT_ONE_TEACHER)
+                        {
+                            damaged.episodes = Some(fixed.episodes);
+                            damaged.buffered = Some(fixed.buffered);
+                        }
+                    }
+                    let start = slot * self.slot_size;
+                    if damaged == Damaged::default()
+                        && self.erased_from(start, start + self.slot_size, buf)?
+                    {
+                        SlotHolds::Erased
+                    } else {
+                        SlotHolds::Damaged(damaged)
+                    }
+                }
+            };
+        }
+        Ok(holds)
     }
 
     /// Saves `session`'s state into the slot that does not hold the newest record. `buf` is

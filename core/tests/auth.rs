@@ -742,11 +742,18 @@ fn protocol_doc_shows_the_real_authenticated_bytes() {
     pendant.open(&payload_of(&answer)).unwrap();
     let reset = frame_of(&ToRobot::Reset { seed: 42 }, &mut pendant);
     let done = frame_of(&FromRobot::Done, &mut robot);
+    // A busy robot's refusal, sealed outside any session by a channel that opened none.
+    let busy = FromRobot::Error {
+        code: tutelage_core::wire::ErrorCode::Busy,
+        seq: 0,
+    };
+    let busy = frame_of(&busy, &mut Channel::robot(key(), 0));
     let rows = [
         row("Hello (pendant, handshake)", &hello),
         row("Hello (robot, session 1)", &answer),
         row("Reset", &reset),
         row("Done", &done),
+        row("Error (Busy, outside any session)", &busy),
     ];
     let missing: Vec<&String> = rows
         .iter()

@@ -2,7 +2,9 @@
 
 use rand_core::Rng;
 use tutelage_core::wire::{FromRobot, ToRobot, VERSION, WireFeedback};
-use tutelage_core::{Autosave, Colour, Grid, Hyper, Restored, Session, Slots, SnapshotError};
+use tutelage_core::{
+    Autosave, Colour, Damaged, Grid, Hyper, Restored, Session, SlotHolds, Slots, SnapshotError,
+};
 
 type TestSession = Session<64, 128>;
 
@@ -184,6 +186,66 @@ fn bit_flips_are_detected() {
         Err(SnapshotError::NotErased)
     );
     assert_eq!(fingerprint(&fresh), before);
+    assert_eq!(slots.into_inner().mem, mem);
+}
+
+/// `survey` tells what each slot holds: after a restore that fell back to the older record,
+/// that the other slot is damaged, and what its header (and, while it parses, its fixed part)
+/// says it held: what the fall-back lost.
+#[test]
+fn a_survey_tells_a_damaged_newest_slot_and_what_it_claimed() {
+    let mut robot = robot();
+    let mut buf = vec![0u8; SLOT as usize];
+    let mut slots = Slots::new(flash(), SLOT).unwrap();
+    assert_eq!(
+        slots.survey(&mut buf),
+        Ok([SlotHolds::Erased, SlotHolds::Erased])
+    );
+    teach(&mut robot, 40, 4);
+    let g1 = slots.save(&robot, &mut buf).unwrap();
+    assert_eq!(
+        slots.survey(&mut buf),
+        Ok([SlotHolds::Record { generation: g1 }, SlotHolds::Erased])
+    );
+    teach(&mut robot, 30, 4);
+    let g2 = slots.save(&robot, &mut buf).unwrap();
+    let (episodes, buffered) = (robot.episodes(), robot.learner().buffer().len() as u32);
+    let image = slots.into_inner().mem;
+    // The newest record (slot B) loses a byte near its end: its CRC fails, its header and
+    // fixed part still read.
+    let len = record_len(&image[SLOT as usize..]);
+    let mut mem = image.clone();
+    mem[SLOT as usize + len - 6] ^= 0x40;
+    let mut slots = slots_over(mem.clone(), usize::MAX);
+    let claimed = Damaged {
+        generation: Some(g2),
+        episodes: Some(episodes),
+        buffered: Some(buffered),
+    };
+    assert_eq!(
+        slots.survey(&mut buf),
+        Ok([
+            SlotHolds::Record { generation: g1 },
+            SlotHolds::Damaged(claimed)
+        ])
+    );
+    let mut restored = self::robot();
+    assert_eq!(
+        slots.restore(&mut restored, &mut buf),
+        Ok(Restored::Snapshot { generation: g1 })
+    );
+    assert!(restored.episodes() < episodes);
+    // A slot whose magic is gone says nothing of itself, but is not erased.
+    mem[SLOT as usize] ^= 1;
+    let mut slots = slots_over(mem.clone(), usize::MAX);
+    assert_eq!(
+        slots.survey(&mut buf),
+        Ok([
+            SlotHolds::Record { generation: g1 },
+            SlotHolds::Damaged(Damaged::default())
+        ])
+    );
+    // A survey changes nothing.
     assert_eq!(slots.into_inner().mem, mem);
 }
 

@@ -195,6 +195,16 @@ impl Listener {
         Ok(Listener(listener))
     }
 
+    /// The address it listens on (with port 0, the port picked).
+    pub fn local_addr(&self) -> io::Result<std::net::SocketAddr> {
+        self.0.local_addr()
+    }
+
+    /// Waits for the next connection; says nothing.
+    pub fn accept_stream(&self) -> Result<(TcpStream, std::net::SocketAddr), LinkError> {
+        self.0.accept().map_err(LinkError::Accept)
+    }
+
     /// Waits for the next connection.
     pub fn accept(&self) -> Result<Box<dyn Link>, LinkError> {
         let (stream, peer) = self.0.accept().map_err(LinkError::Accept)?;

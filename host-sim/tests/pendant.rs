@@ -11,7 +11,8 @@ use host_sim::run::{self, Agent, LocalAgent, RunOptions};
 use std::io::{BufRead, BufReader, Read};
 use std::net::{TcpListener, TcpStream};
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use tutelage_core::Trace;
 
 /// A `host-sim robot` listening on a free loopback port; killed on drop.
@@ -20,6 +21,27 @@ struct RobotProcess {
     port: u16,
     /// What it said before it listened.
     said: Vec<String>,
+    /// What it has said since.
+    heard: Arc<Mutex<Vec<String>>>,
+}
+
+impl RobotProcess {
+    /// Waits up to 10 s for the robot to say a line that contains `want`.
+    fn hears(&self, want: &str) -> String {
+        let started = Instant::now();
+        loop {
+            let heard = self.heard.lock().unwrap();
+            if let Some(line) = heard.iter().find(|l| l.contains(want)) {
+                return line.clone();
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(10),
+                "the robot did not say {want:?}: {heard:?}"
+            );
+            drop(heard);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
 }
 
 impl Drop for RobotProcess {
@@ -54,8 +76,19 @@ fn robot_on(link: &str, extra: &[&str]) -> RobotProcess {
         said.push(line);
     };
     // Keep draining stderr so the robot never blocks on it.
-    std::thread::spawn(move || for _ in lines {});
-    RobotProcess { child, port, said }
+    let heard = Arc::new(Mutex::new(Vec::new()));
+    let hearing = Arc::clone(&heard);
+    std::thread::spawn(move || {
+        for line in lines.map_while(Result::ok) {
+            hearing.lock().unwrap().push(line);
+        }
+    });
+    RobotProcess {
+        child,
+        port,
+        said,
+        heard,
+    }
 }
 
 fn compare(teacher: &str, extra: &[&str]) {
@@ -209,7 +242,10 @@ fn a_pendant_continues_what_the_robot_holds_and_resets_only_when_told() {
     let mut other = lesson(&link, "1", "5");
     other.extend(["--gamma".into(), "0.5".into()]);
     let other: Vec<&str> = other.iter().map(String::as_str).collect();
-    fails_with(&other, "taught with other settings");
+    fails_with(
+        &other,
+        "taught with other options than this run's: --gamma 0.9 (this run: 0.5)",
+    );
 
     let mut reset = lesson(&link, "3", "2");
     reset.push("--reset".into());
@@ -218,6 +254,9 @@ fn a_pendant_continues_what_the_robot_holds_and_resets_only_when_told() {
         said.contains("--reset: erased the robot's 5 episodes"),
         "{said}"
     );
+    // Its probe for an abandoned episode is refused (NoEpisode), as expected: that is no
+    // error of the link, and a clean link has nothing to report.
+    assert!(!said.contains("error answers"), "{said}");
     assert_eq!(again, first, "after --reset, the first run again");
     assert_eq!(train_action("3", "2"), first);
 }
@@ -272,8 +311,8 @@ fn free_port() -> u16 {
         .port()
 }
 
-/// The robot dies in the middle of the run (a power cut after 60 frames, in the third episode:
-/// its running episode is lost) and is started again on its flash; the pendant waits for it, checks what it
+/// The robot dies in the middle of the run (a power cut after 60 frames, in an episode: its
+/// running episode is lost) and is started again on its flash; the pendant waits for it, checks what it
 /// restored, teaches the lost episode again, and its run equals `train`'s, bit for bit.
 #[test]
 fn a_robot_that_restarts_mid_run_is_waited_for() {
@@ -315,6 +354,31 @@ fn a_robot_that_restarts_mid_run_is_waited_for() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("1 reconnections"), "{err}");
+    // What happened is said as it happens: the robot lost, every attempt, what was re-taught.
+    let lost = err
+        .lines()
+        .find(|l| l.starts_with("lost the robot in episode "))
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(lost.contains("waiting up to 30 s"), "{lost}");
+    let attempts: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("reconnection attempt "))
+        .collect();
+    let back = attempts.last().unwrap_or_else(|| panic!("{err}"));
+    assert!(
+        back.contains("the robot is back with the ")
+            && back.contains("instructions acknowledged before; taught the ")
+            && back.contains(" it had lost again (")
+            && back.contains("each answered as before"),
+        "{back}"
+    );
+    // Every attempt before it says why it failed.
+    assert!(
+        attempts[..attempts.len() - 1]
+            .iter()
+            .all(|a| a.contains(" after losing it): ") && !a.contains("the robot is back")),
+        "{attempts:#?}"
+    );
     let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(train_action("6", "4"), got);
 }
@@ -575,7 +639,7 @@ fn a_continued_robot_reports_the_nll_of_all_it_holds() {
         run::run_with(&first, &mut agent, &mut *action_teacher(&first), |_, _| {}).unwrap();
     drop(agent);
     let (mut agent, found) =
-        RemoteAgent::connect(pendant_to(port), &second, Start::Continue).unwrap();
+        RemoteAgent::connect(pendant_to(port), &second, Start::Continue { teachers: 1 }).unwrap();
     assert!(found.continued && found.buffered > 0, "{found:?}");
     let continued = run::run_with(
         &second,
@@ -661,4 +725,317 @@ fn connect_refuses_what_a_robot_cannot_do() {
         assert!(got.is_empty(), "{want:?}: {got:?}");
     }
     assert!(RemoteAgent::supports(&action_run(1, 0)).is_ok());
+}
+
+/// The arguments of a short pendant run of `teacher` over `link`, then `extra`.
+fn pendant_run<'a>(
+    link: &'a str,
+    teacher: &'a str,
+    episodes: &'a str,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut args = vec!["pendant", "--link", link, "--teacher", teacher];
+    args.extend(["--episodes", episodes]);
+    args.extend(extra);
+    args
+}
+
+/// A robot that holds episodes on world 1 is not continued on world 2 (or with other
+/// settings, or another number of teachers): the pendant says what differs, and that --reset
+/// starts over, before it teaches anything; the robot holds what it held.
+#[test]
+fn a_robot_taught_another_world_is_refused_before_any_teaching() {
+    let flash = Temp::new("world-flash", None);
+    let robot = robot_with(&["--flash", flash.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    succeeds(&pendant_run(&link, "path-cost", "2", &[]));
+    let held = std::fs::read(&flash.0).unwrap();
+
+    let e = fails_with(
+        &pendant_run(&link, "path-cost", "2", &["--world", "builtin:2"]),
+        "--world builtin:1 (this run: builtin:2)",
+    );
+    assert!(
+        e.contains("the robot holds 2 episodes and")
+            && e.contains("nothing was taught")
+            && e.contains("--reset to start it over"),
+        "{e}"
+    );
+    // Every difference at once, by the flags that set them.
+    let e = fails_with(
+        &pendant_run(
+            &link,
+            "path-cost",
+            "2",
+            &[
+                "--world",
+                "builtin:2",
+                "--gamma",
+                "0.5",
+                "--max-steps",
+                "50",
+            ],
+        ),
+        "--world builtin:1 (this run: builtin:2); --gamma 0.9 (this run: 0.5); --max-steps 100 \
+         (this run: 50)",
+    );
+    assert!(!e.contains("--beta"), "{e}");
+    fails_with(
+        &pendant_run(&link, "path-cost", "2", &["--buffer", "500"]),
+        "--buffer 16384 (this run: 500)",
+    );
+    // Two teachers told apart, where the robot was taught by one.
+    fails_with(
+        &pendant_run(
+            &link,
+            "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
+            "2",
+            &[],
+        ),
+        "a --teacher of 1 teachers told apart (this run's has 2)",
+    );
+    assert_eq!(
+        std::fs::read(&flash.0).unwrap(),
+        held,
+        "the refused runs changed nothing the robot saves"
+    );
+    // The robot still holds its 2 episodes: the same run goes on from them.
+    let o = common::host_sim(&pendant_run(&link, "path-cost", "1", &["--json"]));
+    let said = common::stderr(&o);
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains("the robot holds 2 episodes and"), "{said}");
+    assert!(
+        said.contains("--seed 0 draws this run's start cells"),
+        "{said}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(numbers(&v), [3]);
+}
+
+/// Two robots on one flash file: the second is refused with a clear line (with
+/// --flash-reset too, which must not erase the first one's file), until the first is gone,
+/// even by kill -9 (the OS releases its lock).
+#[test]
+fn two_robots_cannot_share_a_flash_file() {
+    let flash = Temp::new("shared-flash", None);
+    let mut first = robot_with(&["--flash", flash.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", first.port);
+    succeeds(&pendant_run(&link, "action", "1", &[]));
+    let held = std::fs::read(&flash.0).unwrap();
+    for extra in [&[][..], &["--flash-reset"][..]] {
+        let mut args = vec![
+            "robot",
+            "--link",
+            "listen:127.0.0.1:0",
+            "--flash",
+            flash.arg(),
+        ];
+        args.extend(extra);
+        let e = fails_with(&args, "is in use by another robot");
+        assert!(e.contains("give this one its own --flash file"), "{e}");
+        assert_eq!(
+            std::fs::read(&flash.0).unwrap(),
+            held,
+            "{extra:?}: untouched"
+        );
+    }
+    // SIGKILL: no exit handler runs.
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    let again = robot_with(&["--flash", flash.arg()]);
+    assert!(
+        again.said[0].starts_with("restored snapshot ") && again.said[0].contains(": 1 episodes,"),
+        "{:?}",
+        again.said
+    );
+}
+
+/// A pendant that comes while the robot teaches another is told so at once (with a key, or
+/// without one, by a robot with a key too); once the first is gone, it is served.
+#[test]
+fn a_busy_robot_says_so_at_once() {
+    let key = Temp::new("busy-key", Some(KEY));
+    let flash = Temp::new("busy-flash", None);
+    for keyed in [false, true] {
+        let robot = if keyed {
+            robot_with(&["--flash", flash.arg(), "--key-file", key.arg()])
+        } else {
+            robot_with(&[])
+        };
+        let link = format!("tcp:127.0.0.1:{}", robot.port);
+        let mut first = pendant_to(robot.port);
+        if keyed {
+            first = first.with_key(tutelage_core::wire::auth::Key::from_hex(KEY.trim()).unwrap());
+        }
+        first.hello().unwrap();
+        let mut tries: Vec<Vec<&str>> = vec![pendant_run(&link, "action", "1", &[])];
+        if keyed {
+            tries = vec![
+                pendant_run(&link, "action", "1", &["--key-file", key.arg()]),
+                pendant_run(&link, "action", "1", &[]),
+            ];
+        }
+        for args in &tries {
+            let started = Instant::now();
+            fails_with(args, "the robot is teaching another pendant");
+            assert!(
+                started.elapsed() < Duration::from_secs(5),
+                "{:?}",
+                started.elapsed()
+            );
+        }
+        robot.hears("busy, teaching another pendant");
+        // The first pendant was not disturbed.
+        first.weights().unwrap();
+        drop(first);
+        robot.hears("the pendant left after");
+        succeeds(&tries[0]);
+    }
+}
+
+/// A client that connects and says nothing holds the robot only for the robot's
+/// --idle-timeout (here 1 s): a pendant in that time is told the robot is busy, one after it is
+/// served.
+#[test]
+fn a_silent_client_is_dropped() {
+    let robot = robot_with(&["--idle-timeout", "1"]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    let silent = TcpStream::connect(("127.0.0.1", robot.port)).unwrap();
+    robot.hears("connected to");
+    fails_with(
+        &pendant_run(&link, "action", "1", &[]),
+        "the robot is teaching another pendant",
+    );
+    let dropped = robot.hears("dropped the connection from");
+    assert!(
+        dropped.contains("it said nothing for 1 s (after 0 frames)"),
+        "{dropped}"
+    );
+    succeeds(&pendant_run(&link, "action", "1", &[]));
+    drop(silent);
+}
+
+/// A teacher that thinks for `nap` before its reply at `(episode, step)`.
+struct Slow {
+    inner: Box<dyn host_sim::teacher::Teach + Send>,
+    at: (usize, usize),
+    nap: Duration,
+}
+
+impl host_sim::teacher::Teach for Slow {
+    fn reply(
+        &mut self,
+        view: &host_sim::teacher::View<'_>,
+        rng: &mut dyn rand_core::Rng,
+    ) -> Result<host_sim::teacher::Reply, host_sim::teacher::TeachError> {
+        if (view.episode, view.step) == self.at {
+            std::thread::sleep(self.nap);
+        }
+        self.inner.reply(view, rng)
+    }
+}
+
+/// A pendant whose teacher thinks longer than the robot waits is dropped in the middle of an
+/// episode; it reconnects, finds the robot (which did not restart) still in its episode, and
+/// goes on without re-teaching anything: the run is the one of a learner in this process.
+#[test]
+fn a_pendant_dropped_mid_episode_goes_on_where_it_was() {
+    let listener = host_sim::link::Listener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let robot = std::thread::spawn(move || {
+        let mut session = Box::new(HostSession::new(
+            tutelage_core::Grid::builtin(1).unwrap(),
+            tutelage_core::Hyper::default(),
+            0,
+        ));
+        let patience = host_sim::robot::Patience::idle(Duration::from_millis(300));
+        let mut said = Vec::new();
+        host_sim::robot::serve_listener(
+            listener,
+            &mut session,
+            &mut tutelage_core::Volatile,
+            None,
+            patience,
+            |l| said.push(l.to_string()),
+        )
+        .unwrap();
+        said
+    });
+    let opts = action_run(2, 7);
+    let slow = |opts: &RunOptions| Slow {
+        inner: action_teacher(opts),
+        at: (0, 2),
+        nap: Duration::from_millis(900),
+    };
+    let log = Arc::new(Mutex::new(Vec::new()));
+    let logged = Arc::clone(&log);
+    let (agent, _) = RemoteAgent::connect(pendant_to(port), &opts, Start::Reset).unwrap();
+    let mut agent = agent
+        .with_reconnect(host_sim::pendant::Reconnect {
+            open: Box::new(move || Ok(pendant_to(port))),
+            within: Duration::from_secs(10),
+        })
+        .with_log(move |l| logged.lock().unwrap().push(l.to_string()));
+    let got = run::run_with(&opts, &mut agent, &mut slow(&opts), |_, _| {}).unwrap();
+    assert_eq!(agent.reconnections, 1);
+    agent.robot().shutdown().unwrap();
+    let said = robot.join().unwrap();
+    assert!(
+        said.iter()
+            .any(|l| l.contains("it said nothing for 300 ms")),
+        "{said:?}"
+    );
+    let log = log.lock().unwrap();
+    assert!(
+        log.iter()
+            .any(|l| l.starts_with("lost the robot in episode 1, after 2 steps")),
+        "{log:?}"
+    );
+    assert!(
+        log.iter()
+            .any(|l| l.contains("still in episode 1 where this pendant left it")),
+        "{log:?}"
+    );
+    let mut local = LocalAgent::new(&opts).unwrap();
+    let want = run::run_with(&opts, &mut local, &mut *action_teacher(&opts), |_, _| {}).unwrap();
+    assert_eq!(got, want);
+}
+
+/// A robot whose newest snapshot is damaged falls back to the one before and says so: which
+/// snapshot was damaged, and what it held that is lost.
+#[test]
+fn a_damaged_newest_snapshot_is_said_with_what_was_lost() {
+    let flash = Temp::new("damaged-newest", None);
+    let robot = robot_with(&["--flash", flash.arg()]);
+    let link = format!("tcp:127.0.0.1:{}", robot.port);
+    succeeds(&pendant_run(&link, "action", "3", &[]));
+    drop(robot);
+    let mut image = std::fs::read(&flash.0).unwrap();
+    let slot = host_sim::robot::SLOT;
+    let generation = |at: usize| u32::from_le_bytes(image[at + 4..at + 8].try_into().unwrap());
+    let newest = if generation(slot) > generation(0) {
+        slot
+    } else {
+        0
+    };
+    let g = generation(newest);
+    // A byte near the end of its record: the CRC fails, the header still reads.
+    let len = 16 + u32::from_le_bytes(image[newest + 8..newest + 12].try_into().unwrap()) as usize;
+    image[newest + len - 6] ^= 0x10;
+    std::fs::write(&flash.0, &image).unwrap();
+    let again = robot_with(&["--flash", flash.arg()]);
+    assert!(
+        again.said[0].starts_with(&format!("restored snapshot {} ", g - 1)),
+        "{:?}",
+        again.said
+    );
+    let damage = &again.said[1];
+    assert!(
+        damage.contains(&format!(
+            "the newest snapshot in {}, {g} by its header, is damaged",
+            flash.arg()
+        )) && damage.contains(&format!("restored the one before it, {}", g - 1))
+            && damage.contains("it says it held 3 episodes and"),
+        "{damage}"
+    );
 }

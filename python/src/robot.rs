@@ -980,8 +980,9 @@ impl Robot {
         self.peek(py, |i| i.map_or(0, |i| i.link.retransmissions))
     }
 
-    /// Error answers received so far (refusals, and the robot's word that a frame was
-    /// garbled).
+    /// Error answers the link caused so far: the robot's word that it could not read a frame,
+    /// and late or repeated copies of an earlier refusal. A refusal that answers a request
+    /// raises `LinkError` and is not counted.
     #[getter]
     fn errors(&self, py: Python<'_>) -> u64 {
         self.peek(py, |i| i.map_or(0, |i| i.link.errors))

@@ -163,7 +163,7 @@ def test_a_robot_learns_what_a_local_learner_learns(robot_process):
     world = tutelage.World.builtin(1)
     with Robot(robot_proc.link, timeout=20) as robot:
         hello = robot.greeting
-        assert hello.version == 3
+        assert hello.version == 4
         assert hello.max_cells == 256
         assert hello.session is None
         assert robot.world is None
@@ -417,6 +417,6 @@ def test_the_example_teaches_a_robot(robot_process):
         timeout=120,
     ).stdout
     lines = out.splitlines()
-    assert lines[0].startswith("robot: protocol 3")
+    assert lines[0].startswith("robot: protocol 4")
     assert sum(line.startswith("episode ") for line in lines) == 3
     assert lines[-1].startswith("weights ")

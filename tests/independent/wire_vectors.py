@@ -17,19 +17,19 @@ import struct
 import zlib
 from fractions import Fraction
 
-VERSION = 3
+VERSION = 4
 
 # Variant indices, in the order of the doc's tables.
 TO_ROBOT = ["Hello", "Reset", "LoadWorld", "GetHyper", "SetHyper", "StartEpisode",
-            "Feedback", "GetWeights", "Shutdown", "GetFit"]
+            "Feedback", "GetWeights", "Shutdown", "GetFit", "GetWorld"]
 FROM_ROBOT = ["Hello", "Done", "Hyper", "Proposal", "Ack", "EpisodeEnd", "Weights", "Error",
-              "Fit"]
+              "Fit", "World"]
 FEEDBACK = ["Nothing", "Instruction", "Score"]
 ERROR_CODES = ["BadCrc", "BadFrame", "Oversize", "Malformed", "UnknownMessage",
                "VersionMismatch", "NoHandshake", "StateOutOfRange", "BadAction",
                "NonFiniteScore", "BadSequence", "NoEpisode", "EpisodeRunning", "BadHyper",
                "BadWorld", "Diverged", "Unauthenticated", "Replayed", "BadTeacher",
-               "NonFiniteWeights", "BufferLimit", "ValuesOverflow"]
+               "NonFiniteWeights", "BufferLimit", "ValuesOverflow", "Busy"]
 ACTIONS = ["Up", "Right", "Down", "Left", "Stay"]
 
 
@@ -208,6 +208,7 @@ def plain_examples():
         ("GetWeights", to_robot("GetWeights")),
         ("Shutdown", to_robot("Shutdown")),
         ("GetFit (teacher 1)", to_robot("GetFit", u8(1))),
+        ("GetWorld", to_robot("GetWorld")),
         ("Hello (robot)", from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0),
                                      u32(0), f32("0"))),
         ("Done", from_robot("Done")),
@@ -220,6 +221,9 @@ def plain_examples():
         ("Weights", from_robot("Weights",
                                b"".join(f32(w) for w in ["0", "0", "0", "0", "1"]))),
         ("Error", from_robot("Error", variant(ERROR_CODES, "BadSequence"), u32(2))),
+        # The LoadWorld example's world: 1 x 10 cells, the CRC-32 of its colour digits.
+        ("World", from_robot("World", u16(1), u16(len(WORLD)),
+                             u32(zlib.crc32(bytes(int(c) for c in WORLD))))),
     ]
 
 
@@ -246,6 +250,7 @@ def rule_examples():
          True),
         ("Error (ValuesOverflow)",
          from_robot("Error", variant(ERROR_CODES, "ValuesOverflow"), u32(0)), True),
+        ("Error (Busy)", from_robot("Error", variant(ERROR_CODES, "Busy"), u32(0)), True),
         ("LoadWorld 17 x 1", to_robot("LoadWorld", u8(17), u8(1),
                                       byte_slice([0] * 16 + [4])), True),
         ("LoadWorld 1 x 251 (ends in a full COBS block)", wide, True),
@@ -256,7 +261,8 @@ def rule_examples():
 def authenticated_examples():
     """Key 00 01 .. 1f, nonce 0x12345678: the pendant's handshake (session 0, counter and
     challenge the nonce), the robot's answer opening session 1, then one message each way;
-    in session 1 each direction counts from 1 and the challenge is the nonce."""
+    in session 1 each direction counts from 1 and the challenge is the nonce. Last, a busy
+    robot's refusal, sealed outside any session (session 0, challenge 0, its first counter)."""
     key = bytes(range(32))
     nonce = 0x12345678
     pendant, robot = b"P", b"R"
@@ -268,6 +274,8 @@ def authenticated_examples():
               from_robot("Hello", u16(VERSION), u16(64), u32(2048), u32(0), u32(0), f32("0")))),
         ("Reset", seal(key, pendant, 1, 1, nonce, to_robot("Reset", u64(42)))),
         ("Done", seal(key, robot, 1, 2, nonce, from_robot("Done"))),
+        ("Error (Busy, outside any session)",
+         seal(key, robot, 0, 1, 0, from_robot("Error", variant(ERROR_CODES, "Busy"), u32(0)))),
     ]
 
 

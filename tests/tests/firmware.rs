@@ -451,12 +451,14 @@ fn the_pendant_teaches_the_firmware_what_train_learns() {
     let robot = teach_firmware(Between::Nothing);
     // A clean link garbles nothing. (Retransmissions may happen: the pendant's wait adapts to
     // the measured round trip, and a slow instruction update on a busy host can outlast it;
-    // the robot answers a repeat with the same answers.)
+    // the robot answers a repeat with the same answers, and the pendant counts the answers to
+    // the earlier copies as late, not as lost frames.)
     assert_eq!(
         robot.garbled, 0,
-        "{} retransmissions",
-        robot.retransmissions
+        "{} retransmissions ({} for late answers)",
+        robot.retransmissions, robot.late
     );
+    assert!(robot.late <= robot.retransmissions);
 }
 
 /// Two teachers with different norms: the firmware keeps a fit per teacher from the teacher

@@ -125,6 +125,7 @@ fn examples() -> Vec<Example> {
         to("GetWeights", ToRobot::GetWeights),
         to("Shutdown", ToRobot::Shutdown),
         to("GetFit (teacher 1)", ToRobot::GetFit { teacher: 1 }),
+        to("GetWorld", ToRobot::GetWorld),
         from(
             "Hello (robot)",
             FromRobot::Hello {
@@ -173,6 +174,14 @@ fn examples() -> Vec<Example> {
             },
         ),
         from(
+            "World",
+            FromRobot::World {
+                rows: 1,
+                cols: WORLD.len() as u16,
+                crc: wire::world_crc(WORLD),
+            },
+        ),
+        from(
             "Error (EpisodeRunning: seq 0)",
             FromRobot::Error {
                 code: ErrorCode::EpisodeRunning,
@@ -198,6 +207,13 @@ fn examples() -> Vec<Example> {
             "Error (ValuesOverflow)",
             FromRobot::Error {
                 code: ErrorCode::ValuesOverflow,
+                seq: 0,
+            },
+        ),
+        from(
+            "Error (Busy)",
+            FromRobot::Error {
+                code: ErrorCode::Busy,
                 seq: 0,
             },
         ),

@@ -10,6 +10,7 @@
 //! StartEpisode s   -> Proposal(seq, s, a)        (a = the learner's greedy action at s;
 //!                                                 repeated as long as no feedback came)
 //! Feedback(seq, f) -> Ack(seq, weights), then Proposal(seq + 1, s', a') or EpisodeEnd
+//! GetHyper / GetWeights / GetFit / GetWorld -> Hyper / Weights / Fit / World
 //! ```
 //!
 //! An episode is exactly a training episode (docs/model.md, "Episodes and runs"): feedback on
@@ -401,6 +402,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
             ToRobot::GetHyper => Ok(one(FromRobot::Hyper(self.wire_settings()))),
             ToRobot::GetWeights => Ok(one(FromRobot::Weights(*self.learner.weights()))),
             ToRobot::GetFit { teacher } => self.fit(teacher).map(one),
+            ToRobot::GetWorld => Ok(one(self.world())),
             // A repeated start whose proposal was lost gets the same proposal again: as long as
             // the episode started at that state and no feedback came.
             ToRobot::StartEpisode { start } => match self.episode {
@@ -528,6 +530,16 @@ impl<const N: usize, const B: usize> Session<N, B> {
         wire::WireHyper {
             teachers: u8::try_from(self.learner.teachers()).unwrap_or(1),
             ..self.settings().into()
+        }
+    }
+
+    /// The world's size and digest, as [`FromRobot::World`] carries them.
+    fn world(&self) -> FromRobot {
+        let grid = self.learner.grid();
+        FromRobot::World {
+            rows: u16::try_from(grid.rows()).unwrap_or(u16::MAX),
+            cols: u16::try_from(grid.cols()).unwrap_or(u16::MAX),
+            crc: wire::world_crc(grid.cells().iter().map(|c| c.index() as u8)),
         }
     }
 
@@ -795,6 +807,40 @@ mod tests {
                 buffered: 0,
                 instruction_nll: 0.0,
             }
+        );
+    }
+
+    /// `GetWorld` names the world by its size and digest, during an episode too; `LoadWorld`
+    /// changes it.
+    #[test]
+    fn the_world_is_named_by_its_size_and_digest() {
+        let mut s = session();
+        let grid = Grid::<64>::builtin(1).unwrap();
+        let digits = || grid.cells().iter().map(|c| c.index() as u8);
+        let want = FromRobot::World {
+            rows: grid.rows() as u16,
+            cols: grid.cols() as u16,
+            crc: wire::world_crc(digits()),
+        };
+        assert_eq!(s.handle(&ToRobot::GetWorld), one(want));
+        s.handle(&ToRobot::StartEpisode { start: 40 });
+        assert_eq!(s.handle(&ToRobot::GetWorld), one(want));
+        run_out(&mut s, 1);
+        assert_eq!(
+            s.handle(&ToRobot::LoadWorld {
+                rows: 1,
+                cols: 2,
+                cells: &[0, 4],
+            }),
+            one(FromRobot::Done)
+        );
+        assert_eq!(
+            s.handle(&ToRobot::GetWorld),
+            one(FromRobot::World {
+                rows: 1,
+                cols: 2,
+                crc: wire::world_crc([0, 4]),
+            })
         );
     }
 

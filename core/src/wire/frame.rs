@@ -14,7 +14,7 @@ use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
 
 /// The frame check sequence.
-const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+pub(crate) const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Length of the CRC that ends every frame body.
 pub(crate) const CRC_LEN: usize = 4;

@@ -22,8 +22,10 @@ pub use frame::{Decoder, FrameError, write_frame};
 /// The protocol version both ends announce in their handshake. Version 2 added the teacher of
 /// each feedback, the number of teachers in [`WireHyper`], [`ToRobot::GetFit`] and
 /// [`ErrorCode::BadTeacher`]; version 3 the robot's instruction NLL in [`FromRobot::Hello`]
-/// and [`FromRobot::EpisodeEnd`], and the error codes from [`ErrorCode::NonFiniteWeights`] on.
-pub const VERSION: u16 = 3;
+/// and [`FromRobot::EpisodeEnd`], and the error codes from [`ErrorCode::NonFiniteWeights`] on;
+/// version 4 [`ToRobot::GetWorld`] and [`FromRobot::World`] (so that a pendant that continues
+/// a robot can check it holds the run's world) and [`ErrorCode::Busy`].
+pub const VERSION: u16 = 4;
 
 /// Most cells a [`ToRobot::LoadWorld`] carries (16 x 16).
 pub const MAX_WIRE_CELLS: usize = 256;
@@ -130,6 +132,8 @@ pub enum ToRobot<'a> {
         /// The teacher.
         teacher: u8,
     },
+    /// Ask which world the robot holds. Answer: [`FromRobot::World`].
+    GetWorld,
 }
 
 /// Why the robot refused a message. Nothing changed on the robot. On the wire a code is its
@@ -187,6 +191,9 @@ pub enum ErrorCode {
     /// The robot's weights cannot be solved on the new world or with the new settings: the
     /// values overflow.
     ValuesOverflow,
+    /// The robot is teaching another pendant: it serves one link at a time, and answers any
+    /// frame on another with this (a host robot listening on TCP does; see docs/protocol.md).
+    Busy,
 }
 
 /// Messages from the robot to the pendant.
@@ -267,6 +274,25 @@ pub enum FromRobot {
         /// The fit's weights.
         weights: [f32; 5],
     },
+    /// The world the robot holds: its size and [`world_crc`] of its cells.
+    World {
+        /// Rows.
+        rows: u16,
+        /// Columns.
+        cols: u16,
+        /// CRC-32/ISO-HDLC of the colour digits `0..5`, one byte a cell, row-major.
+        crc: u32,
+    },
+}
+
+/// The digest of a world's cells that [`FromRobot::World`] carries: the CRC-32/ISO-HDLC (the
+/// frames' CRC) of its colour digits, one byte a cell, row-major.
+pub fn world_crc(cells: impl IntoIterator<Item = u8>) -> u32 {
+    let mut digest = frame::CRC32.digest();
+    for c in cells {
+        digest.update(&[c]);
+    }
+    digest.finalize()
 }
 
 /// Why a message could not be encoded or decoded.
@@ -321,10 +347,10 @@ impl fmt::Display for WireError {
 
 impl core::error::Error for WireError {}
 
-/// Number of [`ToRobot`] variants (tags `0..9`).
-const TO_ROBOT_TAGS: u8 = 10;
-/// Number of [`FromRobot`] variants (tags `0..8`).
-const FROM_ROBOT_TAGS: u8 = 9;
+/// Number of [`ToRobot`] variants (tags `0..=10`).
+const TO_ROBOT_TAGS: u8 = 11;
+/// Number of [`FromRobot`] variants (tags `0..=9`).
+const FROM_ROBOT_TAGS: u8 = 10;
 
 /// Serialises `msg` and frames it into `out`; returns the frame's length (delimiter included).
 pub fn write_message<T: Serialize>(msg: &T, out: &mut [u8]) -> Result<usize, WireError> {
@@ -438,6 +464,8 @@ mod tests {
             },
             ToRobot::GetWeights,
             ToRobot::Shutdown,
+            ToRobot::GetFit { teacher: 3 },
+            ToRobot::GetWorld,
         ] {
             round_trip_to(msg);
         }
@@ -478,6 +506,15 @@ mod tests {
                 code: ErrorCode::ValuesOverflow,
                 seq: 0,
             },
+            FromRobot::Error {
+                code: ErrorCode::Busy,
+                seq: 0,
+            },
+            FromRobot::World {
+                rows: 256,
+                cols: 1,
+                crc: u32::MAX,
+            },
         ] {
             round_trip_from(msg);
         }
@@ -493,12 +530,21 @@ mod tests {
             (ErrorCode::NonFiniteWeights, 19),
             (ErrorCode::BufferLimit, 20),
             (ErrorCode::ValuesOverflow, 21),
+            (ErrorCode::Busy, 22),
         ] {
             let mut buf = [0u8; 4];
             let used = postcard::to_slice(&FromRobot::Error { code, seq: 0 }, &mut buf).unwrap();
             assert_eq!(used, [7, byte, 0], "{code:?}");
         }
-        assert_eq!(decode_from_robot(&[7, 22, 0]), Err(WireError::Malformed));
+        assert_eq!(decode_from_robot(&[7, 23, 0]), Err(WireError::Malformed));
+    }
+
+    /// The digest is the frames' CRC of the colour digits (zlib's `crc32`).
+    #[test]
+    fn a_worlds_digest_is_the_crc_of_its_digits() {
+        assert_eq!(world_crc([]), 0);
+        assert_eq!(world_crc(*b"123456789"), 0xCBF4_3926);
+        assert_ne!(world_crc([0, 4]), world_crc([4, 0]));
     }
 
     #[test]
@@ -524,7 +570,8 @@ mod tests {
     #[test]
     fn bad_payloads_are_errors() {
         assert_eq!(decode_to_robot(&[]), Err(WireError::Malformed));
-        assert_eq!(decode_to_robot(&[10]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[11]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_to_robot(&[10]), Ok(ToRobot::GetWorld));
         assert_eq!(decode_to_robot(&[9, 3]), Ok(ToRobot::GetFit { teacher: 3 }));
         assert_eq!(decode_to_robot(&[0xFF, 1]), Err(WireError::UnknownMessage));
         // Hello without its version.
@@ -534,7 +581,9 @@ mod tests {
         assert_eq!(decode_to_robot(&[3]), Ok(ToRobot::GetHyper));
         // Feedback with an unknown feedback kind.
         assert_eq!(decode_to_robot(&[6, 1, 3]), Err(WireError::Malformed));
-        assert_eq!(decode_from_robot(&[9]), Err(WireError::UnknownMessage));
+        assert_eq!(decode_from_robot(&[10]), Err(WireError::UnknownMessage));
+        // World without its fields.
+        assert_eq!(decode_from_robot(&[9]), Err(WireError::Malformed));
         // Feedback without its teacher (a version-1 pendant's).
         assert_eq!(decode_to_robot(&[6, 1, 0]), Err(WireError::Malformed));
     }

@@ -3,7 +3,7 @@
 
 use crate::experiment::ExperimentError;
 use crate::experiment::sweep::SweepError;
-use crate::pendant::{PendantError, Unsupported};
+use crate::pendant::{Difference, PendantError, Unsupported};
 use crate::run::RunError;
 use crate::teacher::TeachError;
 use crate::teacher::human::{HeaderDifference, HumanError};
@@ -160,11 +160,23 @@ impl Explain for PendantError {
                 "the robot refused this pendant's frames as unauthenticated: does it have the \
                  pairing key of --key-file?"
             ),
-            PendantError::SettingsDiffer { robot, run } => anyhow!(
-                "the robot was taught with other settings ({}) than this run's ({}): give the \
-                 same options, or --reset to start it over (erasing what it learnt)",
-                describe(&robot),
-                describe(&run)
+            PendantError::OtherRun {
+                episodes,
+                buffered,
+                differences,
+            } => anyhow!(
+                "the robot holds {episodes} episodes and {buffered} instructions taught with \
+                 other options than this run's: {}; nothing was taught. Give the robot's options \
+                 to continue it, or --reset to start it over (erasing what it learnt)",
+                differences
+                    .iter()
+                    .map(in_flags)
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ),
+            PendantError::Busy => anyhow!(
+                "the robot is teaching another pendant (it serves one at a time): try again when \
+                 that run is over"
             ),
             other => anyhow::Error::new(other),
         }
@@ -190,13 +202,20 @@ impl Explain for ExperimentError {
     }
 }
 
-/// A robot's settings in the words of the flags that set them.
-fn describe(h: &tutelage_core::wire::WireHyper) -> String {
-    format!(
-        "--gamma {} --beta {} --horizon {} --alpha {} --gradient-steps {} --batch {} --buffer {} \
-         --max-steps {}",
-        h.gamma, h.beta, h.horizon, h.alpha, h.gradient_steps, h.batch, h.buffer_limit, h.max_steps
-    )
+/// What a continued robot was taught with, in the words of the flag that sets it.
+fn in_flags(d: &Difference) -> String {
+    match d {
+        Difference::World { robot, run } => match (robot.builtin, run.builtin) {
+            (Some(a), Some(b)) => format!("--world builtin:{a} (this run: builtin:{b})"),
+            _ => format!("--world: {robot} (this run: {run})"),
+        },
+        Difference::Setting { name, robot, run } => {
+            format!("--{} {robot} (this run: {run})", name.replace('_', "-"))
+        }
+        Difference::Teachers { robot, run } => {
+            format!("a --teacher of {robot} teachers told apart (this run's has {run})")
+        }
+    }
 }
 
 #[cfg(test)]

@@ -97,7 +97,9 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
     let start = if args.reset {
         Start::Reset
     } else {
-        Start::Continue
+        Start::Continue {
+            teachers: teacher.teachers(),
+        }
     };
     let (mut agent, found) = RemoteAgent::connect(robot, &opts, start).map_err(Explain::explain)?;
     if let Some(session) = agent.robot().session() {
@@ -109,8 +111,11 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
     match (found.held_teaching(), found.continued) {
         (false, _) => eprintln!("a new robot: teaching it from scratch"),
         (true, true) => eprintln!(
-            "the robot holds {episodes} episodes and {buffered} instructions: continuing from \
-             them (--reset starts over)"
+            "the robot holds {episodes} episodes and {buffered} instructions, taught on this \
+             run's world and settings: continuing from them (--reset starts over); its learner \
+             goes on with the random stream its last reset seeded, --seed {} draws this run's \
+             start cells and teacher noise",
+            opts.seed
         ),
         (true, false) => eprintln!(
             "--reset: erased the robot's {episodes} episodes, {buffered} instructions and \
@@ -122,10 +127,12 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
         web.continues(opts.first_episode);
     }
     if args.reconnect > 0 && !stdio {
-        agent = agent.with_reconnect(Reconnect {
-            open: Box::new(move || open(key.clone())),
-            within: Duration::from_secs(args.reconnect),
-        });
+        agent = agent
+            .with_reconnect(Reconnect {
+                open: Box::new(move || open(key.clone())),
+                within: Duration::from_secs(args.reconnect),
+            })
+            .with_log(|line| eprintln!("{line}"));
     }
     let result = teach(
         &args.train,
@@ -142,9 +149,14 @@ pub(super) fn run(args: &PendantArgs) -> anyhow::Result<()> {
     }
     if robot.retransmissions > 0 || robot.errors > 0 || robot.rejected > 0 || reconnections > 0 {
         eprintln!(
-            "link: {} retransmissions, {} error answers, {} frames failed authentication, {} \
-             reconnections",
-            robot.retransmissions, robot.errors, robot.rejected, reconnections
+            "link: {} retransmissions ({} for answers that came late, {} for lost or garbled \
+             frames), {} error answers, {} frames failed authentication, {} reconnections",
+            robot.retransmissions,
+            robot.late,
+            robot.lost(),
+            robot.errors,
+            robot.rejected,
+            reconnections
         );
     }
     result

@@ -12,9 +12,16 @@ use tutelage_core::Hyper;
 #[derive(Args, Debug)]
 pub(super) struct RobotArgs {
     /// The link: stdio, tcp:HOST:PORT, listen:HOST:PORT (port 0: any free port) or a serial
-    /// device path. On listen: it serves one pendant after another until one sends Shutdown.
+    /// device path. On listen: it serves one pendant after another until one sends Shutdown,
+    /// answers a pendant that connects while it serves another at once that it is busy, and
+    /// drops a connection that sends no frame within 10 s or nothing for --idle-timeout.
     #[arg(long)]
     link: LinkSpec,
+    /// On listen: drop a pendant's connection after this many seconds without a byte from it
+    /// (and one that sends no frame within 10 s or this, whichever is shorter), so that a
+    /// silent client cannot hold the robot; 0: never.
+    #[arg(long, default_value_t = 600, value_name = "SECONDS")]
+    idle_timeout: u64,
     /// With listen: serve one connection only, then exit.
     #[arg(long)]
     once: bool,
@@ -46,8 +53,7 @@ pub(super) struct RobotArgs {
 }
 
 pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
-    use crate::robot::{self, Served};
-    use tutelage_core::Stopped;
+    use crate::robot;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
     let grid = tutelage_core::Grid::new(host.rows(), host.cols(), host.cells())
@@ -55,26 +61,26 @@ pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
     let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
     let mut store = match &args.flash {
         Some(path) => {
-            if args.flash_reset {
-                robot::erase_flash(path)?;
-                eprintln!(
-                    "erased {}: this robot starts new (what it learnt is gone)",
-                    path.display()
-                );
+            let (store, said) =
+                robot::open_flash(path, &mut session, args.flash_reset).map_err(|e| match e {
+                    robot::RobotError::Flash(e @ crate::flash::FlashError::InUse { .. }) => {
+                        anyhow::Error::new(e)
+                    }
+                    e => {
+                        let e = anyhow::Error::new(e);
+                        anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
+                    }
+                })?;
+            for line in said {
+                eprintln!("{line}");
             }
-            let (store, said) = robot::open_flash(path, &mut session).map_err(|e| {
-                let e = anyhow::Error::new(e);
-                anyhow!("{e:#}; to start a new robot, delete the file or use --flash-reset")
-            })?;
-            eprintln!("{said}");
             Some(store)
         }
         None => None,
     };
-    if let Some(key) = key {
+    if let Some(key) = key.clone() {
         session.require_key(key);
     }
-    let mut frames = 0;
     let mut volatile = tutelage_core::Volatile;
     let mut cut;
     let persist: &mut dyn tutelage_core::Persist<_, _> =
@@ -86,25 +92,25 @@ pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
             (None, Some(store)) => store,
             (None, None) => &mut volatile,
         };
-    match &args.link {
+    let frames = match &args.link {
         LinkSpec::Listen(addr) if !args.once => {
             let listener = crate::link::Listener::bind(addr)?;
-            loop {
-                let mut link = listener.accept()?;
-                let Served { stopped, frames: n } =
-                    robot::serve_with(link.as_mut(), &mut session, persist)?;
-                frames += n;
-                if stopped == Stopped::Shutdown {
-                    break;
-                }
-                eprintln!("the pendant left after {n} frames; waiting for the next one");
-            }
+            let patience = match args.idle_timeout {
+                0 => robot::Patience {
+                    idle: None,
+                    ..robot::Patience::LISTENING
+                },
+                secs => robot::Patience::idle(std::time::Duration::from_secs(secs)),
+            };
+            robot::serve_listener(listener, &mut session, persist, key, patience, |l| {
+                eprintln!("{l}")
+            })?
         }
         spec => {
             let mut link = crate::link::open(spec, args.baud)?;
-            frames = robot::serve_with(link.as_mut(), &mut session, persist)?.frames;
+            robot::serve_with(link.as_mut(), &mut session, persist)?.frames
         }
-    }
+    };
     eprintln!(
         "stopped after {frames} frames; {} episodes, weights {:?}",
         session.episodes(),

@@ -2,9 +2,16 @@
 //!
 //! - **Continue or start over.** A robot that holds teaching (completed episodes, buffered
 //!   instructions or weights) is continued from where it is by default: the run adopts its
-//!   weights and goes on teaching; its settings must be the run's. Only [`Start::Reset`] erases
-//!   it (`Reset`, world, settings), which is also what a run that must equal `train` bit for
-//!   bit uses. A new robot is set up the same way in both cases: there is nothing to erase.
+//!   weights and goes on teaching. Before anything is taught, everything the run depends on
+//!   must be what the robot was taught with: its world (`GetWorld`: size and digest of the
+//!   cells), its hyper-parameters, buffer limit and episode length (`GetHyper`), and the number
+//!   of teachers it tells apart; otherwise [`PendantError::OtherRun`] names every difference and
+//!   nothing is sent that changes the robot. The seed is not compared (a robot does not keep
+//!   it): a continued robot's learner goes on with the random stream its last `Reset` seeded,
+//!   and the run's seed draws only the pendant's start cells and teacher noise. Only
+//!   [`Start::Reset`] erases the robot (`Reset`, world, settings), which is also what a run
+//!   that must equal `train` bit for bit uses. A new robot is set up the same way in both
+//!   cases: there is nothing to erase.
 //! - **The mirror.** The pendant solves the weights of every acknowledgement with the same code
 //!   and hyper-parameters, so policy-dependent teachers and the metrics see exactly the robot's
 //!   policy; at every episode's end the robot's own metrics must equal the mirror's, bit for
@@ -25,7 +32,11 @@
 //!   backoff, checks that the robot restored exactly what it had acknowledged at the last
 //!   episode's end, teaches the interrupted episode again with the very same feedback (the
 //!   robot answers with the very same weights, which is checked), and the run goes on as if
-//!   nothing happened.
+//!   nothing happened. A robot that did not restart (the link alone failed, or the robot
+//!   dropped a pendant that stayed silent too long) still runs the episode where the pendant
+//!   left it: the pendant sees so (the robot's outstanding proposal is its own) and goes on
+//!   without re-teaching anything. With [`RemoteAgent::with_log`], each of these steps is said
+//!   in a line: that the robot was lost, each attempt's outcome, and what was taught again.
 
 use super::client::RobotLink;
 use super::{Next, PendantError, Unsupported};
@@ -40,10 +51,177 @@ use tutelage_core::{Action, Planner, Settings, Teacher, Trace, Weights, measure}
 /// What to do with what a robot already holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Start {
-    /// Go on from the robot's episodes, buffered instructions and weights.
-    Continue,
+    /// Go on from the robot's episodes, buffered instructions and weights, if it was taught
+    /// the run's world and settings by as many teachers as the run has (`Teach::teachers`);
+    /// otherwise [`PendantError::OtherRun`], before anything is taught.
+    Continue {
+        /// The run's teachers.
+        teachers: usize,
+    },
     /// Erase them: `Reset` with the run's seed, then the run's world and settings.
     Reset,
+}
+
+/// Something a continued robot was taught with that differs from the run's.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Difference {
+    /// Another world.
+    World {
+        /// The robot's.
+        robot: WorldId,
+        /// The run's.
+        run: WorldId,
+    },
+    /// Another value of a setting.
+    Setting {
+        /// The setting, as `RunOptions` names it (`gamma`, `beta`, `horizon`, `alpha`,
+        /// `gradient_steps`, `batch`, `buffer`, `max_steps`).
+        name: &'static str,
+        /// The robot's value.
+        robot: String,
+        /// The run's.
+        run: String,
+    },
+    /// Another number of teachers told apart.
+    Teachers {
+        /// The robot's.
+        robot: u8,
+        /// The run's.
+        run: usize,
+    },
+}
+
+/// A world as the wire names it: size and digest of its cells, and the built-in world it is,
+/// if it is one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WorldId {
+    /// Rows.
+    pub rows: u16,
+    /// Columns.
+    pub cols: u16,
+    /// [`tutelage_core::wire::world_crc`] of its cells.
+    pub crc: u32,
+    /// `n` of `builtin:n`, if it is that world.
+    pub builtin: Option<usize>,
+}
+
+impl WorldId {
+    /// The world of `rows` x `cols` cells whose digest is `crc`.
+    pub fn new(rows: u16, cols: u16, crc: u32) -> Self {
+        let builtin = (1..)
+            .map_while(HostGrid::builtin)
+            .position(|g| {
+                (g.rows(), g.cols(), grid_crc(&g)) == (usize::from(rows), usize::from(cols), crc)
+            })
+            .map(|i| i + 1);
+        WorldId {
+            rows,
+            cols,
+            crc,
+            builtin,
+        }
+    }
+
+    /// The id of `grid`.
+    pub fn of(grid: &HostGrid) -> Self {
+        Self::new(
+            u16::try_from(grid.rows()).unwrap_or(u16::MAX),
+            u16::try_from(grid.cols()).unwrap_or(u16::MAX),
+            grid_crc(grid),
+        )
+    }
+}
+
+impl std::fmt::Display for WorldId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.builtin {
+            Some(n) => write!(f, "builtin:{n} ({} x {})", self.rows, self.cols),
+            None => write!(
+                f,
+                "a world of {} x {} cells (digest {:08x})",
+                self.rows, self.cols, self.crc
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Difference::World { robot, run } => {
+                write!(f, "world {robot}, where this run's is {run}")
+            }
+            Difference::Setting { name, robot, run } => {
+                write!(f, "{name} {robot}, where this run's is {run}")
+            }
+            Difference::Teachers { robot, run } => {
+                write!(f, "{robot} teachers told apart, where this run has {run}")
+            }
+        }
+    }
+}
+
+/// The digest of `grid`'s cells, as the robot computes it.
+fn grid_crc(grid: &HostGrid) -> u32 {
+    tutelage_core::wire::world_crc(grid.cells().iter().map(|c| c.index() as u8))
+}
+
+/// What differs between the robot's settings `robot` and world `world` and the run's
+/// (`run`, `grid`, `teachers`).
+fn differences(
+    robot: &WireHyper,
+    world: WorldId,
+    run: &WireHyper,
+    grid: &HostGrid,
+    teachers: usize,
+) -> Vec<Difference> {
+    let mut found = Vec::new();
+    let ours = WorldId::of(grid);
+    if (world.rows, world.cols, world.crc) != (ours.rows, ours.cols, ours.crc) {
+        found.push(Difference::World {
+            robot: world,
+            run: ours,
+        });
+    }
+    let float = |name, a: f32, b: f32| {
+        (a.to_bits() != b.to_bits()).then(|| Difference::Setting {
+            name,
+            robot: a.to_string(),
+            run: b.to_string(),
+        })
+    };
+    let int = |name, a: u32, b: u32| {
+        (a != b).then(|| Difference::Setting {
+            name,
+            robot: a.to_string(),
+            run: b.to_string(),
+        })
+    };
+    found.extend(
+        [
+            float("gamma", robot.gamma, run.gamma),
+            float("beta", robot.beta, run.beta),
+            int("horizon", robot.horizon.into(), run.horizon.into()),
+            float("alpha", robot.alpha, run.alpha),
+            int(
+                "gradient_steps",
+                robot.gradient_steps.into(),
+                run.gradient_steps.into(),
+            ),
+            int("batch", robot.batch.into(), run.batch.into()),
+            int("buffer", robot.buffer_limit, run.buffer_limit),
+            int("max_steps", robot.max_steps.into(), run.max_steps.into()),
+        ]
+        .into_iter()
+        .flatten(),
+    );
+    if usize::from(robot.teachers) != teachers {
+        found.push(Difference::Teachers {
+            robot: robot.teachers,
+            run: teachers,
+        });
+    }
+    found
 }
 
 /// What the robot held when the pendant connected, and what became of it.
@@ -75,6 +253,9 @@ pub struct Reconnect {
     /// Give up after this long without a robot.
     pub within: Duration,
 }
+
+/// Where [`RemoteAgent::with_log`] sends its lines.
+type Log = Box<dyn FnMut(&str) + Send>;
 
 /// The episode being taught, as the robot acknowledged it: what a restarted robot must be
 /// taught again.
@@ -137,6 +318,8 @@ pub struct RemoteAgent {
     episodes: u32,
     journal: Option<Journal>,
     reconnect: Option<Reconnect>,
+    /// Where the lines about a lost robot go ([`RemoteAgent::with_log`]).
+    log: Option<Log>,
     /// Times the robot went away and the run went on with it.
     pub reconnections: u32,
 }
@@ -168,8 +351,9 @@ impl RemoteAgent {
     /// Greets the robot and sets it up for `opts`: a new robot, or with [`Start::Reset`] any
     /// robot, is reset with the run's seed and given the world, the hyper-parameters, the buffer
     /// limit and the episode length; a robot that holds teaching is continued from it
-    /// ([`Start::Continue`]), which needs its settings to be the run's. Options a robot cannot
-    /// run are refused before anything is sent ([`RemoteAgent::supports`]).
+    /// ([`Start::Continue`]), which needs its world, settings and teachers to be the run's
+    /// ([`PendantError::OtherRun`] otherwise, the robot unchanged). Options a robot cannot run
+    /// are refused before anything is sent ([`RemoteAgent::supports`]).
     pub fn connect(
         mut robot: RobotLink,
         opts: &RunOptions,
@@ -224,18 +408,28 @@ impl RemoteAgent {
             taught_weights: held.iter().any(|w| w.to_bits() != 0),
             continued: false,
         };
-        let (weights, episodes, buffered, nll) =
-            if start == Start::Continue && found.held_teaching() {
+        let (weights, episodes, buffered, nll) = match start {
+            Start::Continue { teachers } if found.held_teaching() => {
                 let theirs = robot.hyper()?;
-                if bits(&theirs) != bits(&wanted) {
-                    return Err(PendantError::SettingsDiffer {
-                        robot: Box::new(theirs),
-                        run: Box::new(wanted),
+                let (rows, cols, crc) = robot.world()?;
+                let differences = differences(
+                    &theirs,
+                    WorldId::new(rows, cols, crc),
+                    &wanted,
+                    &grid,
+                    teachers,
+                );
+                if !differences.is_empty() {
+                    return Err(PendantError::OtherRun {
+                        episodes,
+                        buffered,
+                        differences,
                     });
                 }
                 found.continued = true;
                 (held, episodes, buffered, instruction_nll)
-            } else {
+            }
+            _ => {
                 robot.end_abandoned_episode()?;
                 robot.reset(opts.seed)?;
                 let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
@@ -243,7 +437,8 @@ impl RemoteAgent {
                 robot.set_hyper(wanted)?;
                 // An empty buffer's NLL.
                 ([0.0; 5], 0, 0, 0.0)
-            };
+            }
+        };
         let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         mirror
@@ -262,6 +457,7 @@ impl RemoteAgent {
             episodes,
             journal: None,
             reconnect: None,
+            log: None,
             reconnections: 0,
         };
         Ok((agent, found))
@@ -272,6 +468,20 @@ impl RemoteAgent {
     pub fn with_reconnect(mut self, reconnect: Reconnect) -> Self {
         self.reconnect = Some(reconnect);
         self
+    }
+
+    /// Says what happens when the robot goes away, a line at a time, through `log` (e.g. to
+    /// standard error): that the robot was lost, each reconnection attempt's outcome, and what
+    /// was taught again.
+    pub fn with_log(mut self, log: impl FnMut(&str) + Send + 'static) -> Self {
+        self.log = Some(Box::new(log));
+        self
+    }
+
+    fn say(&mut self, line: &str) {
+        if let Some(log) = self.log.as_mut() {
+            log(line);
+        }
     }
 
     /// Episodes the robot has completed.
@@ -292,6 +502,36 @@ impl RemoteAgent {
         self.resume_with(robot, None).map(|_| ())
     }
 
+    /// Whether `robot` (greeted, with `episodes` completed) is the robot this pendant lost,
+    /// still running the episode where the pendant left it: its outstanding proposal is this
+    /// pendant's, or the next one if `pending` feedback was applied before its answer was lost.
+    fn still_running(
+        &self,
+        robot: &mut RobotLink,
+        episodes: u32,
+        pending: Option<(Said, bool)>,
+    ) -> Result<bool, PendantError> {
+        let Some(Next::Proposal { seq, .. }) = self.next else {
+            return Ok(false);
+        };
+        if self.journal.is_none() || episodes != self.episodes {
+            return Ok(false);
+        }
+        match robot.feedback(0, Said::NOTHING) {
+            Err(PendantError::Refused {
+                code: ErrorCode::BadSequence,
+                seq: outstanding,
+                ..
+            }) => Ok(outstanding == seq || pending.is_some() && outstanding == seq.wrapping_add(1)),
+            Err(PendantError::Refused {
+                code: ErrorCode::NoEpisode,
+                ..
+            }) => Ok(false),
+            Err(e) => Err(e),
+            Ok((_, next)) => Err(PendantError::EpisodeDisagrees { next }),
+        }
+    }
+
     /// Greets `robot`, checks it holds what was acknowledged at the last episode's end, teaches
     /// the running episode again (the journal), and keeps it. `pending`: the feedback whose
     /// answer was lost, if the robot may have completed its episode with it before it went
@@ -300,7 +540,7 @@ impl RemoteAgent {
         &mut self,
         mut robot: RobotLink,
         pending: Option<(Said, bool)>,
-    ) -> Result<Resumed, PendantError> {
+    ) -> Result<(Resumed, String), PendantError> {
         let hello = robot.hello()?;
         let FromRobot::Hello {
             episodes,
@@ -315,19 +555,38 @@ impl RemoteAgent {
             Some(j) => (j.weights, j.buffered),
             None => (self.weights, self.buffered),
         };
+        let episode = self.episodes.wrapping_add(1);
+        // The link failed, not the robot: it runs the episode on from where it was.
+        if self.still_running(&mut robot, episodes, pending)? {
+            self.keep(robot);
+            return Ok((
+                Resumed::Replayed,
+                format!(
+                    "the robot is back, still in episode {episode} where this pendant left it \
+                     (it did not restart): nothing to teach again"
+                ),
+            ));
+        }
         // The robot saved the episode's end (with the pending feedback, the episode's last)
         // and went away before its answer arrived.
         if let Some((said, true)) = pending
-            && episodes == self.episodes.wrapping_add(1)
+            && episodes == episode
         {
             let instructed = u32::from(matches!(said.feedback, WireFeedback::Instruction(_)));
             if buffered == self.buffered.saturating_add(instructed).min(self.limit) {
                 let weights = robot.weights()?;
-                self.robot = robot;
-                return Ok(Resumed::EpisodeEnded {
-                    weights,
-                    instruction_nll,
-                });
+                self.keep(robot);
+                return Ok((
+                    Resumed::EpisodeEnded {
+                        weights,
+                        instruction_nll,
+                    },
+                    format!(
+                        "the robot is back with {episodes} episodes and {buffered} instructions: \
+                         it had ended episode {episode} with the feedback whose answer was lost, \
+                         nothing to teach again"
+                    ),
+                ));
             }
         }
         if (episodes, buffered) != (self.episodes, at_start) {
@@ -345,22 +604,45 @@ impl RemoteAgent {
                 pendant: weights,
             });
         }
-        if let Some(j) = &self.journal {
-            let first = robot.start_episode(j.start)?;
-            if first != j.first {
-                return Err(PendantError::ReplayDiffers { step: 0 });
-            }
-            let mut seq = proposal_seq(&first);
-            for (step, (said, weights, next)) in j.steps.iter().enumerate() {
-                let (w, n) = robot.feedback(seq, *said)?;
-                if w.map(f32::to_bits) != *weights || n != *next {
-                    return Err(PendantError::ReplayDiffers { step: step + 1 });
+        let mut said = format!(
+            "the robot is back with the {episodes} episodes and {buffered} instructions \
+             acknowledged before"
+        );
+        match &self.journal {
+            Some(j) => {
+                let first = robot.start_episode(j.start)?;
+                if first != j.first {
+                    return Err(PendantError::ReplayDiffers { step: 0 });
                 }
-                seq = proposal_seq(&n);
+                let mut seq = proposal_seq(&first);
+                for (step, (said, weights, next)) in j.steps.iter().enumerate() {
+                    let (w, n) = robot.feedback(seq, *said)?;
+                    if w.map(f32::to_bits) != *weights || n != *next {
+                        return Err(PendantError::ReplayDiffers { step: step + 1 });
+                    }
+                    seq = proposal_seq(&n);
+                }
+                let instructions = j
+                    .steps
+                    .iter()
+                    .filter(|(s, ..)| matches!(s.feedback, WireFeedback::Instruction(_)))
+                    .count();
+                said.push_str(&format!(
+                    "; taught the {} steps of episode {episode} it had lost again ({instructions} \
+                     instructions), each answered as before",
+                    j.steps.len()
+                ));
             }
+            None => said.push_str(": nothing to teach again (it was lost between episodes)"),
         }
+        self.keep(robot);
+        Ok((Resumed::Replayed, said))
+    }
+
+    /// Goes on with `robot`, which replaces the link that was lost (its counts carried over).
+    fn keep(&mut self, mut robot: RobotLink) {
+        robot.count_on_from(&self.robot);
         self.robot = robot;
-        Ok(Resumed::Replayed)
     }
 
     /// After `cause`, waits for the robot and resumes with it (see [`RemoteAgent::resume_with`]),
@@ -375,20 +657,50 @@ impl RemoteAgent {
         let Some(within) = self.reconnect.as_ref().map(|r| r.within).filter(|_| gone) else {
             return Err(cause);
         };
-        let deadline = Instant::now() + within;
+        // The old link is of no more use; a robot that serves one link at a time (and answers
+        // the next one Busy) must see it closed.
+        self.robot.close();
+        let (episode, steps) = (
+            self.episodes.wrapping_add(1),
+            self.journal.as_ref().map_or(0, |j| j.steps.len()),
+        );
+        let at = match self.next {
+            Some(Next::Proposal { .. }) => format!("in episode {episode}, after {steps} steps"),
+            _ => format!("before episode {episode}"),
+        };
+        self.say(&format!(
+            "lost the robot {at} ({}): waiting up to {} s for it to come back",
+            chain(&cause),
+            within.as_secs()
+        ));
+        let lost = Instant::now();
+        let deadline = lost + within;
         let mut wait = Duration::from_millis(50);
         let mut last = cause;
+        let mut attempt = 0;
         while Instant::now() < deadline {
+            attempt += 1;
             let opened = match self.reconnect.as_mut() {
                 Some(r) => (r.open)(),
                 None => return Err(last),
             };
-            match opened.and_then(|robot| self.resume_with(robot, pending)) {
-                Ok(resumed) => {
+            let outcome = opened.and_then(|robot| self.resume_with(robot, pending));
+            let after = lost.elapsed().as_secs_f32();
+            match outcome {
+                Ok((resumed, said)) => {
                     self.reconnections += 1;
+                    self.say(&format!(
+                        "reconnection attempt {attempt} ({after:.1} s after losing it): {said}"
+                    ));
                     return Ok(resumed);
                 }
-                Err(e) if e.is_link_closed() || e.is_unreachable() => last = e,
+                Err(e) if e.is_link_closed() || e.is_unreachable() || e.is_busy() => {
+                    self.say(&format!(
+                        "reconnection attempt {attempt} ({after:.1} s after losing it): {}",
+                        chain(&e)
+                    ));
+                    last = e;
+                }
                 Err(e) => return Err(e),
             }
             std::thread::sleep(wait.min(deadline.saturating_duration_since(Instant::now())));
@@ -425,9 +737,22 @@ impl RemoteAgent {
     }
 }
 
+/// An error and its causes, as one line.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut line = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        line.push_str(": ");
+        line.push_str(&s.to_string());
+        source = s.source();
+    }
+    line
+}
+
 /// How a robot that came back was resumed.
 enum Resumed {
-    /// The interrupted episode was taught again up to where it was.
+    /// The interrupted episode was taught again up to where it was, or was still running
+    /// there.
     Replayed,
     /// The robot had completed the episode with the feedback whose answer was lost; these are
     /// its weights after it, and the NLL it greeted with after its restart.
@@ -442,20 +767,6 @@ fn proposal_seq(next: &Next) -> u32 {
         Next::Proposal { seq, .. } => *seq,
         Next::End { .. } => 0,
     }
-}
-
-/// A `WireHyper`'s fields as bits (floats compared exactly).
-fn bits(h: &WireHyper) -> [u32; 8] {
-    [
-        h.gamma.to_bits(),
-        h.beta.to_bits(),
-        u32::from(h.horizon),
-        h.alpha.to_bits(),
-        u32::from(h.gradient_steps),
-        u32::from(h.batch),
-        h.buffer_limit,
-        u32::from(h.max_steps),
-    ]
 }
 
 impl Agent for RemoteAgent {
@@ -511,6 +822,8 @@ impl Agent for RemoteAgent {
         let (weights, next) = match self.robot.feedback(seq, said) {
             Ok(answer) => answer,
             Err(cause) => match self.recover(cause, Some((said, last)))? {
+                // Taught again up to this step, or still there: send it again (a robot that
+                // had applied it repeats its answers).
                 Resumed::Replayed => self.robot.feedback(seq, said)?,
                 Resumed::EpisodeEnded {
                     weights,
@@ -621,8 +934,8 @@ impl Agent for RemoteAgent {
     fn status(&self) -> Option<String> {
         let r = &self.robot;
         Some(format!(
-            "link: {} retransmissions, {} reconnections",
-            r.retransmissions, self.reconnections
+            "link: {} retransmissions ({} answers came late), {} reconnections",
+            r.retransmissions, r.late, self.reconnections
         ))
     }
 }

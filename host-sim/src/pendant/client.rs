@@ -26,15 +26,53 @@ pub struct RobotLink {
     /// and of everything else, measured apart.
     timers: [RetransmitTimer; 2],
     retries: u32,
-    /// Frames retransmitted so far.
+    /// The first answer of the last exchange that was sent again after a timeout, and how
+    /// many more copies of it the robot may still send (one for each copy of the request it
+    /// got beyond the first): a copy that comes is an answer that came late.
+    echo: Option<(FromRobot, u32)>,
+    /// Frames retransmitted so far (after a timeout, or at once after a garbled frame).
     pub retransmissions: u64,
-    /// Error frames received so far (including refused retransmissions).
+    /// Of those, the ones sent after a timeout.
+    pub timeouts: u64,
+    /// Answers that came after their request had been sent again: the robot had answered the
+    /// earlier copy, only slowly (its answer was not lost, the wait was too short). Counted
+    /// as their copies arrive; `retransmissions - late` were sent after lost (or garbled)
+    /// frames.
+    pub late: u64,
+    /// Error frames that were not the answer to a request: the robot's word that it could not
+    /// read a frame, and late or duplicated copies of earlier answers. A refusal that answers
+    /// the request is returned as [`PendantError::Refused`] and not counted here, so a clean
+    /// link's expected refusals (the probe for an abandoned episode: `NoEpisode`) count nothing.
     pub errors: u64,
     /// Of those, the robot's word that it could not read a frame (bad CRC or COBS, oversize,
     /// malformed, unknown, unauthenticated): what a clean link never gives.
     pub garbled: u64,
     /// Frames that failed authentication (another key, tampered, replayed, stale).
     pub rejected: u64,
+}
+
+/// A link that is closed: what a [`RobotLink`] holds after [`RobotLink::close`].
+struct Closed;
+
+impl std::io::Read for Closed {
+    fn read(&mut self, _: &mut [u8]) -> std::io::Result<usize> {
+        Ok(0)
+    }
+}
+
+impl std::io::Write for Closed {
+    fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+        Err(ErrorKind::BrokenPipe.into())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Link for Closed {
+    fn set_timeout(&mut self, _: Option<Duration>) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 impl RobotLink {
@@ -48,7 +86,10 @@ impl RobotLink {
             channel: None,
             timers: [RetransmitTimer::new(max_wait); 2],
             retries,
+            echo: None,
             retransmissions: 0,
+            timeouts: 0,
+            late: 0,
             errors: 0,
             garbled: 0,
             rejected: 0,
@@ -101,6 +142,28 @@ impl RobotLink {
         self.link
     }
 
+    /// Closes the link (a robot that serves one link at a time then serves the next); every
+    /// request after it fails as if the robot had closed it.
+    pub fn close(&mut self) {
+        self.link = Box::new(Closed);
+    }
+
+    /// Adds the counts of `earlier` (a link this one replaces) to this one's.
+    pub fn count_on_from(&mut self, earlier: &RobotLink) {
+        self.retransmissions += earlier.retransmissions;
+        self.timeouts += earlier.timeouts;
+        self.late += earlier.late;
+        self.errors += earlier.errors;
+        self.garbled += earlier.garbled;
+        self.rejected += earlier.rejected;
+    }
+
+    /// Retransmissions sent after frames that were lost or garbled (not after an answer that
+    /// only came late).
+    pub fn lost(&self) -> u64 {
+        self.retransmissions.saturating_sub(self.late)
+    }
+
     /// The smoothed round trip of instruction updates and of other requests, once measured.
     pub fn round_trips(&self) -> [Option<Duration>; 2] {
         self.timers.map(|t| t.srtt())
@@ -134,6 +197,11 @@ impl RobotLink {
             let message = match self.channel.as_mut() {
                 None => {
                     if wire::decode_from_robot(payload).is_err() && sealed(payload) {
+                        // A busy robot with a key refuses with an error sealed outside any
+                        // session: it is busy whatever the key.
+                        if sealed_refusal(payload) == Some(ErrorCode::Busy) {
+                            return Err(PendantError::Busy);
+                        }
                         return Err(PendantError::RobotNeedsKey);
                     }
                     payload
@@ -141,14 +209,20 @@ impl RobotLink {
                 Some(channel) => match channel.open(payload) {
                     Ok(opened) => opened.message,
                     Err(_) => {
+                        // Before a session, a robot refuses with an error sealed outside any
+                        // session, which no pendant can verify: Unauthenticated means that the
+                        // robot holds another key, Busy that it serves another pendant.
+                        let refusal = (channel.session() == 0)
+                            .then(|| sealed_refusal(payload))
+                            .flatten();
+                        if refusal == Some(ErrorCode::Busy) {
+                            return Err(PendantError::Busy);
+                        }
                         self.rejected += 1;
                         if wire::decode_from_robot(payload).is_ok() {
                             return Err(PendantError::RobotHasNoKey);
                         }
-                        // Before a session, a robot refuses a frame it cannot authenticate
-                        // with an error sealed outside any session, which no pendant can
-                        // verify; it means that the robot holds another key.
-                        if channel.session() == 0 && refused_unauthenticated(payload) {
+                        if refusal == Some(ErrorCode::Unauthenticated) {
                             return Err(PendantError::WrongKey);
                         }
                         continue;
@@ -184,6 +258,7 @@ impl RobotLink {
         for attempt in 0..=self.retries {
             if attempt > 0 {
                 self.retransmissions += 1;
+                self.timeouts += 1;
             }
             self.send(msg)?;
             let deadline = Instant::now() + self.timers[timer].timeout();
@@ -191,6 +266,7 @@ impl RobotLink {
             let mut resends = 0;
             while let Some(reply) = self.receive(deadline)? {
                 if let FromRobot::Error { code, seq } = reply {
+                    // Counted below unless it is this request's answer.
                     self.errors += 1;
                     match code {
                         // The robot could not read a frame (ours, garbled on the way, or
@@ -226,6 +302,8 @@ impl RobotLink {
                             continue;
                         }
                         _ => {
+                            // The answer: the caller's to judge, not an error of the link.
+                            self.errors -= 1;
                             return Err(PendantError::Refused {
                                 request: Request::from(msg),
                                 code,
@@ -242,10 +320,13 @@ impl RobotLink {
                         if attempt == 0 && resends == 0 {
                             self.timers[timer].sample(first_sent.elapsed());
                         }
+                        // Sent again after a timeout: the robot answers every copy it got,
+                        // so each further copy of this answer is one that came late.
+                        self.echo = (attempt > 0).then(|| (got[0], attempt));
                         return Ok(got);
                     }
                     Some(false) => got.push(reply),
-                    None => {}
+                    None => self.late_copy(&reply),
                 }
             }
             self.timers[timer].back_off();
@@ -255,6 +336,18 @@ impl RobotLink {
             attempts: self.retries.saturating_add(1),
             rejected: self.rejected,
         })
+    }
+
+    /// Counts `reply`, an answer that belongs to no request now, if it is a copy of the last
+    /// retransmitted exchange's answer: an answer that came late.
+    fn late_copy(&mut self, reply: &FromRobot) {
+        if let Some((first, left)) = self.echo.as_mut()
+            && *left > 0
+            && first == reply
+        {
+            *left -= 1;
+            self.late += 1;
+        }
     }
 
     /// Handshake (with a key: a new authenticated session). Returns the robot's `Hello`.
@@ -275,6 +368,10 @@ impl RobotLink {
                     code: ErrorCode::VersionMismatch,
                     ..
                 } => PendantError::VersionMismatch { ours: VERSION },
+                PendantError::Refused {
+                    code: ErrorCode::Busy,
+                    ..
+                } => PendantError::Busy,
                 e => e,
             })?;
         Ok(r[0])
@@ -345,6 +442,17 @@ impl RobotLink {
         })?;
         match r[0] {
             FromRobot::Weights(w) => Ok(w),
+            answer => Err(PendantError::Unexpected { answer }),
+        }
+    }
+
+    /// Reads which world the robot holds: its rows, columns and [`wire::world_crc`].
+    pub fn world(&mut self) -> Result<(u16, u16, u32), PendantError> {
+        let r = self.exchange(&ToRobot::GetWorld, |m, _| {
+            matches!(m, FromRobot::World { .. }).then_some(true)
+        })?;
+        match r[0] {
+            FromRobot::World { rows, cols, crc } => Ok((rows, cols, crc)),
             answer => Err(PendantError::Unexpected { answer }),
         }
     }
@@ -425,21 +533,13 @@ fn sealed(payload: &[u8]) -> bool {
         .is_some_and(|message| wire::decode_from_robot(message).is_ok())
 }
 
-/// Whether `payload` is a sealed robot frame refusing a frame as unauthenticated.
-fn refused_unauthenticated(payload: &[u8]) -> bool {
-    payload
-        .len()
-        .checked_sub(TRAILER)
-        .and_then(|n| payload.get(..n))
-        .is_some_and(|message| {
-            matches!(
-                wire::decode_from_robot(message),
-                Ok(FromRobot::Error {
-                    code: ErrorCode::Unauthenticated,
-                    ..
-                })
-            )
-        })
+/// The code of `payload` if it is a sealed robot frame holding an error (unverified).
+fn sealed_refusal(payload: &[u8]) -> Option<ErrorCode> {
+    let message = payload.get(..payload.len().checked_sub(TRAILER)?)?;
+    match wire::decode_from_robot(message) {
+        Ok(FromRobot::Error { code, .. }) => Some(code),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
@@ -575,6 +675,73 @@ mod tests {
         let got = lesson(&mut remote);
         assert_eq!(got, want);
         assert!(remote.retransmissions > 0, "the faults did something");
+        robot.join().unwrap();
+    }
+
+    /// A robot's link whose first answer is held `delay` before it goes out.
+    struct SlowFirst {
+        inner: TcpStream,
+        delay: Option<Duration>,
+    }
+
+    impl std::io::Read for SlowFirst {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.inner.read(buf)
+        }
+    }
+
+    impl std::io::Write for SlowFirst {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if let Some(delay) = self.delay.take() {
+                std::thread::sleep(delay);
+            }
+            self.inner.write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            self.inner.flush()
+        }
+    }
+
+    impl Link for SlowFirst {
+        fn set_timeout(&mut self, timeout: Option<Duration>) -> std::io::Result<()> {
+            self.inner.set_read_timeout(timeout)
+        }
+    }
+
+    /// An answer that comes after the pendant's wait is not a lost frame: the pendant sends
+    /// the request again, and counts the answers to the earlier copies as late.
+    #[test]
+    fn late_answers_are_told_from_lost_frames() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let robot = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            let mut link = SlowFirst {
+                inner: stream,
+                delay: Some(Duration::from_millis(350)),
+            };
+            let mut session = Box::new(HostSession::new(
+                Grid::builtin(1).unwrap(),
+                Hyper::default(),
+                0,
+            ));
+            serve(&mut link, &mut session, None).unwrap();
+        });
+        let link = Box::new(TcpStream::connect(addr).unwrap());
+        // Waits of at most 100 ms: the first answer, 350 ms late, outlasts a few.
+        let mut remote = RobotLink::new(link, Duration::from_millis(100), 20);
+        remote.hello().unwrap();
+        assert!(remote.timeouts > 0, "the hello was sent again");
+        // The copies of the hello's answer come while the pendant waits for the next answer.
+        remote.weights().unwrap();
+        remote.hyper().unwrap();
+        assert_eq!(
+            remote.late, remote.retransmissions,
+            "every copy was answered"
+        );
+        assert_eq!(remote.lost(), 0);
+        assert_eq!((remote.errors, remote.garbled), (0, 0));
+        remote.shutdown().unwrap();
         robot.join().unwrap();
     }
 

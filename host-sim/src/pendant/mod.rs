@@ -10,7 +10,7 @@ mod agent;
 mod client;
 pub mod rto;
 
-pub use agent::{Connected, Reconnect, RemoteAgent, Said, Start};
+pub use agent::{Connected, Difference, Reconnect, RemoteAgent, Said, Start, WorldId};
 pub use client::RobotLink;
 
 use crate::link::LinkError;
@@ -69,6 +69,8 @@ pub enum Request {
         /// The teacher.
         teacher: u8,
     },
+    /// Ask which world it holds.
+    GetWorld,
 }
 
 impl From<&ToRobot<'_>> for Request {
@@ -92,6 +94,7 @@ impl From<&ToRobot<'_>> for Request {
             ToRobot::GetWeights => Request::GetWeights,
             ToRobot::Shutdown => Request::Shutdown,
             ToRobot::GetFit { teacher } => Request::GetFit { teacher },
+            ToRobot::GetWorld => Request::GetWorld,
         }
     }
 }
@@ -116,6 +119,7 @@ impl fmt::Display for Request {
             Request::GetWeights => f.write_str("the request for its weights"),
             Request::Shutdown => f.write_str("the shutdown"),
             Request::GetFit { teacher } => write!(f, "the request for teacher {teacher}'s fit"),
+            Request::GetWorld => f.write_str("the request for its world"),
         }
     }
 }
@@ -172,6 +176,7 @@ pub fn meaning(code: ErrorCode) -> &'static str {
             "its weights cannot be solved on that world or with those settings (the values \
              overflow): a smaller discount or a shorter horizon may help"
         }
+        ErrorCode::Busy => "it is teaching another pendant (it serves one at a time)",
     }
 }
 
@@ -413,14 +418,28 @@ pub enum PendantError {
          key?"
     )]
     WrongKey,
-    /// A robot that holds teaching was taught with other settings than the run's.
-    #[error("the robot was taught with other settings ({robot:?}) than this run's ({run:?})")]
-    SettingsDiffer {
-        /// The robot's.
-        robot: Box<WireHyper>,
-        /// The run's.
-        run: Box<WireHyper>,
+    /// A robot that holds teaching was taught with another world, other settings or another
+    /// number of teachers than the run's: continuing it would teach it another run. Found
+    /// before anything was taught; the robot is unchanged.
+    #[error(
+        "the robot holds {episodes} episodes and {buffered} instructions taught with another \
+         run than this one: {}; continue it with its run's options, or reset it to start over \
+         (erasing what it learnt)",
+        differences.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+    )]
+    OtherRun {
+        /// Episodes the robot holds.
+        episodes: u32,
+        /// Instructions it holds.
+        buffered: u32,
+        /// What differs.
+        differences: Vec<Difference>,
     },
+    /// The robot serves another pendant (it answered `Busy`).
+    #[error(
+        "the robot is teaching another pendant (it serves one at a time): try again when that run is over"
+    )]
+    Busy,
     /// A restarted robot answered the interrupted episode's feedback otherwise than before.
     #[error("the restarted robot answered step {step} of the interrupted episode otherwise")]
     ReplayDiffers {
@@ -459,6 +478,11 @@ impl PendantError {
             ),
             _ => false,
         }
+    }
+
+    /// Whether the robot answered that it serves another pendant.
+    pub fn is_busy(&self) -> bool {
+        matches!(self, PendantError::Busy)
     }
 
     /// Whether the robot could not be reached at all (not there yet, e.g. restarting).
