@@ -926,7 +926,7 @@ impl host_sim::teacher::Teach for Slow {
     fn reply(
         &mut self,
         view: &host_sim::teacher::View<'_>,
-        rng: &mut dyn rand_core::Rng,
+        rng: &mut rand_xorshift::XorShiftRng,
     ) -> Result<host_sim::teacher::Reply, host_sim::teacher::TeachError> {
         if (view.episode, view.step) == self.at {
             std::thread::sleep(self.nap);
