@@ -486,7 +486,10 @@ impl EpisodeEnd {
 /// not there, does not answer, or answers what the protocol does not allow raises `LinkError`
 /// with the Rust message; a refusal raises `LinkError` whose `code` is the robot's error code
 /// (docs/protocol.md, "Error codes"), `code_name` its name and `seq` the sequence number it
-/// gave (`code` is `None` on other `LinkError`s). Use it as a context manager to close it.
+/// gave (`code` is `None` on other `LinkError`s). A `host-sim robot` serves one pendant at a
+/// time: while it serves another, the constructor raises `LinkError` ("the robot is teaching
+/// another pendant ..."), and it drops a connection silent for its `--idle-timeout` (600 s by
+/// default). Use it as a context manager to close it.
 #[pyclass(module = "tutelage")]
 pub struct Robot {
     inner: Mutex<Option<Inner>>,
