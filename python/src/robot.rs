@@ -486,7 +486,10 @@ impl EpisodeEnd {
 /// not there, does not answer, or answers what the protocol does not allow raises `LinkError`
 /// with the Rust message; a refusal raises `LinkError` whose `code` is the robot's error code
 /// (docs/protocol.md, "Error codes"), `code_name` its name and `seq` the sequence number it
-/// gave (`code` is `None` on other `LinkError`s). Use it as a context manager to close it.
+/// gave (`code` is `None` on other `LinkError`s). A `host-sim robot` serves one pendant at a
+/// time: while it serves another, the constructor raises `LinkError` ("the robot is teaching
+/// another pendant ..."), and it drops a connection silent for its `--idle-timeout` (600 s by
+/// default). Use it as a context manager to close it.
 #[pyclass(module = "tutelage")]
 pub struct Robot {
     inner: Mutex<Option<Inner>>,
@@ -980,8 +983,9 @@ impl Robot {
         self.peek(py, |i| i.map_or(0, |i| i.link.retransmissions))
     }
 
-    /// Error answers received so far (refusals, and the robot's word that a frame was
-    /// garbled).
+    /// Error answers the link caused so far: the robot's word that it could not read a frame,
+    /// and late or repeated copies of an earlier refusal. A refusal that answers a request
+    /// raises `LinkError` and is not counted.
     #[getter]
     fn errors(&self, py: Python<'_>) -> u64 {
         self.peek(py, |i| i.map_or(0, |i| i.link.errors))
