@@ -1,16 +1,22 @@
-"""The per-call cost of tutelage's Python layer: `solve` and `Learner.score` from Python
-against the same calls in Rust (`host-sim bench --json`), and the parallelism of `train`.
+"""The per-call cost of tutelage's Python layer: `solve`, `Learner.score` and
+`Learner.instruct` from Python against the same calls in Rust (`host-sim bench --json`), and
+the parallelism and speed of `train`.
 
     python python/bench.py [--host-sim target/release/host-sim] [--threads] [--train]
 
-Prints, per call, the median of 7 batches of the Python call's mean time, the Rust figure
-for the same work from `host-sim bench` (world 1, gamma 0.9, beta 10, H 50, the same weights
-and learner), and their difference, the overhead of going through Python (argument
-conversion, the numpy arrays of the result, releasing and taking back the GIL). With
-`--threads`, also the time of one `train` of 20 episodes against two of them in two threads
-(the GIL is released while they run: the ratio is near 1 on two free cores). With `--train`
-(needs `--host-sim`), a 100-episode `tutelage.train` against `host-sim train --json` with the
-same arguments, interleaved, 5 pairs: the medians and the median of the pairs' ratios.
+Prints, per call, the median of 7 batches of the Python call's mean time (after one untimed
+batch), the Rust figure for the same work from `host-sim bench` (world 1, gamma 0.9, beta 10,
+H 50, the same weights and learner; each update on a fresh copy of it) and their difference.
+Two processes' timings differ by more than that difference on a noisy machine, so it also
+prints the fixed cost of each call through Python apart from its work (argument conversion,
+the result's numpy arrays, releasing and taking back the GIL): the same calls with horizon 1
+and one gradient step, where the Rust work is next to nothing.
+
+With `--threads`, also the time of one `train` of 20 episodes against two of them in two
+threads (the GIL is released while they run: the ratio is near 1 on two free cores). With
+`--train` (needs `--host-sim`), a 100-episode `tutelage.train` against `host-sim train --json`
+with the same arguments, interleaved, 5 pairs: the medians and the median of the pairs'
+ratios.
 """
 
 import argparse
@@ -36,8 +42,11 @@ WEIGHTS = [-0.0049, -0.5110, -0.5086, -0.6423, 0.2599]
 
 
 def per_call_ns(call: Callable[[], Any], calls: int, batches: int = 7) -> float:
-    """The median over `batches` of the mean time of `calls` calls, in nanoseconds."""
+    """The median over `batches` of the mean time of `calls` calls, in nanoseconds, after one
+    batch untimed (the first calls of a process are slower: caches, the CPU's clock)."""
     samples = []
+    for _ in range(calls):
+        call()
     for _ in range(batches):
         start = time.perf_counter_ns()
         for _ in range(calls):
@@ -51,6 +60,8 @@ def per_fresh_call_ns(record: bytes, call: Callable[[tutelage.Learner], Any], ca
     """As `per_call_ns`, each call on a fresh copy of the learner `record` holds (restored
     before the batch is timed), as `host-sim bench` clones its learner for every call."""
     samples = []
+    for learner in [tutelage.Learner.restore(record) for _ in range(calls)]:
+        call(learner)  # untimed, as in per_call_ns
     for _ in range(batches):
         copies = [tutelage.Learner.restore(record) for _ in range(calls)]
         start = time.perf_counter_ns()
@@ -153,6 +164,25 @@ def main() -> None:
         print(f"{name:<24} {py_ns / 1e3:10.2f} {r} {o}")
     if rust:
         print(f"(rust: host-sim bench, kernel {rust['kernel']})")
+
+    # The fixed cost of a call through Python (arguments, GIL, result arrays), apart from the
+    # work: the same calls with a horizon of 1 and one gradient step, where the Rust work is
+    # next to nothing. Two processes' timings differ by more than this on a noisy machine.
+    tiny = tutelage.Learner(world, horizon=1, gradient_steps=1, batch=1)
+    tiny.instruct((0, 0), "right")
+    tiny_record = tiny.state()
+    fixed = [
+        ("solve", per_call_ns(lambda: tutelage.solve(world, WEIGHTS, horizon=1), 2000)),
+        (
+            "solve(gradients=True)",
+            per_call_ns(lambda: tutelage.solve(world, WEIGHTS, horizon=1, gradients=True), 2000),
+        ),
+        ("Learner.score", per_fresh_call_ns(tiny_record, lambda l: l.score((1, 7), "up", 1.0), 500)),
+        ("Learner.instruct", per_fresh_call_ns(tiny_record, lambda l: l.instruct((1, 7), "up"), 500)),
+    ]
+    print(f"{'fixed cost (H 1)':<24} {'python us':>10}")
+    for name, ns in fixed:
+        print(f"{name:<24} {ns / 1e3:10.2f}")
 
     if args.threads:
         one: List[float] = []

@@ -353,7 +353,7 @@ fn a_folder_with_other_results_is_refused_unless_replaced() {
         assert_eq!(outputs(&dir), before, "a refusal changes nothing");
         assert!(
             e.to_string()
-                .ends_with(": use --replace to replace them, or another --out"),
+                .starts_with(&format!("{} holds ", dir.display())),
             "{e}"
         );
         match e {

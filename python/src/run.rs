@@ -10,7 +10,8 @@ use crate::errors::{self, LearnError, OptionsError, RunError as RunFailed, World
 use crate::plan::{BETA, GAMMA, HORIZON, config};
 use crate::teach::{BuiltinTeacher, PyTeacher, teach_error};
 use crate::world::WorldArg;
-use host_sim::experiment::shard::{self, Build, Shard};
+use host_sim::experiment::output::{Existing, Output};
+use host_sim::experiment::shard::{self, Shard, ShardError};
 use host_sim::experiment::sweep::{self, Sweep};
 use host_sim::experiment::{self as exp, RunResult};
 use host_sim::run::{
@@ -570,10 +571,19 @@ fn run_one(sweep: &Sweep, curve: usize, seed: u64, cancel: &AtomicBool) -> PyRes
     })
 }
 
-/// Every run of `sweep` on `threads` workers (0: all cores), sorted by curve and seed as
-/// `host-sim experiment` sorts them; stops early once `cancel` is set.
-fn run_all(sweep: &Sweep, threads: usize, cancel: &AtomicBool) -> PyResult<Vec<RunResult>> {
-    let mut order: Vec<usize> = (0..sweep.runs()).collect();
+/// The runs of `sweep` that `out` does not hold done, on `threads` workers (0: all cores),
+/// each written to `out` as it ends, sorted by curve and seed as `host-sim experiment` sorts
+/// them; stops early once `cancel` is set.
+fn run_all(
+    sweep: &Sweep,
+    threads: usize,
+    cancel: &AtomicBool,
+    out: Option<&Output>,
+) -> PyResult<Vec<RunResult>> {
+    let done = out.map(Output::done_set).unwrap_or_default();
+    let mut order: Vec<usize> = (0..sweep.runs())
+        .filter(|&i| !done.contains(&sweep.run_at(i)))
+        .collect();
     order.sort_by_key(|&i| {
         let (curve, seed) = sweep.run_at(i);
         (seed, curve)
@@ -583,7 +593,12 @@ fn run_all(sweep: &Sweep, threads: usize, cancel: &AtomicBool) -> PyResult<Vec<R
             .par_iter()
             .map(|&i| {
                 let (curve, seed) = sweep.run_at(i);
-                run_one(sweep, curve, seed, cancel)
+                let run = run_one(sweep, curve, seed, cancel)?;
+                if let Some(out) = out {
+                    out.record(&run)
+                        .map_err(|e| RunFailed::new_err(errors::message(&e)))?;
+                }
+                Ok(run)
             })
             .collect::<PyResult<Vec<_>>>()
     };
@@ -609,7 +624,11 @@ fn run_all(sweep: &Sweep, threads: usize, cancel: &AtomicBool) -> PyResult<Vec<R
 /// config's), `episodes` per run (default 100 or the config's), `threads` workers (0: all
 /// cores; results never depend on it), `compat_state_index` for every curve's teacher.
 /// With `out`, writes the CLI's files there (`manifest.json`, `runs.csv`, `summary.json`, the
-/// plots). Returns an `Experiment`.
+/// plots), as `host-sim experiment --out` does: the folder is checked before the first run,
+/// each run is written as it ends (`runs.partial.csv`), and the same call again goes on from
+/// the runs done there (an interrupted experiment loses only the runs under way) with the same
+/// bytes at the end; a folder holding other results raises `OptionsError` unless `replace`,
+/// which removes those outputs first. Returns an `Experiment`.
 ///
 /// The GIL is released while the runs work; Ctrl-C raises `KeyboardInterrupt` within about
 /// 0.1 s (the runs under way stop at their next step). Raises `OptionsError` for an unknown
@@ -617,7 +636,7 @@ fn run_all(sweep: &Sweep, threads: usize, cancel: &AtomicBool) -> PyResult<Vec<R
 /// files that cannot be written.
 #[pyfunction]
 #[pyo3(signature = (panel = "all", seeds = None, episodes = None, out = None, config = None,
-    threads = 0, compat_state_index = false))]
+    threads = 0, compat_state_index = false, replace = false))]
 #[allow(clippy::too_many_arguments)]
 pub fn experiment(
     py: Python<'_>,
@@ -628,6 +647,7 @@ pub fn experiment(
     config: Option<PathBuf>,
     threads: usize,
     compat_state_index: bool,
+    replace: bool,
 ) -> PyResult<Experiment> {
     let bad = |e: &(dyn std::error::Error + 'static)| OptionsError::new_err(errors::message(e));
     let mut sweep = match &config {
@@ -658,10 +678,32 @@ pub fn experiment(
     }
     sweep.check().map_err(|e| bad(&e))?;
 
+    // Before the first run, as the CLI: an `out` that cannot be written, or holds other
+    // results, is an error now; runs found done there are not run again.
+    let existing = if replace {
+        Existing::Replace
+    } else {
+        Existing::Resume
+    };
+    let output = match &out {
+        Some(dir) => Some(
+            py.detach(|| Output::open(dir, &sweep, Shard::WHOLE, existing))
+                .map_err(|e| match e {
+                    ShardError::OtherResults { .. } => OptionsError::new_err(format!(
+                        "{}: pass replace=True to replace them, or another out",
+                        errors::message(&e)
+                    )),
+                    e => RunFailed::new_err(errors::message(&e)),
+                })?
+                .0,
+        ),
+        None => None,
+    };
+
     let cancel = AtomicBool::new(false);
     let (results, interrupted) = py.detach(|| {
         std::thread::scope(|scope| {
-            let worker = scope.spawn(|| run_all(&sweep, threads, &cancel));
+            let worker = scope.spawn(|| run_all(&sweep, threads, &cancel, output.as_ref()));
             let mut interrupted = None;
             let mut last = Instant::now();
             while !worker.is_finished() {
@@ -683,14 +725,16 @@ pub fn experiment(
     if let Some(e) = interrupted {
         return Err(e);
     }
-    let results = results?;
+    let mut results = results?;
 
     let write = |e: &(dyn std::error::Error + 'static)| RunFailed::new_err(errors::message(e));
-    let report = py.detach(|| match &out {
-        Some(dir) => {
-            shard::write_shard(dir, &sweep, Shard::WHOLE, Some(&Build::this()), &results)
-                .map_err(|e| write(&e))?;
-            exp::finish(dir, &sweep, &results).map_err(|e| write(&e))
+    let report = py.detach(|| match output {
+        Some(output) => {
+            results.extend(output.done().iter().cloned());
+            results.sort_by_key(|r| (r.curve, r.seed));
+            let dir = output.dir().to_path_buf();
+            output.complete(&results).map_err(|e| write(&e))?;
+            exp::finish(&dir, &sweep, &results).map_err(|e| write(&e))
         }
         None => {
             let curves = exp::summary::summarise(&sweep, &results).map_err(|e| write(&e))?;

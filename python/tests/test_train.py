@@ -340,3 +340,36 @@ def test_long_calls_release_the_gil(what: str) -> None:
     # it spins all along, slowed only by the cores it shares (a tenth is a wide margin on a
     # loaded two-core machine).
     assert spins / seconds > 0.1 * free / free_seconds, (spins, seconds, free, free_seconds)
+
+
+def test_an_interrupted_experiment_goes_on_to_the_same_bytes(tmp_path: Path) -> None:
+    """As `host-sim experiment --out`: each run is written as it ends, so Ctrl-C loses only
+    the runs under way; the same call again goes on from the others and ends with the files of
+    an uninterrupted experiment."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    kw: Dict[str, Any] = {"panel": "b", "seeds": 6, "episodes": 30, "threads": 1}
+    tutelage.experiment(out=whole, **kw)
+    start = time.monotonic()
+    tutelage.experiment(out=tmp_path / "timing", **kw)
+    took = time.monotonic() - start
+    timer = threading.Timer(took / 2, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        tutelage.experiment(out=cut, **kw)
+    partial = (cut / "runs.partial.csv").read_text().splitlines()
+    assert len(partial) > 1, "some runs were written before the interrupt"
+    assert not (cut / "runs.csv").exists()
+    tutelage.experiment(out=cut, **kw)
+    for name in ["runs.csv", "summary.json", "manifest.json"]:
+        assert (cut / name).read_bytes() == (whole / name).read_bytes(), name
+    assert not (cut / "runs.partial.csv").exists()
+
+
+def test_an_out_holding_other_results_is_refused_unless_replaced(tmp_path: Path) -> None:
+    tutelage.experiment(panel="b", seeds=2, episodes=3, out=tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    with pytest.raises(tutelage.OptionsError, match="pass replace=True"):
+        tutelage.experiment(panel="a", seeds=2, episodes=3, out=tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before, "nothing changed"
+    got = tutelage.experiment(panel="a", seeds=2, episodes=3, out=tmp_path, replace=True)
+    assert [c["panel"] for c in got.summary] == ["a"] * len(got.summary)

@@ -272,6 +272,7 @@ def experiment(
     config: Union[str, os.PathLike[str], None] = None,
     threads: int = 0,
     compat_state_index: bool = False,
+    replace: bool = False,
 ) -> Experiment: ...
 
 # --- robot ---

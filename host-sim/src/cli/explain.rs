@@ -2,6 +2,7 @@
 //! value where a flag's value is wrong.
 
 use crate::experiment::ExperimentError;
+use crate::experiment::shard::ShardError;
 use crate::experiment::sweep::SweepError;
 use crate::pendant::{Difference, PendantError, Unsupported};
 use crate::run::RunError;
@@ -197,6 +198,9 @@ impl Explain for ExperimentError {
     fn explain(self) -> anyhow::Error {
         match self {
             ExperimentError::Sweep(e) => e.explain(),
+            e @ ExperimentError::Shard(ShardError::OtherResults { .. }) => {
+                anyhow!("{e}: use --replace to replace them, or another --out")
+            }
             other => anyhow::Error::new(other),
         }
     }

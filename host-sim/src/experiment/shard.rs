@@ -157,11 +157,9 @@ pub enum ShardError {
         /// The number of shards.
         n: usize,
     },
-    /// An output folder that holds results this command would mix with its own.
-    #[error(
-        "{} holds {other}: use --replace to replace them, or another --out",
-        dir.display()
-    )]
+    /// An output folder that holds results this command would mix with its own (the caller
+    /// says how to replace them: `--replace` on the command line).
+    #[error("{} holds {other}", dir.display())]
     OtherResults {
         /// The folder.
         dir: PathBuf,
