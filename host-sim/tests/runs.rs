@@ -269,9 +269,6 @@ fn an_interrupted_sweep_goes_on_to_the_same_bytes() {
 
     let (out, found) = Output::open(&dir, &s, Shard::WHOLE, Existing::Resume).unwrap();
     assert_eq!(found, Found::Resumed { done: 3, runs: 12 });
-    assert!(found.describe(&dir).unwrap().ends_with(
-        "holds 3 of the 12 runs of this sweep: going on from them (--replace starts over)"
-    ));
     experiment_into(&s, Shard::WHOLE, exec, out)
         .unwrap()
         .unwrap();

@@ -2,13 +2,13 @@
 //! summary, plots and the final-episode table.
 
 use super::explain::Explain;
-use crate::experiment::output::{Existing, Output};
+use crate::experiment::output::{Existing, Found, Output};
 use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, Sweep};
 use crate::experiment::{self as exp, Exec};
 use anyhow::Context;
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Options of `experiment`.
@@ -92,7 +92,8 @@ fn build_sweep(args: &ExperimentArgs) -> anyhow::Result<Sweep> {
         }
         if changed < sweep.curves.len() {
             eprintln!(
-                "--compat-state-index: changes {changed} of the {} curves (those with                  advantage-based teachers); the others run as without it",
+                "--compat-state-index: changes {changed} of the {} curves (those with \
+                 advantage-based teachers); the others run as without it",
                 sweep.curves.len()
             );
         }
@@ -117,7 +118,7 @@ pub(super) fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     // error now, not after the sweep.
     let (output, found) = Output::open(&args.out, &sweep, shard, existing)
         .map_err(|e| exp::ExperimentError::from(e).explain())?;
-    if let Some(said) = found.describe(&args.out) {
+    if let Some(said) = describe(&found, &args.out) {
         eprintln!("{said}");
     }
     let start = Instant::now();
@@ -179,4 +180,25 @@ pub(super) fn figure() -> anyhow::Result<()> {
         sweep::DEFAULT_EPISODES
     );
     run(&args)
+}
+
+/// What to tell the user about the output folder `dir`, found so, if anything.
+fn describe(found: &Found, dir: &Path) -> Option<String> {
+    let dir = dir.display();
+    match found {
+        Found::New => None,
+        Found::Resumed { done, runs } if done == runs => Some(format!(
+            "{dir} holds all {runs} runs of this sweep already: writing its summary again \
+             (--replace runs them again)"
+        )),
+        Found::Resumed { done, runs } => Some(format!(
+            "{dir} holds {done} of the {runs} runs of this sweep: going on from them \
+             (--replace starts over)"
+        )),
+        Found::Replaced { removed } if removed.is_empty() => None,
+        Found::Replaced { removed } => Some(format!(
+            "--replace: removed {} from {dir}",
+            removed.join(", ")
+        )),
+    }
 }

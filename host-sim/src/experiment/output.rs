@@ -56,29 +56,6 @@ pub enum Found {
     },
 }
 
-impl Found {
-    /// What to tell the user about `dir`, if anything.
-    pub fn describe(&self, dir: &Path) -> Option<String> {
-        let dir = dir.display();
-        match self {
-            Found::New => None,
-            Found::Resumed { done, runs } if done == runs => Some(format!(
-                "{dir} holds all {runs} runs of this sweep already: writing its summary again \
-                 (--replace runs them again)"
-            )),
-            Found::Resumed { done, runs } => Some(format!(
-                "{dir} holds {done} of the {runs} runs of this sweep: going on from them \
-                 (--replace starts over)"
-            )),
-            Found::Replaced { removed } if removed.is_empty() => None,
-            Found::Replaced { removed } => Some(format!(
-                "--replace: removed {} from {dir}",
-                removed.join(", ")
-            )),
-        }
-    }
-}
-
 /// Why the folder holds results that are not this sweep's.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Other {
