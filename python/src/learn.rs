@@ -2,7 +2,7 @@
 //! its snapshot record.
 
 use crate::errors::{self, LearnError};
-use crate::plan::config;
+use crate::plan::{BETA, GAMMA, HORIZON, config};
 use crate::world::{Action, ActionArg, World, WorldArg};
 use embedded_storage::nor_flash::{
     ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
@@ -32,6 +32,32 @@ pub struct Learner {
     learner: Box<HostLearner>,
 }
 
+/// The paper's learning rate, and the default of `Learner` and `train`.
+pub const ALPHA: f32 = 0.001;
+/// The paper's gradient steps per instruction update; see [`ALPHA`].
+pub const GRADIENT_STEPS: u16 = 100;
+/// The paper's instruction batch; see [`ALPHA`].
+pub const BATCH: u16 = 100;
+
+/// The learner's hyper-parameters, or a `LearnError` naming the argument out of range.
+pub(crate) fn hyper(
+    gamma: f32,
+    beta: f32,
+    horizon: u16,
+    alpha: f32,
+    gradient_steps: u16,
+    batch: u16,
+) -> PyResult<Hyper> {
+    Hyper::new(config(gamma, beta, horizon)?, alpha, gradient_steps, batch).map_err(|e| {
+        let name = match e {
+            tutelage_core::HyperError::Alpha => "alpha",
+            tutelage_core::HyperError::Batch => "batch",
+            tutelage_core::HyperError::Plan(_) => "gamma, beta or horizon",
+        };
+        LearnError::new_err(format!("{name}: {e}"))
+    })
+}
+
 /// Teacher `id` of `learner`, or a `LearnError` saying which teachers there are.
 fn teacher(learner: &HostLearner, id: usize) -> PyResult<Teacher> {
     u8::try_from(id)
@@ -50,8 +76,8 @@ fn teacher(learner: &HostLearner, id: usize) -> PyResult<Teacher> {
 #[pymethods]
 impl Learner {
     #[new]
-    #[pyo3(signature = (world, gamma = 0.9, beta = 10.0, horizon = 50, alpha = 0.001,
-        gradient_steps = 100, batch = 100, buffer = 16384, seed = 0))]
+    #[pyo3(signature = (world, gamma = GAMMA, beta = BETA, horizon = HORIZON, alpha = ALPHA,
+        gradient_steps = GRADIENT_STEPS, batch = BATCH, buffer = BUFFER_CAPACITY, seed = 0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         world: WorldArg,
@@ -64,15 +90,7 @@ impl Learner {
         buffer: usize,
         seed: u64,
     ) -> PyResult<Self> {
-        let hyper = Hyper::new(config(gamma, beta, horizon)?, alpha, gradient_steps, batch)
-            .map_err(|e| {
-                let name = match e {
-                    tutelage_core::HyperError::Alpha => "alpha",
-                    tutelage_core::HyperError::Batch => "batch",
-                    tutelage_core::HyperError::Plan(_) => "gamma, beta or horizon",
-                };
-                LearnError::new_err(format!("{name}: {e}"))
-            })?;
+        let hyper = hyper(gamma, beta, horizon, alpha, gradient_steps, batch)?;
         let mut learner = Box::new(HostLearner::new(
             world.0,
             hyper,

@@ -61,13 +61,13 @@ pub fn solved(
 pub struct Solution {
     /// The policy: `(rows, cols, 5)` float32, over up, right, down, left, stay.
     #[pyo3(get)]
-    pi: Py<PyAny>,
+    pub(crate) pi: Py<PyAny>,
     /// The action values: `(rows, cols, 5)` float32.
     #[pyo3(get)]
-    q: Py<PyAny>,
+    pub(crate) q: Py<PyAny>,
     /// The soft state values: `(rows, cols)` float32.
     #[pyo3(get)]
-    v: Py<PyAny>,
+    pub(crate) v: Py<PyAny>,
     /// `d log pi(a|s) / dw`: `(rows, cols, 5 actions, 5 features)` float32, or `None` unless
     /// solved with `gradients=True`.
     #[pyo3(get)]

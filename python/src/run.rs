@@ -7,7 +7,8 @@
 //! [`SIGNAL_PERIOD`] (a `KeyboardInterrupt` then ends the run).
 
 use crate::errors::{self, LearnError, OptionsError, RunError as RunFailed, WorldError};
-use crate::plan::{BETA, GAMMA, HORIZON, config};
+use crate::learn::{ALPHA, BATCH, GRADIENT_STEPS};
+use crate::plan::{BETA, GAMMA, HORIZON};
 use crate::teach::{BuiltinTeacher, PyTeacher, teach_error};
 use crate::world::WorldArg;
 use host_sim::experiment::output::{Existing, Output};
@@ -27,7 +28,7 @@ use std::path::PathBuf;
 use std::sync::PoisonError;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-use tutelage_core::{Action, Hyper, Planner, Teacher, Trace, Weights};
+use tutelage_core::{Action, Planner, Teacher, Trace, Weights};
 
 /// How often a run looks for Ctrl-C (`py.check_signals()`, which takes the GIL).
 pub const SIGNAL_PERIOD: Duration = Duration::from_millis(100);
@@ -270,15 +271,7 @@ pub(crate) fn options(
     trace_lambda: f32,
     trace_len: usize,
 ) -> PyResult<RunOptions> {
-    let hyper =
-        Hyper::new(config(gamma, beta, horizon)?, alpha, gradient_steps, batch).map_err(|e| {
-            let name = match e {
-                tutelage_core::HyperError::Alpha => "alpha",
-                tutelage_core::HyperError::Batch => "batch",
-                tutelage_core::HyperError::Plan(_) => "gamma, beta or horizon",
-            };
-            LearnError::new_err(format!("{name}: {e}"))
-        })?;
+    let hyper = crate::learn::hyper(gamma, beta, horizon, alpha, gradient_steps, batch)?;
     let trace = Trace::new(trace_lambda, trace_len).map_err(|e| {
         LearnError::new_err(format!(
             "trace_lambda {trace_lambda}, trace_len {trace_len}: {e}"
@@ -409,8 +402,8 @@ impl Run {
 /// something else), `RunError` for a run that fails while it runs.
 #[pyfunction]
 #[pyo3(signature = (world, teacher, episodes = 100, seed = 0, max_steps = MAX_STEPS,
-    gamma = GAMMA, beta = BETA, horizon = HORIZON, alpha = 0.001, gradient_steps = 100,
-    batch = 100, buffer = BUFFER_CAPACITY, request_feedback = false, prepopulate = false,
+    gamma = GAMMA, beta = BETA, horizon = HORIZON, alpha = ALPHA, gradient_steps = GRADIENT_STEPS,
+    batch = BATCH, buffer = BUFFER_CAPACITY, request_feedback = false, prepopulate = false,
     follow_instructions = false, trace_lambda = 0.0, trace_len = 1, teacher_noise = 0.0,
     compat_state_index = false))]
 #[allow(clippy::too_many_arguments)]

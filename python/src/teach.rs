@@ -190,28 +190,19 @@ impl Policy {
     /// `pi[row, col, a]`: the probability of action `a` at the cell.
     #[getter]
     fn pi(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        crate::plan::solution(py, &self.grid, &self.planner, false)?
-            .into_pyobject(py)?
-            .getattr("pi")
-            .map(Bound::unbind)
+        Ok(self.solution(py)?.pi)
     }
 
     /// `q[row, col, a]`: the action values.
     #[getter]
     fn q(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        crate::plan::solution(py, &self.grid, &self.planner, false)?
-            .into_pyobject(py)?
-            .getattr("q")
-            .map(Bound::unbind)
+        Ok(self.solution(py)?.q)
     }
 
     /// `v[row, col]`: the soft values.
     #[getter]
     fn v(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        crate::plan::solution(py, &self.grid, &self.planner, false)?
-            .into_pyobject(py)?
-            .getattr("v")
-            .map(Bound::unbind)
+        Ok(self.solution(py)?.v)
     }
 
     fn __repr__(&self) -> String {
@@ -224,6 +215,11 @@ impl Policy {
 }
 
 impl Policy {
+    /// The policy's arrays, made afresh: each access gives the caller arrays of its own.
+    fn solution(&self, py: Python<'_>) -> PyResult<crate::plan::Solution> {
+        crate::plan::solution(py, &self.grid, &self.planner, false)
+    }
+
     /// A copy of `planner`'s policy on `grid`.
     pub fn of(grid: &HostGrid, planner: &Planner<f32, CELLS>) -> Policy {
         Policy {
