@@ -13,47 +13,22 @@ cell. Prints the robot's greeting, each episode's end, and the weights it learnt
 from __future__ import annotations
 
 import argparse
-import math
 import random
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Optional, Tuple
 
 import tutelage
 from tutelage import Action
 
 State = Tuple[int, int]
-ACTIONS: List[Action] = [Action.UP, Action.RIGHT, Action.DOWN, Action.LEFT, Action.STAY]
 
 
-def step_cost(world: tutelage.World, s: State) -> float:
-    """What a step ending on `s` costs: 100 on a prohibited room (colours 1-3), else 1."""
-    return 100.0 if world.colour(s) in (1, 2, 3) else 1.0
-
-
-def path_costs(world: tutelage.World) -> Dict[State, float]:
-    """The cheapest cost of a path from every cell to a goal cell."""
-    cells = [(r, c) for r in range(world.rows) for c in range(world.cols)]
-    cost = {s: (0.0 if world.colour(s) == 4 else math.inf) for s in cells}
-    changed = True
-    while changed:
-        changed = False
-        for s in cells:
-            for a in ACTIONS:
-                n = world.next(s, a)
-                d = cost[n] + step_cost(world, n)
-                if d < cost[s]:
-                    cost[s], changed = d, True
-    return cost
-
-
-def best_action(world: tutelage.World, cost: Dict[State, float], s: State) -> Action:
-    """The move that starts a cheapest path to the goal (ties to the lowest index)."""
-
-    def d(a: Action) -> float:
-        n = world.next(s, a)
-        return cost[n] + step_cost(world, n)
-
-    return min(ACTIONS, key=lambda a: (d(a), a.index))
+def best_action(expert: tutelage.Teacher, world: tutelage.World, s: State) -> Action:
+    """The move that starts a cheapest path to the goal: what the built-in `action` teacher
+    instructs at `s`, whatever was announced."""
+    answer = expert.feedback(tutelage.Observation(world, s, Action.STAY))
+    assert isinstance(answer, tutelage.Instruct)
+    return answer.action
 
 
 def main() -> None:
@@ -66,7 +41,7 @@ def main() -> None:
     args = parser.parse_args()
 
     world = tutelage.World.builtin(1)
-    cost = path_costs(world)
+    expert = tutelage.teacher("action", world)
     starts = random.Random(args.seed)
     with tutelage.Robot(args.link, key=args.key_file, timeout=30.0) as robot:
         hello = robot.greeting
@@ -83,7 +58,7 @@ def main() -> None:
             )
             step = 0
             while proposal is not None:
-                best = best_action(world, cost, proposal.state)
+                best = best_action(expert, world, proposal.state)
                 if step % 2 == 0:
                     proposal = robot.instruct(best)
                 else:

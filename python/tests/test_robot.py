@@ -9,7 +9,6 @@ weights bit for bit after every feedback, and have its metrics and instruction N
 episode's end."""
 
 import _thread
-import math
 import random
 import socket
 import subprocess
@@ -25,30 +24,8 @@ import pytest
 import tutelage
 from tutelage import Action, LinkArgumentError, LinkError, Robot
 
-ACTIONS = [Action.UP, Action.RIGHT, Action.DOWN, Action.LEFT, Action.STAY]
 KEY = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f"
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def step_cost(world: tutelage.World, s: Tuple[int, int]) -> float:
-    """What a step ending on `s` costs: 100 on a prohibited cell (colours 1-3), else 1."""
-    return 100.0 if world.colour(s) in (1, 2, 3) else 1.0
-
-
-def path_costs(world: tutelage.World) -> Dict[Tuple[int, int], float]:
-    """The cheapest cost of a path from each cell to a green one (docs/model.md)."""
-    cells = [(r, c) for r in range(world.rows) for c in range(world.cols)]
-    cost = {s: (0.0 if world.colour(s) == 4 else math.inf) for s in cells}
-    changed = True
-    while changed:
-        changed = False
-        for s in cells:
-            for a in ACTIONS:
-                n = world.next(s, a)
-                d = cost[n] + step_cost(world, n)
-                if d < cost[s]:
-                    cost[s], changed = d, True
-    return cost
 
 
 class Teacher:
@@ -58,15 +35,14 @@ class Teacher:
 
     def __init__(self, world: tutelage.World, seed: int) -> None:
         self.world = world
-        self.cost = path_costs(world)
+        self.expert = tutelage.teacher("action", world)
         self.rng = random.Random(seed)
 
     def best(self, s: Tuple[int, int]) -> Action:
-        def d(a: Action) -> float:
-            n = self.world.next(s, a)
-            return self.cost[n] + step_cost(self.world, n)
-
-        return min(ACTIONS, key=lambda a: (d(a), a.index))
+        """The built-in `action` teacher's instruction at `s`: a cheapest way to the goal."""
+        answer = self.expert.feedback(tutelage.Observation(self.world, s, Action.STAY))
+        assert isinstance(answer, tutelage.Instruct)
+        return answer.action
 
     def feedback(self, s: Tuple[int, int], announced: Action) -> Tuple[str, object]:
         u = self.rng.random()
