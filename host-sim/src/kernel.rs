@@ -18,10 +18,11 @@
 //! This module holds the crate's only `unsafe`: calling the `#[target_feature]` functions.
 #![allow(unsafe_code)]
 
+use crate::{CELLS, HostGrid};
 use std::fmt;
 use std::sync::OnceLock;
 use tutelage_core::kernel::{Kernel, Solve};
-use tutelage_core::{PlanError, Real};
+use tutelage_core::{Config, PlanError, Planner, Real, Weights};
 
 /// The environment variable that forces a kernel.
 pub const ENV: &str = "TUTELAGE_KERNEL";
@@ -139,6 +140,25 @@ static SELECTED: OnceLock<Result<Choice, KernelError>> = OnceLock::new();
 /// this first, so that a bad value is reported before anything runs.
 pub fn selected() -> Result<Choice, KernelError> {
     SELECTED.get_or_init(Choice::from_env).clone()
+}
+
+/// A planner for `grid` solved for `weights` by this process's kernel (`gradients`: with
+/// d log pi / dw): what `host-sim solve`, `metrics` and `overview`, and the Python package's
+/// `solve` and `metrics`, compute.
+pub fn solved(
+    grid: &HostGrid,
+    weights: &Weights,
+    config: &Config,
+    gradients: bool,
+) -> Result<Box<Planner<f32, CELLS>>, PlanError> {
+    let mut planner = Box::new(Planner::new());
+    let kernel = HostKernel::PROCESS;
+    if gradients {
+        planner.solve_with_gradients_by(kernel, grid, weights, config)?;
+    } else {
+        planner.solve_by(kernel, grid, weights, config)?;
+    }
+    Ok(planner)
 }
 
 /// A kernel for the core's planner (a [`Kernel`]): the process's ([`HostKernel::PROCESS`], what

@@ -30,23 +30,6 @@ pub fn config(gamma: f32, beta: f32, horizon: u16) -> PyResult<Config> {
     })
 }
 
-/// A solved planner for `grid` and `w` by the process's kernel.
-pub fn solved(
-    grid: &host_sim::HostGrid,
-    w: &tutelage_core::Weights,
-    config: &Config,
-    gradients: bool,
-) -> Result<Box<Planner<f32, { host_sim::CELLS }>>, tutelage_core::PlanError> {
-    let mut planner = Box::new(Planner::new());
-    let kernel = host_sim::kernel::HostKernel::PROCESS;
-    if gradients {
-        planner.solve_with_gradients_by(kernel, grid, w, config)?;
-    } else {
-        planner.solve_by(kernel, grid, w, config)?;
-    }
-    Ok(planner)
-}
-
 /// A world solved for one weight vector: numpy arrays over the grid's `(row, col)` cells.
 ///
 /// - `pi`: `(rows, cols, 5)` float32, the softmax policy over up, right, down, left, stay;
@@ -159,7 +142,7 @@ pub fn solve(
     let config = config(gamma, beta, horizon)?;
     let grid = world.0;
     let planner = py
-        .detach(|| solved(&grid, &w, &config, gradients))
+        .detach(|| host_sim::kernel::solved(&grid, &w, &config, gradients))
         .map_err(errors::plan)?;
     solution(py, &grid, &planner, gradients)
 }
@@ -183,7 +166,7 @@ pub fn metrics(
     let grid = world.0;
     let m = py
         .detach(|| {
-            let planner = solved(&grid, &w, &config, false)?;
+            let planner = host_sim::kernel::solved(&grid, &w, &config, false)?;
             tutelage_core::measure(&grid, &planner)
         })
         .map_err(errors::plan)?;

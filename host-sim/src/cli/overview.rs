@@ -1,6 +1,6 @@
 //! `host-sim overview`: world 1, the true reward and its policy, and commands to try.
 
-use super::solve::{arrows, solve_weights};
+use super::solve::arrows;
 use crate::teacher;
 use crate::world_spec::load_world;
 use tutelage_core::Config;
@@ -10,7 +10,7 @@ pub(super) fn run() -> anyhow::Result<()> {
     let grid = load_world("builtin:1")?;
     let w = teacher::true_weights();
     let config = Config::default();
-    let planner = solve_weights(&grid, &w, &config, false)?;
+    let planner = crate::kernel::solved(&grid, &w, &config, false)?;
     let m = measure(&grid, &planner)?;
     println!("tutelage: world 1 of the paper (0 white, 1-3 prohibited rooms, 4 goal):");
     println!("{grid}\n");

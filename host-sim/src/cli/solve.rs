@@ -1,13 +1,12 @@
-//! `host-sim solve`: a world solved for given weights (policy, Q, V, d log pi / dw), and the
-//! solving that `metrics` and `overview` share.
+//! `host-sim solve`: a world solved for given weights (policy, Q, V, d log pi / dw), the
+//! loading and solving of its arguments that `metrics` shares, and the arrows `overview` draws.
 
 use super::args::SolveArgs;
 use crate::world_spec::{load_world, parse_weights};
 use crate::{CELLS, HostGrid};
 use serde::Serialize;
-use tutelage_core::Weights;
+use tutelage_core::Planner;
 use tutelage_core::{Action, Bumps, NUM_ACTIONS, NUM_FEATURES};
-use tutelage_core::{Config, Planner};
 
 /// A world and its planner, solved for the weights of the command line.
 pub(super) struct Solved {
@@ -21,27 +20,9 @@ pub(super) fn solve_args(args: &SolveArgs, gradients: bool) -> anyhow::Result<So
     let weights = parse_weights(&args.weights)?;
     let config = args.plan.config()?;
     Ok(Solved {
-        planner: solve_weights(&grid, &weights, &config, gradients)?,
+        planner: crate::kernel::solved(&grid, &weights, &config, gradients)?,
         grid,
     })
-}
-
-/// A planner for `grid` solved for `weights` by this process's kernel (`gradients`: with
-/// d log pi / dw).
-pub(super) fn solve_weights(
-    grid: &HostGrid,
-    weights: &Weights,
-    config: &Config,
-    gradients: bool,
-) -> anyhow::Result<Box<Planner<f32, CELLS>>> {
-    let mut planner = Box::new(Planner::new());
-    let kernel = crate::kernel::HostKernel::PROCESS;
-    if gradients {
-        planner.solve_with_gradients_by(kernel, grid, weights, config)?;
-    } else {
-        planner.solve_by(kernel, grid, weights, config)?;
-    }
-    Ok(planner)
 }
 
 #[derive(Serialize)]
