@@ -1,7 +1,10 @@
 //! A fixed workload for instruction-count profiling (`valgrind --tool=callgrind`), see
 //! docs/performance.md: world 1, gamma 0.9, beta 10, H 50, near-true weights.
 //!
-//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|instruct|evaluate] [REPEATS] [KERNEL]`
+//! `cargo run -p tutelage-core --release --example profile -- [solve|grad|batch|instruct|evaluate] [REPEATS] [KERNEL]`
+//!
+//! `batch`: `REPEATS` batched solves with gradients of 16 weight vectors (`BatchPlanner`),
+//! each lane then copied into a planner of its own: compare its count with `grad`'s times 16.
 //!
 //! `KERNEL` (solve and grad only): `portable` (the default) or `lanesL` for the block kernel
 //! with `L` lanes (1, 4, 8, 16 or 32), compiled for this crate's target (set `RUSTFLAGS="-C
@@ -10,7 +13,7 @@
 
 use rand_core::SeedableRng;
 use rand_xorshift::XorShiftRng;
-use tutelage_core::kernel::{Kernel, Lanes, Portable};
+use tutelage_core::kernel::{BatchPlanner, Kernel, Lanes, Portable, Solve};
 use tutelage_core::{Action, Config, Grid, Hyper, Learner, Planner};
 
 fn main() {
@@ -40,6 +43,27 @@ fn planner<K: Kernel>(what: &str, repeats: usize, kernel: K) {
             for _ in 0..repeats {
                 planner.solve_by(kernel, &grid, &w, &config).expect("solve");
                 check += planner.v(0).expect("v");
+            }
+        }
+        "batch" => {
+            let lanes: Vec<[f32; 5]> = (0..16)
+                .map(|l| w.map(|x| x * (1.0 + l as f32 / 64.0)))
+                .collect();
+            let mut batch = Box::new(BatchPlanner::<f32, { 50 * 16 }, 16>::new());
+            for _ in 0..repeats {
+                batch
+                    .solve_by(kernel, &grid, &lanes, &config, true)
+                    .expect("batch");
+                for (lane, w) in lanes.iter().enumerate() {
+                    let from = FromLane {
+                        batch: &batch,
+                        lane,
+                    };
+                    planner
+                        .solve_with_gradients_by(from, &grid, w, &config)
+                        .expect("lane");
+                    check += planner.grad_log_pi(0, Action::Up).expect("grad")[0];
+                }
             }
         }
         "grad" => {
@@ -72,4 +96,29 @@ fn planner<K: Kernel>(what: &str, repeats: usize, kernel: K) {
         other => panic!("unknown workload {other}"),
     }
     println!("{what} x {repeats}: {check}");
+}
+
+/// Completes a solve from lane `lane` of `batch` (the portable kernel if it does not hold it).
+#[derive(Clone, Copy, Debug)]
+struct FromLane<'a> {
+    batch: &'a BatchPlanner<f32, { 50 * 16 }, 16>,
+    lane: usize,
+}
+
+static EMPTY: BatchPlanner<f32, { 50 * 16 }, 16> = BatchPlanner::new();
+
+impl Kernel for FromLane<'_> {
+    const DEFAULT: Self = FromLane {
+        batch: &EMPTY,
+        lane: 0,
+    };
+    fn run<T: tutelage_core::Real, const N: usize>(
+        self,
+        solve: Solve<'_, T, N>,
+    ) -> Result<(), tutelage_core::PlanError> {
+        let batch = (self.batch as &dyn core::any::Any)
+            .downcast_ref::<BatchPlanner<T, { 50 * 16 }, 16>>()
+            .ok_or(tutelage_core::PlanError::NotSolved)?;
+        solve.from_batch_or(batch, self.lane, Portable).map(|_| ())
+    }
 }

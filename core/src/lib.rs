@@ -131,7 +131,9 @@ mod world;
 /// A [`Learner`] (and a [`Planner`] through [`Planner::solve_by`]) is generic over its
 /// kernel; the default, [`Portable`](kernel::Portable), is the firmware's.
 pub mod kernel {
-    pub use crate::plan::{Kernel, Lanes, Portable, Solve};
+    pub use crate::plan::{
+        BatchError, BatchPlanner, BatchSolve, Completed, Kernel, Lanes, Portable, Solve,
+    };
 }
 
 pub use buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};

@@ -23,8 +23,11 @@ mod sealed {
 }
 
 /// A floating-point scalar the planner can run on. Implemented for `f32` and `f64` only.
+/// (`'static`, so that a host kernel can tell an `f32` solve from an `f64` one with
+/// `core::any::Any`, e.g. to send it to a batch.)
 pub trait Real:
     sealed::Sealed
+    + 'static
     + Copy
     + Debug
     + Default

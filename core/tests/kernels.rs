@@ -2,6 +2,7 @@
 //! `kernel_cases`). The kernels compiled for a CPU's vector units are checked by
 //! `host-sim/tests/kernels.rs`.
 
+#[allow(dead_code)]
 mod kernel_cases;
 
 use kernel_cases::check_against_portable;

@@ -2,6 +2,10 @@
 //! that machines can be compared (see docs/performance.md for what the numbers mean).
 //!
 //! - `solve_grad_ns`: one solve with gradients (`Planner::solve_with_gradients`).
+//! - `solve_grad_batched_ns`: the same per weight vector, [`crate::lockstep::LANES`] weight
+//!   vectors solved together by the batched planner (`BatchPlanner::solve_by`), each lane
+//!   then copied into a planner of its own (`Solve::from_batch_or`), as a sweep's runs do;
+//!   `batch_lanes` says how many.
 //! - `instruction_update_ns`: one `Learner::instruct` (100 steps, batch 100) with 100
 //!   instructions already in the buffer.
 //! - `evaluative_update_ns`: one `Learner::score` (the same learner, weights below 1).
@@ -21,13 +25,15 @@
 //! show that the benchmark works.
 
 use crate::kernel::{self, HostKernel, KernelError};
+use crate::lockstep::LANES;
 use crate::run::{self, HostLearner, RunError, RunOptions};
 use crate::teacher::{SimTeacher, SpecError, TeachError};
 use crate::{CELLS, HostGrid};
 use serde::Serialize;
 use std::time::Instant;
+use tutelage_core::kernel::{BatchError, BatchPlanner};
 use tutelage_core::{
-    Action, Config, ConfigError, LearnError, PlanError, Planner, Stream, stream_rng,
+    Action, Config, ConfigError, LearnError, PlanError, Planner, Stream, Weights, stream_rng,
 };
 
 /// The teacher of the full-run benchmark.
@@ -47,6 +53,9 @@ pub enum BenchError {
     /// A solve failed.
     #[error("a timed solve failed")]
     Plan(#[from] PlanError),
+    /// A timed batch failed.
+    #[error("a timed batch failed")]
+    Batch(#[source] BatchError),
     /// An update failed.
     #[error("a timed update failed")]
     Learn(#[from] LearnError),
@@ -78,6 +87,11 @@ pub enum BenchError {
 pub struct BenchResult {
     /// One solve with gradients, nanoseconds (median).
     pub solve_grad_ns: f64,
+    /// One solve with gradients in a batch of `batch_lanes`, per weight vector, nanoseconds
+    /// (median).
+    pub solve_grad_batched_ns: f64,
+    /// The weight vectors of a batch.
+    pub batch_lanes: usize,
     /// One instruction update, nanoseconds (median).
     pub instruction_update_ns: f64,
     /// One evaluative update, nanoseconds (median).
@@ -185,6 +199,8 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         },
     )?;
 
+    let solve_grad_batched_ns = batched_solves(&plan, &grid, &weights, &config)?;
+
     // A learner with `prefill` instructions in its buffer (each one an update of its own).
     let mut base = Box::new(HostLearner::new(
         grid,
@@ -231,6 +247,8 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
 
     Ok(BenchResult {
         solve_grad_ns,
+        solve_grad_batched_ns,
+        batch_lanes: LANES,
         instruction_update_ns,
         evaluative_update_ns,
         evaluative_update_large_w_ns,
@@ -241,6 +259,75 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         kernel: choice.name(),
     })
 }
+
+/// The median time per weight vector of a batched solve with gradients of `LANES` weight
+/// vectors near `weights` (each lane's copied into a planner of its own), ns.
+fn batched_solves(
+    plan: &Plan,
+    grid: &HostGrid,
+    weights: &Weights,
+    config: &Config,
+) -> Result<f64, BenchError> {
+    // Weights that differ from lane to lane, as a sweep's runs' do.
+    let lanes: Vec<Weights> = (0..LANES)
+        .map(|l| weights.map(|w| w * (1.0 + l as f32 / 64.0)))
+        .collect();
+    let mut batch: Box<BatchPlanner<f32, CELLS, LANES>> = Box::default();
+    let mut planners: Vec<Planner<f32, CELLS>> = vec![Planner::new(); LANES];
+    let kernel = HostKernel::PROCESS;
+    let per_batch = time_calls(
+        plan.batches,
+        (plan.solves / LANES).max(1),
+        || (),
+        |_| {
+            batch
+                .solve_by(kernel, grid, &lanes, config, true)
+                .map_err(BenchError::Batch)?;
+            for (lane, (p, w)) in planners.iter_mut().zip(&lanes).enumerate() {
+                p.solve_with_gradients_by(
+                    FromLane {
+                        batch: &batch,
+                        lane,
+                    },
+                    grid,
+                    w,
+                    config,
+                )?;
+            }
+            Ok(())
+        },
+    )?;
+    Ok(per_batch / LANES as f64)
+}
+
+/// Completes a solve from lane `lane` of `batch` (by the process's kernel if it does not
+/// hold it: a timing then shows it, it never changes a result).
+#[derive(Clone, Copy, Debug)]
+struct FromLane<'a> {
+    batch: &'a BatchPlanner<f32, CELLS, LANES>,
+    lane: usize,
+}
+
+impl tutelage_core::kernel::Kernel for FromLane<'_> {
+    const DEFAULT: Self = FromLane {
+        batch: &EMPTY,
+        lane: 0,
+    };
+    fn run<T: tutelage_core::Real, const N: usize>(
+        self,
+        solve: tutelage_core::kernel::Solve<'_, T, N>,
+    ) -> Result<(), PlanError> {
+        match (self.batch as &dyn std::any::Any).downcast_ref::<BatchPlanner<T, CELLS, LANES>>() {
+            Some(batch) => solve
+                .from_batch_or(batch, self.lane, HostKernel::PROCESS)
+                .map(|_| ()),
+            None => HostKernel::PROCESS.run(solve),
+        }
+    }
+}
+
+/// The batch of [`FromLane::DEFAULT`] (never used: a kernel needs a default).
+static EMPTY: BatchPlanner<f32, CELLS, LANES> = BatchPlanner::new();
 
 /// One line of the cost-growth table (`host-sim bench --growth`).
 #[derive(Clone, Debug, Serialize)]
@@ -388,6 +475,11 @@ pub fn table(r: &BenchResult, caveat: Option<&str>) -> String {
     s += &format!(
         "  solve with gradients        {:>12.1} us\n",
         r.solve_grad_ns / 1e3
+    );
+    s += &format!(
+        "  the same, batched           {:>12.1} us   (per weight vector, {} in a batch)\n",
+        r.solve_grad_batched_ns / 1e3,
+        r.batch_lanes
     );
     s += &format!(
         "  instruction update          {:>12.3} ms   (100 steps, batch 100)\n",

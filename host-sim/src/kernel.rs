@@ -21,7 +21,7 @@
 use crate::{CELLS, HostGrid};
 use std::fmt;
 use std::sync::OnceLock;
-use tutelage_core::kernel::{Kernel, Solve};
+use tutelage_core::kernel::{BatchError, BatchSolve, Kernel, Solve};
 use tutelage_core::{Config, PlanError, Planner, Real, Weights};
 
 /// The environment variable that forces a kernel.
@@ -200,9 +200,39 @@ impl HostKernel {
 impl Kernel for HostKernel {
     const DEFAULT: Self = HostKernel::PROCESS;
 
+    /// In a thread that runs in lock step with others (`crate::lockstep`), the solve goes to
+    /// their shared batch; otherwise, or if it cannot be batched, it runs here.
     #[inline]
     fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
-        match self.choice() {
+        crate::lockstep::solve(solve, Direct(self.choice()))
+    }
+
+    #[inline]
+    fn run_batch<T: Real, const NB: usize, const L: usize>(
+        self,
+        batch: BatchSolve<'_, T, NB, L>,
+    ) -> Result<(), BatchError> {
+        Direct(self.choice()).run_batch(batch)
+    }
+}
+
+/// A kernel that runs every solve itself, with `Choice` (which the CPU was seen to have).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Direct(Choice);
+
+impl Direct {
+    /// The process's kernel ([`selected`], the portable one if that is an error).
+    pub(crate) fn process() -> Direct {
+        Direct(HostKernel::PROCESS.choice())
+    }
+}
+
+impl Kernel for Direct {
+    const DEFAULT: Self = Direct(Choice::Portable);
+
+    #[inline]
+    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+        match self.0 {
             Choice::Portable => solve.portable(),
             #[cfg(target_arch = "x86_64")]
             Choice::Sse2 => solve.lanes::<SSE2_LANES>(),
@@ -219,6 +249,28 @@ impl Kernel for HostKernel {
             _ => solve.portable(),
         }
     }
+
+    /// The same widths for a batch: one element at a time, or blocks of the vector unit's
+    /// lanes.
+    #[inline]
+    fn run_batch<T: Real, const NB: usize, const L: usize>(
+        self,
+        batch: BatchSolve<'_, T, NB, L>,
+    ) -> Result<(), BatchError> {
+        match self.0 {
+            Choice::Portable => batch.blocks::<1>(),
+            #[cfg(target_arch = "x86_64")]
+            Choice::Sse2 => batch.blocks::<SSE2_LANES>(),
+            // SAFETY: as in `run`: the choice was checked against the CPU.
+            #[cfg(target_arch = "x86_64")]
+            Choice::Avx2 => unsafe { x86::avx2_batch(batch) },
+            // SAFETY: as in `run`, for AVX-512F.
+            #[cfg(target_arch = "x86_64")]
+            Choice::Avx512 => unsafe { x86::avx512_batch(batch) },
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => batch.blocks::<1>(),
+        }
+    }
 }
 
 /// Lanes of the SSE2 block kernel: two 4-lane registers per operation measured faster than one
@@ -228,7 +280,7 @@ const SSE2_LANES: usize = 8;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use tutelage_core::kernel::Solve;
+    use tutelage_core::kernel::{BatchError, BatchSolve, Solve};
     use tutelage_core::{PlanError, Real};
 
     /// The block kernel, 8 lanes, compiled for AVX2 (`Solve::lanes`, the skeleton and the
@@ -243,5 +295,21 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     pub(super) fn avx512<T: Real, const N: usize>(solve: Solve<'_, T, N>) -> Result<(), PlanError> {
         solve.lanes::<16>()
+    }
+
+    /// A batch in blocks of 8 elements, compiled for AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn avx2_batch<T: Real, const NB: usize, const L: usize>(
+        batch: BatchSolve<'_, T, NB, L>,
+    ) -> Result<(), BatchError> {
+        batch.blocks::<8>()
+    }
+
+    /// A batch in blocks of 16 elements, compiled for AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn avx512_batch<T: Real, const NB: usize, const L: usize>(
+        batch: BatchSolve<'_, T, NB, L>,
+    ) -> Result<(), BatchError> {
+        batch.blocks::<16>()
     }
 }

@@ -15,6 +15,7 @@ pub mod faults;
 pub mod flash;
 pub mod kernel;
 pub mod link;
+pub mod lockstep;
 pub mod pendant;
 pub mod robot;
 pub mod run;

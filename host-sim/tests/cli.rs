@@ -644,6 +644,8 @@ fn bench_json_has_the_documented_shape() {
     let keys: Vec<&str> = obj.keys().map(String::as_str).collect();
     let mut want = vec![
         "solve_grad_ns",
+        "solve_grad_batched_ns",
+        "batch_lanes",
         "instruction_update_ns",
         "evaluative_update_ns",
         "evaluative_update_large_w_ns",
@@ -659,6 +661,7 @@ fn bench_json_has_the_documented_shape() {
     assert_eq!(got, want, "{text}");
     for k in [
         "solve_grad_ns",
+        "solve_grad_batched_ns",
         "instruction_update_ns",
         "evaluative_update_ns",
         "evaluative_update_large_w_ns",
@@ -668,6 +671,7 @@ fn bench_json_has_the_documented_shape() {
     }
     assert_eq!(obj["cells"], 50);
     assert_eq!(obj["horizon"], 50);
+    assert_eq!(obj["batch_lanes"], 16);
     assert_eq!(obj["run_episodes"], 2, "--quick runs 2 episodes: {text}");
 }
 

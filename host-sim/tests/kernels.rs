@@ -4,6 +4,7 @@
 //! (the core's `tests/kernels.rs` checks every lane width without target features anywhere).
 
 #[path = "../../core/tests/kernel_cases/mod.rs"]
+#[allow(dead_code)]
 mod kernel_cases;
 
 use host_sim::kernel::{Choice, HostKernel, KernelError};
@@ -35,6 +36,26 @@ fn every_kernel_gives_the_portable_bits() {
         let cases = kernel_cases::check_against_portable(k);
         eprintln!("{}: {cases} cases equal", k.choice());
     }
+}
+
+/// The batch width of every dispatched kernel gives each lane the portable kernel's bits (the
+/// core's `tests/batch.rs` checks the widths without target features).
+#[test]
+fn every_kernel_batches_with_the_portable_bits() {
+    use host_sim::lockstep::LANES;
+    use kernel_cases::{MAX_BATCH_CELLS, check_batches};
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(|| {
+            for k in available() {
+                let (whole, stopped) = check_batches::<_, { LANES * MAX_BATCH_CELLS }, LANES>(k);
+                eprintln!("{}: {whole} batches whole, {stopped} stopped", k.choice());
+                assert!(whole > 50 && stopped > 20, "{}", k.choice());
+            }
+        })
+        .unwrap()
+        .join()
+        .unwrap();
 }
 
 /// Instructions and scores (some driving the weights large) with one kernel: the weights'

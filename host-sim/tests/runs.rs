@@ -146,12 +146,48 @@ fn sweeps_do_not_depend_on_threads() {
     let quiet = |threads| Exec {
         threads,
         quiet: true,
+        lockstep: false,
     };
     let one = run_sweep(&s, Shard::WHOLE, quiet(1)).unwrap();
     let two = run_sweep(&s, Shard::WHOLE, quiet(2)).unwrap();
     assert_eq!(one, two);
+    // In lock step, the solves batched: the same bits.
+    for threads in [1, 2] {
+        let batched = Exec {
+            lockstep: true,
+            ..quiet(threads)
+        };
+        assert_eq!(run_sweep(&s, Shard::WHOLE, batched).unwrap(), one);
+    }
     assert_eq!(one.len(), 12);
     assert!(one.iter().all(|r| r.episodes.len() == 3));
+}
+
+#[test]
+fn lock_step_batches_of_large_grids_keep_every_bit() {
+    // 81 cells: more than a small batch holds, so the runs share large batches.
+    let mut curves = Vec::new();
+    for (label, teacher) in [("a", "mix:action=0.5,path-cost=0.5"), ("b", "path-cost")] {
+        let mut c = Curve::new("x", label, teacher, 0.9);
+        c.world = "random:9x9:4".into();
+        curves.push(c);
+    }
+    let s = Sweep {
+        seeds: 3,
+        episodes: 2,
+        curves,
+    };
+    let exec = |lockstep| Exec {
+        threads: 1,
+        quiet: true,
+        lockstep,
+    };
+    let plain = run_sweep(&s, Shard::WHOLE, exec(false)).unwrap();
+    let (batched, _) = host_sim::lockstep::counts();
+    assert_eq!(run_sweep(&s, Shard::WHOLE, exec(true)).unwrap(), plain);
+    // The solves were batched (counts only grow, whatever other tests do).
+    assert!(host_sim::lockstep::counts().0 > batched + 1000);
+    assert_eq!(plain.len(), 6);
 }
 
 #[test]
@@ -160,6 +196,7 @@ fn shards_merge_into_the_unsharded_result() {
     let exec = Exec {
         threads: 2,
         quiet: true,
+        lockstep: false,
     };
     let whole = tmp("whole");
     experiment(&s, Shard::WHOLE, exec, &whole).unwrap().unwrap();
@@ -242,6 +279,7 @@ fn an_interrupted_sweep_goes_on_to_the_same_bytes() {
     let exec = Exec {
         threads: 2,
         quiet: true,
+        lockstep: false,
     };
     let whole = tmp("uninterrupted");
     experiment(&s, Shard::WHOLE, exec, &whole).unwrap().unwrap();
@@ -338,6 +376,7 @@ fn a_folder_with_other_results_is_refused_unless_replaced() {
     let exec = Exec {
         threads: 2,
         quiet: true,
+        lockstep: false,
     };
     let dir = tmp("other-results");
     experiment(&s, Shard::WHOLE, exec, &dir).unwrap().unwrap();

@@ -24,6 +24,10 @@ impl Width for Portable {
             cols,
             n,
         } = start;
+        // One lane: `STEP` is 1.
+        let Some(w) = w.first() else {
+            return;
+        };
         for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
             let r = at(w, colour.index());
             fill_record(record, s, colour.index(), r, gamma, cols, n);

@@ -30,9 +30,12 @@
 //! How the iteration is computed, and why it gives the same bits on every target, is in the
 //! `skeleton` module's documentation (`plan/skeleton.rs`).
 
+mod batch;
 mod kernel;
 mod skeleton;
 mod wide;
+
+pub use batch::{BatchError, BatchPlanner, BatchSolve, Completed};
 
 use crate::real::Real;
 use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
@@ -446,6 +449,17 @@ pub trait Kernel: Copy + fmt::Debug {
     const DEFAULT: Self;
     /// Runs `solve`.
     fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError>;
+
+    /// Runs a batch of solves ([`BatchPlanner`]); by default in blocks of one element, which
+    /// the compiler vectorises as the target allows. A host overrides it to call
+    /// [`BatchSolve::blocks`] from a function compiled for its vector unit.
+    #[inline]
+    fn run_batch<T: Real, const NB: usize, const L: usize>(
+        self,
+        batch: BatchSolve<'_, T, NB, L>,
+    ) -> Result<(), BatchError> {
+        batch.blocks::<1>()
+    }
 }
 
 /// One solve, ready for a [`Kernel`] to run.
@@ -500,6 +514,15 @@ impl<const L: usize> Kernel for Lanes<L> {
     #[inline]
     fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
         solve.lanes::<L>()
+    }
+
+    /// Blocks of `L` elements.
+    #[inline]
+    fn run_batch<T: Real, const NB: usize, const B: usize>(
+        self,
+        batch: BatchSolve<'_, T, NB, B>,
+    ) -> Result<(), BatchError> {
+        batch.blocks::<L>()
     }
 }
 

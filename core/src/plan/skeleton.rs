@@ -2,7 +2,8 @@
 //! iterations with the choice between the edge exponentials and the plain softmax, and the
 //! overflow check. What depends on how many cells are processed at a time (how the records are
 //! laid out, the edge passes, the cell pass) is a [`Width`]: [`Portable`] (`kernel.rs`, one cell
-//! at a time, the firmware's) or [`Lanes`] (`wide.rs`, blocks of `L` cells for a vector unit).
+//! at a time, the firmware's) or [`Blocks`] (`wide.rs`, blocks of `L` cells for a vector unit,
+//! or of `L` lanes of a batch, `batch.rs`).
 //! Both apply the same IEEE operations to every cell in the same order, so the bit-identity of
 //! the kernels rests on this one skeleton and on passes that are element-wise.
 //!
@@ -34,12 +35,13 @@
 //!    computed once per cell for all five planes.
 //!
 //! Every step is a loop over the flat cells without branches, which the compiler vectorises on
-//! the host (or a [`Lanes`] width runs in blocks); the operations are the same on every target
+//! the host (or a [`Blocks`] width runs in blocks); the operations are the same on every target
 //! (no fused multiply-add, no target-specific path), so host and microcontroller give identical
 //! bits. `core/tests/accuracy.rs` checks the result against a straightforward `f64` solver: it is at least as accurate as the
 //! straightforward algorithm run in `f32`.
 
-use super::{Config, Lanes, PlanError, Planner, Portable, Solved};
+use super::wide::Blocks;
+use super::{Config, PlanError, Planner, Portable, Solved};
 use crate::real::Real;
 use crate::world::{Colour, Grid, NUM_ACTIONS, NUM_FEATURES};
 
@@ -68,11 +70,17 @@ pub(super) enum Outputs {
 /// to each cell (or edge) the same IEEE operations in the same order, so all give the same
 /// bits.
 ///
-/// [`Lanes`]' methods are `#[inline(always)]` down to the loops, so that a skeleton inlined
+/// [`Blocks`]' methods are `#[inline(always)]` down to the loops, so that a skeleton inlined
 /// into a function compiled for wider vectors (`#[target_feature]`, as the host's kernels are)
 /// gets its loops compiled for them too. ([`Portable`] keeps its cell pass a function of its
 /// own, for the Cortex-M4's registers, see `kernel.rs`.)
 pub(super) trait Width {
+    /// Elements per cell: 1 for one solve; `L` for a width that solves `L` weight vectors at
+    /// once, lane `l` of cell `s` at element `s L + l` of every plane (see `batch.rs`). The
+    /// skeleton counts everything in elements: a neighbour across a vertical edge is `STEP
+    /// cols` elements away, across a horizontal one `STEP`.
+    const STEP: usize = 1;
+
     /// Writes the records of the grid's first `n` cells into `cell` (laid out as the width
     /// reads them, each filled by [`fill_record`]) and `V_0 = R` into `v0`.
     fn start<T: Real, const N: usize>(
@@ -116,11 +124,51 @@ pub(super) trait Width {
 /// What the records of a solve are made of.
 #[derive(Clone, Copy)]
 pub(super) struct Start<'a, T> {
+    /// The grid's cells (`n` of them are solved).
     pub(super) cells: &'a [Colour],
-    pub(super) w: &'a [T; NUM_FEATURES],
+    /// The weights of each lane (one for a single solve; `Width::STEP` for a batch, whose
+    /// lanes beyond the slice get weights 0).
+    pub(super) w: &'a [[T; NUM_FEATURES]],
     pub(super) gamma: T,
+    /// Cells per row.
     pub(super) cols: usize,
+    /// Cells solved.
     pub(super) n: usize,
+}
+
+/// What one solve solves: a grid's cells in rows of `cols`, for each lane's weights.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Problem<'a, T> {
+    pub(super) cells: &'a [Colour],
+    pub(super) rows: usize,
+    pub(super) cols: usize,
+    pub(super) w: &'a [[T; NUM_FEATURES]],
+}
+
+/// Why a solve stopped: the error of a single solve, or (only for a width with `STEP > 1`)
+/// an iteration in which some lane needs the plain softmax, which a batch does not compute.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Stop {
+    /// The solve failed.
+    Failed(PlanError),
+    /// A batch met an iteration that some lane would take the plain way.
+    Wide,
+}
+
+impl From<PlanError> for Stop {
+    fn from(e: PlanError) -> Self {
+        Stop::Failed(e)
+    }
+}
+
+impl Stop {
+    /// The error of a single solve (which never stops for `Wide`).
+    fn single(self) -> PlanError {
+        match self {
+            Stop::Failed(e) => e,
+            Stop::Wide => PlanError::NotSolved,
+        }
+    }
 }
 
 /// What one iteration's edge passes read and write.
@@ -159,6 +207,19 @@ pub(super) struct Pass<'a, T, const N: usize> {
     pub(super) t_prev: &'a [[T; N]; 7],
     /// The padded tangent half of `V_h`.
     pub(super) t_next: &'a mut [[T; N]; 7],
+}
+
+impl<'a, T> Problem<'a, T> {
+    /// `grid` for the one weight vector `w`.
+    #[inline(always)]
+    pub(super) fn single<const N: usize>(grid: &'a Grid<N>, w: &'a [T; NUM_FEATURES]) -> Self {
+        Problem {
+            cells: grid.cells(),
+            rows: grid.rows(),
+            cols: grid.cols(),
+            w: core::slice::from_ref(w),
+        }
+    }
 }
 
 /// Splits a two-slot buffer into (read `src`, write the other).
@@ -278,7 +339,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
         config: &Config,
         outputs: Outputs,
     ) -> Result<(), PlanError> {
-        self.run_with::<Portable>(grid, w, config, outputs)
+        self.run_with::<Portable>(Problem::single(grid, w), config, outputs)
+            .map_err(Stop::single)
     }
 
     /// One solve in blocks of `L` cells, inlined into its caller so that a caller compiled for
@@ -291,33 +353,41 @@ impl<T: Real, const N: usize> Planner<T, N> {
         config: &Config,
         outputs: Outputs,
     ) -> Result<(), PlanError> {
-        self.run_with::<Lanes<L>>(grid, w, config, outputs)
+        self.run_with::<Blocks<L, 1>>(Problem::single(grid, w), config, outputs)
+            .map_err(Stop::single)
     }
 
     /// One solve by width `W`: the cell records, `H` iterations, and the overflow check (see
-    /// the module docs).
+    /// the module docs). With `W::STEP > 1` the planes hold `STEP` lanes per cell, and the
+    /// caller has checked that they fit (`cells * STEP <= N`).
     #[inline(always)]
-    fn run_with<W: Width>(
+    pub(super) fn run_with<W: Width>(
         &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        problem: Problem<'_, T>,
         config: &Config,
         outputs: Outputs,
-    ) -> Result<(), PlanError> {
-        if !w.iter().all(|x| x.is_finite()) {
-            return Err(PlanError::NonFiniteWeights);
+    ) -> Result<(), Stop> {
+        let Problem {
+            cells,
+            rows,
+            cols: grid_cols,
+            w,
+        } = problem;
+        if !w.iter().flatten().all(|x| x.is_finite()) {
+            return Err(PlanError::NonFiniteWeights.into());
         }
         let gradients = outputs == Outputs::Gradients;
         self.solved = Solved::Nothing;
-        self.rows = grid.rows() as u16;
-        self.cols = grid.cols() as u16;
+        self.rows = rows as u16;
+        self.cols = grid_cols as u16;
         self.horizon = config.horizon();
         let gamma = T::from_f32(config.gamma());
         let beta = T::from_f32(config.beta());
         self.beta = beta;
-        let cells = grid.cells();
-        let n = cells.len().min(N);
-        let (rows, cols) = (grid.rows(), grid.cols());
+        let step = W::STEP;
+        // From here on `n` and `cols` count elements (cells times lanes).
+        let n = cells.len().saturating_mul(step).min(N);
+        let cols = grid_cols.saturating_mul(step);
 
         let Planner {
             v,
@@ -335,8 +405,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
             cells,
             w,
             gamma,
-            cols,
-            n,
+            cols: grid_cols,
+            n: n / step,
         };
         W::start(cell, &mut v[0], start);
         if gradients {
@@ -371,9 +441,11 @@ impl<T: Real, const N: usize> Planner<T, N> {
             let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
             let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
             for i in [0, n] {
-                put(dh, i, T::ZERO);
-                put(eh_p, i, T::ONE);
-                put(eh_m, i, T::ONE);
+                for lane in 0..step {
+                    put(dh, i + lane, T::ZERO);
+                    put(eh_p, i + lane, T::ONE);
+                    put(eh_m, i + lane, T::ONE);
+                }
             }
             // Rows `0..cols` and `n..n + cols` (filled as slices: one range check per row
             // instead of one per entry, about 300 instructions less per solve on the M4).
@@ -404,6 +476,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
             // Wide if some |beta d| is outside the exponential pair's domain: then this
             // iteration's policy is the plain softmax.
             let wide = W::edges(edges, expect_wide)?;
+            if wide && step > 1 {
+                return Err(Stop::Wide);
+            }
             expect_wide = wide;
             // The tangents of the last iteration, dV_H, are never read (the gradient of
             // log pi_H needs dV_{H-1}), and pi is only kept from the last iteration.
@@ -440,7 +515,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
 
         let last = usize::from(self.horizon) & 1;
         if !self.v[last].iter().take(n).all(|x| x.is_finite()) {
-            return Err(PlanError::Overflow);
+            return Err(PlanError::Overflow.into());
         }
         self.solved = if gradients {
             Solved::Gradients

@@ -26,11 +26,11 @@
 //! other arrays than it reads, so the overlap stores the same bits twice). A pass over fewer
 //! than `L` elements runs one lane at a time, with the same code.
 
+use super::PlanError;
 use super::skeleton::{
     CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, at,
     clear, fill_record, put, win,
 };
-use super::{Lanes, PlanError};
 use crate::real::Real;
 use crate::world::{NUM_ACTIONS, NUM_FEATURES};
 use core::ops::{Add, Div, Mul, Sub};
@@ -312,8 +312,17 @@ macro_rules! wide_or_one {
     };
 }
 
-impl<const L: usize> Width for Lanes<L> {
-    /// The records as planes: field `f` of cell `s` at `f N + s`.
+/// The block width: blocks of `L` elements, `S` lanes per cell (`S = 1`: one solve, what
+/// [`super::Lanes`] runs; `S > 1`: a batch of `S` weight vectors, `batch.rs`). Lane `l` of cell
+/// `s` is element `s S + l`, so a cell's right neighbour is `S` elements on and the one below
+/// `S cols`; every pass is element-wise, so a lane's operations are those of its single solve.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Blocks<const L: usize, const S: usize>;
+
+impl<const L: usize, const S: usize> Width for Blocks<L, S> {
+    const STEP: usize = S;
+
+    /// The records as planes: field `f` of element `e` at `f N + e`.
     #[inline(always)]
     fn start<T: Real, const N: usize>(
         cell: &mut [[T; CELL_RECORD]; N],
@@ -329,13 +338,17 @@ impl<const L: usize> Width for Lanes<L> {
         } = start;
         let planes = cell.as_flattened_mut();
         for (s, colour) in cells.iter().enumerate().take(n) {
-            let r = at(w, colour.index());
-            let mut record = [T::ZERO; CELL_RECORD];
-            fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
-            for (f, x) in record.into_iter().enumerate() {
-                put(planes, f * N + s, x);
+            for lane in 0..S {
+                // Lanes beyond the batch's weights solve weights 0 (finite, never wide).
+                let r = w.get(lane).map_or(T::ZERO, |w| at(w, colour.index()));
+                let mut record = [T::ZERO; CELL_RECORD];
+                fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
+                let e = s * S + lane;
+                for (f, x) in record.into_iter().enumerate() {
+                    put(planes, f * N + e, x);
+                }
+                put(v0, e, r);
             }
-            put(v0, s, r);
         }
     }
 
@@ -387,15 +400,15 @@ impl<const L: usize> Width for Lanes<L> {
         let [ev_p, ev_m] = ev;
         let (eh_p, eh_m) = (eh_p.as_flattened_mut(), eh_m.as_flattened_mut());
         let (ev_p, ev_m) = (ev_p.as_flattened_mut(), ev_m.as_flattened_mut());
-        // Edges of the cells: the loads stay below `n` (horizontal: `n - 1` from index 1,
+        // Edges of the cells: the loads stay below `n` (horizontal: `n - S` from index `S`,
         // vertical: `n - cols` from index `cols`), so every view is in range.
         let x: &[T] = v_prev;
-        let (tail_h, tail_v) = (n.saturating_sub(1), n.saturating_sub(cols));
+        let (tail_h, tail_v) = (n.saturating_sub(S), n.saturating_sub(cols));
         debug_assert!(cols <= N, "rows of {cols} in planes of {N}");
         let (Some(x1), Some(xc), Some(d1), Some(dc)) = (
-            x.get(1..),
+            x.get(S..),
             x.get(cols..),
-            dh.get_mut(1..),
+            dh.get_mut(S..),
             dvert.get_mut(cols..),
         ) else {
             return Err(PlanError::NotSolved);
@@ -403,12 +416,14 @@ impl<const L: usize> Width for Lanes<L> {
         wide_or_one!(tail_h, differences::<T, L>(x, x1, d1, tail_h));
         // The flat difference at a row's end pairs it with the next row's start: not an edge.
         for r in 1..rows {
-            put(dh, r * cols, T::ZERO);
+            for lane in 0..S {
+                put(dh, r * cols + lane, T::ZERO);
+            }
         }
         let (Some(d1), Some(p1), Some(m1), Some(pc), Some(mc)) = (
-            dh.get(1..),
-            eh_p.get_mut(1..),
-            eh_m.get_mut(1..),
+            dh.get(S..),
+            eh_p.get_mut(S..),
+            eh_m.get_mut(S..),
             ev_p.get_mut(cols..),
             ev_m.get_mut(cols..),
         ) else {
@@ -445,9 +460,9 @@ impl<const L: usize> Width for Lanes<L> {
         pass: Pass<'_, T, N>,
     ) {
         if pass.n >= L {
-            blocks::<T, N, L, EXPS, TANGENTS, STORE>(pass);
+            blocks::<T, N, L, S, EXPS, TANGENTS, STORE>(pass);
         } else {
-            blocks::<T, N, 1, EXPS, TANGENTS, STORE>(pass);
+            blocks::<T, N, 1, S, EXPS, TANGENTS, STORE>(pass);
         }
     }
 }
@@ -464,16 +479,17 @@ struct Around<'a, T, const N: usize> {
 }
 
 impl<'a, T, const N: usize> Around<'a, T, N> {
-    /// `None` if `cols > N` (never).
+    /// The neighbours of each element in a half whose rows are `cols` elements and whose
+    /// cells are `step` elements apart. `None` if `cols > N` (never).
     #[inline(always)]
-    fn new(t: &'a [[T; N]; 7], cols: usize) -> Option<Self> {
+    fn new(t: &'a [[T; N]; 7], cols: usize, step: usize) -> Option<Self> {
         let flat = t.as_flattened();
         Some(Around {
             c: planes(flat, 0, 0)?,
             up: planes(flat, cols, 0)?,
-            right: planes(flat, 0, 1)?,
+            right: planes(flat, 0, step)?,
             down: planes(flat, 0, cols)?,
-            left: planes(flat, 1, 0)?,
+            left: planes(flat, step, 0)?,
         })
     }
 }
@@ -503,6 +519,7 @@ fn blocks<
     T: Real,
     const N: usize,
     const W: usize,
+    const S: usize,
     const EXPS: bool,
     const TANGENTS: bool,
     const STORE: bool,
@@ -541,7 +558,7 @@ fn blocks<
     // record planes and the tangents, all as views of `N` (`cols <= N`, so they fit).
     let (Some(ru), Some(rr), Some(rd), Some(rl)) = (
         view::<T, N>(ev_m, 0),
-        view::<T, N>(eh_p, 1),
+        view::<T, N>(eh_p, S),
         view::<T, N>(ev_p, cols),
         view::<T, N>(eh_m, 0),
     ) else {
@@ -549,7 +566,7 @@ fn blocks<
     };
     let (Some(eu), Some(dr), Some(dd), Some(el)) = (
         view::<T, N>(dvert, 0),
-        view::<T, N>(dh, 1),
+        view::<T, N>(dh, S),
         view::<T, N>(dvert, cols),
         view::<T, N>(dh, 0),
     ) else {
@@ -559,7 +576,7 @@ fn blocks<
     let Some(rec) = rec.first_chunk::<CELL_RECORD>() else {
         return;
     };
-    let Some(x) = Around::new(t_prev, cols) else {
+    let Some(x) = Around::new(t_prev, cols, S) else {
         return;
     };
     let [_, o0, o1, o2, o3, o4, _] = t_next;

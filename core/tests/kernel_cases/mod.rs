@@ -5,8 +5,10 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_xorshift::XorShiftRng;
-use tutelage_core::kernel::{Kernel, Portable};
-use tutelage_core::{Action, Colour, Config, Grid, NUM_FEATURES, PlanError, Planner};
+use std::any::Any;
+use std::cell::RefCell;
+use tutelage_core::kernel::{BatchError, BatchPlanner, Completed, Kernel, Portable, Solve};
+use tutelage_core::{Action, Colour, Config, Grid, NUM_FEATURES, PlanError, Planner, Real};
 
 /// Largest grid of the cases.
 pub const CELLS: usize = 1024;
@@ -190,4 +192,99 @@ pub fn check_against_portable<K: Kernel>(kernel: K) -> usize {
         );
     }
     cases.len()
+}
+
+/// Grids of up to this many cells are batched here.
+pub const MAX_BATCH_CELLS: usize = 256;
+
+thread_local! {
+    /// The batch that [`FromLane`] reads.
+    pub static BATCH: RefCell<Option<Box<dyn Any>>> = const { RefCell::new(None) };
+    /// How many solves [`FromLane`] copied from the batch.
+    pub static COPIED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Completes every solve from lane `lane` of the thread's batch of `L` lanes and `NB`
+/// elements (or by the portable kernel if the lane does not hold it).
+#[derive(Clone, Copy, Debug)]
+pub struct FromLane<const NB: usize, const L: usize> {
+    pub lane: usize,
+}
+
+impl<const NB: usize, const L: usize> Kernel for FromLane<NB, L> {
+    const DEFAULT: Self = FromLane { lane: 0 };
+    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+        BATCH.with_borrow(|batch| {
+            let batch = batch
+                .as_ref()
+                .and_then(|b| b.downcast_ref::<BatchPlanner<T, NB, L>>())
+                .expect("the test's batch");
+            let how = solve.from_batch_or(batch, self.lane, Portable)?;
+            if how == Completed::FromBatch {
+                COPIED.set(COPIED.get() + 1);
+            }
+            Ok(())
+        })
+    }
+}
+
+/// Checks batches of up to `L` lanes, solved by `kernel`'s batch width, against the portable
+/// kernel; returns (batches solved whole, batches that stopped because a lane is wide).
+pub fn check_batches<K: Kernel, const NB: usize, const L: usize>(kernel: K) -> (usize, usize) {
+    assert!(NB >= MAX_BATCH_CELLS * L);
+    BATCH.set(Some(Box::new(BatchPlanner::<f32, NB, L>::new())));
+    let mut single: Box<Planner<f32, CELLS>> = Box::default();
+    let mut portable: Box<Planner<f32, CELLS>> = Box::default();
+    let all = cases();
+    // Cases of one grid and configuration, at most `L` to a batch, in order (the overflowing
+    // case joins world 1's first batch); then the same with the weights of magnitude 1 or
+    // less only, which are rarely wide, so that whole batches are checked too.
+    let mut groups: Vec<Vec<&Case>> = Vec::new();
+    for small in [false, true] {
+        let first = groups.len();
+        for case in all.iter().filter(|c| c.grid.len() <= MAX_BATCH_CELLS) {
+            if small && case.w.iter().any(|w| w.abs() > 1.0) {
+                continue;
+            }
+            match groups[first..]
+                .iter_mut()
+                .find(|g| g[0].grid == case.grid && g[0].config == case.config && g.len() < L)
+            {
+                Some(g) => g.push(case),
+                None => groups.push(vec![case]),
+            }
+        }
+    }
+    let (mut whole, mut stopped) = (0, 0);
+    for group in &groups {
+        let weights: Vec<[f32; 5]> = group.iter().map(|c| c.w).collect();
+        let (grid, config) = (&group[0].grid, &group[0].config);
+        let result = BATCH.with_borrow_mut(|b| {
+            let b = b
+                .as_mut()
+                .unwrap()
+                .downcast_mut::<BatchPlanner<f32, NB, L>>();
+            b.unwrap().solve_by(kernel, grid, &weights, config, true)
+        });
+        let copied = COPIED.get();
+        for (lane, case) in group.iter().enumerate() {
+            let want = outputs(&mut portable, Portable, case);
+            let got = outputs(&mut single, FromLane::<NB, L> { lane }, case);
+            assert_eq!(
+                got, want,
+                "{kernel:?}, {L} lanes, lane {lane}: {}",
+                case.name
+            );
+        }
+        // A whole batch completes both solves of every lane (`outputs` makes one with
+        // gradients and one without); a stopped one none.
+        let expect = if result.is_ok() { 2 * group.len() } else { 0 };
+        assert_eq!(COPIED.get() - copied, expect, "{}", group[0].name);
+        match result {
+            Ok(()) => whole += 1,
+            Err(BatchError::Wide) => stopped += 1,
+            Err(e) => panic!("{kernel:?}, {L} lanes: {e} ({})", group[0].name),
+        }
+    }
+    (whole, stopped)
 }

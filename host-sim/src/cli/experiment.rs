@@ -49,6 +49,11 @@ pub(super) struct ExperimentArgs {
     /// Worker threads (0: all cores). Results never depend on it.
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Run the runs in lock step, 16 to a core, their solves batched by the planner's batch
+    /// width (with --threads: cores to use). Results never depend on it; it was slower than
+    /// without on the machines measured (docs/performance.md, "Round 5").
+    #[arg(long)]
+    lockstep: bool,
     /// Reproduce the reference's state-indexing bug in the curves whose teachers it changes
     /// (the advantage-based ones; refused if there are none).
     #[arg(long)]
@@ -108,6 +113,7 @@ pub(super) fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let exec = Exec {
         threads: args.threads,
         quiet: args.quiet,
+        lockstep: args.lockstep,
     };
     let existing = if args.replace {
         Existing::Replace
@@ -171,6 +177,7 @@ pub(super) fn figure() -> anyhow::Result<()> {
         quiet: false,
         shard: None,
         threads: 0,
+        lockstep: false,
         compat_state_index: false,
     };
     eprintln!(

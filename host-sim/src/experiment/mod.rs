@@ -11,8 +11,11 @@
 //! * [`progress`]: a bar on a terminal, plain lines in a log;
 //! * [`report`]: the final-episode table next to the paper's claims.
 //!
-//! Every run is independent and seeded, runs go to a rayon pool in any order, and results are
-//! put back in run order, so the output does not depend on the number of threads or shards.
+//! Every run is independent and seeded, runs go to worker threads in any order, and results
+//! are put back in run order, so the output does not depend on the number of threads or
+//! shards. With [`Exec::lockstep`] the workers run in lock step in groups of up to
+//! [`lockstep::LANES`], one group per core, their solves batched (see [`crate::lockstep`]),
+//! which changes when a solve is computed and nothing else.
 
 pub mod output;
 pub mod plot;
@@ -22,12 +25,15 @@ pub mod shard;
 pub mod summary;
 pub mod sweep;
 
+use crate::lockstep::{self, Pool};
 use crate::run::{self, EpisodeRecord, RunError};
 use crate::teacher::{self, TeachError};
 use progress::Progress;
 use rayon::prelude::*;
 use shard::{Shard, ShardError};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use summary::SummaryError;
 use sweep::{Sweep, SweepError};
 
@@ -59,7 +65,7 @@ pub enum ExperimentError {
     },
     /// The worker threads could not be started.
     #[error("cannot start the worker threads")]
-    Threads(#[source] rayon::ThreadPoolBuildError),
+    Threads(#[source] std::io::Error),
     /// A shard's files could not be written or read, or the shards do not make a sweep.
     #[error(transparent)]
     Shard(#[from] ShardError),
@@ -117,10 +123,14 @@ pub fn run_one(sweep: &Sweep, curve: usize, seed: u64) -> Result<RunResult, Expe
 /// Options of a sweep's execution that never change its results.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Exec {
-    /// Worker threads (0: all cores).
+    /// Worker threads (0: all cores); with `lockstep`, cores to use, one group of lock-step
+    /// workers each.
     pub threads: usize,
     /// No progress shown.
     pub quiet: bool,
+    /// Batch the solves of runs in lock step ([`crate::lockstep`]). Measured slower than
+    /// without on the machines tried so far (docs/performance.md, "Round 5").
+    pub lockstep: bool,
 }
 
 /// Runs this shard's runs of `sweep` in parallel (seed by seed, each seed's curves together);
@@ -156,18 +166,23 @@ fn run_these(
     } else {
         Progress::stderr(mine.len() as u64)
     };
-    let results = {
-        let progress = &progress;
-        let ended = &ended;
+    let one = |i: usize| {
+        let (curve, seed) = sweep.run_at(i);
+        let r = run_one(sweep, curve, seed)?;
+        ended(&r)?;
+        progress.inc();
+        Ok(r)
+    };
+    let results = if exec.lockstep {
+        let cores = match exec.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        };
+        in_lock_step(&mine, cores, one)
+    } else {
         let work = || {
             mine.par_iter()
-                .map(|&i| {
-                    let (curve, seed) = sweep.run_at(i);
-                    let r = run_one(sweep, curve, seed)?;
-                    ended(&r)?;
-                    progress.inc();
-                    Ok(r)
-                })
+                .map(|&i| one(i))
                 .collect::<Result<Vec<_>, ExperimentError>>()
         };
         if exec.threads == 0 {
@@ -176,7 +191,7 @@ fn run_these(
             rayon::ThreadPoolBuilder::new()
                 .num_threads(exec.threads)
                 .build()
-                .map_err(ExperimentError::Threads)?
+                .map_err(|e| ExperimentError::Threads(std::io::Error::other(e)))?
                 .install(work)
         }
     };
@@ -184,6 +199,58 @@ fn run_these(
     let mut results = results?;
     results.sort_by_key(|r| (r.curve, r.seed));
     Ok(results)
+}
+
+/// Runs `work` on every item of `items` (in order of the items as far as the workers go), with
+/// `cores` groups of up to [`lockstep::LANES`] workers, each group's solves batched
+/// ([`Pool`]); the first error stops the workers from taking more items and is returned.
+fn in_lock_step<R: Send>(
+    items: &[usize],
+    cores: usize,
+    work: impl Fn(usize) -> Result<R, ExperimentError> + Sync,
+) -> Result<Vec<R>, ExperimentError> {
+    let cores = cores.max(1);
+    let workers = (cores * lockstep::LANES).min(items.len());
+    let pools: Vec<_> = (0..cores).map(|_| Pool::new()).collect();
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let done = Mutex::new(Vec::with_capacity(items.len()));
+    let error = Mutex::new(None);
+    let spawned = std::thread::scope(|scope| {
+        for w in 0..workers {
+            let pool = &pools[w % cores];
+            let (next, failed, done, error, work) = (&next, &failed, &done, &error, &work);
+            std::thread::Builder::new()
+                .name(format!("run {w}"))
+                .stack_size(lockstep::STACK)
+                .spawn_scoped(scope, move || {
+                    let _member = pool.join();
+                    while !failed.load(Ordering::Relaxed) {
+                        let Some(&item) = items.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                            break;
+                        };
+                        match work(item) {
+                            Ok(r) => done.lock().unwrap_or_else(|e| e.into_inner()).push(r),
+                            Err(e) => {
+                                failed.store(true, Ordering::Relaxed);
+                                error
+                                    .lock()
+                                    .unwrap_or_else(|e| e.into_inner())
+                                    .get_or_insert(e);
+                            }
+                        }
+                    }
+                })?;
+        }
+        Ok(())
+    });
+    if let Err(e) = spawned {
+        return Err(ExperimentError::Threads(e));
+    }
+    if let Some(e) = error.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    Ok(done.into_inner().unwrap_or_else(|e| e.into_inner()))
 }
 
 /// What a whole sweep found: the per-episode summary of each curve and, per seed, when the
