@@ -828,6 +828,28 @@ fn a_browser_teaches_by_clicks_and_keys_and_the_log_replays() {
                 .starts_with("The session is over after 3 episodes."),
             "{page}"
         );
+        // An ended page sends nothing: keys and clicks are answered on the page alone.
+        b.c()
+            .execute(
+                "window.sentAfterEnd = 0; const f = window.fetch; \
+                 window.fetch = (...a) => { window.sentAfterEnd += 1; return f(...a); };",
+                vec![],
+            )
+            .await
+            .unwrap();
+        for key in ['w', 'd', '1', '3', 'e', 'q', 'q'] {
+            b.key(key).await;
+        }
+        b.click("#instruct-up").await;
+        b.click("#nothing").await;
+        let sent = b
+            .c()
+            .execute("return window.sentAfterEnd;", vec![])
+            .await
+            .unwrap();
+        assert_eq!(sent.as_u64(), Some(0), "requests sent after the end");
+        let after = b.page().await;
+        assert_eq!(after["message"], "Not sent: the session is over.", "{after}");
         let out = served.output();
         let eps = out["episodes"].as_array().unwrap();
         assert_eq!(eps.len(), 3);

@@ -390,9 +390,14 @@
     });
   }
 
-  // Every answer goes to the server, which takes it or says why not.
+  // Every answer goes to the server, which takes it or says why not; once the session is over
+  // there is nobody to take it (the server may have exited), so nothing is sent.
   async function send(input) {
     if (!state) return;
+    if (state.phase === 'finished' || state.end) {
+      say('Not sent: the session is over.', true);
+      return;
+    }
     const question = state.question ? state.question.id : 0;
     const episode = state.at ? state.at.episode : null;
     let r;
@@ -455,6 +460,7 @@
     $('quit').addEventListener('click', quit);
     $('values-toggle').addEventListener('change', (e) => toggleValues(e.target.checked));
     $('take-over').addEventListener('click', async () => {
+      if (state && (state.phase === 'finished' || state.end)) return;
       await post('/api/take', { client });
     });
     document.addEventListener('keydown', (e) => {
