@@ -274,6 +274,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn a_teachers_batch_is_the_one_a_buffer_of_theirs_alone_gives() {
         let second = Teacher::new(1).unwrap();
         let (mut mixed, mut theirs) = (

@@ -741,6 +741,7 @@ mod tests {
     ];
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn a_fit_is_the_learner_its_teacher_alone_would_have_taught() {
         let mut joint = learner();
         joint.set_trace(Trace::new(0.5, 4).unwrap());
@@ -788,6 +789,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn teachers_are_checked_and_a_failed_update_leaves_the_fits_alone() {
         let mut l = taught();
         let second = Teacher::new(1).unwrap();

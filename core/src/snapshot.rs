@@ -49,7 +49,7 @@ use crate::buffer::Instruction;
 use crate::learn::{Hyper, Weights};
 use crate::plan::Config;
 use crate::session::{Session, Settings, State};
-use crate::teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
+use crate::teachers::{Fit, Fits, MAX_FITS, Teacher};
 use crate::world::{Action, Colour, Grid};
 use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
@@ -76,7 +76,7 @@ const ENTRY: usize = 3;
 const FIXED_MAX: usize = 112;
 /// Upper bound of the fits' postcard size: the count, then per fit 5 `f32` and a random
 /// stream of four varint `u32` (at most 5 bytes each).
-const FITS_MAX: usize = 1 + MAX_TEACHERS * (4 * 5 + 4 * 5);
+const FITS_MAX: usize = 1 + MAX_FITS * (4 * 5 + 4 * 5);
 
 /// The largest record a `Session<N, B>` can produce, before padding.
 pub const fn max_record_len(cells: usize, capacity: usize) -> usize {
@@ -222,7 +222,7 @@ where
     };
     let mut w = Writer { out, at: HEADER };
     w.postcard(&fixed)?;
-    // The count fits in a u8: at most MAX_TEACHERS fits.
+    // The count fits in a u8: at most MAX_FITS fits.
     w.bytes(&[state.fits.iter().count() as u8])?;
     for fit in state.fits.iter() {
         w.postcard(&(fit.weights, &fit.rng))?;
@@ -310,11 +310,11 @@ fn read_fits<'a>(
     spare: &XorShiftRng,
 ) -> Result<(Fits<XorShiftRng>, &'a [u8]), SnapshotError> {
     let (&count, after) = rest.split_first().ok_or(SnapshotError::Incompatible)?;
-    if usize::from(count) > MAX_TEACHERS || count == 1 {
+    if usize::from(count) > MAX_FITS || count == 1 {
         return Err(SnapshotError::Incompatible);
     }
     rest = after;
-    let mut fits = [const { None }; MAX_TEACHERS];
+    let mut fits = [const { None }; MAX_FITS];
     for slot in fits.iter_mut().take(usize::from(count)) {
         let ((weights, rng), after): ((Weights, XorShiftRng), &[u8]) =
             postcard::take_from_bytes(rest).map_err(|_| SnapshotError::Incompatible)?;
@@ -708,13 +708,10 @@ mod tests {
         assert!(len <= FIXED_MAX, "{len} > {FIXED_MAX}");
         assert!(len > FIXED_MAX - 16, "{len}: the bound is loose");
 
-        let mut fits = [0u8; 256];
-        let mut at = 1;
-        for _ in 0..MAX_TEACHERS {
-            at += postcard::to_slice(&([f32::MAX; 5], &rng), &mut fits[at..])
-                .unwrap()
-                .len();
-        }
-        assert_eq!(at, FITS_MAX);
+        let mut fit = [0u8; 64];
+        let one = postcard::to_slice(&([f32::MAX; 5], &rng), &mut fit)
+            .unwrap()
+            .len();
+        assert_eq!(1 + MAX_FITS * one, FITS_MAX);
     }
 }

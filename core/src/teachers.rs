@@ -15,8 +15,18 @@
 
 use crate::world::NUM_FEATURES;
 
-/// Most teachers a learner keeps a fit for.
+/// Most teachers a learner tells apart (1 with the feature `one-teacher`: it keeps no fits).
+#[cfg(not(feature = "one-teacher"))]
 pub const MAX_TEACHERS: usize = 4;
+/// Most teachers a learner tells apart (1 with the feature `one-teacher`: it keeps no fits).
+// A constant, not a runtime check, so that with one teacher the optimiser proves every fit
+// empty and drops the fits' updates, saves and restores from the build (a small part's flash).
+#[cfg(feature = "one-teacher")]
+pub const MAX_TEACHERS: usize = 1;
+
+/// Most fits a learner keeps: [`MAX_TEACHERS`], or none if that is 1 (a single fit would be
+/// the joint one).
+pub(crate) const MAX_FITS: usize = if MAX_TEACHERS < 2 { 0 } else { MAX_TEACHERS };
 
 /// A teacher's id, `0..MAX_TEACHERS`. A robot with one teacher hears only [`Teacher::FIRST`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -110,14 +120,23 @@ impl<R> Fits<R> {
         }
     }
 
+    /// How many fits are kept; 0 whenever [`MAX_FITS`] is, which the optimiser sees.
+    fn count(&self) -> usize {
+        if MAX_FITS == 0 {
+            0
+        } else {
+            usize::from(self.count)
+        }
+    }
+
     /// How many teachers the learner tells apart: 1 (no fits) to [`MAX_TEACHERS`].
     pub fn teachers(&self) -> usize {
-        usize::from(self.count).max(1)
+        self.count().max(1)
     }
 
     /// Whether fits are kept (two teachers or more).
     pub fn is_on(&self) -> bool {
-        self.count > 0
+        self.count() > 0
     }
 
     /// Teacher `t`'s fit, if fits are kept and `t` is one of the teachers.
@@ -127,7 +146,7 @@ impl<R> Fits<R> {
 
     /// Teacher `t`'s weights and stream, to update them.
     pub(crate) fn get_mut(&mut self, t: Teacher) -> Option<(&mut [f32; NUM_FEATURES], &mut R)> {
-        if t.index() >= usize::from(self.count) {
+        if t.index() >= self.count() {
             return None;
         }
         Some((
@@ -141,7 +160,7 @@ impl<R> Fits<R> {
         self.weights
             .iter()
             .zip(&self.rngs)
-            .take(usize::from(self.count))
+            .take(self.count())
             .map(|(w, rng)| Fit { weights: *w, rng })
     }
 
@@ -154,7 +173,11 @@ impl<R> Fits<R> {
 impl<R: Clone> Fits<R> {
     /// No fits (one teacher).
     pub fn none(spare: &R) -> Self {
-        Fits::off([spare.clone(), spare.clone(), spare.clone(), spare.clone()])
+        #[cfg(not(feature = "one-teacher"))]
+        let spares = [spare.clone(), spare.clone(), spare.clone(), spare.clone()];
+        #[cfg(feature = "one-teacher")]
+        let spares = [spare.clone()];
+        Fits::off(spares)
     }
 
     /// Fits for `teachers` teachers (`1` = none), each starting at weights 0 with a copy of
@@ -199,6 +222,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn teacher_ids_are_checked() {
         assert_eq!(Teacher::new(3).map(Teacher::id), Some(3));
         assert_eq!(Teacher::new(4), None);
@@ -216,12 +240,27 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn fits_start_at_zero_with_the_stream_copied() {
         let f = Fits::new(3, &7u32).unwrap();
         assert_eq!(f.teachers(), 3);
         assert!(f.iter().all(|x| x.weights == [0.0; 5] && *x.rng == 7));
         assert!(f.get(Teacher::new(2).unwrap()).is_some());
         assert!(f.get(Teacher::new(3).unwrap()).is_none());
+    }
+
+    #[test]
+    #[cfg(feature = "one-teacher")]
+    fn one_teacher_is_all_there_is() {
+        assert_eq!((MAX_TEACHERS, MAX_FITS), (1, 0));
+        assert_eq!(Teacher::new(1), None);
+        assert_eq!(Fits::new(2, &0u32), Err(TeachersError));
+        let two = (0..2).map(|_| Fit {
+            weights: [1.0; 5],
+            rng: 0u32,
+        });
+        assert_eq!(Fits::from_fits(two, &0u32), Err(TeachersError));
+        assert!(!Fits::new(1, &0u32).unwrap().is_on());
     }
 
     #[test]

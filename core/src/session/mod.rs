@@ -883,6 +883,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn feedback_names_its_teacher_and_each_teacher_gets_a_fit() {
         let mut s = session();
         let mut w = s.wire_settings();
