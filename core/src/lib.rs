@@ -31,9 +31,10 @@
 //! session's learner that bypasses the protocol, for benchmarks only (the firmware's `bench`
 //! mode); it is not part of the stable API.
 //!
-//! For a small part, the feature `one-teacher` makes [`MAX_TEACHERS`] 1, so no teachers' fits
-//! are kept or built (a `SetHyper` with more teachers is refused). It is a removal, so off
-//! unless a build asks for it.
+//! For a small part: the feature `one-teacher` makes [`MAX_TEACHERS`] 1, so no teachers' fits
+//! are kept or built (a `SetHyper` with more teachers is refused), and `small-crc` computes
+//! the frames' and snapshots' CRC-32 in one table-less function. Both are off unless a build
+//! asks for them (the example firmware's `small` build does).
 //!
 //! ## The layers
 //!

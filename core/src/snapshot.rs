@@ -50,9 +50,9 @@ use crate::learn::{Hyper, Weights};
 use crate::plan::Config;
 use crate::session::{Session, Settings, State};
 use crate::teachers::{Fit, Fits, MAX_FITS, Teacher};
+use crate::wire::frame::crc32;
 use crate::world::{Action, Colour, Grid};
 use core::fmt;
-use crc::{CRC_32_ISO_HDLC, Crc};
 use embedded_storage::nor_flash::NorFlash;
 use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
@@ -68,7 +68,6 @@ const FORMAT_ONE_TEACHER: u16 = 2;
 pub(crate) const MAGIC: &[u8; 4] = b"TUTL";
 const HEADER: usize = 12;
 const CRC_LEN: usize = 4;
-const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 /// Bytes per buffered instruction in the body.
 const ENTRY: usize = 3;
 /// Upper bound of `Fixed`'s postcard size (the test `fixed_part_fits_its_bound` checks it with
@@ -240,7 +239,7 @@ where
     w.bytes(MAGIC)?;
     w.bytes(&generation.to_le_bytes())?;
     w.bytes(&body_len.to_le_bytes())?;
-    let crc = CRC32.checksum(w.out.get(4..end).ok_or(SnapshotError::TooSmall)?);
+    let crc = crc32(w.out.get(4..end).ok_or(SnapshotError::TooSmall)?);
     w.at = end;
     w.bytes(&crc.to_le_bytes())?;
     Ok(w.at)
@@ -261,7 +260,7 @@ fn open_record(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
     let end = HEADER.checked_add(len).ok_or(SnapshotError::Corrupt)?;
     let crc = u32_at(record, end).ok_or(SnapshotError::Corrupt)?;
     let covered = record.get(4..end).ok_or(SnapshotError::Corrupt)?;
-    if CRC32.checksum(covered) != crc {
+    if crc32(covered) != crc {
         return Err(SnapshotError::Corrupt);
     }
     Ok((

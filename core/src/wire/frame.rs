@@ -13,8 +13,22 @@
 use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
 
-/// The frame check sequence.
+/// The frame check sequence (and the snapshots' and the world digest's).
+#[cfg(not(feature = "small-crc"))]
 pub(crate) const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+/// The frame check sequence (and the snapshots' and the world digest's), the same checksums
+/// computed a bit at a time: no 1 KiB table.
+#[cfg(feature = "small-crc")]
+pub(crate) const CRC32: Crc<u32, crc::NoTable> = Crc::<u32, crc::NoTable>::new(&CRC_32_ISO_HDLC);
+
+/// The CRC-32 of `bytes` (frames and snapshots).
+// With `small-crc`, one copy of the loop instead of one per call site; without, inlined as a
+// direct call was (an ordinary call's inlining gives another, 1 KB smaller but other firmware).
+#[cfg_attr(feature = "small-crc", inline(never))]
+#[cfg_attr(not(feature = "small-crc"), inline(always))]
+pub(crate) fn crc32(bytes: &[u8]) -> u32 {
+    CRC32.checksum(bytes)
+}
 
 /// Length of the CRC that ends every frame body.
 pub(crate) const CRC_LEN: usize = 4;
@@ -58,7 +72,7 @@ impl core::error::Error for FrameError {}
 /// Writes the frame of `payload` (COBS body and the `0x00` delimiter) into `out`, returning its
 /// length.
 pub fn write_frame(payload: &[u8], out: &mut [u8]) -> Result<usize, FrameError> {
-    let crc = CRC32.checksum(payload).to_le_bytes();
+    let crc = crc32(payload).to_le_bytes();
     let mut enc = Encoder {
         out,
         code_at: 0,
@@ -217,7 +231,7 @@ impl<const M: usize> Decoder<M> {
                 for (c, r) in crc.iter_mut().zip(rest) {
                     *c = *r;
                 }
-                if CRC32.checksum(payload) == u32::from_le_bytes(crc) {
+                if crc32(payload) == u32::from_le_bytes(crc) {
                     Ok(payload)
                 } else {
                     Err(FrameError::Crc)
@@ -230,6 +244,16 @@ impl<const M: usize> Decoder<M> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// CRC-32/ISO-HDLC's check value, with or without `small-crc`: the same checksums.
+    #[test]
+    fn the_crc_is_crc32_iso_hdlc() {
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        let mut digest = CRC32.digest();
+        digest.update(b"1234");
+        digest.update(b"56789");
+        assert_eq!(digest.finalize(), 0xCBF4_3926);
+    }
 
     /// COBS of `data` alone (no CRC, no delimiter), by the frame encoder's block logic, to
     /// compare with the published COBS examples.
