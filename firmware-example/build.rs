@@ -3,7 +3,10 @@
 use std::{env, fs, path::PathBuf};
 
 fn main() {
-    let board = if env::var_os("CARGO_FEATURE_BOARD_MPS2_AN386").is_some() {
+    // The small layout first: the default features keep board-mps2-an386 on beside it.
+    let board = if env::var_os("CARGO_FEATURE_BOARD_MPS2_AN386_SMALL").is_some() {
+        "mps2-an386-small"
+    } else if env::var_os("CARGO_FEATURE_BOARD_MPS2_AN386").is_some() {
         "mps2-an386"
     } else {
         panic!("select a board feature, e.g. --features board-mps2-an386");
@@ -11,6 +14,11 @@ fn main() {
     let src = PathBuf::from(format!("boards/{board}/memory.x"));
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("OUT_DIR"));
     fs::copy(&src, out.join("memory.x")).expect("copy memory.x");
+    // cortex-m-rt's `device` feature (the small build's own interrupt vectors) has link.x
+    // include a device.x naming the interrupt handlers: the firmware handles none.
+    if env::var_os("CARGO_FEATURE_SMALL").is_some() {
+        fs::write(out.join("device.x"), "/* no interrupt handlers */\n").expect("write device.x");
+    }
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed={}", src.display());
     println!("cargo:rerun-if-changed=build.rs");

@@ -21,6 +21,10 @@
 //! Started with the command line `bench` (QEMU: `-append bench`), it measures the
 //! instructions of the learner's work instead (see `bench.rs`).
 //!
+//! Built with the feature `small`, it is the robot for a 64 KiB-flash, 20 KiB-RAM part: a
+//! `Session<50, 256>` with one teacher, the core's table-less CRC, one interrupt vector and no
+//! bench mode (`bench` only says so), laid out as that part (boards/mps2-an386-small/memory.x).
+//!
 //! Built with the feature `auth`, it accepts only frames authenticated with the pairing key
 //! compiled in from `TUTELAGE_PAIRING_KEY` (`tutelage_core::wire::auth`); its session count is
 //! part of the snapshot, saved before any answer in a new session.
@@ -34,6 +38,7 @@
 #![no_std]
 #![no_main]
 
+#[cfg(not(feature = "small"))]
 mod bench;
 mod flash;
 mod semihost;
@@ -50,9 +55,19 @@ use tutelage_core::{
 use uart::CmsdkUart;
 
 /// Most cells of a world this robot learns on (world 1 has 50).
+#[cfg(not(feature = "small"))]
 pub const CELLS: usize = 64;
+/// Most cells of a world this robot learns on: the built-in worlds' 50, since 14 more cells
+/// cost 2,496 bytes of a 16 KiB RAM budget (memory-budget.md).
+#[cfg(feature = "small")]
+pub const CELLS: usize = 50;
 /// Instructions the robot remembers.
+#[cfg(not(feature = "small"))]
 pub const BUFFER: usize = 1024;
+/// Instructions the robot remembers: a quarter of the full build's, 3,072 bytes less RAM and
+/// 2,304 less snapshot scratch.
+#[cfg(feature = "small")]
+pub const BUFFER: usize = 256;
 
 /// The robot's session type.
 pub type FirmwareSession = Session<CELLS, BUFFER>;
@@ -90,6 +105,8 @@ fn snapshot_error(e: SnapshotError) -> &'static [u8] {
     }
 }
 
+// The small build keeps one copy of it rather than one per call (its flash).
+#[cfg_attr(feature = "small", inline(never))]
 fn print_number(label: &[u8], value: u32) {
     let mut line = [0u8; 64];
     let n = semihost::format_number(label, value, &mut line);
@@ -160,9 +177,12 @@ fn main() -> ! {
         }
     }
     if bench {
+        #[cfg(not(feature = "small"))]
         if let Some(p) = cortex_m::Peripherals::take() {
             bench::run(p.SYST, robot.learner_for_benchmarks());
         }
+        #[cfg(feature = "small")]
+        semihost::print(b"no bench mode in the small build\n");
         print_number(b"stack peak bytes: ", stack::peak());
         semihost::exit(0)
     }
@@ -191,6 +211,20 @@ fn main() -> ! {
     };
     print_number(b"stack peak bytes: ", stack::peak());
     semihost::exit(code)
+}
+
+/// The small build's interrupt vectors. It enables no interrupt, so it needs none; one entry, as
+/// cortex-m-rt's link.x asks, instead of the generic build's 240 (956 bytes of flash). A port
+/// that enables interrupts lists its part's here (a device crate does).
+#[cfg(feature = "small")]
+#[unsafe(link_section = ".vector_table.interrupts")]
+#[unsafe(no_mangle)]
+pub static __INTERRUPTS: [unsafe extern "C" fn(); 1] = [DefaultHandler];
+
+#[cfg(feature = "small")]
+unsafe extern "C" {
+    /// cortex-m-rt's handler of unexpected exceptions and interrupts (link.x provides it).
+    fn DefaultHandler();
 }
 
 #[cfg(not(feature = "allow-panics"))]

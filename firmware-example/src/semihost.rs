@@ -12,6 +12,8 @@ use cortex_m_semihosting::nr::{self, open as modes};
 const SYS_EXIT_EXTENDED: usize = 0x20;
 
 /// Prints `text` (ASCII, at most 127 bytes) on the host's console.
+// The small build keeps one copy of it rather than one unrolled copy per call (its flash).
+#[cfg_attr(feature = "small", inline(never))]
 pub fn print(text: &[u8]) {
     let mut buf = [0u8; 128];
     for (b, t) in buf.iter_mut().zip(text.iter().take(127)) {

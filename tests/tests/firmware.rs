@@ -24,6 +24,14 @@ fn firmware() -> PathBuf {
     firmware_in("target", "cargo build --release")
 }
 
+/// The firmware for a 64 KiB-flash, 20 KiB-RAM part (feature `small`).
+fn firmware_small() -> PathBuf {
+    firmware_in(
+        "target/small",
+        "cargo build --release --features small --target-dir target/small",
+    )
+}
+
 /// The test key the authenticated firmware is built with (./run-tests builds it so); never
 /// the key of a real robot.
 const TEST_KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f";
@@ -240,32 +248,61 @@ fn firmware_and_host_session_agree_bit_for_bit() {
     robot.shutdown().unwrap();
 }
 
-/// The firmware's instruction capacity (firmware-example/src/main.rs).
-const FIRMWARE_BUFFER: usize = 1024;
-/// A seed whose mixed 70/30 run escapes its first stuck episodes quickly (86 instructions in
-/// 20 episodes), so the test takes seconds, not minutes, under QEMU.
-const SEED: u64 = 6;
+/// A build of the firmware, and the run it is taught.
+#[derive(Clone, Copy)]
+struct Build {
+    binary: fn() -> PathBuf,
+    /// Its instruction capacity (`BUFFER` in firmware-example/src/main.rs), the run's buffer.
+    buffer: usize,
+    /// The run's seed and episodes.
+    seed: u64,
+    episodes: usize,
+    /// The prefix of its figures in memory-budget.md.
+    budget: &'static str,
+}
+
+/// The default build, taught a run of a seed whose mixed 70/30 run escapes its first stuck
+/// episodes quickly (86 instructions in 20 episodes), so the tests take seconds, not minutes,
+/// under QEMU.
+const FULL: Build = Build {
+    binary: firmware,
+    buffer: 1024,
+    seed: 6,
+    episodes: 20,
+    budget: "firmware",
+};
+
+/// The build for a small part (feature `small`), taught a run that overflows its buffer: 288
+/// instructions in 4 episodes, so `train --buffer 256` and the firmware both forget the oldest
+/// 32.
+const SMALL: Build = Build {
+    binary: firmware_small,
+    buffer: 256,
+    seed: 1,
+    episodes: 4,
+    budget: "firmware_small",
+};
 
 fn mixed_run() -> (RunOptions, SimTeacher) {
-    let opts = firmware_run();
+    let opts = firmware_run(FULL);
     let spec: TeacherSpec = "mix:action=0.7,path-cost=0.3".parse().unwrap();
     let teacher = SimTeacher::new(&opts.grid, spec, 0.0, false).unwrap();
     (opts, teacher)
 }
 
-/// The firmware's run: world 1, 20 episodes, the firmware's buffer.
-fn firmware_run() -> RunOptions {
+/// The run `build` is taught: world 1, the build's buffer, seed and episodes.
+fn firmware_run(build: Build) -> RunOptions {
     let grid = host_sim::world_spec::load_world("builtin:1").unwrap();
     let mut opts = RunOptions::paper(grid);
-    opts.episodes = 20;
-    opts.seed = SEED;
-    opts.buffer = FIRMWARE_BUFFER;
+    opts.episodes = build.episodes;
+    opts.seed = build.seed;
+    opts.buffer = build.buffer;
     opts
 }
 
-/// The firmware's run with the teacher `spec` (any simulated one, several teachers too).
-fn run_of(spec: &str) -> (RunOptions, Box<dyn Teach + Send>) {
-    let opts = firmware_run();
+/// The run of `build` with the teacher `spec` (any simulated one, several teachers too).
+fn run_of(build: Build, spec: &str) -> (RunOptions, Box<dyn Teach + Send>) {
+    let opts = firmware_run(build);
     let teacher = host_sim::teacher::simulated(&opts.grid, spec.parse().unwrap(), 0.0, false);
     (opts, teacher.unwrap())
 }
@@ -316,20 +353,20 @@ enum Between {
     Faults(Faults),
 }
 
-/// Teaches the firmware the mixed run and checks it learns what `train` learns; returns the
-/// pendant's client (its error and retransmission counts).
-fn teach_firmware(between: Between) -> RobotLink {
-    let binary = firmware();
+/// Teaches `build` the mixed run and checks it learns what `train` (with the build's buffer)
+/// learns; returns the pendant's client (its error and retransmission counts).
+fn teach_firmware(build: Build, between: Between) -> RobotLink {
+    let binary = (build.binary)();
     let spec = match between {
         Between::TwoTeachers => "disagree:orange/blue+yellow:mix:action=0.5,path-cost=0.5",
         _ => "mix:action=0.7,path-cost=0.3",
     };
     let two = matches!(between, Between::TwoTeachers);
-    let (opts, mut teacher) = run_of(spec);
+    let (opts, mut teacher) = run_of(build, spec);
     let expected = run::run(&opts, &mut *teacher, |_| {}).unwrap();
 
     let flash = Flash::new(match between {
-        Between::Nothing => "teach",
+        Between::Nothing => build.budget,
         Between::TwoTeachers => "teachers",
         Between::Garbage(_) => "garbage",
         Between::Faults(_) => "faults",
@@ -356,7 +393,7 @@ fn teach_firmware(between: Between) -> RobotLink {
     };
     let robot = RobotLink::new(link, timeout, retries);
     let mut agent = RemoteAgent::connect(robot, &opts, Start::Reset).unwrap().0;
-    let (_, mut teacher) = run_of(spec);
+    let (_, mut teacher) = run_of(build, spec);
     let got = run::run_with(&opts, &mut agent, &mut *teacher, |_, _| {}).unwrap();
     let last = got.episodes.last().unwrap();
     let want = expected.episodes.last().unwrap();
@@ -384,14 +421,27 @@ fn teach_firmware(between: Between) -> RobotLink {
     assert_eq!(code, Some(0), "the firmware exits 0 after Shutdown:\n{out}");
     // A whole teaching run (instructions, scores, episode ends): the serving stack's peak;
     // with two teachers, each feedback also updates a fit.
-    let key = if two {
-        "firmware.stack_peak_two_teachers"
-    } else {
-        "firmware.stack_peak"
-    };
-    budget(key, printed(&out, "stack peak bytes:"), 0.10);
+    let key = format!(
+        "{}.stack_peak{}",
+        build.budget,
+        if two { "_two_teachers" } else { "" }
+    );
+    let peak = printed(&out, "stack peak bytes:");
+    budget(&key, peak, 0.10);
+    if build.budget == SMALL.budget {
+        // The part's RAM budget holds with the stack this run measured.
+        let section = sections(&binary);
+        let ram = section(".data") + section(".bss") + peak;
+        assert!(ram <= SMALL_RAM, "RAM {ram} bytes, over {SMALL_RAM}");
+    }
     agent.into_robot()
 }
+
+/// What the small build may take of a 64 KiB-flash, 20 KiB-RAM part: 48 KiB of flash (the
+/// rest holds the two 4 KiB snapshot sectors, with room to spare), 16 KiB of RAM.
+const SMALL_FLASH: u64 = 48 * 1024;
+/// See [`SMALL_FLASH`].
+const SMALL_RAM: u64 = 16 * 1024;
 
 /// The section sizes of `binary` (`arm-none-eabi-size -A`): name -> bytes, 0 if absent.
 fn sections(binary: &PathBuf) -> impl Fn(&str) -> u64 {
@@ -445,10 +495,29 @@ fn firmware_sections_and_work_match_the_budget() {
     }
 }
 
+/// The small build's sections, and its flash within the part's budget (its RAM with the
+/// measured stack is checked by `the_small_firmware_learns_what_train_learns_with_its_buffer`).
+#[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
+fn the_small_firmware_fits_a_small_part() {
+    let binary = firmware_small();
+    let section = sections(&binary);
+    budget("firmware_small.text", section(".text"), 0.05);
+    budget("firmware_small.rodata", section(".rodata"), 0.10);
+    budget("firmware_small.data", section(".data"), 0.02);
+    budget("firmware_small.bss", section(".bss"), 0.0);
+    budget("firmware_small.vector_table", section(".vector_table"), 0.0);
+    let flash = section(".vector_table") + section(".text") + section(".rodata") + section(".data");
+    assert!(
+        flash <= SMALL_FLASH,
+        "flash {flash} bytes, over {SMALL_FLASH}"
+    );
+}
+
 #[test]
 #[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn the_pendant_teaches_the_firmware_what_train_learns() {
-    let robot = teach_firmware(Between::Nothing);
+    let robot = teach_firmware(FULL, Between::Nothing);
     // A clean link garbles nothing. (Retransmissions may happen: the pendant's wait adapts to
     // the measured round trip, and a slow instruction update on a busy host can outlast it;
     // the robot answers a repeat with the same answers, and the pendant counts the answers to
@@ -461,13 +530,72 @@ fn the_pendant_teaches_the_firmware_what_train_learns() {
     assert!(robot.late <= robot.retransmissions);
 }
 
+/// The small build (`Session<50, 256>`, one teacher) learns what `train --buffer 256` learns,
+/// bit for bit, over the same run as the full build.
+#[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
+fn the_small_firmware_learns_what_train_learns_with_its_buffer() {
+    let (opts, mut teacher) = run_of(SMALL, "mix:action=0.7,path-cost=0.3");
+    let run = run::run(&opts, &mut *teacher, |_| {}).unwrap();
+    let taught: usize = run.episodes.iter().map(|e| e.instructions).sum();
+    assert!(
+        taught > SMALL.buffer,
+        "the run must overflow the buffer: {taught}"
+    );
+    let robot = teach_firmware(SMALL, Between::Nothing);
+    assert_eq!(
+        robot.garbled, 0,
+        "{} retransmissions",
+        robot.retransmissions
+    );
+}
+
+/// The small build tells no teachers apart (the core's `one-teacher`): it says so in its
+/// handshake's capacities, refuses a second teacher, and its one teacher's fit is the joint
+/// weights.
+#[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
+fn the_small_firmware_has_one_teacher() {
+    let flash = Flash::new("small-one");
+    let vm = qemu(&firmware_small(), &flash);
+    let mut robot = connect(&vm, Duration::from_secs(60), 3);
+    let Ok(FromRobot::Hello {
+        max_cells,
+        buffer_capacity,
+        ..
+    }) = robot.hello()
+    else {
+        panic!("no handshake")
+    };
+    assert_eq!((max_cells, buffer_capacity), (50, SMALL.buffer as u32));
+    let mut hyper = robot.hyper().unwrap();
+    assert_eq!(hyper.teachers, 1);
+    hyper.teachers = 2;
+    let e = robot.set_hyper(hyper).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            PendantError::Refused {
+                code: tutelage_core::wire::ErrorCode::BadHyper,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(robot.hyper().unwrap().teachers, 1);
+    assert_eq!(robot.fit(0).unwrap(), (1, robot.weights().unwrap()));
+    robot.shutdown().unwrap();
+    let (code, out) = vm.finish();
+    assert_eq!(code, Some(0), "{out}");
+}
+
 /// Two teachers with different norms: the firmware keeps a fit per teacher from the teacher
 /// id of each feedback, and its fits (read back with `GetFit` after every episode) are
 /// `train`'s, bit for bit (teach_firmware compares every episode's record, fits included).
 #[test]
 #[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn two_teachers_get_the_same_fits_on_the_firmware() {
-    let robot = teach_firmware(Between::TwoTeachers);
+    let robot = teach_firmware(FULL, Between::TwoTeachers);
     assert_eq!(
         robot.garbled, 0,
         "{} retransmissions",
@@ -479,7 +607,7 @@ fn two_teachers_get_the_same_fits_on_the_firmware() {
 #[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
 fn a_faulty_link_to_the_firmware_changes_nothing() {
     let faults: Faults = "drop=0.05,corrupt=0.05,dup=0.05,seed=11".parse().unwrap();
-    let robot = teach_firmware(Between::Faults(faults));
+    let robot = teach_firmware(FULL, Between::Faults(faults));
     // The faults did happen and were recovered from (teach_firmware checked every record).
     assert!(robot.retransmissions > 10, "{}", robot.retransmissions);
     assert!(robot.errors > 0);
@@ -495,7 +623,7 @@ fn garbage_mid_session_is_answered_and_changes_nothing() {
     garbage.extend(std::iter::repeat_n(0x55u8, 400));
     garbage.push(0);
     // Four garbage frames, four error answers.
-    let robot = teach_firmware(Between::Garbage(garbage));
+    let robot = teach_firmware(FULL, Between::Garbage(garbage));
     assert_eq!(robot.garbled, 4);
 }
 
