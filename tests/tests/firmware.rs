@@ -781,3 +781,85 @@ fn an_authenticated_firmware_learns_from_its_pendant_only() {
     let (code, out) = vm.finish();
     assert_eq!(code, Some(0), "{out}");
 }
+
+/// The Cortex-M0 image (firmware-m0/, QEMU `microbit`).
+fn firmware_m0() -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../firmware-m0/target/thumbv6m-none-eabi/release/firmware-m0");
+    assert!(
+        path.exists(),
+        "{} is missing: build it with `cargo build --release` in firmware-m0/ (./run-tests \
+         does), or set TUTELAGE_SKIP_QEMU=1",
+        path.display()
+    );
+    path
+}
+
+/// FNV-1a over the bits of `values`, continuing from `hash` (firmware-m0/src/main.rs's).
+fn fnv(mut hash: u32, values: &[f32]) -> u32 {
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            hash = (hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
+        }
+    }
+    hash
+}
+
+const FNV_START: u32 = 0x811C_9DC5;
+
+/// The M0 (soft float, no FPU) computes the host's bits: the policy of every cell after a
+/// solve of world 1, the weights after an instruction update and after an evaluative update
+/// (the M4 bench's work); its instruction counts, sections and stack are memory-budget.md's.
+#[test]
+#[cfg_attr(skip_qemu, ignore = "TUTELAGE_SKIP_QEMU is set")]
+fn the_m0_computes_the_hosts_bits_and_its_work_is_the_budgets() {
+    use tutelage_core::{Action, Learner, Stream, StreamRng};
+    let binary = firmware_m0();
+    let out = Command::new("qemu-system-arm")
+        .args(["-machine", "microbit", "-nographic", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .args(["-icount", "shift=0", "-kernel"])
+        .arg(&binary)
+        .stdin(Stdio::null())
+        .output()
+        .expect("qemu-system-arm runs (apt-get install qemu-system-arm)");
+    assert_eq!(out.status.code(), Some(0));
+    let out = String::from_utf8(out.stderr).unwrap() + &String::from_utf8(out.stdout).unwrap();
+
+    // The image's learner: world 1, the paper's hyper-parameters, the learner's stream 0.
+    let rng = || StreamRng::new(0, Stream::Learner);
+    let mut learner: Box<Learner<50, 16, StreamRng>> =
+        Box::new(Learner::new(Grid::builtin(1).unwrap(), Hyper::PAPER, rng()));
+    learner.set_weights([0.1, -0.5, -0.4, -0.6, 0.9]).unwrap();
+    let solved = (0..50).fold(FNV_START, |h, s| fnv(h, &learner.policy().pi(s).unwrap()));
+    learner.reset(rng());
+    learner.instruct(40, Action::Up).unwrap();
+    let instructed = fnv(FNV_START, learner.weights());
+    learner.score(41, Action::Right, 1.0).unwrap();
+    let scored = fnv(FNV_START, learner.weights());
+    assert_eq!(printed(&out, "solve_hash:"), u64::from(solved), "{out}");
+    assert_eq!(
+        printed(&out, "instruction_update_hash:"),
+        u64::from(instructed)
+    );
+    assert_eq!(printed(&out, "evaluative_update_hash:"), u64::from(scored));
+
+    // A tick is 62.5 instructions: the image's countdown of 10,000,000 says so.
+    let calibration = printed(&out, "calibration_instructions:");
+    assert!(calibration.abs_diff(10_000_000) <= 63, "{calibration}");
+    for (label, key) in [
+        ("solve_instructions:", "m0.solve"),
+        ("instruction_update_instructions:", "m0.instruction_update"),
+        ("evaluative_update_instructions:", "m0.evaluative_update"),
+    ] {
+        budget(key, printed(&out, label), 0.02);
+    }
+    budget(
+        "firmware_m0.stack_peak",
+        printed(&out, "stack peak bytes:"),
+        0.10,
+    );
+    let section = sections(&binary);
+    budget("firmware_m0.text", section(".text"), 0.05);
+    budget("firmware_m0.bss", section(".bss"), 0.0);
+}
