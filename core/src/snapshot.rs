@@ -49,10 +49,10 @@ use crate::buffer::Instruction;
 use crate::learn::{Hyper, Weights};
 use crate::plan::Config;
 use crate::session::{Session, Settings, State};
-use crate::teachers::{Fit, Fits, MAX_TEACHERS, Teacher};
+use crate::teachers::{Fit, Fits, MAX_FITS, Teacher};
+use crate::wire::frame::crc32;
 use crate::world::{Action, Colour, Grid};
 use core::fmt;
-use crc::{CRC_32_ISO_HDLC, Crc};
 use embedded_storage::nor_flash::NorFlash;
 use rand_xorshift::XorShiftRng;
 use serde::{Deserialize, Serialize};
@@ -68,7 +68,6 @@ const FORMAT_ONE_TEACHER: u16 = 2;
 pub(crate) const MAGIC: &[u8; 4] = b"TUTL";
 const HEADER: usize = 12;
 const CRC_LEN: usize = 4;
-const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 /// Bytes per buffered instruction in the body.
 const ENTRY: usize = 3;
 /// Upper bound of `Fixed`'s postcard size (the test `fixed_part_fits_its_bound` checks it with
@@ -76,7 +75,7 @@ const ENTRY: usize = 3;
 const FIXED_MAX: usize = 112;
 /// Upper bound of the fits' postcard size: the count, then per fit 5 `f32` and a random
 /// stream of four varint `u32` (at most 5 bytes each).
-const FITS_MAX: usize = 1 + MAX_TEACHERS * (4 * 5 + 4 * 5);
+const FITS_MAX: usize = 1 + MAX_FITS * (4 * 5 + 4 * 5);
 
 /// The largest record a `Session<N, B>` can produce, before padding.
 pub const fn max_record_len(cells: usize, capacity: usize) -> usize {
@@ -222,7 +221,7 @@ where
     };
     let mut w = Writer { out, at: HEADER };
     w.postcard(&fixed)?;
-    // The count fits in a u8: at most MAX_TEACHERS fits.
+    // The count fits in a u8: at most MAX_FITS fits.
     w.bytes(&[state.fits.iter().count() as u8])?;
     for fit in state.fits.iter() {
         w.postcard(&(fit.weights, &fit.rng))?;
@@ -240,7 +239,7 @@ where
     w.bytes(MAGIC)?;
     w.bytes(&generation.to_le_bytes())?;
     w.bytes(&body_len.to_le_bytes())?;
-    let crc = CRC32.checksum(w.out.get(4..end).ok_or(SnapshotError::TooSmall)?);
+    let crc = crc32(w.out.get(4..end).ok_or(SnapshotError::TooSmall)?);
     w.at = end;
     w.bytes(&crc.to_le_bytes())?;
     Ok(w.at)
@@ -261,7 +260,7 @@ fn open_record(record: &[u8]) -> Result<(u32, &[u8]), SnapshotError> {
     let end = HEADER.checked_add(len).ok_or(SnapshotError::Corrupt)?;
     let crc = u32_at(record, end).ok_or(SnapshotError::Corrupt)?;
     let covered = record.get(4..end).ok_or(SnapshotError::Corrupt)?;
-    if CRC32.checksum(covered) != crc {
+    if crc32(covered) != crc {
         return Err(SnapshotError::Corrupt);
     }
     Ok((
@@ -310,11 +309,11 @@ fn read_fits<'a>(
     spare: &XorShiftRng,
 ) -> Result<(Fits<XorShiftRng>, &'a [u8]), SnapshotError> {
     let (&count, after) = rest.split_first().ok_or(SnapshotError::Incompatible)?;
-    if usize::from(count) > MAX_TEACHERS || count == 1 {
+    if usize::from(count) > MAX_FITS || count == 1 {
         return Err(SnapshotError::Incompatible);
     }
     rest = after;
-    let mut fits = [const { None }; MAX_TEACHERS];
+    let mut fits = [const { None }; MAX_FITS];
     for slot in fits.iter_mut().take(usize::from(count)) {
         let ((weights, rng), after): ((Weights, XorShiftRng), &[u8]) =
             postcard::take_from_bytes(rest).map_err(|_| SnapshotError::Incompatible)?;
@@ -708,13 +707,10 @@ mod tests {
         assert!(len <= FIXED_MAX, "{len} > {FIXED_MAX}");
         assert!(len > FIXED_MAX - 16, "{len}: the bound is loose");
 
-        let mut fits = [0u8; 256];
-        let mut at = 1;
-        for _ in 0..MAX_TEACHERS {
-            at += postcard::to_slice(&([f32::MAX; 5], &rng), &mut fits[at..])
-                .unwrap()
-                .len();
-        }
-        assert_eq!(at, FITS_MAX);
+        let mut fit = [0u8; 64];
+        let one = postcard::to_slice(&([f32::MAX; 5], &rng), &mut fit)
+            .unwrap()
+            .len();
+        assert_eq!(1 + MAX_FITS * one, FITS_MAX);
     }
 }
