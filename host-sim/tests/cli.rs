@@ -1050,15 +1050,22 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
             "--panel",
             "b",
             "--seeds",
-            "10",
+            "20",
             "--episodes",
             "20",
+            "--threads",
+            "1",
             "--out",
             out.to_str().unwrap(),
         ]
         .map(String::from)
     };
-    let mut child = Command::new(common::BIN)
+    // The sweep to interrupt takes a few seconds alone; a test thread starved that long on a
+    // loaded machine (CI runs the tests in parallel on two cores) once saw it end before the
+    // interruption. One thread and the lowest priority make that implausible (`nice` execs
+    // host-sim, so the pid is host-sim's).
+    let mut child = Command::new("nice")
+        .args(["-n", "19", common::BIN])
         .args(args(&cut))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -1087,7 +1094,7 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
     assert!(!cut.join("runs.csv").exists(), "it was interrupted");
     let kept = std::fs::read_to_string(&partial).unwrap();
     let done = (kept.lines().count() - 1) / 20;
-    assert!((2..40).contains(&done), "{kept}");
+    assert!((2..80).contains(&done), "{kept}");
 
     let a = args(&cut);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
@@ -1096,7 +1103,7 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains(&format!(
-            "holds {done} of the 40 runs of this sweep: going on from them (--replace starts over)"
+            "holds {done} of the 80 runs of this sweep: going on from them (--replace starts over)"
         )),
         "{err}"
     );
