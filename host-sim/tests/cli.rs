@@ -1036,7 +1036,8 @@ fn an_unwritable_or_foreign_out_is_refused_before_any_run() {
     assert!(out.join("panel-c.svg").exists());
 }
 
-/// `experiment` stopped by SIGINT (as Ctrl-C stops it) keeps every run that had ended; the
+/// `experiment` killed mid-sweep (SIGKILL; Ctrl-C's SIGINT stops it the same way) keeps every
+/// run that had ended; the
 /// same command again goes on from them, says so, and writes the bytes of an uninterrupted
 /// sweep.
 #[cfg(unix)]
@@ -1050,22 +1051,15 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
             "--panel",
             "b",
             "--seeds",
-            "20",
+            "10",
             "--episodes",
             "20",
-            "--threads",
-            "1",
             "--out",
             out.to_str().unwrap(),
         ]
         .map(String::from)
     };
-    // The sweep to interrupt takes a few seconds alone; a test thread starved that long on a
-    // loaded machine (CI runs the tests in parallel on two cores) once saw it end before the
-    // interruption. One thread and the lowest priority make that implausible (`nice` execs
-    // host-sim, so the pid is host-sim's).
-    let mut child = Command::new("nice")
-        .args(["-n", "19", common::BIN])
+    let mut child = Command::new(common::BIN)
         .args(args(&cut))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -1087,14 +1081,17 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
         assert!(started.elapsed() < std::time::Duration::from_secs(300));
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
+    // SIGKILL, not SIGINT: a shell that starts a job in the background without job control
+    // (`.ci/run &`) starts it with SIGINT ignored, and the child would inherit that and finish
+    // the sweep; SIGKILL cannot be ignored, and is the harder test of what survives.
     // SAFETY: kill(2) on the child's pid, which has not been waited for yet.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGKILL) }, 0);
     let status = child.wait().unwrap();
     assert!(!status.success());
     assert!(!cut.join("runs.csv").exists(), "it was interrupted");
     let kept = std::fs::read_to_string(&partial).unwrap();
     let done = (kept.lines().count() - 1) / 20;
-    assert!((2..80).contains(&done), "{kept}");
+    assert!((2..40).contains(&done), "{kept}");
 
     let a = args(&cut);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
@@ -1103,7 +1100,7 @@ fn an_interrupted_experiment_goes_on_to_the_same_bytes() {
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains(&format!(
-            "holds {done} of the 80 runs of this sweep: going on from them (--replace starts over)"
+            "holds {done} of the 40 runs of this sweep: going on from them (--replace starts over)"
         )),
         "{err}"
     );
