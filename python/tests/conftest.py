@@ -2,6 +2,7 @@
 
 import json
 import os
+import signal
 import subprocess
 import threading
 from pathlib import Path
@@ -11,6 +12,16 @@ import pytest
 
 #: The repository's root (python/tests/ is two levels below it).
 ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(autouse=True)
+def ctrl_c_raises() -> Iterator[None]:
+    """Ctrl-C (SIGINT) raises KeyboardInterrupt in every test, as in an interactive Python. A
+    shell without job control starts background jobs (`./run-tests &`) with SIGINT ignored,
+    and Python then installs no handler of its own: the Ctrl-C tests would run on instead."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
 
 
 @pytest.fixture(scope="session")
