@@ -39,8 +39,62 @@ const SMALL: usize = CELLS;
 /// the planes are not a multiple of 4 KiB apart either.
 const LARGE: usize = CELLS * LANES + 16;
 
-type Small = BatchPlanner<f32, SMALL, LANES>;
-type Large = BatchPlanner<f32, LARGE, LANES>;
+/// The batches of one size a round has used, kept for the next rounds.
+struct Batches<const NB: usize> {
+    planners: Vec<Box<BatchPlanner<f32, NB, LANES>>>,
+    /// How many of them this round has used.
+    used: usize,
+}
+
+impl<const NB: usize> Batches<NB> {
+    const fn new() -> Self {
+        Batches {
+            planners: Vec::new(),
+            used: 0,
+        }
+    }
+
+    /// Solves the next batch of this round (made the first time it is needed); returns its
+    /// index. A batch that fails leaves its lanes unsolved: their members then solve them
+    /// alone (`Solve::from_batch_or`), with the same bits.
+    fn solve(
+        &mut self,
+        kernel: Direct,
+        key: &Request,
+        weights: &[Weights],
+        gradients: bool,
+    ) -> usize {
+        let batch = self.used;
+        if self.planners.len() <= batch {
+            // A large batch is about 3 MB: a debug build makes it on the stack first, which
+            // the sweep's member threads have room for (`STACK`).
+            self.planners.push(Box::new(BatchPlanner::new()));
+        }
+        let _ = self.planners[batch].solve_by(kernel, &key.grid, weights, &key.config, gradients);
+        self.used += 1;
+        batch
+    }
+
+    /// Completes `solve` from lane `lane` of batch `batch` (or by `direct` if that lane does
+    /// not hold it).
+    fn complete<T: Real, const N: usize>(
+        &self,
+        batch: usize,
+        lane: usize,
+        solve: Solve<'_, T, N>,
+        direct: Direct,
+    ) -> Result<Completed, PlanError> {
+        // `T` is `f32` whenever a request was made.
+        let b = self
+            .planners
+            .get(batch)
+            .and_then(|b| (&**b as &dyn Any).downcast_ref::<BatchPlanner<T, NB, LANES>>());
+        match b {
+            Some(b) => solve.from_batch_or(b, lane, direct),
+            None => direct.run(solve).map(|()| Completed::Alone),
+        }
+    }
+}
 
 /// One member's solve, waiting for its batch.
 struct Request {
@@ -50,13 +104,24 @@ struct Request {
     gradients: bool,
 }
 
+/// Which batches a grid's requests go to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Size {
+    /// Grids of up to `SMALL / LANES` cells.
+    Small,
+    /// Any grid.
+    Large,
+}
+
 /// Where a served request finds its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Served {
-    /// Lane `lane` of the small batch `batch`.
-    Small { batch: usize, lane: usize },
-    /// Lane `lane` of the large batch `batch`.
-    Large { batch: usize, lane: usize },
+    /// Lane `lane` of batch `batch` of that size.
+    Lane {
+        size: Size,
+        batch: usize,
+        lane: usize,
+    },
     /// Alone on its grid: the member solves it itself.
     Alone,
 }
@@ -70,8 +135,8 @@ struct State {
     round: u64,
     /// Where each request of the last round served is (by its place in `pending`).
     served: Vec<Served>,
-    small: Vec<Box<Small>>,
-    large: Vec<Box<Large>>,
+    small: Batches<SMALL>,
+    large: Batches<LARGE>,
     /// The kernel the batches run with.
     kernel: Direct,
 }
@@ -91,8 +156,8 @@ impl Pool {
                 pending: Vec::with_capacity(LANES),
                 round: 0,
                 served: Vec::with_capacity(LANES),
-                small: Vec::new(),
-                large: Vec::new(),
+                small: Batches::new(),
+                large: Batches::new(),
                 kernel: Direct::process(),
             }),
             wake: Condvar::new(),
@@ -140,7 +205,7 @@ impl State {
         self.served.clear();
         self.served.resize(pending.len(), Served::Alone);
         let mut grouped = vec![false; pending.len()];
-        let (mut small, mut large) = (0, 0);
+        (self.small.used, self.large.used) = (0, 0);
         for first in 0..pending.len() {
             if grouped[first] {
                 continue;
@@ -159,40 +224,21 @@ impl State {
             }
             let weights: Vec<Weights> = group.iter().map(|&j| pending[j].w).collect();
             let gradients = group.iter().any(|&j| pending[j].gradients);
-            let kernel = self.kernel;
-            // A batch that fails leaves its lanes unsolved: their members then solve them
-            // alone (`Solve::from_batch_or`), with the same bits.
-            if key.grid.len() * LANES <= SMALL {
-                if self.small.len() <= small {
-                    self.small.push(Box::default());
-                }
-                let _ =
-                    self.small[small].solve_by(kernel, &key.grid, &weights, &key.config, gradients);
-                for (lane, &j) in group.iter().enumerate() {
-                    self.served[j] = Served::Small { batch: small, lane };
-                }
-                small += 1;
+            let (size, batch) = if key.grid.len() * LANES <= SMALL {
+                let batch = self.small.solve(self.kernel, key, &weights, gradients);
+                (Size::Small, batch)
             } else {
-                if self.large.len() <= large {
-                    self.large.push(boxed_large());
-                }
-                let _ =
-                    self.large[large].solve_by(kernel, &key.grid, &weights, &key.config, gradients);
-                for (lane, &j) in group.iter().enumerate() {
-                    self.served[j] = Served::Large { batch: large, lane };
-                }
-                large += 1;
+                let batch = self.large.solve(self.kernel, key, &weights, gradients);
+                (Size::Large, batch)
+            };
+            for (lane, &j) in group.iter().enumerate() {
+                self.served[j] = Served::Lane { size, batch, lane };
             }
         }
         self.pending = pending;
         self.pending.clear();
         self.round += 1;
     }
-}
-
-/// A large batch (about 3 MB: built by a thread of [`STACK`], which the sweep's members have).
-fn boxed_large() -> Box<Large> {
-    Box::new(Large::new())
 }
 
 /// The stack of a member thread: a debug build makes a large batch on the stack before it
@@ -251,13 +297,9 @@ pub(crate) fn solve<T: Real, const N: usize>(
         state = pool.wake.wait(state).unwrap_or_else(|e| e.into_inner());
     }
     let how = match state.served.get(place).copied().unwrap_or(Served::Alone) {
-        Served::Small { batch, lane } => match lane_of(&state.small, batch) {
-            Some(b) => solve.from_batch_or(b, lane, direct)?,
-            None => direct.run(solve).map(|()| Completed::Alone)?,
-        },
-        Served::Large { batch, lane } => match lane_of(&state.large, batch) {
-            Some(b) => solve.from_batch_or(b, lane, direct)?,
-            None => direct.run(solve).map(|()| Completed::Alone)?,
+        Served::Lane { size, batch, lane } => match size {
+            Size::Small => state.small.complete(batch, lane, solve, direct)?,
+            Size::Large => state.large.complete(batch, lane, solve, direct)?,
         },
         Served::Alone => {
             drop(state);
@@ -284,13 +326,4 @@ pub fn counts() -> (u64, u64) {
         BATCHED.load(Ordering::Relaxed),
         ALONE.load(Ordering::Relaxed),
     )
-}
-
-/// Batch `batch` of `batches` as a batch of `T` (`T` is `f32` whenever a request was made).
-fn lane_of<T: Real, const NB: usize>(
-    batches: &[Box<BatchPlanner<f32, NB, LANES>>],
-    batch: usize,
-) -> Option<&BatchPlanner<T, NB, LANES>> {
-    let b: &BatchPlanner<f32, NB, LANES> = batches.get(batch)?;
-    (b as &dyn Any).downcast_ref()
 }
