@@ -329,7 +329,7 @@ def test_long_calls_release_the_gil(what: str) -> None:
     learner.instruct((0, 0), "right")
     work = {
         "train": lambda: tutelage.train(world, "action", episodes=3),
-        "experiment": lambda: tutelage.experiment(panel="a", seeds=1, episodes=2, threads=1),
+        "experiment": lambda: tutelage.experiment(panel="a", seeds=1, episodes=10, threads=1),
         "instruct": lambda: learner.instruct((1, 1), "down"),
     }[what]
     spins, seconds = spins_while(work)
