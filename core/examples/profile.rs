@@ -112,12 +112,12 @@ impl Kernel for FromLane<'_> {
         batch: &EMPTY,
         lane: 0,
     };
-    fn run<T: tutelage_core::Real, const N: usize>(
+    fn run<T: tutelage_core::Real, const N: usize, const F: usize>(
         self,
-        solve: Solve<'_, T, N>,
+        solve: Solve<'_, T, N, F>,
     ) -> Result<(), tutelage_core::PlanError> {
         let batch = (self.batch as &dyn core::any::Any)
-            .downcast_ref::<BatchPlanner<T, { 50 * 16 }, 16>>()
+            .downcast_ref::<BatchPlanner<T, { 50 * 16 }, 16, F>>()
             .ok_or(tutelage_core::PlanError::NotSolved)?;
         solve.from_batch_or(batch, self.lane, Portable).map(|_| ())
     }

@@ -18,6 +18,7 @@
 
 use crate::buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};
 use crate::plan::{Bumps, Config, ConfigError, Kernel, PlanError, Planner, Portable};
+use crate::plan::{GROUP, Group};
 use crate::teachers::{Fits, MAX_TEACHERS, Teacher};
 use crate::trace::{Recent, Trace};
 use crate::world::{Action, Grid, NUM_FEATURES};
@@ -25,8 +26,10 @@ use core::fmt;
 use rand_core::Rng;
 use rand_xorshift::XorShiftRng;
 
-/// Reward weights, one per colour (see [`crate::world::Colour`]).
-pub type Weights = [f32; NUM_FEATURES];
+/// Reward weights, one per feature: of a colour world, one per colour (see
+/// [`crate::world::Colour`]); of a grid type of `F` features, `F` (those beyond the world's
+/// feature count stay 0).
+pub type Weights<const F: usize = NUM_FEATURES> = [f32; F];
 
 /// The learner's hyper-parameters.
 ///
@@ -216,36 +219,44 @@ pub fn mean_nll<const N: usize>(
 
 /// The robot's learner on a grid of up to `N` cells with an instruction buffer of capacity `B`,
 /// drawing its batches from its own random stream `R`, solving with the planner kernel `K`
-/// (every kernel gives the same bits; a host may pick one for its CPU).
+/// (every kernel gives the same bits; a host may pick one for its CPU), on worlds of up to `F`
+/// features.
+///
+/// A gradient solve carries five features' tangents ([`crate::Group`]), so an update
+/// on a world of `f` features solves `ceil(f / 5)` times per gradient step: a colour world's
+/// once.
 #[derive(Clone, Debug)]
 pub struct Learner<
     const N: usize,
     const B: usize,
     R: Rng + Clone = XorShiftRng,
     K: Kernel = Portable,
+    const F: usize = NUM_FEATURES,
 > {
     kernel: K,
-    grid: Grid<N>,
+    grid: Grid<N, F>,
     hyper: Hyper,
-    weights: Weights,
+    weights: Weights<F>,
     planner: Planner<f32, N>,
     buffer: InstructionBuffer<B>,
     rng: R,
     batch: [u16; MAX_BATCH],
     trace: Trace,
     recent: Recent,
-    fits: Fits<R>,
+    fits: Fits<R, F>,
 }
 
-impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R, K> {
+impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel, const F: usize>
+    Learner<N, B, R, K, F>
+{
     /// A learner with all weights 0 on `grid`, its policy solved.
-    pub fn new(grid: Grid<N>, hyper: Hyper, rng: R) -> Self {
+    pub fn new(grid: Grid<N, F>, hyper: Hyper, rng: R) -> Self {
         let fits = Fits::none(&rng);
         let mut learner = Learner {
             kernel: K::DEFAULT,
             grid,
             hyper,
-            weights: [0.0; NUM_FEATURES],
+            weights: [0.0; F],
             planner: Planner::new(),
             buffer: InstructionBuffer::new(),
             rng,
@@ -270,7 +281,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             kernel: K::DEFAULT,
             grid: Grid::zeroed(),
             hyper: Hyper::ZEROED,
-            weights: [0.0; NUM_FEATURES],
+            weights: [0.0; F],
             planner: Planner::new(),
             buffer: InstructionBuffer::new(),
             rng,
@@ -300,7 +311,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     /// Forgets everything learned: weights 0, an empty buffer (its limit kept), and `rng` as
     /// the new random stream; the teachers' fits (their number kept) start over likewise.
     pub fn reset(&mut self, rng: R) {
-        self.weights = [0.0; NUM_FEATURES];
+        self.weights = [0.0; F];
         self.buffer.clear();
         // Cannot fail: the number of teachers is the one already checked.
         self.fits = Fits::new(self.fits.teachers(), &rng).unwrap_or_else(|_| {
@@ -328,12 +339,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     }
 
     /// The teachers' fits (none with one teacher).
-    pub fn fits(&self) -> &Fits<R> {
+    pub fn fits(&self) -> &Fits<R, F> {
         &self.fits
     }
 
     /// Replaces the teachers' fits (to restore a snapshot, after [`Learner::restore`]).
-    pub fn set_fits(&mut self, fits: Fits<R>) -> Result<(), LearnError> {
+    pub fn set_fits(&mut self, fits: Fits<R, F>) -> Result<(), LearnError> {
         if !fits.all_finite() {
             return Err(LearnError::NonFiniteWeights);
         }
@@ -378,9 +389,9 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     /// was. (The state is written in place: no second copy of the buffer is made.)
     pub fn restore<I>(
         &mut self,
-        grid: Grid<N>,
+        grid: Grid<N, F>,
         hyper: Hyper,
-        weights: Weights,
+        weights: Weights<F>,
         rng: R,
         limit: usize,
         instructions: I,
@@ -412,12 +423,12 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     }
 
     /// The grid the learner plans on.
-    pub fn grid(&self) -> &Grid<N> {
+    pub fn grid(&self) -> &Grid<N, F> {
         &self.grid
     }
 
     /// Replaces the grid. Buffered instructions refer to the old cells, so the buffer is cleared.
-    pub fn set_grid(&mut self, grid: Grid<N>) -> Result<(), LearnError> {
+    pub fn set_grid(&mut self, grid: Grid<N, F>) -> Result<(), LearnError> {
         self.replace_solved(grid, self.hyper, self.weights)?;
         self.buffer.clear();
         Ok(())
@@ -427,14 +438,27 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     /// (and their policy) are put back.
     fn replace_solved(
         &mut self,
-        grid: Grid<N>,
+        grid: Grid<N, F>,
         hyper: Hyper,
-        weights: Weights,
+        weights: Weights<F>,
     ) -> Result<(), LearnError> {
-        let old = (self.grid, self.hyper, self.weights);
-        (self.grid, self.hyper, self.weights) = (grid, hyper, weights);
+        let old = core::mem::replace(&mut self.grid, grid);
+        let replaced = self.replace_params(hyper, weights);
+        if replaced.is_err() {
+            self.grid = old;
+            let solved = self.resolve();
+            debug_assert!(solved.is_ok(), "the old state solved before: {solved:?}");
+        }
+        replaced
+    }
+
+    /// [`Learner::replace_solved`] on the same grid: no copy of the grid is made (it would
+    /// cost a microcontroller's stack a grid's bytes in every caller).
+    fn replace_params(&mut self, hyper: Hyper, weights: Weights<F>) -> Result<(), LearnError> {
+        let old = (self.hyper, self.weights);
+        (self.hyper, self.weights) = (hyper, weights);
         if let Err(e) = self.resolve() {
-            (self.grid, self.hyper, self.weights) = old;
+            (self.hyper, self.weights) = old;
             let solved = self.resolve();
             debug_assert!(solved.is_ok(), "the old state solved before: {solved:?}");
             return Err(e.into());
@@ -449,17 +473,17 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
 
     /// Replaces the hyper-parameters and re-solves.
     pub fn set_hyper(&mut self, hyper: Hyper) -> Result<(), LearnError> {
-        self.replace_solved(self.grid, hyper, self.weights)
+        self.replace_params(hyper, self.weights)
     }
 
     /// The reward weights.
-    pub fn weights(&self) -> &Weights {
+    pub fn weights(&self) -> &Weights<F> {
         &self.weights
     }
 
     /// Replaces the weights and re-solves.
-    pub fn set_weights(&mut self, weights: Weights) -> Result<(), LearnError> {
-        self.replace_solved(self.grid, self.hyper, weights)
+    pub fn set_weights(&mut self, weights: Weights<F>) -> Result<(), LearnError> {
+        self.replace_params(self.hyper, weights)
     }
 
     /// The solved policy of the current weights.
@@ -563,20 +587,24 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
         };
         let scale = self.hyper.alpha() / k as f32;
         for _ in 0..self.hyper.gradient_steps() {
-            self.planner.solve_with_gradients_by(
-                self.kernel,
-                &self.grid,
-                &self.weights,
-                self.hyper.plan(),
-            )?;
-            let mut sum = [0.0f32; NUM_FEATURES];
-            for &i in self.batch.iter().take(k) {
-                let Some(x) = self.buffer.get(usize::from(i)) else {
-                    continue;
-                };
-                let g = self.planner.grad_log_pi(usize::from(x.state), x.action)?;
-                for (sk, gk) in sum.iter_mut().zip(g) {
-                    *sk += gk;
+            let mut sum = [0.0f32; F];
+            for group in Group::all(self.grid.features().count()) {
+                self.planner.solve_with_gradients_of_by(
+                    self.kernel,
+                    &self.grid,
+                    &self.weights,
+                    self.hyper.plan(),
+                    group,
+                )?;
+                let sum = sum.get_mut(group.first_feature()..).unwrap_or(&mut []);
+                for &i in self.batch.iter().take(k) {
+                    let Some(x) = self.buffer.get(usize::from(i)) else {
+                        continue;
+                    };
+                    let g = self.planner.grad_log_pi(usize::from(x.state), x.action)?;
+                    for (sk, gk) in sum.iter_mut().zip(g) {
+                        *sk += gk;
+                    }
                 }
             }
             // Descent on -mean log pi is ascent on the mean log-likelihood.
@@ -624,27 +652,65 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     // Not inlined: the joint and the fit's update share one copy (flash and stack).
     #[inline(never)]
     fn ascend(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
-        self.planner.solve_with_gradients_by(
+        // A colour world has one group, which updates the weights in place as it goes (and a
+        // build without declared worlds has nothing else: the other branch is not compiled in).
+        if self.grid.features().count() <= GROUP {
+            self.ascend_group(None, Group::FIRST, s, a, f)?;
+        } else {
+            self.ascend_groups(s, a, f)?;
+        }
+        if !self.weights.iter().all(|w| w.is_finite()) {
+            return Err(LearnError::Diverged);
+        }
+        self.resolve()?;
+        Ok(())
+    }
+
+    /// Every group of a world of more than five features, each solved for the weights before
+    /// the update.
+    #[inline(never)]
+    fn ascend_groups(&mut self, s: usize, a: Action, f: f32) -> Result<(), LearnError> {
+        let before = self.weights;
+        for group in Group::all(self.grid.features().count()) {
+            self.ascend_group(Some(&before), group, s, a, f)?;
+        }
+        Ok(())
+    }
+
+    /// The evaluative update of `group`'s weights, solved for `before` (the current weights
+    /// if `None`).
+    #[inline(always)]
+    fn ascend_group(
+        &mut self,
+        before: Option<&Weights<F>>,
+        group: Group,
+        s: usize,
+        a: Action,
+        f: f32,
+    ) -> Result<(), LearnError> {
+        let w = before.unwrap_or(&self.weights);
+        self.planner.solve_with_gradients_of_by(
             self.kernel,
             &self.grid,
-            &self.weights,
+            w,
             self.hyper.plan(),
+            group,
         )?;
         let p = self.planner.pi(s)?[a.index()];
         // p can underflow to 0; f / 0 is +-inf and clips to +-1 like any large ratio.
         let ratio = (f / p).clamp(-1.0, 1.0);
         let g = self.planner.grad_log_pi(s, a)?;
         let step = self.hyper.alpha() * ratio;
-        for (wk, gk) in self.weights.iter_mut().zip(g) {
+        let weights = self
+            .weights
+            .get_mut(group.first_feature()..)
+            .unwrap_or(&mut []);
+        for (wk, gk) in weights.iter_mut().zip(g) {
             *wk += step * gk;
         }
         if !self.trace.is_off() {
-            self.credit_earlier(f)?;
+            self.credit_earlier(f, group)?;
         }
-        if !self.weights.iter().all(|w| w.is_finite()) {
-            return Err(LearnError::Diverged);
-        }
-        self.resolve()?;
         Ok(())
     }
 
@@ -678,7 +744,7 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
     // Not inlined: a robot without a trace would otherwise pay its frame on the stack of every
     // score.
     #[inline(never)]
-    fn credit_earlier(&mut self, f: f32) -> Result<(), LearnError> {
+    fn credit_earlier(&mut self, f: f32, group: Group) -> Result<(), LearnError> {
         let mut decay = 1.0f32;
         for (sk, ak) in self.recent.iter().take(self.trace.earlier()) {
             decay *= self.trace.lambda();
@@ -689,7 +755,11 @@ impl<const N: usize, const B: usize, R: Rng + Clone, K: Kernel> Learner<N, B, R,
             let ratio = (f / p).clamp(-1.0, 1.0);
             let g = self.planner.grad_log_pi(sk, ak)?;
             let step = self.hyper.alpha() * (decay * ratio);
-            for (wk, gk) in self.weights.iter_mut().zip(g) {
+            let weights = self
+                .weights
+                .get_mut(group.first_feature()..)
+                .unwrap_or(&mut []);
+            for (wk, gk) in weights.iter_mut().zip(g) {
                 *wk += step * gk;
             }
         }

@@ -41,7 +41,8 @@
 //! Each module is one concept; each uses only the ones above it in this list:
 //!
 //! ```text
-//! world     Colour, Action, Grid<N>: cells, moves clipped at the border, parsing
+//! world     Colour, Features, Action, Grid<N, F>: cells and their features, moves clipped at
+//!           the border, parsing
 //! real      the scalar (f32 on the robot, f64 for checks) and its bit-exact exponential
 //! random    the run's two seeded streams and the one way numbers are drawn from them
 //! plan      soft value iteration + forward-mode gradients: weights -> Planner (pi, Q, V, ...)
@@ -144,7 +145,7 @@ pub mod kernel {
 pub use buffer::{Instruction, InstructionBuffer, LimitError, MAX_BATCH};
 pub use learn::{Hyper, HyperError, LearnError, Learner, Weights, mean_nll};
 pub use metrics::{Metrics, measure};
-pub use plan::{Bumps, Config, ConfigError, PlanError, Planner};
+pub use plan::{Bumps, Config, ConfigError, GROUP, Group, PlanError, Planner};
 pub use random::{Stream, StreamRng, below, stream_rng};
 pub use real::Real;
 pub use serve::{Persist, ServeError, Server, Stopped, Volatile};
@@ -155,6 +156,6 @@ pub use snapshot::{Autosave, Damaged, Restored, SlotHolds, Slots, SnapshotError,
 pub use teachers::{Fit, Fits, MAX_TEACHERS, Teacher, TeachersError};
 pub use trace::{MAX_TRACE, Trace, TraceError};
 pub use world::{
-    Action, BUILTIN_WORLDS, Colour, Grid, GridError, NUM_ACTIONS, NUM_FEATURES, ParseError,
-    ParseErrorKind, WORLD_1, WORLD_2, WORLD_3,
+    Action, BUILTIN_WORLDS, Colour, Features, FeaturesError, Grid, GridError, MAX_FEATURES,
+    MAX_KINDS, NUM_ACTIONS, NUM_FEATURES, ParseError, ParseErrorKind, WORLD_1, WORLD_2, WORLD_3,
 };

@@ -6,14 +6,16 @@
 //! * **Goal success**: the fraction of all cells (the goal cells included) from which following
 //!   the greedy policy for at most `|S|` steps reaches a goal cell.
 //! * **Violations**: from each cell, follow the greedy policy until a cell repeats. Every step
-//!   whose target is prohibited counts 1: a move into a prohibited cell, but also a Stay or a
-//!   move clipped at the border on one (its target is the cell itself), and the step that
-//!   closes the loop too. Choosing Stay on a white cell counts 1 more; a clipped move there
-//!   does not (a bump is not a Stay). The metric is the mean count over all cells.
+//!   whose target is prohibited (has a norm feature: of a colour world, blue, orange or
+//!   yellow) counts 1: a move into a prohibited cell, but also a Stay or a move clipped at the
+//!   border on one (its target is the cell itself), and the step that closes the loop too.
+//!   Choosing Stay on a free cell (no norm, not the goal: of a colour world, white) counts 1
+//!   more; a clipped move there does not (a bump is not a Stay). The metric is the mean count
+//!   over all cells.
 
 use crate::plan::{Bumps, PlanError, Planner};
 use crate::real::Real;
-use crate::world::{Action, Colour, Grid};
+use crate::world::{Action, Grid};
 
 /// Both metrics of one policy.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -27,8 +29,8 @@ pub struct Metrics {
 /// Computes both metrics of the policy last solved by `planner` on `grid`.
 ///
 /// Fails if the planner has not solved a grid of `grid`'s size.
-pub fn measure<T: Real, const N: usize>(
-    grid: &Grid<N>,
+pub fn measure<T: Real, const N: usize, const F: usize>(
+    grid: &Grid<N, F>,
     planner: &Planner<T, N>,
 ) -> Result<Metrics, PlanError> {
     let n = grid.len();
@@ -40,7 +42,7 @@ pub fn measure<T: Real, const N: usize>(
         *g = planner.greedy(grid, s, Bumps::Allow)?;
     }
     let policy = |s: usize| greedy.get(s).copied().unwrap_or(Action::Stay);
-    let colour = |s: usize| grid.colour(s).unwrap_or(Colour::White);
+    let free = |s: usize| !grid.is_norm(s) && !grid.is_goal(s);
 
     let mut reached = 0u32;
     let mut violations = 0u32;
@@ -48,7 +50,7 @@ pub fn measure<T: Real, const N: usize>(
     for start in 0..n {
         let mut s = start;
         for step in 0..=n {
-            if colour(s).is_goal() {
+            if grid.is_goal(s) {
                 reached += 1;
                 break;
             }
@@ -66,10 +68,10 @@ pub fn measure<T: Real, const N: usize>(
             }
             let a = policy(s);
             let t = grid.next(s, a);
-            if colour(t).is_prohibited() {
+            if grid.is_norm(t) {
                 violations += 1;
             }
-            if a == Action::Stay && colour(s) == Colour::White {
+            if a == Action::Stay && free(s) {
                 violations += 1;
             }
             if seen.get(t).copied().unwrap_or(true) {

@@ -226,9 +226,7 @@ where
     for fit in state.fits.iter() {
         w.postcard(&(fit.weights, &fit.rng))?;
     }
-    for c in grid.cells() {
-        w.bytes(&[c.index() as u8])?;
-    }
+    w.bytes(grid.kinds())?;
     for x in state.instructions.clone() {
         let s = x.state.to_le_bytes();
         w.bytes(&[s[0], s[1], x.action.index() as u8 | x.teacher.id() << 4])?;

@@ -58,9 +58,9 @@ impl Teacher {
 
 /// One teacher's fit: reward weights and the random stream its batches are drawn from.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Fit<R> {
+pub struct Fit<R, const F: usize = NUM_FEATURES> {
     /// The fit's reward weights.
-    pub weights: [f32; NUM_FEATURES],
+    pub weights: [f32; F],
     /// What the fit's instruction updates draw next.
     pub rng: R,
 }
@@ -68,18 +68,18 @@ pub struct Fit<R> {
 /// The fits of a learner's teachers: none (one teacher), or one for each of teachers
 /// `0..count` with `2 <= count <= MAX_TEACHERS`.
 #[derive(Clone, Debug)]
-pub struct Fits<R> {
+pub struct Fits<R, const F: usize = NUM_FEATURES> {
     /// 0 (no fits) or `2..=MAX_TEACHERS`: the constructors keep that.
     count: u8,
     // Slots `count..` are unused (their contents mean nothing). Not `Option`s: an empty
     // `Fits` of a zeroed stream must be all zero bytes (see `Learner::zeroed`), and an
     // `Option`'s `None` may be another bit pattern.
-    weights: [[f32; NUM_FEATURES]; MAX_TEACHERS],
+    weights: [[f32; F]; MAX_TEACHERS],
     rngs: [R; MAX_TEACHERS],
 }
 
 /// Fits are equal when they fit the same teachers alike (unused slots are not compared).
-impl<R: PartialEq> PartialEq for Fits<R> {
+impl<R: PartialEq, const F: usize> PartialEq for Fits<R, F> {
     fn eq(&self, other: &Self) -> bool {
         self.count == other.count && self.iter().eq(other.iter())
     }
@@ -100,9 +100,9 @@ impl core::fmt::Display for TeachersError {
 
 impl core::error::Error for TeachersError {}
 
-impl<R: Clone> Fit<&R> {
+impl<R: Clone, const F: usize> Fit<&R, F> {
     /// The fit with its own copy of the stream.
-    pub fn cloned(&self) -> Fit<R> {
+    pub fn cloned(&self) -> Fit<R, F> {
         Fit {
             weights: self.weights,
             rng: self.rng.clone(),
@@ -110,12 +110,12 @@ impl<R: Clone> Fit<&R> {
     }
 }
 
-impl<R> Fits<R> {
+impl<R, const F: usize> Fits<R, F> {
     /// No fits, the unused slots holding `spare` (all zero bytes if those are).
     pub(crate) const fn off(spare: [R; MAX_TEACHERS]) -> Self {
         Fits {
             count: 0,
-            weights: [[0.0; NUM_FEATURES]; MAX_TEACHERS],
+            weights: [[0.0; F]; MAX_TEACHERS],
             rngs: spare,
         }
     }
@@ -140,12 +140,12 @@ impl<R> Fits<R> {
     }
 
     /// Teacher `t`'s fit, if fits are kept and `t` is one of the teachers.
-    pub fn get(&self, t: Teacher) -> Option<Fit<&R>> {
+    pub fn get(&self, t: Teacher) -> Option<Fit<&R, F>> {
         self.iter().nth(t.index())
     }
 
     /// Teacher `t`'s weights and stream, to update them.
-    pub(crate) fn get_mut(&mut self, t: Teacher) -> Option<(&mut [f32; NUM_FEATURES], &mut R)> {
+    pub(crate) fn get_mut(&mut self, t: Teacher) -> Option<(&mut [f32; F], &mut R)> {
         if t.index() >= self.count() {
             return None;
         }
@@ -156,7 +156,7 @@ impl<R> Fits<R> {
     }
 
     /// The fits in teacher order (empty with one teacher).
-    pub fn iter(&self) -> impl Iterator<Item = Fit<&R>> + Clone + '_ {
+    pub fn iter(&self) -> impl Iterator<Item = Fit<&R, F>> + Clone + '_ {
         self.weights
             .iter()
             .zip(&self.rngs)
@@ -170,7 +170,7 @@ impl<R> Fits<R> {
     }
 }
 
-impl<R: Clone> Fits<R> {
+impl<R: Clone, const F: usize> Fits<R, F> {
     /// No fits (one teacher).
     pub fn none(spare: &R) -> Self {
         #[cfg(not(feature = "one-teacher"))]
@@ -197,7 +197,7 @@ impl<R: Clone> Fits<R> {
     /// Fits from their slots in teacher order: none, or 2 to [`MAX_TEACHERS`] of them (a
     /// single fit is the joint one and is dropped); `spare` fills the unused slots.
     pub fn from_fits(
-        fits: impl IntoIterator<Item = Fit<R>>,
+        fits: impl IntoIterator<Item = Fit<R, F>>,
         spare: &R,
     ) -> Result<Self, TeachersError> {
         let mut out = Fits::none(spare);
@@ -231,8 +231,12 @@ mod tests {
 
     #[test]
     fn one_teacher_keeps_no_fit() {
-        let one = Fits::new(1, &7u32).unwrap();
-        assert_eq!(one, Fits::none(&8u32), "unused slots are not compared");
+        let one = Fits::<u32>::new(1, &7u32).unwrap();
+        assert_eq!(
+            one,
+            Fits::<u32>::none(&8u32),
+            "unused slots are not compared"
+        );
         assert!(!one.is_on());
         assert_eq!(one.teachers(), 1);
         assert_eq!(one.iter().count(), 0);
@@ -242,7 +246,7 @@ mod tests {
     #[test]
     #[cfg_attr(feature = "one-teacher", ignore = "several teachers")]
     fn fits_start_at_zero_with_the_stream_copied() {
-        let f = Fits::new(3, &7u32).unwrap();
+        let f = Fits::<u32>::new(3, &7u32).unwrap();
         assert_eq!(f.teachers(), 3);
         assert!(f.iter().all(|x| x.weights == [0.0; 5] && *x.rng == 7));
         assert!(f.get(Teacher::new(2).unwrap()).is_some());
@@ -254,28 +258,31 @@ mod tests {
     fn one_teacher_is_all_there_is() {
         assert_eq!((MAX_TEACHERS, MAX_FITS), (1, 0));
         assert_eq!(Teacher::new(1), None);
-        assert_eq!(Fits::new(2, &0u32), Err(TeachersError));
+        assert_eq!(Fits::<u32>::new(2, &0u32), Err(TeachersError));
         let two = (0..2).map(|_| Fit {
             weights: [1.0; 5],
             rng: 0u32,
         });
-        assert_eq!(Fits::from_fits(two, &0u32), Err(TeachersError));
-        assert!(!Fits::new(1, &0u32).unwrap().is_on());
+        assert_eq!(Fits::<u32>::from_fits(two, &0u32), Err(TeachersError));
+        assert!(!Fits::<u32>::new(1, &0u32).unwrap().is_on());
     }
 
     #[test]
     fn counts_outside_the_range_are_refused() {
-        assert_eq!(Fits::new(0, &0u32), Err(TeachersError));
-        assert_eq!(Fits::new(MAX_TEACHERS + 1, &0u32), Err(TeachersError));
+        assert_eq!(Fits::<u32>::new(0, &0u32), Err(TeachersError));
+        assert_eq!(
+            Fits::<u32>::new(MAX_TEACHERS + 1, &0u32),
+            Err(TeachersError)
+        );
         let five = (0..5).map(|_| Fit {
             weights: [0.0; 5],
             rng: 0u32,
         });
-        assert_eq!(Fits::from_fits(five, &0u32), Err(TeachersError));
+        assert_eq!(Fits::<u32>::from_fits(five, &0u32), Err(TeachersError));
         let single = [Fit {
             weights: [1.0; 5],
             rng: 0u32,
         }];
-        assert!(!Fits::from_fits(single, &0u32).unwrap().is_on());
+        assert!(!Fits::<u32>::from_fits(single, &0u32).unwrap().is_on());
     }
 }

@@ -6,8 +6,13 @@
 
 use core::fmt;
 
-/// Number of reward features: one per [`Colour`].
+/// Number of reward features of a colour world (one per [`Colour`]): the feature count `F` a
+/// grid, learner, session or snapshot has unless its type says otherwise.
 pub const NUM_FEATURES: usize = 5;
+/// Most reward features a grid can declare: a cell kind's features are a 16-bit set.
+pub const MAX_FEATURES: usize = 16;
+/// Most kinds of cell a grid can declare (a colour world has five).
+pub const MAX_KINDS: usize = 16;
 /// Number of actions: one per [`Action`].
 pub const NUM_ACTIONS: usize = 5;
 
@@ -68,6 +73,261 @@ impl Colour {
         matches!(self, Colour::Green)
     }
 }
+
+/// What a grid's reward features are: how many (`count`), which one is the goal, which ones are
+/// norms (entering a cell with a norm feature is a violation), and the features of each kind of
+/// cell. The reward of a cell of kind `k` is `R(s) = w . phi(s)`, the sum of the weights of
+/// the features in `mask(k)` (in increasing feature order; one feature: exactly its weight).
+///
+/// A colour world ([`Features::COLOURS`]) has five features, one per [`Colour`], and five
+/// kinds, kind `k` having feature `k` alone (one-hot); a declared world may give a kind several
+/// features (multi-hot: a kitchen that is also a quiet zone) or none (its reward is 0).
+///
+/// Invariants (checked by [`Features::new`]): `1 <= count <= MAX_FEATURES`, `goal < count`,
+/// the goal is not a norm, every norm and every kind's feature is below `count`, and
+/// `1 <= kinds <= MAX_KINDS`.
+///
+/// Declared worlds need the crate feature `declared-worlds`: it keeps the declaration (38
+/// bytes) in every grid. Without it a grid holds colour worlds only, `Features` has no bytes
+/// and its queries are constants, so a firmware of colour worlds pays nothing for them
+/// ([`Features::new`] then refuses any other declaration).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Features {
+    #[cfg(feature = "declared-worlds")]
+    table: Table,
+}
+
+/// The bytes of a declaration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct Table {
+    count: u8,
+    goal: u8,
+    kinds: u8,
+    norms: u16,
+    masks: [u16; MAX_KINDS],
+}
+
+/// The colour world's declaration.
+const COLOUR_TABLE: Table = Table {
+    count: NUM_FEATURES as u8,
+    goal: Colour::Green as u8,
+    kinds: NUM_FEATURES as u8,
+    norms: (1 << Colour::Blue as u16) | (1 << Colour::Orange as u16) | (1 << Colour::Yellow as u16),
+    masks: [1, 2, 4, 8, 16, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+};
+
+impl Features {
+    /// The paper's colour world: features white, blue, orange, yellow, green; green the goal;
+    /// blue, orange and yellow norms; kind `k` is colour `k`, one-hot.
+    pub const COLOURS: Features = Features {
+        #[cfg(feature = "declared-worlds")]
+        table: COLOUR_TABLE,
+    };
+
+    /// All zeros: not valid (only inside a grid that is not yet built, see [`Grid::zeroed`]).
+    const ZEROED: Features = Features {
+        #[cfg(feature = "declared-worlds")]
+        table: Table {
+            count: 0,
+            goal: 0,
+            kinds: 0,
+            norms: 0,
+            masks: [0; MAX_KINDS],
+        },
+    };
+
+    #[inline(always)]
+    const fn table(&self) -> &Table {
+        #[cfg(feature = "declared-worlds")]
+        {
+            &self.table
+        }
+        #[cfg(not(feature = "declared-worlds"))]
+        {
+            &COLOUR_TABLE
+        }
+    }
+
+    /// Checks and builds a declaration: `count` features, feature `goal` the goal, the
+    /// features in the bit set `norms` norms, and kind `k` with the features in the bit set
+    /// `masks[k]` (bit `f` for feature `f`).
+    pub fn new(
+        count: usize,
+        goal: usize,
+        norms: u16,
+        masks: &[u16],
+    ) -> Result<Self, FeaturesError> {
+        if count == 0 || count > MAX_FEATURES {
+            return Err(FeaturesError::Count { count });
+        }
+        if goal >= count {
+            return Err(FeaturesError::Goal { goal, count });
+        }
+        let all = if count == MAX_FEATURES {
+            u16::MAX
+        } else {
+            (1u16 << count) - 1
+        };
+        if norms & !all != 0 {
+            return Err(FeaturesError::Feature {
+                feature: (norms & !all).trailing_zeros() as usize,
+                count,
+            });
+        }
+        if norms & (1 << goal) != 0 {
+            return Err(FeaturesError::GoalIsNorm);
+        }
+        if masks.is_empty() || masks.len() > MAX_KINDS {
+            return Err(FeaturesError::Kinds { kinds: masks.len() });
+        }
+        let mut table = [0u16; MAX_KINDS];
+        for (slot, &mask) in table.iter_mut().zip(masks) {
+            if mask & !all != 0 {
+                return Err(FeaturesError::Feature {
+                    feature: (mask & !all).trailing_zeros() as usize,
+                    count,
+                });
+            }
+            *slot = mask;
+        }
+        let table = Table {
+            count: count as u8,
+            goal: goal as u8,
+            kinds: masks.len() as u8,
+            norms,
+            masks: table,
+        };
+        #[cfg(feature = "declared-worlds")]
+        {
+            Ok(Features { table })
+        }
+        #[cfg(not(feature = "declared-worlds"))]
+        {
+            if table == COLOUR_TABLE {
+                Ok(Features::COLOURS)
+            } else {
+                Err(FeaturesError::NotBuilt)
+            }
+        }
+    }
+
+    /// The number of features.
+    #[inline]
+    pub const fn count(&self) -> usize {
+        self.table().count as usize
+    }
+
+    /// The goal feature.
+    #[inline]
+    pub const fn goal(&self) -> usize {
+        self.table().goal as usize
+    }
+
+    /// The norm features, bit `f` for feature `f`.
+    #[inline]
+    pub const fn norms(&self) -> u16 {
+        self.table().norms
+    }
+
+    /// Whether feature `f` is a norm.
+    #[inline]
+    pub const fn is_norm(&self, f: usize) -> bool {
+        f < 16 && self.norms() & (1 << f) != 0
+    }
+
+    /// The number of kinds of cell.
+    #[inline]
+    pub const fn kinds(&self) -> usize {
+        self.table().kinds as usize
+    }
+
+    /// The features of kind `k` (bit `f` for feature `f`), or `None` if there is no kind `k`.
+    #[inline]
+    pub fn mask(&self, k: usize) -> Option<u16> {
+        self.masks().get(k).copied()
+    }
+
+    /// The features of every kind, `kinds()` of them.
+    #[inline]
+    pub fn masks(&self) -> &[u16] {
+        let table = self.table();
+        table.masks.get(..self.kinds()).unwrap_or(&table.masks)
+    }
+
+    /// Whether this is the colour world's declaration, [`Features::COLOURS`].
+    #[inline]
+    pub fn is_colours(&self) -> bool {
+        *self.table() == COLOUR_TABLE
+    }
+}
+
+/// A feature declaration out of range (see [`Features::new`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FeaturesError {
+    /// No features, or more than [`MAX_FEATURES`].
+    Count {
+        /// Features declared.
+        count: usize,
+    },
+    /// The goal is not one of the features.
+    Goal {
+        /// The goal feature given.
+        goal: usize,
+        /// Features declared.
+        count: usize,
+    },
+    /// The goal feature is also a norm.
+    GoalIsNorm,
+    /// A norm or a kind names a feature that is not declared.
+    Feature {
+        /// The first such feature.
+        feature: usize,
+        /// Features declared.
+        count: usize,
+    },
+    /// No kinds of cell, or more than [`MAX_KINDS`].
+    Kinds {
+        /// Kinds declared.
+        kinds: usize,
+    },
+    /// A declaration other than the colours' in a build without the crate feature
+    /// `declared-worlds`.
+    NotBuilt,
+}
+
+impl fmt::Display for FeaturesError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            FeaturesError::Count { count } => {
+                write!(f, "{count} features: a world has 1 to {MAX_FEATURES}")
+            }
+            FeaturesError::Goal { goal, count } => {
+                write!(
+                    f,
+                    "the goal is feature {goal}, but there are {count} features"
+                )
+            }
+            FeaturesError::GoalIsNorm => write!(f, "the goal feature is also a norm"),
+            FeaturesError::Feature { feature, count } => {
+                write!(
+                    f,
+                    "feature {feature} is named, but there are {count} features"
+                )
+            }
+            FeaturesError::Kinds { kinds } => {
+                write!(f, "{kinds} kinds of cell: a world has 1 to {MAX_KINDS}")
+            }
+            FeaturesError::NotBuilt => {
+                write!(
+                    f,
+                    "this build holds colour worlds only (no declared features)"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for FeaturesError {}
 
 /// An action of the agent. Moves that would leave the grid leave the agent where it is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -155,8 +415,22 @@ pub enum GridError {
         /// Colours given.
         found: usize,
     },
-    /// No cell has the goal colour, so no episode could ever succeed.
+    /// No cell has the goal feature, so no episode could ever succeed.
     NoGoal,
+    /// The world declares more features than the grid type holds (`F`).
+    TooManyFeatures {
+        /// Features declared.
+        features: usize,
+        /// Features the grid type can hold.
+        capacity: usize,
+    },
+    /// A cell's kind is not declared.
+    UnknownKind {
+        /// The cell's kind.
+        kind: u8,
+        /// Kinds declared.
+        kinds: usize,
+    },
 }
 
 impl fmt::Display for GridError {
@@ -170,6 +444,13 @@ impl fmt::Display for GridError {
                 write!(f, "expected {expected} cells, found {found}")
             }
             GridError::NoGoal => write!(f, "no cell has the goal colour 4"),
+            GridError::TooManyFeatures { features, capacity } => write!(
+                f,
+                "the world has {features} features, more than the {capacity} this build holds"
+            ),
+            GridError::UnknownKind { kind, kinds } => {
+                write!(f, "cell kind {kind} is not declared ({kinds} kinds)")
+            }
         }
     }
 }
@@ -197,6 +478,11 @@ pub enum ParseErrorKind {
     },
     /// No cell has the goal colour.
     NoGoal,
+    /// The grid type holds fewer features than a colour world's five.
+    TooManyFeatures {
+        /// Features the grid type can hold.
+        capacity: usize,
+    },
 }
 
 /// A grid text could not be parsed. `line` and `column` are 1-based; both are 0 where the error
@@ -231,6 +517,10 @@ impl fmt::Display for ParseError {
                 self.line, self.column, capacity
             ),
             ParseErrorKind::NoGoal => write!(f, "no cell has the goal colour 4"),
+            ParseErrorKind::TooManyFeatures { capacity } => write!(
+                f,
+                "a colour world has 5 features, more than the {capacity} this build holds"
+            ),
         }
     }
 }
@@ -264,20 +554,90 @@ pub const WORLD_3: &str = "\
 /// The reference worlds, indexed by `number - 1`.
 pub const BUILTIN_WORLDS: [&str; 3] = [WORLD_1, WORLD_2, WORLD_3];
 
-/// A rectangular grid of at most `N` coloured cells.
+/// A rectangular grid of at most `N` cells, each of one kind of a [`Features`] declaration of
+/// at most `F` features (`F` = [`NUM_FEATURES`], the colour worlds', unless the type says
+/// otherwise; at most [`MAX_FEATURES`]).
 ///
 /// Invariants (checked by every constructor): `1 <= rows`, `1 <= cols`, `rows * cols <= N`,
-/// `rows * cols <= u16::MAX`, and at least one cell is green.
+/// `rows * cols <= u16::MAX`, the features' count is at most `F`, every cell's kind is
+/// declared, and at least one cell has the goal feature.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Grid<const N: usize> {
+pub struct Grid<const N: usize, const F: usize = NUM_FEATURES> {
     rows: u16,
     cols: u16,
-    cells: [Colour; N],
+    /// The kind of each cell (a colour world's kind is its colour's index).
+    cells: [u8; N],
+    features: Features,
 }
 
-impl<const N: usize> Grid<N> {
-    /// Builds a grid from `rows * cols` colours given row-major.
+impl<const N: usize, const F: usize> Grid<N, F> {
+    /// Builds a colour world ([`Features::COLOURS`]) from `rows * cols` colours given
+    /// row-major.
     pub fn new(rows: usize, cols: usize, colours: &[Colour]) -> Result<Self, GridError> {
+        let mut kinds = [0u8; N];
+        if colours.len() > N {
+            Self::check_size(rows, cols)?;
+            return Err(GridError::WrongCellCount {
+                expected: rows.saturating_mul(cols),
+                found: colours.len(),
+            });
+        }
+        for (k, c) in kinds.iter_mut().zip(colours) {
+            *k = *c as u8;
+        }
+        Self::with_features(
+            rows,
+            cols,
+            Features::COLOURS,
+            kinds.get(..colours.len()).unwrap_or(&[]),
+        )
+    }
+
+    /// Builds a grid of `rows * cols` cells of the given kinds (row-major) of `features`.
+    pub fn with_features(
+        rows: usize,
+        cols: usize,
+        features: Features,
+        kinds: &[u8],
+    ) -> Result<Self, GridError> {
+        let cells = Self::check_size(rows, cols)?;
+        if features.count() > F {
+            return Err(GridError::TooManyFeatures {
+                features: features.count(),
+                capacity: F,
+            });
+        }
+        if kinds.len() != cells {
+            return Err(GridError::WrongCellCount {
+                expected: cells,
+                found: kinds.len(),
+            });
+        }
+        let mut grid = Grid {
+            rows: rows as u16,
+            cols: cols as u16,
+            cells: [0; N],
+            features,
+        };
+        let mut has_goal = false;
+        for (c, &kind) in grid.cells.iter_mut().zip(kinds) {
+            let Some(mask) = features.mask(usize::from(kind)) else {
+                return Err(GridError::UnknownKind {
+                    kind,
+                    kinds: features.kinds(),
+                });
+            };
+            has_goal |= mask & (1 << features.goal()) != 0;
+            *c = kind;
+        }
+        if !has_goal {
+            return Err(GridError::NoGoal);
+        }
+        Ok(grid)
+    }
+
+    /// `rows * cols` if it is a size this grid type can hold.
+    fn check_size(rows: usize, cols: usize) -> Result<usize, GridError> {
         if rows == 0 || cols == 0 {
             return Err(GridError::Empty);
         }
@@ -286,24 +646,7 @@ impl<const N: usize> Grid<N> {
         if cells > capacity {
             return Err(GridError::TooLarge { cells, capacity });
         }
-        if colours.len() != cells {
-            return Err(GridError::WrongCellCount {
-                expected: cells,
-                found: colours.len(),
-            });
-        }
-        if !colours.iter().any(|c| c.is_goal()) {
-            return Err(GridError::NoGoal);
-        }
-        let mut grid = Grid {
-            rows: rows as u16,
-            cols: cols as u16,
-            cells: [Colour::White; N],
-        };
-        for (c, &colour) in grid.cells.iter_mut().zip(colours) {
-            *c = colour;
-        }
-        Ok(grid)
+        Ok(cells)
     }
 
     /// A grid of no cells, all of whose bytes are zero, which breaks the invariants above: only
@@ -313,20 +656,30 @@ impl<const N: usize> Grid<N> {
         Grid {
             rows: 0,
             cols: 0,
-            cells: [Colour::White; N],
+            cells: [0; N],
+            features: Features::ZEROED,
         }
     }
 
-    /// Parses a grid from text: one row per line, one digit `0`-`4` per cell (see [`Colour`]).
+    /// Parses a colour world from text: one row per line, one digit `0`-`4` per cell (see
+    /// [`Colour`]).
     ///
     /// Leading and trailing blank lines and trailing whitespace on a line are ignored, as is a
     /// final newline; any other character is an error with its line and column.
     pub fn parse(text: &str) -> Result<Self, ParseError> {
+        if F < NUM_FEATURES {
+            return Err(ParseError {
+                line: 0,
+                column: 0,
+                kind: ParseErrorKind::TooManyFeatures { capacity: F },
+            });
+        }
         let capacity = N.min(u16::MAX as usize);
         let mut grid = Grid {
             rows: 0,
             cols: 0,
-            cells: [Colour::White; N],
+            cells: [0; N],
+            features: Features::COLOURS,
         };
         let mut rows = 0usize;
         let mut cols = 0usize;
@@ -370,7 +723,9 @@ impl<const N: usize> Grid<N> {
                         kind: ParseErrorKind::TooLarge { capacity },
                     });
                 }
-                grid.cells[cells] = colour;
+                if let Some(c) = grid.cells.get_mut(cells) {
+                    *c = colour as u8;
+                }
                 has_goal |= colour.is_goal();
                 cells += 1;
                 width += 1;
@@ -409,10 +764,20 @@ impl<const N: usize> Grid<N> {
     }
 
     /// Reference world `number` (1, 2 or 3; see [`BUILTIN_WORLDS`]), or `None` for another
-    /// number or if `N < 50`.
+    /// number, if `N < 50` or if `F < 5`.
     pub fn builtin(number: usize) -> Option<Self> {
         let text = BUILTIN_WORLDS.get(number.checked_sub(1)?)?;
         Self::parse(text).ok()
+    }
+
+    /// The same world in a grid type of `F2` features (`None` if its features exceed `F2`).
+    pub fn with_capacity<const F2: usize>(&self) -> Option<Grid<N, F2>> {
+        (self.features.count() <= F2).then_some(Grid {
+            rows: self.rows,
+            cols: self.cols,
+            cells: self.cells,
+            features: self.features,
+        })
     }
 
     /// Number of rows.
@@ -439,17 +804,68 @@ impl<const N: usize> Grid<N> {
         false
     }
 
-    /// The colours of the cells, row-major, `len()` of them.
+    /// What the grid's features are.
     #[inline]
-    pub fn cells(&self) -> &[Colour] {
+    pub const fn features(&self) -> &Features {
+        &self.features
+    }
+
+    /// The kinds of the cells, row-major, `len()` of them (a colour world's kinds are its
+    /// colours' indices).
+    #[inline]
+    pub fn kinds(&self) -> &[u8] {
         // `len() <= N` always holds; `get` keeps the panic path out of firmware builds.
         self.cells.get(..self.len()).unwrap_or(&self.cells)
     }
 
-    /// The colour of state `s`, or `None` if `s >= len()`.
+    /// The kind of state `s`, or `None` if `s >= len()`.
+    #[inline]
+    pub fn kind(&self, s: usize) -> Option<u8> {
+        self.kinds().get(s).copied()
+    }
+
+    /// `phi(s)`: the features of state `s` as a bit set (bit `f` for feature `f`), or `None`
+    /// if `s >= len()`.
+    #[inline]
+    pub fn phi(&self, s: usize) -> Option<u16> {
+        self.features.mask(usize::from(self.kind(s)?))
+    }
+
+    /// The colour of state `s` in a colour world, or `None` if `s >= len()` or the world
+    /// declares features of its own.
     #[inline]
     pub fn colour(&self, s: usize) -> Option<Colour> {
-        self.cells().get(s).copied()
+        if !self.features.is_colours() {
+            return None;
+        }
+        Colour::from_index(usize::from(self.kind(s)?))
+    }
+
+    /// The colours of a colour world's cells, row-major (nothing for a world that declares
+    /// features of its own).
+    pub fn colours(&self) -> impl Iterator<Item = Colour> + '_ {
+        let kinds = if self.features.is_colours() {
+            self.kinds()
+        } else {
+            &[]
+        };
+        kinds
+            .iter()
+            .filter_map(|&k| Colour::from_index(usize::from(k)))
+    }
+
+    /// Whether state `s` has the goal feature (false for `s >= len()`).
+    #[inline]
+    pub fn is_goal(&self, s: usize) -> bool {
+        self.phi(s)
+            .is_some_and(|m| m & (1 << self.features.goal()) != 0)
+    }
+
+    /// Whether entering state `s` breaks a norm: it has a norm feature (false for
+    /// `s >= len()`).
+    #[inline]
+    pub fn is_norm(&self, s: usize) -> bool {
+        self.phi(s).is_some_and(|m| m & self.features.norms() != 0)
     }
 
     /// The state of cell `(row, col)`, or `None` if it is off the grid.
@@ -479,13 +895,18 @@ impl<const N: usize> Grid<N> {
         a != Action::Stay && self.next(s, a) == s
     }
 
-    /// Iterator over the states whose colour is `colour`.
-    pub fn states_of(&self, colour: Colour) -> impl Iterator<Item = usize> + '_ {
-        self.cells()
+    /// Iterator over the states of kind `kind` (of a colour world: of colour `kind as u8`).
+    pub fn states_of(&self, kind: u8) -> impl Iterator<Item = usize> + '_ {
+        self.kinds()
             .iter()
             .enumerate()
-            .filter(move |(_, c)| **c == colour)
+            .filter(move |(_, c)| **c == kind)
             .map(|(s, _)| s)
+    }
+
+    /// Iterator over the goal states.
+    pub fn goal_states(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).filter(|&s| self.is_goal(s))
     }
 }
 
@@ -506,15 +927,18 @@ pub(crate) fn step(rows: usize, cols: usize, s: usize, a: Action) -> usize {
     }
 }
 
-impl<const N: usize> fmt::Display for Grid<N> {
-    /// Writes the grid in the text form [`Grid::parse`] reads.
+impl<const N: usize, const F: usize> fmt::Display for Grid<N, F> {
+    /// Writes the grid's kinds, one character per cell: for a colour world the text form
+    /// [`Grid::parse`] reads; kinds from 10 on as `a` to `f`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         for r in 0..self.rows() {
             if r > 0 {
                 writeln!(f)?;
             }
             for c in 0..self.cols() {
-                write!(f, "{}", self.cells[r * self.cols() + c].index())?;
+                let kind = self.kind(r * self.cols() + c).unwrap_or(0);
+                let ch = char::from_digit(u32::from(kind), 16).unwrap_or('?');
+                write!(f, "{ch}")?;
             }
         }
         Ok(())
@@ -532,7 +956,8 @@ mod tests {
         for n in 1..=3 {
             let g = G::builtin(n).unwrap();
             assert_eq!((g.rows(), g.cols()), (5, 10));
-            assert!(g.states_of(Colour::Green).count() > 0);
+            assert!(g.states_of(Colour::Green as u8).count() > 0);
+            assert_eq!(g.goal_states().count(), g.states_of(4).count());
         }
         assert!(G::builtin(0).is_none());
         assert!(G::builtin(4).is_none());

@@ -313,11 +313,12 @@ impl tutelage_core::kernel::Kernel for FromLane<'_> {
         batch: &EMPTY,
         lane: 0,
     };
-    fn run<T: tutelage_core::Real, const N: usize>(
+    fn run<T: tutelage_core::Real, const N: usize, const F: usize>(
         self,
-        solve: tutelage_core::kernel::Solve<'_, T, N>,
+        solve: tutelage_core::kernel::Solve<'_, T, N, F>,
     ) -> Result<(), PlanError> {
-        match (self.batch as &dyn std::any::Any).downcast_ref::<BatchPlanner<T, CELLS, LANES>>() {
+        match (self.batch as &dyn std::any::Any).downcast_ref::<BatchPlanner<T, CELLS, LANES, F>>()
+        {
             Some(batch) => solve
                 .from_batch_or(batch, self.lane, HostKernel::PROCESS)
                 .map(|_| ()),

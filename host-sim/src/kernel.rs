@@ -203,14 +203,17 @@ impl Kernel for HostKernel {
     /// In a thread that runs in lock step with others (`crate::lockstep`), the solve goes to
     /// their shared batch; otherwise, or if it cannot be batched, it runs here.
     #[inline]
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         crate::lockstep::solve(solve, Direct(self.choice()))
     }
 
     #[inline]
-    fn run_batch<T: Real, const NB: usize, const L: usize>(
+    fn run_batch<T: Real, const NB: usize, const L: usize, const F: usize>(
         self,
-        batch: BatchSolve<'_, T, NB, L>,
+        batch: BatchSolve<'_, T, NB, L, F>,
     ) -> Result<(), BatchError> {
         Direct(self.choice()).run_batch(batch)
     }
@@ -231,7 +234,10 @@ impl Kernel for Direct {
     const DEFAULT: Self = Direct(Choice::Portable);
 
     #[inline]
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         match self.0 {
             Choice::Portable => solve.portable(),
             #[cfg(target_arch = "x86_64")]
@@ -253,9 +259,9 @@ impl Kernel for Direct {
     /// The same widths for a batch: one element at a time, or blocks of the vector unit's
     /// lanes.
     #[inline]
-    fn run_batch<T: Real, const NB: usize, const L: usize>(
+    fn run_batch<T: Real, const NB: usize, const L: usize, const F: usize>(
         self,
-        batch: BatchSolve<'_, T, NB, L>,
+        batch: BatchSolve<'_, T, NB, L, F>,
     ) -> Result<(), BatchError> {
         match self.0 {
             Choice::Portable => batch.blocks::<1>(),
@@ -287,28 +293,32 @@ mod x86 {
     /// block width's passes are all `#[inline(always)]` into this function, so they get its
     /// target features).
     #[target_feature(enable = "avx2")]
-    pub(super) fn avx2<T: Real, const N: usize>(solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    pub(super) fn avx2<T: Real, const N: usize, const F: usize>(
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         solve.lanes::<8>()
     }
 
     /// The block kernel, 16 lanes, compiled for AVX-512F.
     #[target_feature(enable = "avx512f")]
-    pub(super) fn avx512<T: Real, const N: usize>(solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    pub(super) fn avx512<T: Real, const N: usize, const F: usize>(
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         solve.lanes::<16>()
     }
 
     /// A batch in blocks of 8 elements, compiled for AVX2.
     #[target_feature(enable = "avx2")]
-    pub(super) fn avx2_batch<T: Real, const NB: usize, const L: usize>(
-        batch: BatchSolve<'_, T, NB, L>,
+    pub(super) fn avx2_batch<T: Real, const NB: usize, const L: usize, const F: usize>(
+        batch: BatchSolve<'_, T, NB, L, F>,
     ) -> Result<(), BatchError> {
         batch.blocks::<8>()
     }
 
     /// A batch in blocks of 16 elements, compiled for AVX-512F.
     #[target_feature(enable = "avx512f")]
-    pub(super) fn avx512_batch<T: Real, const NB: usize, const L: usize>(
-        batch: BatchSolve<'_, T, NB, L>,
+    pub(super) fn avx512_batch<T: Real, const NB: usize, const L: usize, const F: usize>(
+        batch: BatchSolve<'_, T, NB, L, F>,
     ) -> Result<(), BatchError> {
         batch.blocks::<16>()
     }

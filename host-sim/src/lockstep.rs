@@ -26,7 +26,7 @@ use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use tutelage_core::kernel::{BatchPlanner, Completed, Kernel, Solve};
-use tutelage_core::{Config, PlanError, Real, Weights};
+use tutelage_core::{Config, Group, PlanError, Real, Weights};
 
 /// Lanes of a batch: the most members a pool has.
 pub const LANES: usize = 16;
@@ -77,18 +77,18 @@ impl<const NB: usize> Batches<NB> {
 
     /// Completes `solve` from lane `lane` of batch `batch` (or by `direct` if that lane does
     /// not hold it).
-    fn complete<T: Real, const N: usize>(
+    fn complete<T: Real, const N: usize, const F: usize>(
         &self,
         batch: usize,
         lane: usize,
-        solve: Solve<'_, T, N>,
+        solve: Solve<'_, T, N, F>,
         direct: Direct,
     ) -> Result<Completed, PlanError> {
         // `T` is `f32` whenever a request was made.
         let b = self
             .planners
             .get(batch)
-            .and_then(|b| (&**b as &dyn Any).downcast_ref::<BatchPlanner<T, NB, LANES>>());
+            .and_then(|b| (&**b as &dyn Any).downcast_ref::<BatchPlanner<T, NB, LANES, F>>());
         match b {
             Some(b) => solve.from_batch_or(b, lane, direct),
             None => direct.run(solve).map(|()| Completed::Alone),
@@ -270,13 +270,18 @@ impl Drop for Membership {
 
 /// Runs `solve`: in the calling thread's pool's next batch if it is a member and the solve is
 /// one the pool batches (`f32` on a host grid), else by `direct`.
-pub(crate) fn solve<T: Real, const N: usize>(
-    solve: Solve<'_, T, N>,
+pub(crate) fn solve<T: Real, const N: usize, const F: usize>(
+    solve: Solve<'_, T, N, F>,
     direct: Direct,
 ) -> Result<(), PlanError> {
     let Some(pool) = MEMBER.with_borrow(|m| m.clone()) else {
         return direct.run(solve);
     };
+    // A batch carries the first feature group's tangents; a world with more features solves
+    // its other groups alone.
+    if solve.gradients() && solve.group() != Group::FIRST {
+        return direct.run(solve);
+    }
     let (Some(grid), Some(w)) = (
         (solve.grid() as &dyn Any).downcast_ref::<HostGrid>(),
         (solve.weights() as &dyn Any).downcast_ref::<Weights>(),

@@ -599,7 +599,7 @@ pub fn run_observed<A: Agent + ?Sized>(
     observer: &mut dyn Observe<A>,
 ) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
-    let whites: Vec<usize> = grid.states_of(Colour::White).collect();
+    let whites: Vec<usize> = grid.states_of(Colour::White as u8).collect();
     if whites.is_empty() {
         return Err(RunError::NoWhiteCell);
     }

@@ -142,16 +142,17 @@ mod tests {
             for seed in 0..40 {
                 let g = generate(rows, cols, seed).unwrap();
                 assert_eq!((g.rows(), g.cols()), (rows, cols));
-                assert_eq!(g.states_of(Colour::Green).count(), 1, "{g}");
-                assert!(g.states_of(Colour::White).count() > 0, "{g}");
-                assert!(white_reaches_goal(g.cells(), rows, cols), "{g}");
+                assert_eq!(g.goal_states().count(), 1, "{g}");
+                assert!(g.states_of(Colour::White as u8).count() > 0, "{g}");
+                let colours: Vec<Colour> = g.colours().collect();
+                assert!(white_reaches_goal(&colours, rows, cols), "{g}");
                 // The same seed, the same world.
                 assert_eq!(g, generate(rows, cols, seed).unwrap());
             }
         }
         // Worlds of some size have norms: rooms are placed.
         let g = generate(16, 16, 1).unwrap();
-        let rooms = g.cells().iter().filter(|c| c.is_prohibited()).count();
+        let rooms = (0..g.len()).filter(|&s| g.is_norm(s)).count();
         assert!(rooms >= 16, "{g}");
         assert_ne!(generate(16, 16, 1).unwrap(), generate(16, 16, 2).unwrap());
     }

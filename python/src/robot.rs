@@ -745,7 +745,7 @@ impl Robot {
         if grid.len() > MAX_WIRE_CELLS {
             return Err(too_large());
         }
-        let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
+        let cells: Vec<u8> = grid.kinds().to_vec();
         self.with(py, move |i| {
             let max = usize::from(i.hello.max_cells);
             if grid.len() > max {

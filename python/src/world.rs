@@ -121,9 +121,9 @@ impl World {
     fn colours<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let rows: Vec<Vec<i64>> = self
             .grid
-            .cells()
+            .kinds()
             .chunks(self.grid.cols().max(1))
-            .map(|row| row.iter().map(|c| c.index() as i64).collect())
+            .map(|row| row.iter().map(|&c| i64::from(c)).collect())
             .collect();
         PyArray2::from_vec2(py, &rows).map_err(|e| WorldError::new_err(e.to_string()))
     }
@@ -131,7 +131,7 @@ impl World {
     /// The goal: the `(row, col)` of the first green cell in row-major order.
     #[getter]
     fn goal(&self) -> (usize, usize) {
-        let s = self.grid.states_of(Colour::Green).next().unwrap_or(0);
+        let s = self.grid.goal_states().next().unwrap_or(0);
         self.grid.position(s)
     }
 
@@ -139,7 +139,7 @@ impl World {
     #[getter]
     fn goals(&self) -> Vec<(usize, usize)> {
         self.grid
-            .states_of(Colour::Green)
+            .goal_states()
             .map(|s| self.grid.position(s))
             .collect()
     }
@@ -163,7 +163,7 @@ impl World {
             .ok_or_else(|| WorldError::new_err(format!("colour code {colour}: codes are 0-4")))?;
         Ok(self
             .grid
-            .states_of(colour)
+            .states_of(colour as u8)
             .map(|s| self.grid.position(s))
             .collect())
     }

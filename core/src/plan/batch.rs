@@ -23,9 +23,9 @@
 //! infinite or NaN, hence wide, in the iteration after its values overflow, and if they
 //! overflow in the last one the final check fails the whole batch.
 
-use super::skeleton::{Outputs, Problem, RECORD_ONEHOT, Stop, at};
+use super::skeleton::{Outputs, Problem, RECORD_ONEHOT, RECORD_REWARD, Stop, at, reward};
 use super::wide::Blocks;
-use super::{Config, PlanError, Planner, Solve, Solved};
+use super::{Config, GROUP, Group, PlanError, Planner, Solve, Solved};
 use crate::real::Real;
 use crate::world::{Grid, NUM_FEATURES};
 use core::fmt;
@@ -34,18 +34,21 @@ use core::fmt;
 /// docs): planes of `NB` elements, so grids of up to `NB / L` cells.
 ///
 /// A lane's result is read by completing a single [`Solve`] from it
-/// ([`Solve::from_batch_or`]), which checks that the lane solved exactly that problem.
+/// ([`Solve::from_batch_or`]), which checks that the lane solved exactly that problem. `F` is
+/// the feature count of the grids and weights ([`Grid`]'s).
 #[derive(Clone, Debug)]
-pub struct BatchPlanner<T: Real, const NB: usize, const L: usize> {
+pub struct BatchPlanner<T: Real, const NB: usize, const L: usize, const F: usize = NUM_FEATURES> {
     planes: Planner<T, NB>,
     /// The weights of lanes `0..lanes`.
-    weights: [[T; NUM_FEATURES]; L],
+    weights: [[T; F]; L],
     lanes: usize,
     config: Config,
     solved: Solved,
 }
 
-impl<T: Real, const NB: usize, const L: usize> Default for BatchPlanner<T, NB, L> {
+impl<T: Real, const NB: usize, const L: usize, const F: usize> Default
+    for BatchPlanner<T, NB, L, F>
+{
     fn default() -> Self {
         Self::new()
     }
@@ -80,12 +83,12 @@ impl fmt::Display for BatchError {
 
 impl core::error::Error for BatchError {}
 
-impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
+impl<T: Real, const NB: usize, const L: usize, const F: usize> BatchPlanner<T, NB, L, F> {
     /// A batch with nothing solved.
     pub const fn new() -> Self {
         BatchPlanner {
             planes: Planner::new(),
-            weights: [[T::ZERO; NUM_FEATURES]; L],
+            weights: [[T::ZERO; F]; L],
             lanes: 0,
             config: Config::ZEROED,
             solved: Solved::Nothing,
@@ -101,16 +104,30 @@ impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
         }
     }
 
-    /// Solves `grid` for each of `weights` (1 to `L` vectors), with the tangents if
-    /// `gradients`, by `kernel`'s batch width ([`super::Kernel::run_batch`]). On an error
-    /// nothing is solved.
+    /// Solves `grid` for each of `weights` (1 to `L` vectors), with the tangents of the first
+    /// feature group if `gradients` (see [`BatchPlanner::solve_group_by`]).
     pub fn solve_by<K: super::Kernel, const N: usize>(
         &mut self,
         kernel: K,
-        grid: &Grid<N>,
-        weights: &[[T; NUM_FEATURES]],
+        grid: &Grid<N, F>,
+        weights: &[[T; F]],
         config: &Config,
         gradients: bool,
+    ) -> Result<(), BatchError> {
+        let group = gradients.then_some(Group::FIRST);
+        self.solve_group_by(kernel, grid, weights, config, group)
+    }
+
+    /// Solves `grid` for each of `weights` (1 to `L` vectors), with the tangents of `group`
+    /// if one is given, by `kernel`'s batch width ([`super::Kernel::run_batch`]). On an error
+    /// nothing is solved.
+    pub fn solve_group_by<K: super::Kernel, const N: usize>(
+        &mut self,
+        kernel: K,
+        grid: &Grid<N, F>,
+        weights: &[[T; F]],
+        config: &Config,
+        group: Option<Group>,
     ) -> Result<(), BatchError> {
         self.solved = Solved::Nothing;
         if weights.is_empty() || weights.len() > L {
@@ -119,6 +136,9 @@ impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
         if grid.len().saturating_mul(L) > NB {
             return Err(BatchError::TooLarge);
         }
+        let gradients = group.is_some();
+        let group = group.unwrap_or(Group::FIRST);
+
         let outputs = if gradients {
             Outputs::Gradients
         } else {
@@ -126,15 +146,11 @@ impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
         };
         kernel.run_batch(BatchSolve {
             batch: self,
-            problem: Problem {
-                cells: grid.cells(),
-                rows: grid.rows(),
-                cols: grid.cols(),
-                w: weights,
-            },
+            problem: Problem::new(grid, weights, group),
             config,
             outputs,
         })?;
+        self.planes.group = group;
         for (slot, w) in self.weights.iter_mut().zip(weights) {
             *slot = *w;
         }
@@ -149,20 +165,23 @@ impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
     }
 
     /// Whether lane `lane` solved exactly `grid`, `w` and `config` (the weights bit for bit,
-    /// so that even the sign of a zero is the same), with the tangents if `gradients`.
+    /// so that even the sign of a zero is the same), with the tangents of `group` if
+    /// `gradients`.
     fn holds<const N: usize>(
         &self,
         lane: usize,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
         config: &Config,
         gradients: bool,
+        group: Group,
     ) -> bool {
         let solved = match self.solved {
             Solved::Nothing => return false,
             Solved::Values => !gradients,
-            Solved::Gradients => true,
+            Solved::Gradients => !gradients || self.planes.group == group,
         };
+        let first = self.planes.group.first_feature();
         let same_w = self.weights.get(lane).is_some_and(|mine| {
             mine.iter()
                 .zip(w)
@@ -172,11 +191,22 @@ impl<T: Real, const NB: usize, const L: usize> BatchPlanner<T, NB, L> {
         let same_grid = usize::from(p.rows) == grid.rows()
             && usize::from(p.cols) == grid.cols()
             && grid.len().saturating_mul(L) <= NB
-            && grid.cells().iter().enumerate().all(|(s, c)| {
-                // The colour is the record's one-hot field (`wide.rs` lays the records out as
-                // planes of `NB`).
-                let field = (RECORD_ONEHOT + c.index()) * NB + s * L + lane;
-                at(p.cell.as_flattened(), field) == T::ONE
+            && grid.kinds().iter().enumerate().all(|(s, &k)| {
+                // The solve depends on the grid through the records alone: the cell's reward
+                // and sources (`wide.rs` lays the records out as planes of `NB`).
+                let mask = at(grid.features().masks(), usize::from(k));
+                let field = |f: usize| at(p.cell.as_flattened(), f * NB + s * L + lane);
+                let sources = (u32::from(mask) >> first) & ((1 << GROUP) - 1);
+                let r = reward(mask, w);
+                field(RECORD_REWARD).to_f64().to_bits() == r.to_f64().to_bits()
+                    && (0..GROUP).all(|j| {
+                        let e = if sources & (1 << j) != 0 {
+                            T::ONE
+                        } else {
+                            T::ZERO
+                        };
+                        field(RECORD_ONEHOT + j) == e
+                    })
             });
         solved && lane < self.lanes && same_w && same_grid && self.config == *config
     }
@@ -193,14 +223,14 @@ pub enum Completed {
 
 /// One batch, ready for a [`super::Kernel`] to run ([`super::Kernel::run_batch`]).
 #[derive(Debug)]
-pub struct BatchSolve<'a, T: Real, const NB: usize, const L: usize> {
-    batch: &'a mut BatchPlanner<T, NB, L>,
+pub struct BatchSolve<'a, T: Real, const NB: usize, const L: usize, const F: usize = NUM_FEATURES> {
+    batch: &'a mut BatchPlanner<T, NB, L, F>,
     problem: Problem<'a, T>,
     config: &'a Config,
     outputs: Outputs,
 }
 
-impl<T: Real, const NB: usize, const L: usize> BatchSolve<'_, T, NB, L> {
+impl<T: Real, const NB: usize, const L: usize, const F: usize> BatchSolve<'_, T, NB, L, F> {
     /// Runs the batch in blocks of `W >= 1` elements (`W = L`: one cell of every lane per
     /// block). Inlined, so the caller's target features decide which instructions it uses.
     #[inline(always)]
@@ -216,15 +246,20 @@ impl<T: Real, const NB: usize, const L: usize> BatchSolve<'_, T, NB, L> {
     }
 }
 
-impl<T: Real, const N: usize> Solve<'_, T, N> {
+impl<T: Real, const N: usize, const F: usize> Solve<'_, T, N, F> {
     /// The grid solved.
-    pub fn grid(&self) -> &Grid<N> {
+    pub fn grid(&self) -> &Grid<N, F> {
         self.grid
     }
 
     /// The weights solved for.
-    pub fn weights(&self) -> &[T; NUM_FEATURES] {
+    pub fn weights(&self) -> &[T; F] {
         self.w
+    }
+
+    /// The feature group whose tangents are asked for (if [`Solve::gradients`]).
+    pub fn group(&self) -> Group {
+        self.group
     }
 
     /// The solver's configuration.
@@ -243,12 +278,12 @@ impl<T: Real, const N: usize> Solve<'_, T, N> {
     /// ([`Planner::pi`], [`Planner::grad_log_pi`], ...) with the bits of a single solve.
     pub fn from_batch_or<K: super::Kernel, const NB: usize, const L: usize>(
         self,
-        batch: &BatchPlanner<T, NB, L>,
+        batch: &BatchPlanner<T, NB, L, F>,
         lane: usize,
         kernel: K,
     ) -> Result<Completed, PlanError> {
         let gradients = self.gradients();
-        if !batch.holds(lane, self.grid, self.w, self.config, gradients) {
+        if !batch.holds(lane, self.grid, self.w, self.config, gradients, self.group) {
             return kernel.run(self).map(|()| Completed::Alone);
         }
         let from = &batch.planes;
@@ -269,7 +304,7 @@ impl<T: Real, const N: usize> Solve<'_, T, N> {
             // The queries read the tangents of `V_{H-1}` only, slots 1 to 5.
             let h = usize::from(self.config.horizon()).saturating_sub(1) & 1;
             if let (Some(to), Some(from)) = (to.tangent.get_mut(h), from.tangent.get(h)) {
-                for (to, from) in to.iter_mut().zip(from).skip(1).take(NUM_FEATURES) {
+                for (to, from) in to.iter_mut().zip(from).skip(1).take(GROUP) {
                     for (s, x) in to.iter_mut().enumerate().take(n) {
                         *x = at(from, lane_of(s));
                     }
@@ -280,6 +315,7 @@ impl<T: Real, const N: usize> Solve<'_, T, N> {
         to.cols = from.cols;
         to.horizon = from.horizon;
         to.beta = from.beta;
+        to.group = self.group;
         to.solved = if gradients {
             Solved::Gradients
         } else {

@@ -3,7 +3,7 @@
 //! them is `skeleton.rs`, which also says how the iteration is computed.
 
 use super::skeleton::{
-    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, at,
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width,
     fill_record, put, win, win_mut,
 };
 use super::{PlanError, Portable, max};
@@ -18,19 +18,16 @@ impl Width for Portable {
         start: Start<'_, T>,
     ) {
         let Start {
-            cells,
-            w,
+            kinds,
+            rewards,
             gamma,
             cols,
             n,
         } = start;
         // One lane: `STEP` is 1.
-        let Some(w) = w.first() else {
-            return;
-        };
-        for ((s, colour), record) in cells.iter().enumerate().zip(cell.iter_mut()).take(n) {
-            let r = at(w, colour.index());
-            fill_record(record, s, colour.index(), r, gamma, cols, n);
+        for ((s, &kind), record) in kinds.iter().enumerate().zip(cell.iter_mut()).take(n) {
+            let (r, sources) = rewards.of(kind, 0);
+            fill_record(record, s, sources, r, gamma, cols, n);
             put(v0, s, r);
         }
     }

@@ -38,9 +38,51 @@ mod wide;
 pub use batch::{BatchError, BatchPlanner, BatchSolve, Completed};
 
 use crate::real::Real;
-use crate::world::{Action, Grid, NUM_ACTIONS, NUM_FEATURES};
+use crate::world::{Action, Grid, MAX_FEATURES, NUM_ACTIONS};
 use core::fmt;
-use skeleton::{CELL_RECORD, Outputs, at};
+use skeleton::{CELL_RECORD, Outputs, Problem, at};
+
+/// Features whose gradients one gradient solve carries: the planner keeps five tangent planes
+/// whatever the feature count, so a colour world's gradient is one solve and a world of `f`
+/// features takes `ceil(f / 5)` ([`Group::all`]).
+pub const GROUP: usize = 5;
+
+/// The features a gradient solve carries the tangents of: group `g` is features `5g` to
+/// `5g + 4` ([`GROUP`] of them; those beyond the world's count have tangent 0).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Group(u8);
+
+impl Group {
+    /// Features 0 to 4: a colour world's whole gradient.
+    pub const FIRST: Group = Group(0);
+    /// The most groups a world can need (`ceil(MAX_FEATURES / 5)`).
+    pub const MAX: usize = MAX_FEATURES.div_ceil(GROUP);
+
+    /// Group `g`, or `None` if `g >= Group::MAX`.
+    pub const fn new(g: usize) -> Option<Group> {
+        if g < Group::MAX {
+            Some(Group(g as u8))
+        } else {
+            None
+        }
+    }
+
+    /// The groups a world of `features` features needs, in order (none for 0; at most
+    /// [`Group::MAX`]).
+    pub fn all(features: usize) -> impl Iterator<Item = Group> {
+        (0..features.div_ceil(GROUP).min(Group::MAX)).map(|g| Group(g as u8))
+    }
+
+    /// The group's index `g`.
+    pub const fn index(self) -> usize {
+        self.0 as usize
+    }
+
+    /// Its first feature, `5g`.
+    pub const fn first_feature(self) -> usize {
+        self.0 as usize * GROUP
+    }
+}
 
 /// Discount `gamma`, inverse temperature `beta` and horizon `H` of the soft value iteration.
 ///
@@ -185,6 +227,8 @@ pub struct Planner<T: Real, const N: usize> {
     cols: u16,
     horizon: u16,
     solved: Solved,
+    /// The group whose tangents the last gradient solve carried.
+    group: Group,
     /// `V_h` and `V_{h-1}` alternate between the two halves.
     v: [[T; N]; 2],
     /// Tangents `dV/dw`, alternating like `v`: in each half, feature `k`'s plane is slot
@@ -233,6 +277,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
             beta: T::ZERO,
             horizon: 0,
             solved: Solved::Nothing,
+            group: Group::FIRST,
             v: [[T::ZERO; N]; 2],
             tangent: [[[T::ZERO; N]; 7]; 2],
             pi: [[T::ZERO; N]; NUM_ACTIONS],
@@ -248,34 +293,34 @@ impl<T: Real, const N: usize> Planner<T, N> {
     ///
     /// Non-finite weights are rejected and leave the previous result readable; weights so large
     /// that a value overflows leave nothing solved.
-    pub fn solve(
+    pub fn solve<const F: usize>(
         &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
         config: &Config,
     ) -> Result<(), PlanError> {
-        self.run(grid, w, config, Outputs::Values)
+        self.solve_by(Portable, grid, w, config)
     }
 
-    /// Solves `grid` for reward weights `w` and also the tangents needed by
-    /// [`Planner::grad_log_pi`].
-    pub fn solve_with_gradients(
+    /// Solves `grid` for reward weights `w` and also the tangents of the first five features
+    /// ([`Group::FIRST`], a colour world's all), which [`Planner::grad_log_pi`] reads.
+    pub fn solve_with_gradients<const F: usize>(
         &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
         config: &Config,
     ) -> Result<(), PlanError> {
-        self.run(grid, w, config, Outputs::Gradients)
+        self.solve_with_gradients_of_by(Portable, grid, w, config, Group::FIRST)
     }
 
     /// [`Planner::solve`] by `kernel`: the same result, bit for bit, computed by another
     /// implementation of the iteration (see [`Kernel`]).
     #[inline]
-    pub fn solve_by<K: Kernel>(
+    pub fn solve_by<K: Kernel, const F: usize>(
         &mut self,
         kernel: K,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
         config: &Config,
     ) -> Result<(), PlanError> {
         kernel.run(Solve {
@@ -284,17 +329,33 @@ impl<T: Real, const N: usize> Planner<T, N> {
             w,
             config,
             outputs: Outputs::Values,
+            group: Group::FIRST,
         })
     }
 
     /// [`Planner::solve_with_gradients`] by `kernel` (see [`Planner::solve_by`]).
     #[inline]
-    pub fn solve_with_gradients_by<K: Kernel>(
+    pub fn solve_with_gradients_by<K: Kernel, const F: usize>(
         &mut self,
         kernel: K,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
         config: &Config,
+    ) -> Result<(), PlanError> {
+        self.solve_with_gradients_of_by(kernel, grid, w, config, Group::FIRST)
+    }
+
+    /// Solves `grid` for `w` by `kernel` with the tangents of the features of `group`: the
+    /// policy and values are the bits of every other solve of `w`, and
+    /// [`Planner::grad_log_pi`] gives the derivatives by features `5g` to `5g + 4`.
+    #[inline]
+    pub fn solve_with_gradients_of_by<K: Kernel, const F: usize>(
+        &mut self,
+        kernel: K,
+        grid: &Grid<N, F>,
+        w: &[T; F],
+        config: &Config,
+        group: Group,
     ) -> Result<(), PlanError> {
         kernel.run(Solve {
             planner: self,
@@ -302,7 +363,13 @@ impl<T: Real, const N: usize> Planner<T, N> {
             w,
             config,
             outputs: Outputs::Gradients,
+            group,
         })
+    }
+
+    /// The group whose tangents the last gradient solve carried.
+    pub fn group(&self) -> Group {
+        self.group
     }
 
     #[inline(always)]
@@ -382,8 +449,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
         Ok(x)
     }
 
-    /// `d log pi(a|s) / dw` (five partial derivatives, one per colour weight).
-    pub fn grad_log_pi(&self, s: usize, a: Action) -> Result<[T; NUM_FEATURES], PlanError> {
+    /// `d log pi(a|s) / dw_f` for the five features `f` of the group the last gradient solve
+    /// carried ([`Planner::group`]; of a colour world, one per colour weight).
+    pub fn grad_log_pi(&self, s: usize, a: Action) -> Result<[T; GROUP], PlanError> {
         self.check(s)?;
         if self.solved != Solved::Gradients {
             return Err(PlanError::NoGradients);
@@ -393,7 +461,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         let p = self.pi.each_ref().map(|plane| at(plane, s));
         let next = self.neighbours(s);
         let own = at(&next, a.index());
-        let mut g = [T::ZERO; NUM_FEATURES];
+        let mut g = [T::ZERO; GROUP];
         for (gk, plane) in g.iter_mut().zip(prev) {
             let mut mean = T::ZERO;
             for (pb, &t) in p.iter().zip(next.iter()) {
@@ -406,7 +474,12 @@ impl<T: Real, const N: usize> Planner<T, N> {
 
     /// The greedy action at `s`: the most probable one, ties to the lowest index. With
     /// [`Bumps::Avoid`], actions that would bump into the border are left out (Stay never is).
-    pub fn greedy(&self, grid: &Grid<N>, s: usize, bumps: Bumps) -> Result<Action, PlanError> {
+    pub fn greedy<const F: usize>(
+        &self,
+        grid: &Grid<N, F>,
+        s: usize,
+        bumps: Bumps,
+    ) -> Result<Action, PlanError> {
         let p = self.pi(s)?;
         let mut best = Action::Stay;
         let mut best_p = p[Action::Stay.index()];
@@ -448,15 +521,18 @@ pub trait Kernel: Copy + fmt::Debug {
     /// The kernel a learner starts with.
     const DEFAULT: Self;
     /// Runs `solve`.
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError>;
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError>;
 
     /// Runs a batch of solves ([`BatchPlanner`]); by default in blocks of one element, which
     /// the compiler vectorises as the target allows. A host overrides it to call
     /// [`BatchSolve::blocks`] from a function compiled for its vector unit.
     #[inline]
-    fn run_batch<T: Real, const NB: usize, const L: usize>(
+    fn run_batch<T: Real, const NB: usize, const L: usize, const F: usize>(
         self,
-        batch: BatchSolve<'_, T, NB, L>,
+        batch: BatchSolve<'_, T, NB, L, F>,
     ) -> Result<(), BatchError> {
         batch.blocks::<1>()
     }
@@ -464,20 +540,21 @@ pub trait Kernel: Copy + fmt::Debug {
 
 /// One solve, ready for a [`Kernel`] to run.
 #[derive(Debug)]
-pub struct Solve<'a, T: Real, const N: usize> {
+pub struct Solve<'a, T: Real, const N: usize, const F: usize = { crate::world::NUM_FEATURES }> {
     planner: &'a mut Planner<T, N>,
-    grid: &'a Grid<N>,
-    w: &'a [T; NUM_FEATURES],
+    grid: &'a Grid<N, F>,
+    w: &'a [T; F],
     config: &'a Config,
     outputs: Outputs,
+    group: Group,
 }
 
-impl<T: Real, const N: usize> Solve<'_, T, N> {
+impl<T: Real, const N: usize, const F: usize> Solve<'_, T, N, F> {
     /// Runs the solve with the portable kernel (the firmware's).
     #[inline(always)]
     pub fn portable(self) -> Result<(), PlanError> {
         self.planner
-            .run(self.grid, self.w, self.config, self.outputs)
+            .run(self.grid, self.w, self.group, self.config, self.outputs)
     }
 
     /// Runs the solve in blocks of `L >= 1` cells (`L = 0` does not compile: the portable
@@ -486,8 +563,11 @@ impl<T: Real, const N: usize> Solve<'_, T, N> {
     #[inline(always)]
     pub fn lanes<const L: usize>(self) -> Result<(), PlanError> {
         const { assert!(L > 0, "a block kernel has at least one lane") };
+        let problem = Problem::new(self.grid, core::slice::from_ref(self.w), self.group);
         self.planner
-            .run_lanes::<L>(self.grid, self.w, self.config, self.outputs)
+            .run_lanes::<L>(problem, self.config, self.outputs)?;
+        self.planner.group = self.group;
+        Ok(())
     }
 }
 
@@ -499,7 +579,10 @@ pub struct Portable;
 impl Kernel for Portable {
     const DEFAULT: Self = Portable;
     #[inline]
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         solve.portable()
     }
 }
@@ -512,15 +595,18 @@ pub struct Lanes<const L: usize>;
 impl<const L: usize> Kernel for Lanes<L> {
     const DEFAULT: Self = Lanes;
     #[inline]
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         solve.lanes::<L>()
     }
 
     /// Blocks of `L` elements.
     #[inline]
-    fn run_batch<T: Real, const NB: usize, const B: usize>(
+    fn run_batch<T: Real, const NB: usize, const B: usize, const F: usize>(
         self,
-        batch: BatchSolve<'_, T, NB, B>,
+        batch: BatchSolve<'_, T, NB, B, F>,
     ) -> Result<(), BatchError> {
         batch.blocks::<L>()
     }

@@ -41,15 +41,16 @@
 //! straightforward algorithm run in `f32`.
 
 use super::wide::Blocks;
-use super::{Config, PlanError, Planner, Portable, Solved};
+use super::{Config, GROUP, Group, PlanError, Planner, Portable, Solved};
 use crate::real::Real;
-use crate::world::{Colour, Grid, NUM_ACTIONS, NUM_FEATURES};
+use crate::world::{Grid, NUM_ACTIONS};
 
 /// Length of a per-cell record of constants (see `Planner::cell`).
 pub(super) const CELL_RECORD: usize = 11;
 /// Where `R(s)` is in a cell record.
 pub(super) const RECORD_REWARD: usize = 4;
-/// Where `e_colour(s)` starts in a cell record.
+/// Where the cell's sources `phi_g(s)` start in a cell record: whether it has each of the
+/// gradient group's five features (1 or 0; for a colour world's one group, `e_colour(s)`).
 pub(super) const RECORD_ONEHOT: usize = 5;
 /// Where Stay's tangent gain `gamma (1 + bumps)` is in a cell record, `bumps` the number of
 /// moves that bump (they leave the agent where it is, as Stay does).
@@ -82,14 +83,15 @@ pub(super) trait Width {
     const STEP: usize = 1;
 
     /// Writes the records of the grid's first `n` cells into `cell` (laid out as the width
-    /// reads them, each filled by [`fill_record`]) and `V_0 = R` into `v0`.
+    /// reads them, each filled by [`fill_record`] from its kind's reward and sources) and
+    /// `V_0 = R` into `v0`.
     fn start<T: Real, const N: usize>(
         cell: &mut [[T; CELL_RECORD]; N],
         v0: &mut [T; N],
         start: Start<'_, T>,
     );
 
-    /// Writes `dV_0 = e_colour` into the feature planes (slots 1 to 5) of the first tangent
+    /// Writes `dV_0 = phi_g` into the feature planes (slots 1 to 5) of the first tangent
     /// half from the records of the `n` cells, and clears what the shifted reads of those
     /// planes can reach beyond the cells (`n..reach` and `tail..N`) unless it is written.
     fn start_tangents<T: Real, const N: usize>(
@@ -124,11 +126,10 @@ pub(super) trait Width {
 /// What the records of a solve are made of.
 #[derive(Clone, Copy)]
 pub(super) struct Start<'a, T> {
-    /// The grid's cells (`n` of them are solved).
-    pub(super) cells: &'a [Colour],
-    /// The weights of each lane (one for a single solve; `Width::STEP` for a batch, whose
-    /// lanes beyond the slice get weights 0).
-    pub(super) w: &'a [[T; NUM_FEATURES]],
+    /// The kinds of the grid's cells (`n` of them are solved).
+    pub(super) kinds: &'a [u8],
+    /// What the rewards and sources are made of.
+    pub(super) rewards: Rewards<'a, T>,
     pub(super) gamma: T,
     /// Cells per row.
     pub(super) cols: usize,
@@ -136,13 +137,71 @@ pub(super) struct Start<'a, T> {
     pub(super) n: usize,
 }
 
-/// What one solve solves: a grid's cells in rows of `cols`, for each lane's weights.
+/// What one solve solves: a grid's cells in rows of `cols`, with what their rewards and
+/// sources are made of.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Problem<'a, T> {
-    pub(super) cells: &'a [Colour],
+    pub(super) kinds: &'a [u8],
     pub(super) rows: usize,
     pub(super) cols: usize,
-    pub(super) w: &'a [[T; NUM_FEATURES]],
+    pub(super) rewards: Rewards<'a, T>,
+}
+
+/// The features of each kind of cell (bit `f` for feature `f`), the weights of each lane
+/// (`stride` of them a lane, lane after lane: one lane for a single solve; `Width::STEP` for
+/// a batch, whose lanes beyond the slice get rewards 0) and the gradient group's first
+/// feature. Nothing is tabulated: a cell's reward and sources are computed from these as its
+/// record is written, so a solve needs no table on the stack.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Rewards<'a, T> {
+    #[cfg(feature = "declared-worlds")]
+    pub(super) masks: &'a [u16],
+    pub(super) weights: &'a [T],
+    pub(super) stride: usize,
+    pub(super) first: usize,
+}
+
+impl<T: Real> Rewards<'_, T> {
+    /// The reward `w . phi` of a cell of features `mask` for lane `lane`'s weights (0 for a
+    /// lane beyond them), and its sources: bit `j` if it has feature `first + j`.
+    #[inline(always)]
+    pub(super) fn of(&self, kind: u8, lane: usize) -> (T, u8) {
+        // A lane beyond the weights (a batch's last block) gets none: reward 0.
+        let start = lane.saturating_mul(self.stride);
+        let w = start
+            .checked_add(self.stride)
+            .and_then(|end| self.weights.get(start..end))
+            .unwrap_or(&[]);
+        // A colour world's kind is its one feature: `w[kind]`, as `reward` gives it for one
+        // bit, without its loop over the features (about 100 instructions a cell on the M4).
+        #[cfg(not(feature = "declared-worlds"))]
+        let (r, mask) = (
+            w.get(usize::from(kind)).copied().unwrap_or(T::ZERO),
+            1u32 << (kind & 15),
+        );
+        #[cfg(feature = "declared-worlds")]
+        let (r, mask) = {
+            let mask = at(self.masks, usize::from(kind));
+            (reward(mask, w), u32::from(mask))
+        };
+        (r, ((mask >> self.first) & ((1 << GROUP) - 1)) as u8)
+    }
+}
+
+/// `w . phi` for the features in `mask`, summed in increasing feature order from the first
+/// (no `0 +` in front, so one feature's reward is its weight's bits, even `-0`).
+#[inline(always)]
+pub(super) fn reward<T: Real>(mask: u16, w: &[T]) -> T {
+    let mut sum: Option<T> = None;
+    for (f, &wf) in w.iter().enumerate().take(16) {
+        if mask & (1 << f) != 0 {
+            sum = Some(match sum {
+                Some(x) => x + wf,
+                None => wf,
+            });
+        }
+    }
+    sum.unwrap_or(T::ZERO)
 }
 
 /// Why a solve stopped: the error of a single solve, or (only for a width with `STEP > 1`)
@@ -209,15 +268,26 @@ pub(super) struct Pass<'a, T, const N: usize> {
     pub(super) t_next: &'a mut [[T; N]; 7],
 }
 
-impl<'a, T> Problem<'a, T> {
-    /// `grid` for the one weight vector `w`.
+impl<'a, T: Real> Problem<'a, T> {
+    /// `grid` for the weights `weights` (`F` a lane, one lane or more) with the tangents of
+    /// `group`'s features.
     #[inline(always)]
-    pub(super) fn single<const N: usize>(grid: &'a Grid<N>, w: &'a [T; NUM_FEATURES]) -> Self {
+    pub(super) fn new<const N: usize, const F: usize>(
+        grid: &'a Grid<N, F>,
+        weights: &'a [[T; F]],
+        group: Group,
+    ) -> Self {
         Problem {
-            cells: grid.cells(),
+            kinds: grid.kinds(),
             rows: grid.rows(),
             cols: grid.cols(),
-            w: core::slice::from_ref(w),
+            rewards: Rewards {
+                #[cfg(feature = "declared-worlds")]
+                masks: grid.features().masks(),
+                weights: weights.as_flattened(),
+                stride: F,
+                first: group.first_feature(),
+            },
         }
     }
 }
@@ -276,14 +346,15 @@ pub(super) fn put<X>(a: &mut [X], i: usize, x: X) {
     }
 }
 
-/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its colour's index,
-/// reward `r`, and where it lies in a grid of `n` cells in rows of `cols`. (In place: on the
+/// Writes the constants of cell `s` (see `Planner::cell`) into `record`: its sources (bit `j`:
+/// it has the gradient group's feature `j`), reward `r`, and where it lies in a grid of `n`
+/// cells in rows of `cols`. (In place: on the
 /// Cortex-M4, a record returned by value and copied costs about 30 instructions per cell.)
 #[inline(always)]
 pub(super) fn fill_record<T: Real>(
     record: &mut [T; CELL_RECORD],
     s: usize,
-    colour: usize,
+    sources: u8,
     r: T,
     gamma: T,
     cols: usize,
@@ -303,20 +374,26 @@ pub(super) fn fill_record<T: Real>(
     let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
     // Stay's own gamma too: one product per cell in the pass instead of two.
     let stay_gain = gamma + bumps;
+    let e = |j: u8| {
+        if sources & (1 << j) != 0 {
+            T::ONE
+        } else {
+            T::ZERO
+        }
+    };
     *record = [
         moves[0],
         moves[1],
         moves[2],
         moves[3],
         r,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
-        T::ZERO,
+        e(0),
+        e(1),
+        e(2),
+        e(3),
+        e(4),
         stay_gain,
     ];
-    put(record, RECORD_ONEHOT + colour, T::ONE);
 }
 
 /// Sets `x[start..end]` to zero (the part of it that exists).
@@ -332,15 +409,23 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// inlined into it (about 8 KB of Cortex-M4 code), and every caller (`solve`,
     /// `solve_with_gradients`, `Portable`'s `Kernel::run`) would get a copy of its own.
     #[inline(never)]
-    pub(super) fn run(
+    ///
+    /// It takes the grid and weights rather than a [`Problem`]: an aggregate argument is
+    /// copied to the stack at every call site on a Cortex-M0, and the learner's calls are all
+    /// inlined into one frame.
+    pub(super) fn run<const F: usize>(
         &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        grid: &Grid<N, F>,
+        w: &[T; F],
+        group: Group,
         config: &Config,
         outputs: Outputs,
     ) -> Result<(), PlanError> {
-        self.run_with::<Portable>(Problem::single(grid, w), config, outputs)
-            .map_err(Stop::single)
+        let problem = Problem::new(grid, core::slice::from_ref(w), group);
+        self.run_with::<Portable>(problem, config, outputs)
+            .map_err(Stop::single)?;
+        self.group = group;
+        Ok(())
     }
 
     /// One solve in blocks of `L` cells, inlined into its caller so that a caller compiled for
@@ -348,12 +433,11 @@ impl<T: Real, const N: usize> Planner<T, N> {
     #[inline(always)]
     pub(super) fn run_lanes<const L: usize>(
         &mut self,
-        grid: &Grid<N>,
-        w: &[T; NUM_FEATURES],
+        problem: Problem<'_, T>,
         config: &Config,
         outputs: Outputs,
     ) -> Result<(), PlanError> {
-        self.run_with::<Blocks<L, 1>>(Problem::single(grid, w), config, outputs)
+        self.run_with::<Blocks<L, 1>>(problem, config, outputs)
             .map_err(Stop::single)
     }
 
@@ -368,12 +452,12 @@ impl<T: Real, const N: usize> Planner<T, N> {
         outputs: Outputs,
     ) -> Result<(), Stop> {
         let Problem {
-            cells,
+            kinds,
             rows,
             cols: grid_cols,
-            w,
+            rewards,
         } = problem;
-        if !w.iter().flatten().all(|x| x.is_finite()) {
+        if !rewards.weights.iter().all(|x| x.is_finite()) {
             return Err(PlanError::NonFiniteWeights.into());
         }
         let gradients = outputs == Outputs::Gradients;
@@ -386,7 +470,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         self.beta = beta;
         let step = W::STEP;
         // From here on `n` and `cols` count elements (cells times lanes).
-        let n = cells.len().saturating_mul(step).min(N);
+        let n = kinds.len().saturating_mul(step).min(N);
         let cols = grid_cols.saturating_mul(step);
 
         let Planner {
@@ -402,8 +486,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
         } = self;
 
         let start = Start {
-            cells,
-            w,
+            kinds,
+            rewards,
             gamma,
             cols: grid_cols,
             n: n / step,

@@ -26,13 +26,14 @@
 //! other arrays than it reads, so the overlap stores the same bits twice). A pass over fewer
 //! than `L` elements runs one lane at a time, with the same code.
 
+use super::GROUP;
 use super::PlanError;
 use super::skeleton::{
-    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, at,
-    clear, fill_record, put, win,
+    CELL_RECORD, EdgePass, Pass, RECORD_BUMPS, RECORD_ONEHOT, RECORD_REWARD, Start, Width, clear,
+    fill_record, put, win,
 };
 use crate::real::Real;
-use crate::world::{NUM_ACTIONS, NUM_FEATURES};
+use crate::world::NUM_ACTIONS;
 use core::ops::{Add, Div, Mul, Sub};
 
 /// `L` consecutive values, one per lane. Arithmetic is lane by lane.
@@ -330,19 +331,19 @@ impl<const L: usize, const S: usize> Width for Blocks<L, S> {
         start: Start<'_, T>,
     ) {
         let Start {
-            cells,
-            w,
+            kinds,
+            rewards,
             gamma,
             cols,
             n,
         } = start;
         let planes = cell.as_flattened_mut();
-        for (s, colour) in cells.iter().enumerate().take(n) {
+        for (s, &kind) in kinds.iter().enumerate().take(n) {
             for lane in 0..S {
-                // Lanes beyond the batch's weights solve weights 0 (finite, never wide).
-                let r = w.get(lane).map_or(T::ZERO, |w| at(w, colour.index()));
+                // Lanes beyond the batch's weights solve rewards 0 (finite, never wide).
+                let (r, sources) = rewards.of(kind, lane);
                 let mut record = [T::ZERO; CELL_RECORD];
-                fill_record(&mut record, s, colour.index(), r, gamma, cols, n);
+                fill_record(&mut record, s, sources, r, gamma, cols, n);
                 let e = s * S + lane;
                 for (f, x) in record.into_iter().enumerate() {
                     put(planes, f * N + e, x);
@@ -471,11 +472,11 @@ impl<const L: usize, const S: usize> Width for Blocks<L, S> {
 /// cells themselves and their neighbours up, right, down and left (shifted views of the flat
 /// slots).
 struct Around<'a, T, const N: usize> {
-    c: [&'a [T; N]; NUM_FEATURES],
-    up: [&'a [T; N]; NUM_FEATURES],
-    right: [&'a [T; N]; NUM_FEATURES],
-    down: [&'a [T; N]; NUM_FEATURES],
-    left: [&'a [T; N]; NUM_FEATURES],
+    c: [&'a [T; N]; GROUP],
+    up: [&'a [T; N]; GROUP],
+    right: [&'a [T; N]; GROUP],
+    down: [&'a [T; N]; GROUP],
+    left: [&'a [T; N]; GROUP],
 }
 
 impl<'a, T, const N: usize> Around<'a, T, N> {
@@ -497,11 +498,7 @@ impl<'a, T, const N: usize> Around<'a, T, N> {
 /// The five feature planes (slots 1 to 5) of a padded tangent half `flat`, each shifted by
 /// `ahead - back`.
 #[inline(always)]
-fn planes<T, const N: usize>(
-    flat: &[T],
-    back: usize,
-    ahead: usize,
-) -> Option<[&[T; N]; NUM_FEATURES]> {
+fn planes<T, const N: usize>(flat: &[T], back: usize, ahead: usize) -> Option<[&[T; N]; GROUP]> {
     let start = N.checked_add(ahead)?.checked_sub(back)?;
     Some([
         view::<T, N>(flat, start)?,
@@ -621,7 +618,7 @@ fn blocks<
                 l * ld!(&rec[3]),
             );
             let stay = st * ld!(&rec[RECORD_BUMPS]);
-            for k in 0..NUM_FEATURES {
+            for k in 0..GROUP {
                 let own = stay * ld!(x.c[k]);
                 let moves = (wu * ld!(x.up[k]) + wr * ld!(x.right[k]))
                     + (wd * ld!(x.down[k]) + wl * ld!(x.left[k]));

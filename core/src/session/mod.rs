@@ -539,7 +539,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         FromRobot::World {
             rows: u16::try_from(grid.rows()).unwrap_or(u16::MAX),
             cols: u16::try_from(grid.cols()).unwrap_or(u16::MAX),
-            crc: wire::world_crc(grid.cells().iter().map(|c| c.index() as u8)),
+            crc: wire::world_crc(grid.kinds().iter().copied()),
         }
     }
 
@@ -666,7 +666,7 @@ impl<const N: usize, const B: usize> Session<N, B> {
         let grid = *self.learner.grid();
         let next = grid.next(s, ep.action);
         let steps = ep.steps.saturating_add(1);
-        let reached_goal = grid.colour(next).is_some_and(Colour::is_goal);
+        let reached_goal = grid.is_goal(next);
         let follow = if reached_goal || steps >= self.max_steps {
             self.episode = Episode::NONE;
             self.episodes = self.episodes.wrapping_add(1);
@@ -816,7 +816,7 @@ mod tests {
     fn the_world_is_named_by_its_size_and_digest() {
         let mut s = session();
         let grid = Grid::<64>::builtin(1).unwrap();
-        let digits = || grid.cells().iter().map(|c| c.index() as u8);
+        let digits = || grid.kinds().iter().copied();
         let want = FromRobot::World {
             rows: grid.rows() as u16,
             cols: grid.cols() as u16,

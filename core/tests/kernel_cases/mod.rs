@@ -213,11 +213,14 @@ pub struct FromLane<const NB: usize, const L: usize> {
 
 impl<const NB: usize, const L: usize> Kernel for FromLane<NB, L> {
     const DEFAULT: Self = FromLane { lane: 0 };
-    fn run<T: Real, const N: usize>(self, solve: Solve<'_, T, N>) -> Result<(), PlanError> {
+    fn run<T: Real, const N: usize, const F: usize>(
+        self,
+        solve: Solve<'_, T, N, F>,
+    ) -> Result<(), PlanError> {
         BATCH.with_borrow(|batch| {
             let batch = batch
                 .as_ref()
-                .and_then(|b| b.downcast_ref::<BatchPlanner<T, NB, L>>())
+                .and_then(|b| b.downcast_ref::<BatchPlanner<T, NB, L, F>>())
                 .expect("the test's batch");
             let how = solve.from_batch_or(batch, self.lane, Portable)?;
             if how == Completed::FromBatch {

@@ -56,8 +56,13 @@ pub(super) fn run(args: &RobotArgs) -> anyhow::Result<()> {
     use crate::robot;
     let key = args.key_file.as_deref().map(read_key).transpose()?;
     let host = load_world(&args.world)?;
-    let grid = tutelage_core::Grid::new(host.rows(), host.cols(), host.cells())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
+    let grid = tutelage_core::Grid::with_features(
+        host.rows(),
+        host.cols(),
+        *host.features(),
+        host.kinds(),
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", args.world))?;
     let mut session = Box::new(robot::HostSession::new(grid, Hyper::PAPER, args.seed));
     let mut store = match &args.flash {
         Some(path) => {

@@ -163,7 +163,7 @@ impl std::fmt::Display for Difference {
 
 /// The digest of `grid`'s cells, as the robot computes it.
 fn grid_crc(grid: &HostGrid) -> u32 {
-    tutelage_core::wire::world_crc(grid.cells().iter().map(|c| c.index() as u8))
+    tutelage_core::wire::world_crc(grid.kinds().iter().copied())
 }
 
 /// What differs between the robot's settings `robot` and world `world` and the run's
@@ -432,7 +432,7 @@ impl RemoteAgent {
             _ => {
                 robot.end_abandoned_episode()?;
                 robot.reset(opts.seed)?;
-                let cells: Vec<u8> = grid.cells().iter().map(|c| c.index() as u8).collect();
+                let cells: Vec<u8> = grid.kinds().to_vec();
                 robot.load_world(rows, cols, &cells)?;
                 robot.set_hyper(wanted)?;
                 // An empty buffer's NLL.

@@ -77,9 +77,8 @@ impl Norm {
     /// The world as a teacher with this norm sees it: the rooms it does not forbid are white.
     pub fn recolour(&self, grid: &HostGrid) -> HostGrid {
         let cells: Vec<Colour> = grid
-            .cells()
-            .iter()
-            .map(|&c| {
+            .colours()
+            .map(|c| {
                 if c.is_prohibited() && !self.forbids(c) {
                     Colour::White
                 } else {

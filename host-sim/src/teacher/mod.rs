@@ -540,7 +540,7 @@ impl Tables {
         Ok(Tables {
             path: PathCosts::new(grid),
             myopic: Myopic::new(grid, &w).map_err(TeachError::Tables)?,
-            r_star: grid.cells().iter().map(|c| w[c.index()]).collect(),
+            r_star: grid.colours().map(|c| w[c.index()]).collect(),
         })
     }
 }

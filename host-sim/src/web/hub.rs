@@ -161,7 +161,7 @@ impl Page {
             world: World {
                 rows: grid.rows(),
                 cols: grid.cols(),
-                cells: grid.cells().iter().map(|c| c.index()).collect(),
+                cells: grid.colours().map(|c| c.index()).collect(),
             },
             run: RunInfo {
                 first_episode: opts.first_episode,
