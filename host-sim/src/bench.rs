@@ -24,16 +24,17 @@
 //! episodes) so that the command finishes in moments even in a debug build: its numbers only
 //! show that the benchmark works.
 
+use crate::Weights;
 use crate::kernel::{self, HostKernel, KernelError};
 use crate::lockstep::LANES;
 use crate::run::{self, HostLearner, RunError, RunOptions};
 use crate::teacher::{SimTeacher, SpecError, TeachError};
-use crate::{CELLS, HostGrid};
+use crate::{CELLS, FEATURES, HostGrid};
 use serde::Serialize;
 use std::time::Instant;
 use tutelage_core::kernel::{BatchError, BatchPlanner};
 use tutelage_core::{
-    Action, Config, ConfigError, LearnError, PlanError, Planner, Stream, Weights, stream_rng,
+    Action, Config, ConfigError, LearnError, PlanError, Planner, Stream, stream_rng,
 };
 
 /// The teacher of the full-run benchmark.
@@ -186,7 +187,7 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
     let opts = RunOptions::paper(grid);
     let hyper = opts.hyper;
     let config = *hyper.plan();
-    let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+    let weights = crate::widen(&[-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599]);
 
     let mut planner: Box<Planner<f32, CELLS>> = Box::new(Planner::new());
     let solve_grad_ns = time_calls(
@@ -224,7 +225,7 @@ pub fn bench(quick: bool) -> Result<BenchResult, BenchError> {
         |l| Ok(l.score(17, Action::Right, 1.0)?),
     )?;
     let mut large = base.clone();
-    large.set_weights(LARGE_WEIGHTS)?;
+    large.set_weights(crate::widen(&LARGE_WEIGHTS))?;
     let evaluative_update_large_w_ns = time_calls(
         plan.batches,
         plan.evaluations,
@@ -272,7 +273,7 @@ fn batched_solves(
     let lanes: Vec<Weights> = (0..LANES)
         .map(|l| weights.map(|w| w * (1.0 + l as f32 / 64.0)))
         .collect();
-    let mut batch: Box<BatchPlanner<f32, CELLS, LANES>> = Box::default();
+    let mut batch: Box<BatchPlanner<f32, CELLS, LANES, FEATURES>> = Box::default();
     let mut planners: Vec<Planner<f32, CELLS>> = vec![Planner::new(); LANES];
     let kernel = HostKernel::PROCESS;
     let per_batch = time_calls(
@@ -304,7 +305,7 @@ fn batched_solves(
 /// hold it: a timing then shows it, it never changes a result).
 #[derive(Clone, Copy, Debug)]
 struct FromLane<'a> {
-    batch: &'a BatchPlanner<f32, CELLS, LANES>,
+    batch: &'a BatchPlanner<f32, CELLS, LANES, FEATURES>,
     lane: usize,
 }
 
@@ -328,7 +329,7 @@ impl tutelage_core::kernel::Kernel for FromLane<'_> {
 }
 
 /// The batch of [`FromLane::DEFAULT`] (never used: a kernel needs a default).
-static EMPTY: BatchPlanner<f32, CELLS, LANES> = BatchPlanner::new();
+static EMPTY: BatchPlanner<f32, CELLS, LANES, FEATURES> = BatchPlanner::new();
 
 /// One line of the cost-growth table (`host-sim bench --growth`).
 #[derive(Clone, Debug, Serialize)]
@@ -378,7 +379,7 @@ pub fn growth(quick: bool) -> Result<Vec<Growth>, BenchError> {
             (32, 32, 100),
         ]
     };
-    let weights = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
+    let weights = crate::widen(&[-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599]);
     let mut out = Vec::new();
     for &(rows, cols, horizon) in sizes {
         let grid = if (rows, cols) == (5, 10) {

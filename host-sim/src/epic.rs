@@ -17,17 +17,16 @@
 //! value for uncorrelated rewards).
 
 use crate::HostGrid;
+use crate::teacher::cell_reward;
 use tutelage_core::Action;
 
 /// The EPIC distance between the rewards of weights `a` and `b` on `grid`.
-pub fn distance(grid: &HostGrid, a: &[f32; 5], b: &[f32; 5]) -> f64 {
+pub fn distance(grid: &HostGrid, a: &[f32], b: &[f32]) -> f64 {
     let mut xs = Vec::with_capacity(grid.len() * Action::ALL.len());
     for s in 0..grid.len() {
         for act in Action::ALL {
             let t = grid.next(s, act);
-            if let Some(c) = grid.colour(t) {
-                xs.push((f64::from(a[c.index()]), f64::from(b[c.index()])));
-            }
+            xs.push((cell_reward(grid, a, t), cell_reward(grid, b, t)));
         }
     }
     let n = xs.len() as f64;

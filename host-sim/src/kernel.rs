@@ -18,11 +18,12 @@
 //! This module holds the crate's only `unsafe`: calling the `#[target_feature]` functions.
 #![allow(unsafe_code)]
 
+use crate::Weights;
 use crate::{CELLS, HostGrid};
 use std::fmt;
 use std::sync::OnceLock;
 use tutelage_core::kernel::{BatchError, BatchSolve, Kernel, Solve};
-use tutelage_core::{Config, PlanError, Planner, Real, Weights};
+use tutelage_core::{Config, PlanError, Planner, Real};
 
 /// The environment variable that forces a kernel.
 pub const ENV: &str = "TUTELAGE_KERNEL";

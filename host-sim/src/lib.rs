@@ -9,6 +9,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod declared;
 pub mod epic;
 pub mod experiment;
 pub mod faults;
@@ -31,5 +32,28 @@ pub mod world_spec;
 /// another (4K aliasing); it made every solve 1.5 to 2 times slower (docs/performance.md).
 pub const CELLS: usize = 1040;
 
+/// Features the host's grids and learners hold: any world of up to
+/// [`tutelage_core::MAX_FEATURES`] (a colour world's five are the first five; the weights of
+/// the features a world does not have stay 0 and are never shown).
+pub const FEATURES: usize = tutelage_core::MAX_FEATURES;
+
 /// A grid as the host holds it.
-pub type HostGrid = tutelage_core::Grid<CELLS>;
+pub type HostGrid = tutelage_core::Grid<CELLS, FEATURES>;
+
+/// Reward weights as the host holds them, one per feature of [`FEATURES`]; a world's own are
+/// the first `grid.features().count()` ([`world_weights`]).
+pub type Weights = tutelage_core::Weights<FEATURES>;
+
+/// Host weights from the first features' (the rest 0): a robot's five, a CSV row's.
+pub fn widen(w: &[f32]) -> Weights {
+    let mut wide = [0.0; FEATURES];
+    for (x, &y) in wide.iter_mut().zip(w) {
+        *x = y;
+    }
+    wide
+}
+
+/// The weights of `grid`'s own features: the first `count` of `w`.
+pub fn world_weights<'a>(grid: &HostGrid, w: &'a Weights) -> &'a [f32] {
+    &w[..grid.features().count().min(FEATURES)]
+}

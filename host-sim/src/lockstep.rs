@@ -19,14 +19,15 @@
 //! answer, a run's bookkeeping) only delays the others' next batch; a member that finishes its
 //! runs leaves, and the batches go on without it.
 
+use crate::Weights;
 use crate::kernel::Direct;
-use crate::{CELLS, HostGrid};
+use crate::{CELLS, FEATURES, HostGrid};
 use std::any::Any;
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use tutelage_core::kernel::{BatchPlanner, Completed, Kernel, Solve};
-use tutelage_core::{Config, Group, PlanError, Real, Weights};
+use tutelage_core::{Config, Group, PlanError, Real};
 
 /// Lanes of a batch: the most members a pool has.
 pub const LANES: usize = 16;
@@ -41,7 +42,7 @@ const LARGE: usize = CELLS * LANES + 16;
 
 /// The batches of one size a round has used, kept for the next rounds.
 struct Batches<const NB: usize> {
-    planners: Vec<Box<BatchPlanner<f32, NB, LANES>>>,
+    planners: Vec<Box<BatchPlanner<f32, NB, LANES, FEATURES>>>,
     /// How many of them this round has used.
     used: usize,
 }

@@ -32,6 +32,7 @@
 //! instructs once in every cell in state order, each with a full `Learner::instruct`; these
 //! count in [`Outcome::prepopulated`], not in the episodes' effort.
 
+use crate::Weights;
 use crate::epic;
 use crate::teacher::path_cost::PathCosts;
 use crate::teacher::{Feedback, Reply, Teach, TeachError, View, true_weights};
@@ -39,8 +40,8 @@ use crate::{CELLS, HostGrid};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
 use tutelage_core::{
-    Action, Colour, Config, Hyper, LearnError, Learner, PlanError, Planner, Stream, Teacher, Trace,
-    Weights, below, measure, stream_rng,
+    Action, Config, Hyper, LearnError, Learner, PlanError, Planner, Stream, Teacher, Trace, below,
+    measure, stream_rng,
 };
 
 /// Capacity of the host's instruction buffer: a 100 x 100-step run (10,000 instructions) plus
@@ -51,7 +52,8 @@ pub const BUFFER_CAPACITY: usize = 16_384;
 pub const MAX_STEPS: usize = 100;
 
 /// The learner as the host runs it.
-pub type HostLearner = Learner<CELLS, BUFFER_CAPACITY, XorShiftRng, crate::kernel::HostKernel>;
+pub type HostLearner =
+    Learner<CELLS, BUFFER_CAPACITY, XorShiftRng, crate::kernel::HostKernel, { crate::FEATURES }>;
 
 /// The request-feedback heuristic's thresholds (the reference's): ask while goal success is
 /// below 1 or violations above this.
@@ -70,7 +72,9 @@ pub enum RunError<E = LearnError> {
         max: usize,
     },
     /// No episode can start.
-    #[error("the world has no white cell to start an episode on")]
+    #[error(
+        "the world has no free cell (white, or of no norm and not the goal) to start an episode on"
+    )]
     NoWhiteCell,
     /// A run of no episodes.
     #[error("a run needs at least one episode")]
@@ -302,8 +306,8 @@ pub struct EpisodeRecord {
     pub scores: usize,
     /// Steps on which the teacher was asked (all of them unless `request_feedback`).
     pub asked: usize,
-    /// The learner's weights after the episode.
-    pub weights: Weights,
+    /// The learner's weights after the episode, one a feature of the world.
+    pub weights: Vec<f32>,
     /// EPIC distance between the learned and the true reward.
     pub epic: f64,
     /// Mean negative log-likelihood of the buffered instructions (0 while there are none).
@@ -311,7 +315,7 @@ pub struct EpisodeRecord {
     /// With several teachers ([`crate::teacher::disagree`]): each one's fit, the weights of a
     /// learner fed only that teacher's feedback. Empty (and absent from the JSON) otherwise.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub fits: Vec<Weights>,
+    pub fits: Vec<Vec<f32>>,
     /// The largest EPIC distance between two teachers' fits (`None` with one teacher).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fits_apart: Option<f64>,
@@ -599,12 +603,15 @@ pub fn run_observed<A: Agent + ?Sized>(
     observer: &mut dyn Observe<A>,
 ) -> Result<Outcome, RunError<A::Error>> {
     let grid = &opts.grid;
-    let whites: Vec<usize> = grid.states_of(Colour::White as u8).collect();
+    // Episodes start on a free cell: no norm, not the goal (a colour world's white).
+    let whites: Vec<usize> = (0..grid.len())
+        .filter(|&s| !grid.is_norm(s) && !grid.is_goal(s))
+        .collect();
     if whites.is_empty() {
         return Err(RunError::NoWhiteCell);
     }
     let mut world = stream_rng(opts.seed, Stream::World);
-    let w_star = true_weights();
+    let w_star = true_weights(grid.features());
 
     // One fit per teacher when several teach (it never acts; it learns about the agent's
     // steps from its teacher's feedback alone). Before prepopulating: those instructions are
@@ -743,14 +750,19 @@ pub fn run_observed<A: Agent + ?Sized>(
         })?;
         rec.goal_success = m.goal_success;
         rec.violations = m.violations;
-        rec.weights = agent.weights();
+        rec.weights = crate::world_weights(grid, &agent.weights()).to_vec();
         rec.epic = epic::distance(grid, &rec.weights, &w_star);
         rec.nll = agent.instruction_nll();
         if teachers > 1 {
-            rec.fits = agent.fits().map_err(|source| RunError::Fit {
-                episode: episode + 1,
-                source,
-            })?;
+            rec.fits = agent
+                .fits()
+                .map_err(|source| RunError::Fit {
+                    episode: episode + 1,
+                    source,
+                })?
+                .iter()
+                .map(|w| crate::world_weights(grid, w).to_vec())
+                .collect();
             let mut apart = 0.0f64;
             for (i, a) in rec.fits.iter().enumerate() {
                 for b in &rec.fits[i + 1..] {

@@ -112,7 +112,10 @@ impl Learner {
     /// copy). Setting them re-solves the policy; non-finite weights raise `LearnError`.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, self.learner.weights())
+        PyArray1::from_slice(
+            py,
+            host_sim::world_weights(self.learner.grid(), self.learner.weights()),
+        )
     }
 
     #[setter]
@@ -219,7 +222,9 @@ impl Learner {
         self.learner
             .fits()
             .iter()
-            .map(|f| PyArray1::from_slice(py, &f.weights))
+            .map(|f| {
+                PyArray1::from_slice(py, host_sim::world_weights(self.learner.grid(), &f.weights))
+            })
             .collect()
     }
 
@@ -247,7 +252,7 @@ impl Learner {
             self.learner.grid().rows(),
             self.learner.grid().cols(),
             self.learner.buffer().len(),
-            self.learner.weights()
+            host_sim::world_weights(self.learner.grid(), self.learner.weights())
         )
     }
 }
@@ -314,6 +319,7 @@ enum SnapshotFailure {
     Snapshot(tutelage_core::SnapshotError),
     Settings(tutelage_core::SettingsError),
     Blank,
+    Declared,
 }
 
 impl std::fmt::Display for SnapshotFailure {
@@ -323,6 +329,9 @@ impl std::fmt::Display for SnapshotFailure {
             SnapshotFailure::Snapshot(e) => write!(f, "not a learner's state record: {e}"),
             SnapshotFailure::Settings(e) => write!(f, "the learner's settings: {e}"),
             SnapshotFailure::Blank => f.write_str("an empty record holds no learner"),
+            SnapshotFailure::Declared => {
+                f.write_str("a record holds a colour world's learner, not a declared world's")
+            }
         }
     }
 }
@@ -337,14 +346,27 @@ fn snapshot(learner: &HostLearner) -> Result<Vec<u8>, SnapshotFailure> {
     let limit = u32::try_from(learner.buffer().limit()).unwrap_or(u32::MAX);
     let settings = Settings::new(*learner.hyper(), limit, DEFAULT_MAX_STEPS)
         .map_err(SnapshotFailure::Settings)?;
-    let fits = Fits::from_fits(learner.fits().iter().map(|f| f.cloned()), learner.rng())
-        .map_err(|_| SnapshotFailure::Learn(tutelage_core::LearnError::NoSuchTeacher))?;
-    let mut session = Box::new(HostSession::new(*learner.grid(), *learner.hyper(), 0));
+    // A record holds a colour world's five features (the robot's state, `HostSession`).
+    let five = |w: &host_sim::Weights| -> [f32; 5] { [w[0], w[1], w[2], w[3], w[4]] };
+    let fits = Fits::from_fits(
+        learner.fits().iter().map(|f| tutelage_core::Fit {
+            weights: five(&f.weights),
+            rng: f.rng.clone(),
+        }),
+        learner.rng(),
+    )
+    .map_err(|_| SnapshotFailure::Learn(tutelage_core::LearnError::NoSuchTeacher))?;
+    let grid = learner
+        .grid()
+        .with_capacity::<5>()
+        .filter(|g| g.features().is_colours())
+        .ok_or(SnapshotFailure::Declared)?;
+    let mut session = Box::new(HostSession::new(grid, *learner.hyper(), 0));
     session
         .restore(State {
-            grid: *learner.grid(),
+            grid,
             settings,
-            weights: *learner.weights(),
+            weights: five(learner.weights()),
             rng: learner.rng().clone(),
             episodes: 0,
             seq: 0,
@@ -378,7 +400,7 @@ fn restore(record: &[u8]) -> PyResult<Box<HostLearner>> {
     bytes[..record.len()].copy_from_slice(record);
     let mut slots = Slots::new(Ram { bytes, end: 0 }, len as u32)
         .map_err(|e| fail(SnapshotFailure::Snapshot(e)))?;
-    let grid = HostGrid::builtin(1).ok_or_else(|| fail(SnapshotFailure::Blank))?;
+    let grid = tutelage_core::Grid::builtin(1).ok_or_else(|| fail(SnapshotFailure::Blank))?;
     let mut session = Box::new(HostSession::new(grid, Hyper::PAPER, 0));
     let mut buf = vec![0u8; len];
     match slots.restore(&mut session, &mut buf) {
@@ -387,24 +409,41 @@ fn restore(record: &[u8]) -> PyResult<Box<HostLearner>> {
         Err(e) => return Err(fail(SnapshotFailure::Snapshot(e))),
     }
     let state = session.state();
+    let grid: HostGrid = state
+        .grid
+        .with_capacity()
+        .ok_or_else(|| fail(SnapshotFailure::Blank))?;
     let mut learner = Box::new(HostLearner::new(
-        state.grid,
+        grid,
         *state.settings.hyper(),
         state.rng.clone(),
     ));
     let limit = usize::try_from(state.settings.buffer_limit()).unwrap_or(usize::MAX);
     learner
         .restore(
-            state.grid,
+            grid,
             *state.settings.hyper(),
-            state.weights,
+            host_sim::widen(&state.weights),
             state.rng.clone(),
             limit,
             state.instructions,
         )
         .map_err(|e| fail(SnapshotFailure::Learn(e)))?;
     learner
-        .set_fits(state.fits)
+        .set_fits(
+            Fits::from_fits(
+                state.fits.iter().map(|f| tutelage_core::Fit {
+                    weights: host_sim::widen(&f.weights),
+                    rng: f.rng.clone(),
+                }),
+                &state.rng,
+            )
+            .map_err(|_| {
+                fail(SnapshotFailure::Learn(
+                    tutelage_core::LearnError::NoSuchTeacher,
+                ))
+            })?,
+        )
         .map_err(|e| fail(SnapshotFailure::Learn(e)))?;
     Ok(learner)
 }

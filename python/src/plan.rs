@@ -186,7 +186,7 @@ pub fn epic(world: WorldArg, w1: &Bound<'_, PyAny>, w2: &Bound<'_, PyAny>) -> Py
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Solution>()?;
     // The true reward of docs/model.md ("The true reward"), as the teachers and metrics use it.
-    let w_star: Vec<f64> = host_sim::teacher::true_weights()
+    let w_star: Vec<f64> = host_sim::teacher::true_weights(&tutelage_core::Features::COLOURS)[..5]
         .iter()
         .map(|&w| f64::from(w))
         .collect();

@@ -11,6 +11,7 @@ use crate::learn::{ALPHA, BATCH, GRADIENT_STEPS};
 use crate::plan::{BETA, GAMMA, HORIZON};
 use crate::teach::{BuiltinTeacher, PyTeacher, teach_error};
 use crate::world::WorldArg;
+use host_sim::Weights;
 use host_sim::experiment::output::{Existing, Output};
 use host_sim::experiment::shard::{self, Shard, ShardError};
 use host_sim::experiment::sweep::{self, Sweep};
@@ -28,7 +29,7 @@ use std::path::PathBuf;
 use std::sync::PoisonError;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-use tutelage_core::{Action, Planner, Teacher, Trace, Weights};
+use tutelage_core::{Action, Planner, Teacher, Trace};
 
 /// How often a run looks for Ctrl-C (`py.check_signals()`, which takes the GIL).
 pub const SIGNAL_PERIOD: Duration = Duration::from_millis(100);

@@ -306,7 +306,7 @@ pub fn state(grid: &HostGrid, (row, col): (i64, i64)) -> PyResult<usize> {
 
 /// Five weights (one per colour) from any sequence of numbers: each finite, or a
 /// `PlanError`.
-pub fn weights(ob: &Bound<'_, PyAny>) -> PyResult<tutelage_core::Weights> {
+pub fn weights(ob: &Bound<'_, PyAny>) -> PyResult<host_sim::Weights> {
     let values: Vec<f64> = ob.extract().map_err(|_| {
         crate::errors::PlanError::new_err(
             "weights are a sequence of 5 numbers (white, blue, orange, yellow, green)",
@@ -332,7 +332,7 @@ pub fn weights(ob: &Bound<'_, PyAny>) -> PyResult<tutelage_core::Weights> {
             )));
         }
     }
-    Ok(w)
+    Ok(host_sim::widen(&w))
 }
 
 /// Adds the classes to the module.

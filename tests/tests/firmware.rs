@@ -398,8 +398,8 @@ fn teach_firmware(build: Build, between: Between) -> RobotLink {
     let last = got.episodes.last().unwrap();
     let want = expected.episodes.last().unwrap();
     assert_eq!(
-        last.weights.map(f32::to_bits),
-        want.weights.map(f32::to_bits),
+        last.weights.iter().map(|w| w.to_bits()).collect::<Vec<_>>(),
+        want.weights.iter().map(|w| w.to_bits()).collect::<Vec<_>>(),
         "final weights: firmware {:?}, host {:?}",
         last.weights,
         want.weights

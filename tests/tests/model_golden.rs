@@ -94,7 +94,11 @@ fn host_sim_teacher_tables_match_the_golden_file() {
         feedback,
         golden("path-cost feedback of row 0, one line per column: Up Right Down Left Stay")
     );
-    let w = true_weights_f64().map(|x| format!("{x:.4}")).join(" ");
+    let w = true_weights_f64(grid.features())[..5]
+        .iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join(" ");
     // From the script: w* to 4 decimals.
     assert_eq!(
         w,
@@ -130,8 +134,12 @@ fn check_greedy<T: Real>(grid: &HostGrid, planner: &Planner<T, CELLS>, title: &s
 fn greedy_policies_match_the_golden_file() {
     let grid = world1();
     let mut p64: Box<Planner<f64, CELLS>> = Box::default();
-    p64.solve(&grid, &true_weights_f64(), &Config::default())
-        .unwrap();
+    p64.solve(
+        &grid,
+        &true_weights_f64(grid.features()),
+        &Config::default(),
+    )
+    .unwrap();
     // From the script: the greedy policy of w* and its metrics, here from host-sim's f64 solve
     // (the teachers' precision).
     check_greedy(&grid, &p64, "greedy(w*), gamma 0.9, beta 10, H 50");
@@ -141,7 +149,7 @@ fn greedy_policies_match_the_golden_file() {
         .split_whitespace()
         .map(|x| x.parse().unwrap())
         .collect();
-    let rounded: [f32; 5] = rounded.try_into().unwrap();
+    let rounded = host_sim::widen(&rounded);
     let mut p32: Box<Planner<f32, CELLS>> = Box::default();
     p32.solve(&grid, &rounded, &Config::default()).unwrap();
     check_greedy(

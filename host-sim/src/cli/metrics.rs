@@ -12,7 +12,7 @@ struct MetricsJson {
 }
 
 pub(super) fn run(args: &SolveArgs) -> anyhow::Result<()> {
-    let Solved { grid, planner } = solve_args(args, false)?;
+    let Solved { grid, planner, .. } = solve_args(args, false)?;
     let m = measure(&grid, &planner)?;
     if args.json {
         let out = MetricsJson {

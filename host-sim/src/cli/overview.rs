@@ -8,7 +8,7 @@ use tutelage_core::measure;
 
 pub(super) fn run() -> anyhow::Result<()> {
     let grid = load_world("builtin:1")?;
-    let w = teacher::true_weights();
+    let w = teacher::true_weights(grid.features());
     let config = Config::default();
     let planner = crate::kernel::solved(&grid, &w, &config, false)?;
     let m = measure(&grid, &planner)?;
@@ -16,7 +16,11 @@ pub(super) fn run() -> anyhow::Result<()> {
     println!("{grid}\n");
     println!(
         "the teacher's true reward w* = [{}]",
-        w.map(|x| format!("{x:.4}")).join(", ")
+        crate::world_weights(&grid, &w)
+            .iter()
+            .map(|x| format!("{x:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     println!("its greedy policy (gamma 0.9, beta 10, H 50; ^ > v < x):");
     print!("{}", arrows(&grid, &planner)?);

@@ -2,26 +2,33 @@
 //! loading and solving of its arguments that `metrics` shares, and the arrows `overview` draws.
 
 use super::args::SolveArgs;
-use crate::world_spec::{load_world, parse_weights};
-use crate::{CELLS, HostGrid};
+use crate::kernel::HostKernel;
+use crate::world_spec::{load, parse_weights};
+use crate::{CELLS, HostGrid, Weights};
 use serde::Serialize;
-use tutelage_core::Planner;
-use tutelage_core::{Action, Bumps, NUM_ACTIONS, NUM_FEATURES};
+use tutelage_core::{Action, Bumps, Config, Group, NUM_ACTIONS, Planner};
 
 /// A world and its planner, solved for the weights of the command line.
 pub(super) struct Solved {
     pub(super) grid: HostGrid,
+    pub(super) names: Vec<String>,
+    pub(super) weights: Weights,
+    pub(super) config: Config,
     pub(super) planner: Box<Planner<f32, CELLS>>,
 }
 
-/// Solves `args`' world for its weights (`gradients`: with d log pi / dw).
+/// Solves `args`' world for its weights (`gradients`: with d log pi / dw of the first five
+/// features).
 pub(super) fn solve_args(args: &SolveArgs, gradients: bool) -> anyhow::Result<Solved> {
-    let grid = load_world(&args.world)?;
-    let weights = parse_weights(&args.weights)?;
+    let world = load(&args.world)?;
+    let weights = parse_weights(&args.weights, &world.names)?;
     let config = args.plan.config()?;
     Ok(Solved {
-        planner: crate::kernel::solved(&grid, &weights, &config, gradients)?,
-        grid,
+        planner: crate::kernel::solved(&world.grid, &weights, &config, gradients)?,
+        grid: world.grid,
+        names: world.names,
+        weights,
+        config,
     })
 }
 
@@ -29,32 +36,58 @@ pub(super) fn solve_args(args: &SolveArgs, gradients: bool) -> anyhow::Result<So
 struct SolveJson {
     rows: usize,
     cols: usize,
+    /// The features' names (what `grad_log_pi`'s innermost entries are by).
+    #[serde(skip)]
+    names: Vec<String>,
     pi: Vec<[f32; NUM_ACTIONS]>,
     q: Vec<[f32; NUM_ACTIONS]>,
     v: Vec<f32>,
-    grad_log_pi: Vec<[[f32; NUM_FEATURES]; NUM_ACTIONS]>,
+    /// Per cell, per action, one derivative a feature.
+    grad_log_pi: Vec<Vec<Vec<f32>>>,
 }
 
 pub(super) fn run(args: &SolveArgs) -> anyhow::Result<()> {
-    let Solved { grid, planner } = solve_args(args, true)?;
+    let Solved {
+        grid,
+        names,
+        weights,
+        config,
+        mut planner,
+    } = solve_args(args, true)?;
     let n = grid.len();
+    let count = grid.features().count();
     let mut out = SolveJson {
         rows: grid.rows(),
         cols: grid.cols(),
         pi: Vec::with_capacity(n),
         q: Vec::with_capacity(n),
         v: Vec::with_capacity(n),
-        grad_log_pi: Vec::with_capacity(n),
+        grad_log_pi: vec![vec![Vec::new(); NUM_ACTIONS]; n],
+        names,
     };
     for s in 0..n {
         out.pi.push(planner.pi(s)?);
         out.q.push(planner.q(s)?);
         out.v.push(planner.v(s)?);
-        let mut g = [[0.0; NUM_FEATURES]; NUM_ACTIONS];
-        for a in Action::ALL {
-            g[a.index()] = planner.grad_log_pi(s, a)?;
+    }
+    // Five features' derivatives a solve (a colour world's all in the first).
+    for group in Group::all(count) {
+        if group != Group::FIRST {
+            planner.solve_with_gradients_of_by(
+                HostKernel::PROCESS,
+                &grid,
+                &weights,
+                &config,
+                group,
+            )?;
         }
-        out.grad_log_pi.push(g);
+        let take = (count - group.first_feature()).min(tutelage_core::GROUP);
+        for (s, cell) in out.grad_log_pi.iter_mut().enumerate() {
+            for a in Action::ALL {
+                let g = planner.grad_log_pi(s, a)?;
+                cell[a.index()].extend_from_slice(&g[..take]);
+            }
+        }
     }
     if args.json {
         println!("{}", serde_json::to_string(&out)?);
@@ -105,8 +138,8 @@ fn solve_text(grid: &HostGrid, out: &SolveJson, arrows: &str) -> String {
     };
     let _ = writeln!(
         t,
-        "\nper cell: pi and Q over up right down left stay; d log pi(a|s) / dw over white blue \
-         orange yellow green"
+        "\nper cell: pi and Q over up right down left stay; d log pi(a|s) / dw over {}",
+        out.names.join(" ")
     );
     for s in 0..grid.len() {
         let (r, c) = grid.position(s);

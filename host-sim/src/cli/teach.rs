@@ -124,7 +124,11 @@ where
                 e.scores,
                 e.epic,
                 e.nll,
-                e.weights.map(|w| format!("{w:.3}")).join(", "),
+                e.weights
+                    .iter()
+                    .map(|w| format!("{w:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 status.map(|s| format!("  {s}")).unwrap_or_default()
             );
             if let (Some(apart), true) = (e.fits_apart, written.is_ok()) {

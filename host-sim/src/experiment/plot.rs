@@ -45,6 +45,7 @@ pub fn panel_title(panel: &str) -> String {
         "traces" => "Panels A and B (gamma 0.9) with eligibility traces of scores (8 steps)".into(),
         "disagree" => "Two teachers taking turns, with the same or with different norms".into(),
         "size" => "Generated worlds of growing size (random:RxC:1)".into(),
+        "norms" => "16 x 16 generated worlds of 5 to 16 features (random:16x16:1:F)".into(),
         "follow" => {
             "Panel C's instructed curves: the agent takes its announced or the instructed action"
                 .into()

@@ -341,7 +341,10 @@ fn display_some<S: Serializer, T: Display>(x: &Option<T>, s: S) -> Result<S::Ok,
 
 impl Row {
     fn new(r: &RunResult, e: &EpisodeRecord) -> Self {
-        let [w_white, w_blue, w_orange, w_yellow, w_green] = e.weights;
+        // The first five features' weights: a colour world's colours (a world of more
+        // features keeps only these in runs.csv).
+        let w = |f: usize| e.weights.get(f).copied().unwrap_or(0.0);
+        let [w_white, w_blue, w_orange, w_yellow, w_green] = [0, 1, 2, 3, 4].map(w);
         Row {
             curve: r.curve,
             seed: r.seed,
@@ -374,7 +377,7 @@ impl Row {
             instructions: self.instructions,
             scores: self.scores,
             asked: self.asked,
-            weights: [
+            weights: vec![
                 self.w_white,
                 self.w_blue,
                 self.w_orange,
@@ -639,7 +642,7 @@ mod tests {
             instructions: 4,
             scores: 2,
             asked: 17,
-            weights: [0.1, -1.0e-8, 3.3333333, 0.0, -0.0],
+            weights: vec![0.1, -1.0e-8, 3.3333333, 0.0, -0.0],
             epic: std::f64::consts::PI / 7.0,
             nll: 1.2345679,
             fits: Vec::new(),
@@ -667,7 +670,12 @@ mod tests {
             .episodes
             .iter()
             .map(|e| {
-                let w = e.weights.map(|w| w.to_string()).join(",");
+                let w = e
+                    .weights
+                    .iter()
+                    .map(|w| w.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",");
                 // Empty for one teacher.
                 let apart = e.fits_apart.map_or(String::new(), |x| x.to_string());
                 format!(

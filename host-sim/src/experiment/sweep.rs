@@ -417,7 +417,8 @@ fn panel_c_teacher(p: f64) -> String {
 }
 
 /// The panels [`panels`] knows: Figure 1's, then those beyond the paper.
-pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic, traces, disagree or size";
+pub const PANELS: &str =
+    "a, b, c, all (Figure 1), follow, systematic, traces, disagree, size or norms";
 
 /// The curves of a panel: Figure 1's `"a"`, `"b"`, `"c"` or `"all"` (the three), or
 /// `"follow"`: panel C's curves that get instructions, each as the paper runs it (the agent
@@ -427,7 +428,9 @@ pub const PANELS: &str = "a, b, c, all (Figure 1), follow, systematic, traces, d
 /// different ones ([`crate::teacher::disagree`]), scoring by path cost or mixing in
 /// instructions; `"traces"`: panels A and B (gamma 0.9) with score traces of
 /// [`TRACE_LEN`] steps and each decay of [`TRACE_LAMBDAS`]; or `"size"`: `path-cost` and an even mixture on generated worlds
-/// ([`crate::world_gen`], seed 1) of [`SIZE_PANEL`]'s sizes.
+/// ([`crate::world_gen`], seed 1) of [`SIZE_PANEL`]'s sizes; or `"norms"`: `path-cost` and the
+/// paper's mixture (A=0.7, E=0.3) on a generated 16 x 16 world of each of [`NORMS_PANEL`]'s
+/// feature counts (`random:16x16:1:F`: `F - 2` kinds of norm room).
 pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
     let mut curves = Vec::new();
     let all = which == "all";
@@ -441,6 +444,7 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
             "traces",
             "disagree",
             "size",
+            "norms",
         ]
         .contains(&which)
     {
@@ -532,8 +536,23 @@ pub fn panels(which: &str) -> Result<Vec<Curve>, SweepError> {
             }
         }
     }
+    if which == "norms" {
+        for f in NORMS_PANEL {
+            for (name, teacher) in [
+                ("path-cost", "path-cost".to_string()),
+                ("A=0.7, E=0.3", panel_c_teacher(0.7)),
+            ] {
+                let mut c = Curve::new("norms", &format!("{f} features, {name}"), &teacher, 0.9);
+                c.world = format!("random:16x16:1:{f}");
+                curves.push(c);
+            }
+        }
+    }
     Ok(curves)
 }
+
+/// The feature counts of the `norms` panel's worlds (floor, `F - 2` norms, goal).
+pub const NORMS_PANEL: [usize; 4] = [5, 8, 12, 16];
 
 /// The trace decays of the `traces` panel.
 pub const TRACE_LAMBDAS: [f32; 3] = [0.0, 0.5, 0.9];
@@ -600,6 +619,13 @@ mod tests {
         for c in &size {
             c.check().unwrap();
         }
+        let norms = panels("norms").unwrap();
+        assert_eq!(norms.len(), 8);
+        for c in &norms {
+            c.check().unwrap();
+        }
+        assert_eq!(norms[2].world, "random:16x16:1:8");
+        assert_eq!(norms[3].teacher, "mix:action=0.7,path-cost=0.3");
         let systematic = panels("systematic").unwrap();
         assert_eq!(systematic.len(), 5);
         for c in &systematic {

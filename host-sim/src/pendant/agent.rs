@@ -337,6 +337,9 @@ impl RemoteAgent {
         if opts.trace != Trace::OFF {
             return Err(PendantError::Unsupported(Unsupported::Trace));
         }
+        if !opts.grid.features().is_colours() {
+            return Err(PendantError::Unsupported(Unsupported::DeclaredWorld));
+        }
         if opts.prepopulate {
             return Err(PendantError::PrepopulateUnavailable);
         }
@@ -442,7 +445,7 @@ impl RemoteAgent {
         let config = *opts.hyper.plan();
         let mut mirror = Box::new(Planner::new());
         mirror
-            .solve_by(HostKernel::PROCESS, &grid, &weights, &config)
+            .solve_by(HostKernel::PROCESS, &grid, &crate::widen(&weights), &config)
             .map_err(PendantError::Mirror)?;
         let agent = RemoteAgent {
             robot,
@@ -902,14 +905,14 @@ impl Agent for RemoteAgent {
         Ok(())
     }
 
-    fn fits(&mut self) -> Result<Vec<Weights>, PendantError> {
+    fn fits(&mut self) -> Result<Vec<crate::Weights>, PendantError> {
         let (teachers, first) = self.robot.fit(0)?;
         if teachers <= 1 {
             return Ok(Vec::new());
         }
-        let mut fits = vec![first];
+        let mut fits = vec![crate::widen(&first)];
         for t in 1..teachers {
-            fits.push(self.robot.fit(t)?.1);
+            fits.push(crate::widen(&self.robot.fit(t)?.1));
         }
         Ok(fits)
     }
@@ -922,8 +925,8 @@ impl Agent for RemoteAgent {
         &self.mirror
     }
 
-    fn weights(&self) -> Weights {
-        self.weights
+    fn weights(&self) -> crate::Weights {
+        crate::widen(&self.weights)
     }
 
     /// The robot's own, as it reported it at the last episode's end (the run reads it then).
@@ -945,7 +948,12 @@ impl RemoteAgent {
     fn mirror(&mut self, weights: Weights) -> Result<(), PendantError> {
         self.weights = weights;
         self.mirror
-            .solve_by(HostKernel::PROCESS, &self.grid, &weights, &self.config)
+            .solve_by(
+                HostKernel::PROCESS,
+                &self.grid,
+                &crate::widen(&weights),
+                &self.config,
+            )
             .map_err(PendantError::Mirror)
     }
 }

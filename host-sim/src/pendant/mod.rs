@@ -203,6 +203,8 @@ pub enum Unsupported {
     FollowInstructions,
     /// An eligibility trace of scores ([`crate::run::RunOptions::trace`]).
     Trace,
+    /// A world that declares features of its own: the protocol carries colour worlds.
+    DeclaredWorld,
 }
 
 impl fmt::Display for Unsupported {
@@ -213,6 +215,9 @@ impl fmt::Display for Unsupported {
                  instructions"
             }
             Unsupported::Trace => "the robot's protocol cannot set an eligibility trace",
+            Unsupported::DeclaredWorld => {
+                "the robot's protocol carries colour worlds only, not a world of declared features"
+            }
         })
     }
 }

@@ -44,7 +44,7 @@ pub struct Myopic {
 impl Myopic {
     /// Solves `grid` for the true reward `w` with the paper's defaults (gamma 0.9, beta 10,
     /// H 50).
-    pub fn new(grid: &HostGrid, w: &[f64; 5]) -> Result<Self, PlanError> {
+    pub fn new(grid: &HostGrid, w: &[f64; crate::FEATURES]) -> Result<Self, PlanError> {
         let mut planner: Box<Planner<f64, CELLS>> = Box::default();
         planner.solve(grid, w, &Config::default())?;
         let mut advantage = Vec::with_capacity(grid.len());
@@ -152,7 +152,9 @@ mod tests {
         // middle cell, Right (into the goal) has the largest advantage, Left the smallest;
         // Up, Down and Stay all stay and tie.
         let g = HostGrid::parse("004").unwrap();
-        let m = Myopic::new(&g, &[0.0, 0.0, 0.0, 0.0, 1.0]).unwrap();
+        let mut goal = [0.0; crate::FEATURES];
+        goal[4] = 1.0;
+        let m = Myopic::new(&g, &goal).unwrap();
         let a = m.advantage(1);
         assert!(a[1] > a[0] && a[0] > a[3]);
         assert_eq!(a[0], a[2]);
@@ -164,7 +166,7 @@ mod tests {
     #[test]
     fn world1_myopic_ranks_prefer_the_teachers_path() {
         let g = HostGrid::builtin(1).unwrap();
-        let m = Myopic::new(&g, &true_weights_f64()).unwrap();
+        let m = Myopic::new(&g, &true_weights_f64(g.features())).unwrap();
         // (2, 0): the greedy policy of w* goes Right; Right must rank +2.
         assert_eq!(m.ranked(20)[Action::Right.index()], 2);
         // (0, 8) is orange next to the goal: Right (into the goal) ranks +2.

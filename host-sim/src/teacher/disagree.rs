@@ -14,10 +14,11 @@
 
 use super::{Reply, SimTeacher, Teach, TeachError, TeacherSpec, View, true_weights};
 use crate::HostGrid;
+use crate::Weights;
 use rand_xorshift::XorShiftRng;
 use std::fmt;
 use std::str::FromStr;
-use tutelage_core::{Colour, Weights};
+use tutelage_core::Colour;
 
 /// The most teachers a `disagree:` teacher holds.
 pub const MAX_TEACHERS: usize = 4;
@@ -92,7 +93,7 @@ impl Norm {
 
     /// Its true weights: `w*` with white's weight for every room colour it does not forbid.
     pub fn weights(&self) -> Weights {
-        let mut w = true_weights();
+        let mut w = true_weights(&tutelage_core::Features::COLOURS);
         for (i, &c) in ROOMS.iter().enumerate() {
             if !self.forbids[i] {
                 w[c.index()] = w[Colour::White.index()];
@@ -173,6 +174,10 @@ impl Disagreeing {
         noise: f64,
         compat: bool,
     ) -> Result<Self, TeachError> {
+        // Norms are named by room colour: a world of other features has none of them.
+        if !grid.features().is_colours() {
+            return Err(TeachError::ColoursOnly);
+        }
         let teachers = norms
             .iter()
             .map(|n| SimTeacher::new(&n.recolour(grid), inner.clone(), noise, compat))
@@ -218,7 +223,7 @@ pub fn colour_name(c: Colour) -> &'static str {
 }
 
 /// The room colours on which two fits disagree: those one rates below white and the other not.
-pub fn disagreements(a: &Weights, b: &Weights) -> Vec<Colour> {
+pub fn disagreements(a: &[f32], b: &[f32]) -> Vec<Colour> {
     let (a, b) = (below_white(a), below_white(b));
     ROOMS
         .into_iter()
@@ -227,21 +232,25 @@ pub fn disagreements(a: &Weights, b: &Weights) -> Vec<Colour> {
 }
 
 /// The room colours a fit rates below white (the floor): the rooms it has learnt to avoid.
-pub fn below_white(w: &Weights) -> Vec<Colour> {
+pub fn below_white(w: &[f32]) -> Vec<Colour> {
+    let at = |c: Colour| w.get(c.index()).copied().unwrap_or(0.0);
     ROOMS
         .into_iter()
-        .filter(|&c| w[c.index()] < w[Colour::White.index()])
+        .filter(|&c| at(c) < at(Colour::White))
         .collect()
 }
 
 /// Every teacher's fit in words, beside the norm it was taught with (`norms`, if known): the
 /// rooms each fit rates below white, e.g. `1 (forbids orange) orange; 2 (forbids
 /// blue+yellow) blue, orange`. A fit that rates no room below white avoids `no room`.
-pub fn describe_fits(norms: Option<&[Norm]>, fits: &[Weights]) -> String {
+pub fn describe_fits<W: AsRef<[f32]>>(norms: Option<&[Norm]>, fits: &[W]) -> String {
     fits.iter()
         .enumerate()
         .map(|(i, w)| {
-            let rooms: Vec<&str> = below_white(w).into_iter().map(colour_name).collect();
+            let rooms: Vec<&str> = below_white(w.as_ref())
+                .into_iter()
+                .map(colour_name)
+                .collect();
             let norm = norms
                 .and_then(|n| n.get(i))
                 .map(|n| format!(" (forbids {n})"))
@@ -280,7 +289,7 @@ mod tests {
             assert_eq!(theirs, want, "cell {s}");
         }
         let w = n.weights();
-        let star = true_weights();
+        let star = true_weights(&tutelage_core::Features::COLOURS);
         assert_eq!(w[Colour::Orange.index()], star[0]);
         assert_eq!(w[Colour::Blue.index()], star[Colour::Blue.index()]);
         assert_eq!(
@@ -303,7 +312,8 @@ mod tests {
             [0.0, -0.5, -0.5, 0.1, 1.0],
             [0.0, -0.4, -0.2, 0.3, 1.0],
             [0.0, 0.1, 0.2, 0.0, 1.0],
-        ];
+        ]
+        .map(|w| crate::widen(&w));
         assert_eq!(
             describe_fits(Some(&norms), &fits),
             "1 (forbids orange) blue, orange; 2 (forbids blue+yellow) blue, orange; 3 (forbids \

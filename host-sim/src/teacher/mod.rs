@@ -30,7 +30,8 @@ pub mod path_cost;
 pub mod systematic;
 pub mod web;
 
-use crate::{CELLS, HostGrid};
+use crate::Weights;
+use crate::{CELLS, FEATURES, HostGrid};
 use advantage::{Myopic, lookup_state, policy_advantages, policy_ranked, policy_rows};
 use mix::Mixture;
 use path_cost::PathCosts;
@@ -40,7 +41,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 use systematic::{Chooser, RULE_NAMES, Rule};
-use tutelage_core::{Action, NUM_ACTIONS, PlanError, Planner, Weights, below};
+use tutelage_core::{Action, Features, NUM_ACTIONS, PlanError, Planner, below};
 
 /// A teacher spec (`--teacher`, a sweep's `teacher`, a mixture) that does not parse.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -157,6 +158,9 @@ pub enum TeachError {
     /// The learner's policy could not be read.
     #[error("the teacher cannot read the learner's policy")]
     Policy(#[source] PlanError),
+    /// Teachers with norms of their own name them by room colour: they need a colour world.
+    #[error("teachers who disagree name their norms by room colour: they need a colour world")]
+    ColoursOnly,
     /// The person at the terminal, the log or the replay.
     #[error(transparent)]
     Human(#[from] human::HumanError),
@@ -166,18 +170,64 @@ pub enum TeachError {
     Foreign(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
-/// The ground-truth reward `w* = normalise(g - g[0] - 0.01)` with
-/// `g = [0.5631, -0.4677, -0.4628, -0.7351, 1.1025]` (unit L2 norm), computed in f64.
-pub fn true_weights_f64() -> [f64; 5] {
-    let g = [0.5631f64, -0.4677, -0.4628, -0.7351, 1.1025];
-    let shifted = g.map(|x| x - g[0] - 0.01);
-    let norm = shifted.iter().map(|x| x * x).sum::<f64>().sqrt();
-    shifted.map(|x| x / norm)
+/// The raw value of a free feature (the paper's white).
+const G_FREE: f64 = 0.5631;
+/// The raw values of the norms, given in turn in feature order (the paper's blue, orange,
+/// yellow).
+const G_NORMS: [f64; 3] = [-0.4677, -0.4628, -0.7351];
+/// The raw value of the goal (the paper's green).
+const G_GOAL: f64 = 1.1025;
+
+/// The ground-truth reward of a world's features, `w* = normalise(g - G_FREE - 0.01)` over its
+/// `count` features (unit L2 norm, computed in f64), where `g` gives each feature the raw value
+/// of its role: `G_FREE` 0.5631 to a free feature, the goal `G_GOAL` 1.1025, and the norms in
+/// feature order the paper's -0.4677, -0.4628, -0.7351 in turn. A colour world's `g` is the
+/// paper's `[0.5631, -0.4677, -0.4628, -0.7351, 1.1025]`, so its `w*` is the paper's. The
+/// weights beyond `count` are 0.
+pub fn true_weights_f64(features: &Features) -> [f64; FEATURES] {
+    let count = features.count().min(FEATURES);
+    let mut norms = 0;
+    let mut shifted = [0.0f64; FEATURES];
+    for (f, x) in shifted.iter_mut().enumerate().take(count) {
+        let g = if f == features.goal() {
+            G_GOAL
+        } else if features.is_norm(f) {
+            norms += 1;
+            G_NORMS[(norms - 1) % G_NORMS.len()]
+        } else {
+            G_FREE
+        };
+        *x = g - G_FREE - 0.01;
+    }
+    let norm = shifted
+        .iter()
+        .take(count)
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt();
+    for x in shifted.iter_mut().take(count) {
+        *x /= norm;
+    }
+    shifted
 }
 
 /// [`true_weights_f64`] rounded to f32.
-pub fn true_weights() -> Weights {
-    true_weights_f64().map(|x| x as f32)
+pub fn true_weights(features: &Features) -> Weights {
+    true_weights_f64(features).map(|x| x as f32)
+}
+
+/// `w . phi(s)` in f64 for the cell `s` of `grid`: the sum of the weights of its features in
+/// increasing order (one feature: its weight), 0 for a cell of no features or off the grid.
+pub fn cell_reward<W: Copy + Into<f64>>(grid: &HostGrid, w: &[W], s: usize) -> f64 {
+    let mask = grid.phi(s).unwrap_or(0);
+    let mut sum: Option<f64> = None;
+    for (f, &wf) in w.iter().enumerate().take(16) {
+        if mask & (1 << f) != 0 {
+            let wf: f64 = wf.into();
+            sum = Some(sum.map_or(wf, |x| x + wf));
+        }
+    }
+    sum.unwrap_or(0.0)
 }
 
 /// One piece of feedback on the agent's announced action.
@@ -536,11 +586,11 @@ pub struct Tables {
 impl Tables {
     /// Computes the tables of `grid` for the true reward.
     pub fn new(grid: &HostGrid) -> Result<Self, TeachError> {
-        let w = true_weights_f64();
+        let w = true_weights_f64(grid.features());
         Ok(Tables {
             path: PathCosts::new(grid),
             myopic: Myopic::new(grid, &w).map_err(TeachError::Tables)?,
-            r_star: grid.colours().map(|c| w[c.index()]).collect(),
+            r_star: (0..grid.len()).map(|s| cell_reward(grid, &w, s)).collect(),
         })
     }
 }
@@ -671,10 +721,10 @@ mod tests {
         // w* to 4 decimals: tests/independent/model_golden.txt, "[w*, 4 decimals]", from the
         // formula of docs/model.md, "The true reward", in f64.
         let spec = [-0.0049f32, -0.5110, -0.5086, -0.6423, 0.2599];
-        for (a, b) in true_weights().iter().zip(spec) {
+        for (a, b) in true_weights(&Features::COLOURS).iter().zip(spec) {
             assert!((a - b).abs() < 5e-5);
         }
-        let norm: f32 = true_weights().iter().map(|x| x * x).sum();
+        let norm: f32 = true_weights(&Features::COLOURS).iter().map(|x| x * x).sum();
         assert!((norm - 1.0).abs() < 1e-6);
     }
 
@@ -682,8 +732,12 @@ mod tests {
     fn greedy_true_policy_matches_the_spec() {
         let grid = HostGrid::builtin(1).unwrap();
         let mut p: Box<Planner<f64, CELLS>> = Box::default();
-        p.solve(&grid, &true_weights_f64(), &Config::default())
-            .unwrap();
+        p.solve(
+            &grid,
+            &true_weights_f64(grid.features()),
+            &Config::default(),
+        )
+        .unwrap();
         let mut text = String::new();
         for s in 0..grid.len() {
             text.push(p.greedy(&grid, s, Bumps::Allow).unwrap().arrow());
@@ -765,7 +819,8 @@ mod tests {
 
     fn zero_policy(grid: &HostGrid) -> Box<Planner<f32, CELLS>> {
         let mut p: Box<Planner<f32, CELLS>> = Box::default();
-        p.solve(grid, &[0.0; 5], &Config::default()).unwrap();
+        p.solve(grid, &[0.0; crate::FEATURES], &Config::default())
+            .unwrap();
         p
     }
 

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::sync::mpsc::Sender;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
-use tutelage_core::{Action, Bumps, Weights};
+use tutelage_core::{Action, Bumps};
 
 /// What the run is doing, as the page says it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -136,7 +136,7 @@ pub struct Page {
     /// Where the robot is (`null` before the first step).
     pub at: Option<At>,
     /// The learner's weights (white, blue, orange, yellow, green).
-    pub weights: Weights,
+    pub weights: Vec<f32>,
     /// The action the learner would announce in each cell (its greedy policy, bumps left out).
     pub greedy: Vec<ActionName>,
     /// The learner's soft value `V(s)` of each cell.
@@ -175,7 +175,7 @@ impl Page {
             phase: Phase::Starting,
             question: None,
             at: None,
-            weights: [0.0; 5],
+            weights: vec![0.0; 5],
             greedy: vec![ActionName(Action::Stay); grid.len()],
             values: vec![0.0; grid.len()],
             given: Given::default(),
@@ -188,7 +188,7 @@ impl Page {
 
     fn learner(&mut self, seen: &Seen<'_>) {
         let (grid, policy) = (seen.grid, seen.policy);
-        self.weights = seen.weights;
+        self.weights = crate::world_weights(grid, &seen.weights).to_vec();
         // A cell the planner cannot answer for cannot exist (the policy is the grid's); the
         // page then shows Stay and 0 rather than stopping the run.
         self.greedy = (0..grid.len())
