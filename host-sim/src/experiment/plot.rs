@@ -89,6 +89,44 @@ pub fn plot_all(dir: &Path, curves: &[CurveSummary]) -> Result<Vec<PathBuf>, Plo
     Ok(files)
 }
 
+/// Plots one chart into `file`: of each curve, the band `pick` chooses (mean line, +-0.25
+/// standard deviations shaded), from 0 to `ymax` (at least the bands' top), with `title`
+/// and the legend below.
+pub fn plot_chart(
+    file: &Path,
+    title: &str,
+    y_desc: &str,
+    ymax: f64,
+    curves: &[&CurveSummary],
+    pick: &dyn Fn(&CurveSummary) -> Band,
+) -> Result<(), PlotError> {
+    let top = curves
+        .iter()
+        .flat_map(|c| {
+            let b = pick(c);
+            b.mean
+                .iter()
+                .zip(&b.std)
+                .map(|(m, s)| m + BAND * s)
+                .collect::<Vec<_>>()
+        })
+        .fold(ymax, f64::max);
+    let draw = || -> Result<(), DrawError> {
+        let root = SVGBackend::new(file, (640, 460)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 20))?;
+        let (chart, legend) = root.split_vertically(root.dim_in_pixel().1.saturating_sub(40));
+        draw_legend(&legend, curves)?;
+        draw_chart(&chart, "", y_desc, top, curves, pick)?;
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|source| PlotError {
+        path: file.to_path_buf(),
+        source,
+    })
+}
+
 /// Plots one panel; an error is plotters' (the caller adds the file).
 fn plot_panel(file: &Path, title: &str, curves: &[&CurveSummary]) -> Result<(), DrawError> {
     let root = SVGBackend::new(file, (1100, 460)).into_drawing_area();

@@ -154,7 +154,7 @@ pub enum SweepError {
 }
 
 /// A TOML error as one line.
-fn one_line(e: &toml::de::Error) -> String {
+pub(crate) fn one_line(e: &toml::de::Error) -> String {
     e.to_string().trim().replace('\n', " ").replace("  ", " ")
 }
 

@@ -293,6 +293,10 @@ pub struct LogEntry {
     /// "end the episode"); written only when true, absent from older logs.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub ended_episode: bool,
+    /// Milliseconds from the question being shown to the answer being taken (the web
+    /// teacher's, when it times its answers); absent otherwise. A replay ignores it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub think_ms: Option<u64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -337,6 +341,22 @@ impl Log {
         Ok(log)
     }
 
+    /// Opens the log at `path`, which holds a header and whole lines (a cut-off last line
+    /// must have been dropped first), to append to it.
+    pub fn append(path: &Path) -> Result<Self, HumanError> {
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|source| HumanError::CreateLog {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        Ok(Log {
+            path: path.to_path_buf(),
+            w: BufWriter::new(file),
+        })
+    }
+
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path
@@ -351,6 +371,7 @@ impl Log {
             announced: super::ActionName(view.announced),
             feedback,
             ended_episode: false,
+            think_ms: None,
         })
     }
 
@@ -572,6 +593,19 @@ impl Replay {
             entries.push((i + 1, e));
         }
         Ok(Replay { entries, next: 0 })
+    }
+
+    /// How many logged steps are still to be replayed.
+    pub fn remaining(&self) -> usize {
+        self.entries.len() - self.next
+    }
+
+    /// The last logged step replayed so far, if any.
+    pub fn last_replayed(&self) -> Option<&LogEntry> {
+        self.next
+            .checked_sub(1)
+            .and_then(|i| self.entries.get(i))
+            .map(|(_, e)| e)
     }
 }
 

@@ -126,6 +126,54 @@ pub enum Refused {
     /// The session has ended.
     #[error("the session is over")]
     Over,
+    /// A kind of feedback this session does not take (a study's condition offers only some).
+    #[error("this session takes no {kind}: {offered}")]
+    NotOffered {
+        /// The kind refused: "instructions" or "scores".
+        kind: &'static str,
+        /// What it takes, as a sentence.
+        offered: &'static str,
+    },
+}
+
+/// The kinds of feedback a session takes (both unless a study's condition says otherwise);
+/// "no feedback", "end the episode" and "quit" are always taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Offered {
+    /// Action instructions (keys, instruct buttons, clicks on cells).
+    pub instructions: bool,
+    /// Scores of the announced action.
+    pub scores: bool,
+}
+
+impl Offered {
+    /// Both kinds.
+    pub const ALL: Offered = Offered {
+        instructions: true,
+        scores: true,
+    };
+
+    /// Why `input` is not taken in a session that offers `self`, if it is not.
+    pub fn check(self, input: &Input) -> Result<(), Refused> {
+        let offered = match (self.instructions, self.scores) {
+            (true, false) => "instruct the robot, or give no feedback",
+            (false, true) => "score the robot's move, or give no feedback",
+            _ => "give no feedback",
+        };
+        match input {
+            Input::Instruct { .. } | Input::Cell { .. } if !self.instructions => {
+                Err(Refused::NotOffered {
+                    kind: "instructions",
+                    offered,
+                })
+            }
+            Input::Score { .. } if !self.scores => Err(Refused::NotOffered {
+                kind: "scores",
+                offered,
+            }),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// The action that moves from `from` to the neighbouring `to`, Stay for `to == from`, or why
@@ -190,6 +238,8 @@ pub struct WebTeacher {
     log: Option<Log>,
     ended: Option<usize>,
     asked: u64,
+    offered: Offered,
+    timed: bool,
 }
 
 impl WebTeacher {
@@ -201,7 +251,37 @@ impl WebTeacher {
             log,
             ended: None,
             asked: 0,
+            offered: Offered::ALL,
+            timed: false,
         }
+    }
+
+    /// The same teacher taking only the feedback `offered` (anything else is refused with
+    /// [`Refused::NotOffered`], and nothing is logged).
+    pub fn offering(mut self, offered: Offered) -> Self {
+        self.offered = offered;
+        self
+    }
+
+    /// The same teacher writing, on each line of its log, the milliseconds from showing the
+    /// question to taking its answer (`think_ms`).
+    pub fn timing(mut self) -> Self {
+        self.timed = true;
+        self
+    }
+
+    /// The teacher had ended episode `episode` (a session resumed from a log that stops in
+    /// the middle of an ended episode): its remaining steps are not asked either.
+    pub fn ended_before(&mut self, episode: usize) {
+        self.ended = Some(episode);
+    }
+
+    /// Ends the session on the step of `view` without asking: logs it as a quit (a `null`
+    /// line), as the page's "quit" would.
+    pub fn end_session(&mut self, view: &View<'_>) -> Result<Reply, TeachError> {
+        self.board.ask(None);
+        self.log(view, None, false, None)?;
+        Ok(Reply::Quit)
     }
 
     fn log(
@@ -209,7 +289,11 @@ impl WebTeacher {
         view: &View<'_>,
         feedback: Option<Feedback>,
         ended_episode: bool,
+        think: Option<std::time::Duration>,
     ) -> Result<(), HumanError> {
+        let think_ms = think
+            .filter(|_| self.timed)
+            .map(|d| d.as_millis().min(u128::from(u64::MAX)) as u64);
         match &mut self.log {
             Some(log) => log.entry(&LogEntry {
                 episode: view.episode,
@@ -218,6 +302,7 @@ impl WebTeacher {
                 announced: ActionName(view.announced),
                 feedback,
                 ended_episode,
+                think_ms,
             }),
             None => Ok(()),
         }
@@ -227,7 +312,7 @@ impl WebTeacher {
 impl Teach for WebTeacher {
     fn reply(&mut self, view: &View<'_>, _rng: &mut XorShiftRng) -> Result<Reply, TeachError> {
         if self.ended == Some(view.episode) {
-            self.log(view, Some(Feedback::None), true)?;
+            self.log(view, Some(Feedback::None), true, None)?;
             return Ok(Reply::Give(Feedback::None));
         }
         self.ended = None;
@@ -240,11 +325,12 @@ impl Teach for WebTeacher {
             announced: ActionName(view.announced),
         };
         self.board.ask(Some(&question));
+        let shown = std::time::Instant::now();
         loop {
             let Ok(answer) = self.answers.recv() else {
                 // Nobody can answer any more (the server is gone): the session ends here.
                 self.board.ask(None);
-                self.log(view, None, false)?;
+                self.log(view, None, false, None)?;
                 return Ok(Reply::Quit);
             };
             if answer.question != question.id {
@@ -252,7 +338,11 @@ impl Teach for WebTeacher {
                 let _ = answer.verdict.send(Err(Refused::Stale));
                 continue;
             }
-            let decision = match interpret(view.grid, view.state, answer.input) {
+            let decision = match self
+                .offered
+                .check(&answer.input)
+                .and_then(|()| interpret(view.grid, view.state, answer.input))
+            {
                 Ok(d) => d,
                 Err(refused) => {
                     let _ = answer.verdict.send(Err(refused));
@@ -264,7 +354,7 @@ impl Teach for WebTeacher {
                 Decision::EndEpisode => (Reply::Give(Feedback::None), Some(Feedback::None), true),
                 Decision::Quit => (Reply::Quit, None, false),
             };
-            self.log(view, logged, ended)?;
+            self.log(view, logged, ended, Some(shown.elapsed()))?;
             if ended {
                 self.ended = Some(view.episode);
             }
@@ -343,6 +433,35 @@ mod tests {
             Ok(Decision::EndEpisode)
         );
         assert_eq!(interpret(&grid, 0, Input::Quit), Ok(Decision::Quit));
+    }
+
+    #[test]
+    fn only_the_offered_kinds_are_taken() {
+        let instruct = Input::Instruct {
+            action: ActionName(Action::Up),
+        };
+        let score = Input::Score { value: 1.0 };
+        let only_instructions = Offered {
+            instructions: true,
+            scores: false,
+        };
+        assert_eq!(only_instructions.check(&instruct), Ok(()));
+        let e = only_instructions.check(&score).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "this session takes no scores: instruct the robot, or give no feedback"
+        );
+        let only_scores = Offered {
+            instructions: false,
+            scores: true,
+        };
+        assert!(only_scores.check(&Input::Cell { cell: 3 }).is_err());
+        assert!(only_scores.check(&instruct).is_err());
+        for always in [Input::Nothing, Input::EndEpisode, Input::Quit] {
+            assert_eq!(only_scores.check(&always), Ok(()));
+            assert_eq!(only_instructions.check(&always), Ok(()));
+        }
+        assert_eq!(Offered::ALL.check(&score), Ok(()));
     }
 
     #[test]

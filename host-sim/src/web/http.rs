@@ -38,7 +38,8 @@ pub enum Forbidden {
 }
 
 impl Forbidden {
-    fn message(self) -> &'static str {
+    /// The sentence a refused request is answered with.
+    pub fn message(self) -> &'static str {
         match self {
             Forbidden::Host => {
                 "forbidden: this server answers only to the address it printed (Host header)"
@@ -98,8 +99,21 @@ impl Guard {
         port_ok && (ip || name == "localhost" || self.name.as_deref() == Some(name.as_str()))
     }
 
-    /// Checks `request`, whose query string is `query`.
+    /// Checks `request`, whose query string is `query`: [`Guard::check_site`], then the
+    /// token.
     pub fn check(&self, request: &Request, query: &str) -> Result<(), Forbidden> {
+        self.check_site(request)?;
+        let token = query_value(query, "token").unwrap_or("");
+        if !same_bytes(token.as_bytes(), self.token.as_bytes()) {
+            return Err(Forbidden::Token);
+        }
+        Ok(())
+    }
+
+    /// Checks that `request` is addressed to this server (`Host`) and comes from no other
+    /// site (`Origin`, `Sec-Fetch-Site`); the token is not looked at (a server with several
+    /// tokens, such as a study's, checks its own).
+    pub fn check_site(&self, request: &Request) -> Result<(), Forbidden> {
         let headers = |name: &'static str| {
             request
                 .headers()
@@ -124,17 +138,13 @@ impl Guard {
                 return Err(Forbidden::CrossSite);
             }
         }
-        let token = query_value(query, "token").unwrap_or("");
-        if !same_bytes(token.as_bytes(), self.token.as_bytes()) {
-            return Err(Forbidden::Token);
-        }
         Ok(())
     }
 }
 
 /// Compares in time independent of where the bytes differ, so that the token cannot be
 /// found a byte at a time by timing.
-fn same_bytes(a: &[u8], b: &[u8]) -> bool {
+pub fn same_bytes(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
@@ -160,7 +170,10 @@ fn header(name: &str, value: &str) -> Option<Header> {
     Header::from_bytes(name.as_bytes(), value.as_bytes()).ok()
 }
 
-fn respond(request: Request, status: u16, content_type: &str, body: impl Into<Vec<u8>>) {
+/// Answers `request` with `status` and `body` of `content_type`, with the headers every
+/// answer of this server carries (no caching, no sniffing, no framing; the page's policy on
+/// HTML).
+pub fn respond(request: Request, status: u16, content_type: &str, body: impl Into<Vec<u8>>) {
     let mut response = Response::from_data(body.into()).with_status_code(status);
     let mut headers = vec![
         header("Content-Type", content_type),
@@ -179,11 +192,13 @@ fn respond(request: Request, status: u16, content_type: &str, body: impl Into<Ve
     let _ = request.respond(response);
 }
 
-fn text(request: Request, status: u16, body: &str) {
+/// Answers `request` with `status` and a line of plain text.
+pub fn text(request: Request, status: u16, body: &str) {
     respond(request, status, "text/plain; charset=utf-8", body);
 }
 
-fn json(request: Request, status: u16, body: String) {
+/// Answers `request` with `status` and a JSON body.
+pub fn json(request: Request, status: u16, body: String) {
     respond(request, status, "application/json", body);
 }
 
@@ -191,7 +206,10 @@ fn refused(request: Request, why: &Refused) {
     let status = match why {
         Refused::ReadOnly | Refused::NotAsking | Refused::Stale => 409,
         Refused::Over => 410,
-        Refused::NotNextToRobot { .. } | Refused::NoSuchCell { .. } | Refused::Score { .. } => 422,
+        Refused::NotNextToRobot { .. }
+        | Refused::NoSuchCell { .. }
+        | Refused::Score { .. }
+        | Refused::NotOffered { .. } => 422,
     };
     let body = serde_json::json!({ "refused": why.to_string() }).to_string();
     json(request, status, body);
@@ -204,6 +222,12 @@ pub fn handle(hub: &Hub, guard: &Guard, request: Request) {
     if let Err(why) = guard.check(&request, query) {
         return text(request, 403, why.message());
     }
+    route(hub, request, path, query);
+}
+
+/// Answers `request` for `path` (with `query`) from `hub`, once it has passed the checks:
+/// the pendant's routes (see [`crate::web`]), `404` for any other path.
+pub fn route(hub: &Hub, request: Request, path: &str, query: &str) {
     let client = query_value(query, "client");
     match (request.method(), path) {
         (Method::Get, "/") => {
@@ -245,8 +269,15 @@ pub fn handle(hub: &Hub, guard: &Guard, request: Request) {
     }
 }
 
-/// The body of a POST: JSON, at most [`MAX_BODY`] bytes.
-fn body(request: &mut Request) -> Result<String, (u16, &'static str)> {
+/// The body of a POST: JSON, at most [`MAX_BODY`] bytes; or the status and sentence to
+/// refuse it with.
+pub fn body(request: &mut Request) -> Result<String, (u16, &'static str)> {
+    body_up_to(request, MAX_BODY)
+}
+
+/// The body of a POST: JSON, at most `max` bytes; or the status and sentence to refuse it
+/// with.
+pub fn body_up_to(request: &mut Request, max: usize) -> Result<String, (u16, &'static str)> {
     let is_json = request
         .headers()
         .iter()
@@ -254,16 +285,16 @@ fn body(request: &mut Request) -> Result<String, (u16, &'static str)> {
     if !is_json {
         return Err((415, "send application/json"));
     }
-    if request.body_length().is_some_and(|n| n > MAX_BODY) {
+    if request.body_length().is_some_and(|n| n > max) {
         return Err((413, "too large"));
     }
     let mut text = String::new();
     request
         .as_reader()
-        .take(MAX_BODY as u64 + 1)
+        .take(max as u64 + 1)
         .read_to_string(&mut text)
         .map_err(|_| (400, "unreadable body"))?;
-    if text.len() > MAX_BODY {
+    if text.len() > max {
         return Err((413, "too large"));
     }
     Ok(text)

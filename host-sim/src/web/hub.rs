@@ -151,6 +151,10 @@ pub struct Page {
     pub history: Vec<EpisodeRecord>,
     /// How the session ended, once it has.
     pub end: Option<End>,
+    /// The page should load again: a study shows another page now (a questionnaire, the
+    /// next block). Absent from the JSON when false (always, outside a study).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub interlude: bool,
 }
 
 impl Page {
@@ -183,6 +187,7 @@ impl Page {
             last: None,
             history: Vec::new(),
             end: None,
+            interlude: false,
         }
     }
 
@@ -349,6 +354,26 @@ impl Hub {
     /// The state as `client` sees it: `{"role": ..., "state": {...}}`.
     pub fn envelope(&self, client: &str) -> String {
         self.lock().envelope(client)
+    }
+
+    /// The question being asked, if any.
+    pub fn question(&self) -> Option<Question> {
+        self.lock().page.question
+    }
+
+    /// The episodes completed so far (their records).
+    pub fn history(&self) -> Vec<EpisodeRecord> {
+        self.lock().page.history.clone()
+    }
+
+    /// Whether the page should load again (a study shows another page now).
+    pub fn interlude(&self) -> bool {
+        self.lock().page.interlude
+    }
+
+    /// Whether the page should load again (`interlude`: a study shows another page now).
+    pub fn set_interlude(&self, interlude: bool) {
+        self.change(|st| st.page.interlude = interlude);
     }
 
     /// Why `client` cannot answer `question` now, if it cannot.

@@ -105,43 +105,78 @@ fn host_part(listen: &str) -> &str {
     host.trim_start_matches('[').trim_end_matches(']')
 }
 
+/// A server bound to its address, not yet serving.
+pub struct Bound {
+    /// The HTTP server on the bound socket.
+    pub server: tiny_http::Server,
+    /// The address it listens on.
+    pub addr: SocketAddr,
+    /// The host name it was asked to listen on, if that was a name and not an address (for
+    /// [`Guard::new`]).
+    pub name: Option<String>,
+    /// `http://HOST:PORT`, to open on this machine (an unspecified address as loopback).
+    pub base: String,
+}
+
+/// Binds `listen` (`HOST:PORT`; port 0 picks a free one).
+pub fn bind(listen: &str) -> Result<Bound, WebError> {
+    let addrs: Vec<SocketAddr> = listen
+        .to_socket_addrs()
+        .map_err(|source| WebError::Address {
+            listen: listen.to_string(),
+            source,
+        })?
+        .collect();
+    let listener = TcpListener::bind(&addrs[..]).map_err(|source| WebError::Bind {
+        listen: listen.to_string(),
+        source,
+    })?;
+    let addr = listener.local_addr().map_err(|source| WebError::Bind {
+        listen: listen.to_string(),
+        source,
+    })?;
+    let server = tiny_http::Server::from_listener(listener, None)
+        .map_err(|e| WebError::Server(e.to_string()))?;
+    let host = host_part(listen);
+    let name = host.parse::<IpAddr>().is_err().then(|| host.to_string());
+    let url_host = match addr.ip() {
+        ip if ip.is_unspecified() && ip.is_ipv4() => "127.0.0.1".to_string(),
+        ip if ip.is_unspecified() => "[::1]".to_string(),
+        _ if name.is_some() => host.to_string(),
+        IpAddr::V4(ip) => ip.to_string(),
+        IpAddr::V6(ip) => format!("[{ip}]"),
+    };
+    let base = format!("http://{url_host}:{}", addr.port());
+    Ok(Bound {
+        server,
+        addr,
+        name,
+        base,
+    })
+}
+
+/// A fresh token: 128 random bits in hex.
+pub fn random_token() -> Result<String, WebError> {
+    let mut bytes = [0u8; 16];
+    getrandom::fill(&mut bytes).map_err(WebError::Token)?;
+    Ok(bytes.iter().fold(String::new(), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    }))
+}
+
 impl Web {
     /// Serves the run of `opts` on `listen` (`HOST:PORT`; port 0 picks a free one), showing
     /// `log` as where the session is written.
     pub fn start(listen: &str, opts: &RunOptions, log: Option<&Path>) -> Result<Web, WebError> {
-        let addrs: Vec<SocketAddr> = listen
-            .to_socket_addrs()
-            .map_err(|source| WebError::Address {
-                listen: listen.to_string(),
-                source,
-            })?
-            .collect();
-        let listener = TcpListener::bind(&addrs[..]).map_err(|source| WebError::Bind {
-            listen: listen.to_string(),
-            source,
-        })?;
-        let addr = listener.local_addr().map_err(|source| WebError::Bind {
-            listen: listen.to_string(),
-            source,
-        })?;
-        let server = tiny_http::Server::from_listener(listener, None)
-            .map_err(|e| WebError::Server(e.to_string()))?;
-        let mut bytes = [0u8; 16];
-        getrandom::fill(&mut bytes).map_err(WebError::Token)?;
-        let token = bytes.iter().fold(String::new(), |mut s, b| {
-            let _ = write!(s, "{b:02x}");
-            s
-        });
-        let host = host_part(listen);
-        let name = host.parse::<IpAddr>().is_err().then(|| host.to_string());
-        let url_host = match addr.ip() {
-            ip if ip.is_unspecified() && ip.is_ipv4() => "127.0.0.1".to_string(),
-            ip if ip.is_unspecified() => "[::1]".to_string(),
-            _ if name.is_some() => host.to_string(),
-            IpAddr::V4(ip) => ip.to_string(),
-            IpAddr::V6(ip) => format!("[{ip}]"),
-        };
-        let url = format!("http://{url_host}:{}/?token={token}", addr.port());
+        let Bound {
+            server,
+            addr,
+            name,
+            base,
+        } = bind(listen)?;
+        let token = random_token()?;
+        let url = format!("{base}/?token={token}");
         let guard = Arc::new(Guard::new(token, addr.port(), name));
         let hub = Arc::new(Hub::new(opts, log.map(|p| p.display().to_string())));
         let served = hub.clone();

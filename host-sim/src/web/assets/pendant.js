@@ -488,6 +488,12 @@
       role = m.role;
       teaching = m.teaching;
       state = m.state;
+      // A study shows another page now (a questionnaire, the next block): load it.
+      if (state.interlude) {
+        source.close();
+        location.reload();
+        return;
+      }
       render();
       if (state.phase === 'finished') source.close();
     };
