@@ -19,6 +19,7 @@ pub mod lockstep;
 pub mod pendant;
 pub mod robot;
 pub mod run;
+pub mod study;
 pub mod teacher;
 pub mod web;
 pub mod world_gen;
