@@ -1,6 +1,265 @@
-//! `host-sim study`: the study file's checks.
+//! `host-sim study`: the study file's checks, several participants teaching one server at
+//! once over HTTP (simulated participants, [`host_sim::study::simulate`]), the server killed
+//! with SIGKILL and restarted on the same output losing nothing, bad requests refused with
+//! nothing written.
 
-use std::path::Path;
+mod common;
+
+use common::{BIN, Temp, fails_with};
+use host_sim::study::simulate::{SimOutcome, Simulated, take_part};
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+/// A study of two conditions, every participant teaching both (a Latin square), two short
+/// episodes each, a question after each episode and two at the end.
+const STUDY: &str = r#"
+title = "test study"
+assignment = "latin-square"
+
+[texts]
+welcome = "Welcome."
+consent = "We keep your code and your answers."
+instructions = "Teach the robot."
+thanks = "Thanks."
+
+[[condition]]
+name = "instruct"
+feedback = ["instruction"]
+episodes = 2
+max_steps = 8
+seed = 40
+
+[[condition]]
+name = "both-follow"
+teacher = ["follow-instructions"]
+episodes = 2
+max_steps = 8
+seed = 70
+seed_rule = "same"
+
+[[questionnaire.episode]]
+id = "understood"
+text = "It understood me."
+kind = "likert"
+min = 1
+max = 5
+
+[[questionnaire.end]]
+id = "effort"
+text = "It was tiring."
+kind = "likert"
+min = 1
+max = 7
+
+[[questionnaire.end]]
+id = "comments"
+text = "Anything else?"
+kind = "text"
+optional = true
+"#;
+
+/// A `host-sim study` server; killed (SIGKILL) on drop.
+struct Server {
+    child: Child,
+    port: u16,
+    start: String,
+    experimenter: String,
+    said: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Server {
+    /// Serves `config` into `out` and waits for the URLs it prints.
+    fn start(config: &Path, out: &Path) -> Server {
+        let mut child = Command::new(BIN)
+            .args(["study", "--config"])
+            .arg(config)
+            .arg("--out")
+            .arg(out)
+            .args(["--listen", "127.0.0.1:0"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+        let (mut start, mut experimenter, mut said) = (None, None, String::new());
+        while start.is_none() || experimenter.is_none() {
+            let Some(Ok(line)) = lines.next() else {
+                let _ = child.kill();
+                panic!("the study server ended before printing its URLs: {said}");
+            };
+            said.push_str(&line);
+            said.push('\n');
+            if let Some(u) = line.strip_prefix("start page: open ") {
+                start = Some(u.to_string());
+            }
+            if let Some(u) = line.strip_prefix("experimenter page: open ") {
+                experimenter = Some(u.to_string());
+            }
+        }
+        // Keep reading, so that the server never blocks on a full pipe.
+        std::thread::spawn(move || for _ in lines.map_while(Result::ok) {});
+        let start = start.unwrap();
+        let port = start
+            .trim_start_matches("http://127.0.0.1:")
+            .split('/')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        Server {
+            child,
+            port,
+            start,
+            experimenter: experimenter.unwrap(),
+            said,
+        }
+    }
+
+    fn token(url: &str) -> &str {
+        url.rsplit("token=").next().unwrap()
+    }
+
+    /// A request; its status and body.
+    fn request(&self, method: &str, target: &str, body: Option<Value>) -> (u16, String) {
+        let mut s = TcpStream::connect(("127.0.0.1", self.port)).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        let body = body.map(|b| b.to_string()).unwrap_or_default();
+        let req = format!(
+            "{method} {target} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+            self.port,
+            body.len()
+        );
+        s.write_all(req.as_bytes()).unwrap();
+        let mut raw = String::new();
+        s.read_to_string(&mut raw).unwrap();
+        let (head, rest) = raw.split_once("\r\n\r\n").unwrap();
+        let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+        let body = if head
+            .to_ascii_lowercase()
+            .contains("transfer-encoding: chunked")
+        {
+            let mut out = String::new();
+            let mut rest = rest;
+            while let Some((size, tail)) = rest.split_once("\r\n") {
+                let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+                if n == 0 {
+                    break;
+                }
+                out.push_str(&tail[..n]);
+                rest = &tail[n + 2..];
+            }
+            out
+        } else {
+            rest.to_string()
+        };
+        (status, body)
+    }
+
+    fn get(&self, path: &str, token: &str) -> Value {
+        let (status, body) = self.request("GET", &format!("{path}?token={token}"), None);
+        assert_eq!(status, 200, "{body}");
+        serde_json::from_str(&body).unwrap()
+    }
+
+    fn post(&self, path: &str, token: &str, body: Value) -> (u16, String) {
+        self.request("POST", &format!("{path}?token={token}"), Some(body))
+    }
+
+    /// Joins participant `code`; their link.
+    fn join(&self, code: &str) -> String {
+        let (status, body) = self.post(
+            "/api/join",
+            Server::token(&self.start),
+            json!({ "code": code }),
+        );
+        assert_eq!(status, 200, "{body}");
+        let v: Value = serde_json::from_str(&body).unwrap();
+        format!(
+            "http://127.0.0.1:{}/?token={}",
+            self.port,
+            v["token"].as_str().unwrap()
+        )
+    }
+}
+
+/// How a simulated participant stops.
+#[derive(Clone, Copy)]
+enum Stop {
+    /// At the end of the study.
+    End,
+    /// After this many answers.
+    After(usize),
+    /// At the first questionnaire.
+    Questionnaire,
+}
+
+fn sim(code: &str, stop: Stop) -> Simulated {
+    Simulated {
+        code: code.into(),
+        teacher: "mix:action=0.5,advantage=0.5".parse().unwrap(),
+        think: Duration::from_millis(2),
+        stop_after: match stop {
+            Stop::After(n) => Some(n),
+            _ => None,
+        },
+        stop_at_questionnaire: matches!(stop, Stop::Questionnaire),
+        seed: code.len() as u64 + code.bytes().map(u64::from).sum::<u64>(),
+        patience: Duration::from_secs(120),
+    }
+}
+
+/// Each of `links` (code, link) taught by its simulated participant at once, each stopping
+/// as `stops` says.
+fn teach_all(links: &[(String, String)], stops: &[Stop]) -> Vec<SimOutcome> {
+    let handles: Vec<_> = links
+        .iter()
+        .cloned()
+        .zip(stops.iter().copied())
+        .map(|((code, link), stop)| {
+            std::thread::spawn(move || take_part(&link, &sim(&code, stop)).unwrap())
+        })
+        .collect();
+    handles.into_iter().map(|h| h.join().unwrap()).collect()
+}
+
+/// The pendant state of `token`'s session once it waits for the person: asking (`Some`
+/// question) or at a questionnaire (`None`).
+fn waiting(server: &Server, token: &str, client: &str) -> (Value, bool) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    loop {
+        let env = server.get("/api/state", &format!("{token}&client={client}"));
+        let stage = server.get("/api/study", token)["status"]["stage"]["stage"].clone();
+        if env["state"]["phase"] == "asking" || stage == "episode" {
+            return (env["state"].clone(), env["state"]["phase"] == "asking");
+        }
+        assert!(std::time::Instant::now() < deadline, "{env}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn pdir(out: &Path, code: &str) -> PathBuf {
+    out.join("participants").join(code)
+}
+
+fn lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
 
 #[test]
 fn the_example_study_file_reads() {
@@ -20,4 +279,293 @@ fn the_example_study_file_reads() {
     assert_eq!(follows.run_options(3).seed, 103);
     assert_eq!(study.questionnaire.episode.len(), 1);
     assert_eq!(study.questionnaire.end.len(), 2);
+}
+
+#[test]
+fn a_bad_study_file_is_refused_with_one_line_and_nothing_written() {
+    let cases = [
+        (
+            STUDY.replace("title = ", "colour = \"red\"\ntitle = "),
+            "unknown field `colour`",
+        ),
+        (
+            STUDY.replace("max_steps = 8\nseed = 40", "max_steps = 8\nsteed = 40"),
+            "unknown field `steed`",
+        ),
+        (
+            STUDY.replace(
+                "teacher = [\"follow-instructions\"]",
+                "teacher = [\"follow-instruction\"]",
+            ),
+            "condition \"both-follow\": unknown teacher option \"follow-instruction\"",
+        ),
+        (
+            format!("{STUDY}\n[participants]\ncodes = [\"P1\", \"P2\", \"P1\"]\n"),
+            "participant code \"P1\" is listed twice",
+        ),
+        (
+            STUDY.replace("min = 1\nmax = 5", "min = 5\nmax = 5"),
+            "questionnaire item \"understood\": a likert scale needs min below max",
+        ),
+        (
+            STUDY.replace("feedback = [\"instruction\"]", "feedback = [\"praise\"]"),
+            "unknown feedback kind \"praise\"",
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        assert_ne!(text, STUDY, "case {i} changes the study");
+        let config = Temp::new(&format!("bad-study-{i}.toml"), Some(text));
+        let out = Temp::new(&format!("bad-study-out-{i}"), None);
+        fails_with(
+            &[
+                "study",
+                "--config",
+                config.arg(),
+                "--out",
+                out.arg(),
+                "--listen",
+                "127.0.0.1:0",
+            ],
+            want,
+        );
+        assert!(!out.0.exists(), "case {i}: nothing is written");
+    }
+    // The good study is served (the same command, the cases' only difference).
+    let config = Temp::new("good-study.toml", Some(STUDY));
+    let out = Temp::new("good-study-out", None);
+    let server = Server::start(&config.0, &out.0);
+    assert!(out.0.join("study.toml").exists(), "{}", server.said);
+}
+
+/// Three participants teach at once; the server is killed with SIGKILL in the middle and
+/// restarted on the same output: everyone goes on where their logs end, nothing is lost or
+/// written twice; bad requests change nothing.
+#[test]
+fn participants_teach_at_once_and_a_killed_server_resumes_every_one() {
+    let config = Temp::new("study.toml", Some(STUDY));
+    let out = Temp::new("study-out", None);
+    let server = Server::start(&config.0, &out.0);
+    let codes = ["P1", "P2", "P3"];
+    let links: Vec<(String, String)> = codes
+        .iter()
+        .map(|c| (c.to_string(), server.join(c)))
+        .collect();
+
+    // A code taken is refused, and nobody new is written.
+    let (status, body) = server.post(
+        "/api/join",
+        Server::token(&server.start),
+        json!({ "code": "P2" }),
+    );
+    assert_eq!(status, 409, "{body}");
+    assert!(
+        body.contains("participant code P2 is already taken"),
+        "{body}"
+    );
+    let count = || {
+        std::fs::read_dir(out.0.join("participants"))
+            .unwrap()
+            .count()
+    };
+    assert_eq!(count(), 3);
+
+    // Assignment by the Latin square of two conditions: rows 0, 1, 0 in order of arrival.
+    let want = [
+        ["instruct", "both-follow"],
+        ["both-follow", "instruct"],
+        ["instruct", "both-follow"],
+    ];
+    for (code, blocks) in codes.iter().zip(want) {
+        let record: Value = serde_json::from_str(
+            &std::fs::read_to_string(pdir(&out.0, code).join("participant.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(record["blocks"], json!(blocks), "{code}");
+    }
+
+    // A request with another participant's token: refused, nothing written for either.
+    let p1 = Server::token(&links[0].1).to_string();
+    let p2 = Server::token(&links[1].1).to_string();
+    let (status, body) = server.post("/api/consent", &p2, json!({ "participant": "P1" }));
+    assert_eq!(status, 403, "{body}");
+    assert!(
+        body.contains("its token is another participant's"),
+        "{body}"
+    );
+    for code in ["P1", "P2"] {
+        assert!(lines(&pdir(&out.0, code).join("responses.jsonl")).is_empty());
+    }
+    // Each sees only their own session.
+    assert_eq!(server.get("/api/study", &p1)["code"], "P1");
+    assert_eq!(server.get("/api/study", &p2)["code"], "P2");
+
+    // Everyone teaches at once: P1 to the end of its first episode (its questionnaire), the
+    // others some of theirs.
+    let first = teach_all(
+        &links,
+        &[Stop::Questionnaire, Stop::After(5), Stop::After(3)],
+    );
+    assert!(first.iter().all(|o| !o.done));
+    let at = server.get("/api/study", &p1);
+    assert_eq!(
+        at["status"]["stage"],
+        json!({"stage": "episode", "block": 0, "episode": 0})
+    );
+
+    // A questionnaire answer out of range: refused with the reason, nothing written.
+    let responses = pdir(&out.0, "P1").join("responses.jsonl");
+    let before = std::fs::read_to_string(&responses).unwrap();
+    let (status, body) = server.post(
+        "/api/questionnaire",
+        &p1,
+        json!({ "participant": "P1", "block": 0, "episode": 0, "answers": { "understood": 9 } }),
+    );
+    assert_eq!(status, 422, "{body}");
+    assert!(
+        body.contains("understood: an answer is a whole number from 1 to 5, not 9"),
+        "{body}"
+    );
+    assert_eq!(std::fs::read_to_string(&responses).unwrap(), before);
+    // A feedback kind the condition does not offer: refused, nothing logged.
+    let p2_log = pdir(&out.0, "P2").join("block-1.jsonl");
+    let p3 = Server::token(&links[2].1).to_string();
+    let p3_log = pdir(&out.0, "P3").join("block-1.jsonl");
+    let p3_before = lines(&p3_log).len();
+    let (state, asking) = waiting(&server, &p3, "sim-P3");
+    if asking {
+        let q = state["question"]["id"].as_u64().unwrap();
+        let (status, body) = server.post(
+            "/api/answer",
+            &p3,
+            json!({ "client": "sim-P3", "question": q, "input": {"kind": "score", "value": 1} }),
+        );
+        assert_eq!(status, 422, "{body}");
+        assert!(body.contains("this session takes no scores"), "{body}");
+    }
+    assert_eq!(lines(&p3_log).len(), p3_before);
+
+    // What each log holds when the server is killed.
+    let logs: Vec<PathBuf> = codes
+        .iter()
+        .map(|c| pdir(&out.0, c).join("block-1.jsonl"))
+        .collect();
+    let held: Vec<Vec<Value>> = logs.iter().map(|l| lines(l)).collect();
+    for (o, h) in first.iter().zip(&held) {
+        // The header and every answer taken (an ended episode's steps are none).
+        assert_eq!(h.len(), 1 + o.answers, "{}", o.code);
+    }
+    drop(server); // SIGKILL
+
+    let server = Server::start(&config.0, &out.0);
+    // The same tokens still work (on the new port: the test listens on any free one), and
+    // everyone is where they were.
+    let links: Vec<(String, String)> = links
+        .iter()
+        .map(|(code, link)| {
+            let token = Server::token(link);
+            let url = format!("http://127.0.0.1:{}/?token={token}", server.port);
+            (code.clone(), url)
+        })
+        .collect();
+    // (Its learner is rebuilt first: the stage is "teaching" while its log is replayed.)
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while server.get("/api/study", &p1)["status"]["stage"]["stage"] != "episode" {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "P1 back at its questionnaire"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (log, h) in logs.iter().zip(&held) {
+        assert_eq!(&lines(log), h, "{}", log.display());
+    }
+    // Each learner was rebuilt from its log: every logged step learnt once, and the step
+    // asked now is the one after the log's last.
+    for ((code, link), h) in links.iter().zip(&held) {
+        let (state, asking) = waiting(&server, Server::token(link), "x");
+        let total = &state["total"];
+        let learnt = ["instructions", "scores", "nothing"]
+            .iter()
+            .map(|k| total[k].as_u64().unwrap())
+            .sum::<u64>();
+        assert_eq!(learnt as usize, h.len() - 1, "{code}: {state}");
+        if asking {
+            let last = h.last().unwrap();
+            let q = &state["question"];
+            let same_episode = q["episode"] == last["episode"];
+            let want_step = if same_episode {
+                last["step"].as_u64().unwrap() + 1
+            } else {
+                0
+            };
+            assert_eq!(q["step"], want_step, "{code}: {state}");
+        }
+    }
+    let (p2_state, p2_asking) = waiting(&server, &p2, "x");
+
+    // The experimenter sees everyone, and pauses P2: P2's answers are refused meanwhile.
+    let exp = Server::token(&server.experimenter).to_string();
+    let all = server.get("/api/participants", &exp);
+    let seen: Vec<&str> = all["participants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["code"].as_str().unwrap())
+        .collect();
+    assert_eq!(seen, codes);
+    let (status, body) = server.post(
+        "/api/control",
+        &exp,
+        json!({ "participant": "P2", "action": "pause" }),
+    );
+    assert_eq!(status, 200, "{body}");
+    let (status, body) = if p2_asking {
+        let q = p2_state["question"]["id"].as_u64().unwrap();
+        server.post(
+            "/api/answer",
+            &p2,
+            json!({ "client": "x", "question": q, "input": {"kind": "nothing"} }),
+        )
+    } else {
+        let at = server.get("/api/study", &p2)["status"]["stage"].clone();
+        server.post(
+            "/api/questionnaire",
+            &p2,
+            json!({ "participant": "P2", "block": at["block"], "episode": at["episode"], "answers": { "understood": 3 } }),
+        )
+    };
+    assert_eq!(status, 409, "{body}");
+    assert!(body.contains("paused"), "{body}");
+    assert_eq!(lines(&p2_log).len(), held[1].len());
+    // A participant's token does not reach the experimenter's routes.
+    let (status, body) = server.request("GET", &format!("/api/participants?token={p1}"), None);
+    assert_ne!(status, 200, "{body}");
+    server.post(
+        "/api/control",
+        &exp,
+        json!({ "participant": "P2", "action": "resume" }),
+    );
+
+    // Everyone teaches to the end.
+    let rest = teach_all(&links, &[Stop::End; 3]);
+    assert!(rest.iter().all(|o| o.done), "{rest:?}");
+    for code in codes {
+        for block in 1..=2 {
+            let entries = lines(&pdir(&out.0, code).join(format!("block-{block}.jsonl")));
+            // Every step once, in order: nothing lost, nothing written twice.
+            let steps: Vec<(u64, u64)> = entries[1..]
+                .iter()
+                .map(|e| (e["episode"].as_u64().unwrap(), e["step"].as_u64().unwrap()))
+                .collect();
+            let mut sorted = steps.clone();
+            sorted.sort();
+            sorted.dedup();
+            assert_eq!(steps, sorted, "{code} block {block}");
+        }
+        let responses = lines(&pdir(&out.0, code).join("responses.jsonl"));
+        let episodes = responses.iter().filter(|r| r["kind"] == "episode").count();
+        assert_eq!(episodes, 4, "{code}: 2 blocks of 2 episodes");
+        assert_eq!(responses.iter().filter(|r| r["kind"] == "end").count(), 1);
+    }
+    drop(server);
 }

@@ -18,6 +18,7 @@ mod parse_error;
 mod pendant;
 mod robot;
 mod solve;
+mod study;
 mod teach;
 mod train;
 mod world;
@@ -72,6 +73,10 @@ enum Command {
         mut_arg("prepopulate", |a| a.hide(true))
     )]
     Pendant(pendant::PendantArgs),
+    /// Serve a user study on the web pendant (many participants at once, conditions,
+    /// questionnaires, an experimenter's page; see docs/study.md), or take part in one with
+    /// simulated participants (`study simulate`).
+    Study(study::StudyArgs),
     /// Time a short fixed set (world 1, H 50): solve with gradients, one instruction and one
     /// evaluative update, one full mixed-teacher run; prints medians.
     Bench(bench::BenchArgs),
@@ -111,5 +116,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Robot(args)) => robot::run(&args),
         Some(Command::Pendant(args)) => pendant::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Study(args)) => study::run(&args),
     }
 }
