@@ -269,7 +269,7 @@ pub fn route(hub: &Hub, request: Request, path: &str, query: &str) {
     }
 }
 
-/// The body of a POST: JSON, at most [`MAX_BODY`] bytes; or the status and sentence to
+/// The body of a POST: JSON, at most 4096 bytes; or the status and sentence to
 /// refuse it with.
 pub fn body(request: &mut Request) -> Result<String, (u16, &'static str)> {
     body_up_to(request, MAX_BODY)
