@@ -479,6 +479,23 @@ fn participants_teach_at_once_and_a_killed_server_resumes_every_one() {
     for (log, h) in logs.iter().zip(&held) {
         assert_eq!(&lines(log), h, "{}", log.display());
     }
+    // P1 answers its questionnaire, twice: the second is refused, written once.
+    let answer =
+        json!({ "participant": "P1", "block": 0, "episode": 0, "answers": { "understood": 4 } });
+    let (status, body) = server.post("/api/questionnaire", &p1, answer.clone());
+    assert_eq!(status, 200, "{body}");
+    let (status, body) = server.post("/api/questionnaire", &p1, answer);
+    assert_eq!(status, 409, "{body}");
+    assert!(body.contains("not being asked now"), "{body}");
+    let answered = lines(&responses);
+    assert_eq!(
+        answered.iter().filter(|r| r["kind"] == "episode").count(),
+        1
+    );
+    assert_eq!(
+        answered.last().unwrap()["answers"],
+        json!([["understood", 4]])
+    );
     // Each learner was rebuilt from its log: every logged step learnt once, and the step
     // asked now is the one after the log's last.
     for ((code, link), h) in links.iter().zip(&held) {

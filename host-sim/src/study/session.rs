@@ -290,7 +290,13 @@ impl Participant {
         if st.paused {
             return Err(SessionError::Paused);
         }
+        // Answered already (a second send before the stage moved on): not asked any more.
+        let answered = match at {
+            Some(at) => st.answered.contains(&at),
+            None => st.end_answered,
+        };
         let (items, line) = match (st.stage, at) {
+            _ if answered => return Err(SessionError::NotAsked),
             (Stage::Episode { block, episode }, Some(at)) if at == (block, episode) => {
                 let checked = check_answers(&self.study.questionnaire.episode, answers)?;
                 (
