@@ -1,11 +1,12 @@
 //! `host-sim study`: the study file's checks, several participants teaching one server at
 //! once over HTTP (simulated participants, [`host_sim::study::simulate`]), the server killed
 //! with SIGKILL and restarted on the same output losing nothing, bad requests refused with
-//! nothing written.
+//! nothing written, and `study report` reproducing every log (or naming the one that does
+//! not).
 
 mod common;
 
-use common::{BIN, Temp, fails_with};
+use common::{BIN, Temp, fails_with, host_sim, stderr};
 use host_sim::study::simulate::{SimOutcome, Simulated, take_part};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -339,7 +340,8 @@ fn a_bad_study_file_is_refused_with_one_line_and_nothing_written() {
 
 /// Three participants teach at once; the server is killed with SIGKILL in the middle and
 /// restarted on the same output: everyone goes on where their logs end, nothing is lost or
-/// written twice; bad requests change nothing.
+/// written twice; bad requests change nothing; the report reproduces every log, and names a
+/// log that was tampered with.
 #[test]
 fn participants_teach_at_once_and_a_killed_server_resumes_every_one() {
     let config = Temp::new("study.toml", Some(STUDY));
@@ -585,4 +587,57 @@ fn participants_teach_at_once_and_a_killed_server_resumes_every_one() {
         assert_eq!(responses.iter().filter(|r| r["kind"] == "end").count(), 1);
     }
     drop(server);
+
+    // The report replays every log to the live run's records.
+    let o = host_sim(&["study", "report", out.arg()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        text.contains("Every log replays to its learning curve bit for bit (6 blocks)"),
+        "{text}"
+    );
+    // Its numbers are the replay's: P2's first block, replayed by `train`.
+    let csv = std::fs::read_to_string(out.0.join("report/episodes.csv")).unwrap();
+    let replayed = host_sim(&[
+        "train",
+        "--teacher",
+        "human",
+        "--replay",
+        p2_log.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--max-steps",
+        "8",
+        "--seed",
+        "70",
+        "--follow-instructions",
+        "--json",
+    ]);
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+    let replayed: Value = serde_json::from_slice(&replayed.stdout).unwrap();
+    for e in replayed["episodes"].as_array().unwrap() {
+        let row = format!(
+            "P2,both-follow,1,{},{},{},{},",
+            e["episode"], e["steps"], e["goal_success"], e["violations"]
+        );
+        assert!(csv.contains(&row), "{row} in\n{csv}");
+    }
+
+    // A log tampered with: the report names it and fails.
+    let p3_second = pdir(&out.0, "P3").join("block-2.jsonl");
+    let text = std::fs::read_to_string(&p3_second).unwrap();
+    let tampered = text.replacen("\"kind\":\"none\"", "\"kind\":\"score\",\"value\":-2.0", 1);
+    let tampered = if tampered == text {
+        text.replacen("\"action\":\"up\"", "\"action\":\"down\"", 1)
+            .replacen("\"action\":\"left\"", "\"action\":\"right\"", 1)
+    } else {
+        tampered
+    };
+    assert_ne!(tampered, text);
+    std::fs::write(&p3_second, tampered).unwrap();
+    let o = host_sim(&["study", "report", out.arg()]);
+    assert!(!o.status.success());
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("participant P3, block 2"), "{said}");
+    assert!(!said.contains("participant P1,"), "{said}");
 }

@@ -74,8 +74,8 @@ enum Command {
     )]
     Pendant(pendant::PendantArgs),
     /// Serve a user study on the web pendant (many participants at once, conditions,
-    /// questionnaires, an experimenter's page; see docs/study.md), or take part in one with
-    /// simulated participants (`study simulate`).
+    /// questionnaires, an experimenter's page; see docs/study.md), write its report
+    /// (`study report DIR`), or take part with simulated participants (`study simulate`).
     Study(study::StudyArgs),
     /// Time a short fixed set (world 1, H 50): solve with gradients, one instruction and one
     /// evaluative update, one full mixed-teacher run; prints medians.

@@ -1,5 +1,5 @@
-//! `host-sim study`: serve a user study (`--config FILE --out DIR`), or take part in one
-//! with simulated participants (`study simulate`).
+//! `host-sim study`: serve a user study (`--config FILE --out DIR`), write the report of one
+//! (`study report DIR`), or take part in one with simulated participants (`study simulate`).
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
@@ -31,6 +31,12 @@ pub(super) struct StudyArgs {
 
 #[derive(Subcommand, Debug)]
 enum StudyCommand {
+    /// Replay every participant's logs (each must reproduce its learning curve bit for bit)
+    /// and write the report into DIR/report: CSV files, SVG plots, report.md.
+    Report {
+        /// The study's output folder (its --out).
+        dir: PathBuf,
+    },
     /// Simulated participants taking part in a served study at once, over HTTP as browsers
     /// do: each joins with its own code on the start page, teaches with a simulated teacher
     /// thinking --think-ms before each answer, answers the questionnaires; prints the median
@@ -56,6 +62,7 @@ enum StudyCommand {
 
 pub(super) fn run(args: &StudyArgs) -> anyhow::Result<()> {
     match &args.command {
+        Some(StudyCommand::Report { dir }) => return report(dir),
         Some(StudyCommand::Simulate {
             url,
             participants,
@@ -66,7 +73,7 @@ pub(super) fn run(args: &StudyArgs) -> anyhow::Result<()> {
         None => {}
     }
     let (Some(config), Some(out)) = (&args.config, &args.out) else {
-        bail!("study needs --config FILE and --out DIR (or: study simulate)");
+        bail!("study needs --config FILE and --out DIR (or: study report DIR)");
     };
     let text = std::fs::read_to_string(config)
         .with_context(|| format!("--config {}: cannot read it", config.display()))?;
@@ -101,6 +108,25 @@ pub(super) fn run(args: &StudyArgs) -> anyhow::Result<()> {
     }
 }
 
+fn report(dir: &std::path::Path) -> anyhow::Result<()> {
+    let report = crate::study::report::Report::of(dir)
+        .with_context(|| format!("study report {}", dir.display()))?;
+    let files = report
+        .write(&dir.join("report"))
+        .with_context(|| format!("study report {}", dir.display()))?;
+    print!("{}", report.text());
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    if !report.mismatches().is_empty() {
+        bail!(
+            "{} log(s) did not reproduce their learning curve (listed above)",
+            report.mismatches().len()
+        );
+    }
+    Ok(())
+}
+
 fn simulate(
     url: &str,
     participants: usize,
@@ -131,38 +157,45 @@ fn simulate(
             std::thread::spawn(move || join_and_take_part(&url, &sim))
         })
         .collect();
-    let mut all = Vec::new();
+    let ms = |d: &[Duration]| {
+        let mut v: Vec<f64> = d.iter().map(|d| d.as_secs_f64() * 1e3).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let at = |v: &[f64], q: f64| {
+        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let (mut trips, mut nexts) = (Vec::new(), Vec::new());
     for h in handles {
         let out = h
             .join()
             .map_err(|_| anyhow::anyhow!("a simulated participant panicked"))?
             .context("a simulated participant")?;
-        let mut rt: Vec<f64> = out
-            .round_trips
-            .iter()
-            .map(|d| d.as_secs_f64() * 1e3)
-            .collect();
-        rt.sort_by(f64::total_cmp);
-        let med = rt.get(rt.len() / 2).copied().unwrap_or(f64::NAN);
+        let (rt, next) = (ms(&out.round_trips), ms(&out.next_question));
         println!(
-            "{}: {} answers, {} questionnaires, median round trip {med:.2} ms",
-            out.code, out.answers, out.questionnaires
+            "{}: {} answers, {} questionnaires, median round trip {:.2} ms, median to the next question {:.1} ms",
+            out.code,
+            out.answers,
+            out.questionnaires,
+            at(&rt, 0.5),
+            at(&next, 0.5)
         );
-        all.extend(rt);
+        trips.extend(out.round_trips);
+        nexts.extend(out.next_question);
     }
-    all.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        all.get(((all.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
+    let (trips, nexts) = (ms(&trips), ms(&nexts));
     println!(
-        "{participants} participants, {} answers in {:.1} s: round trip median {:.2} ms, 90th percentile {:.2} ms, max {:.2} ms",
-        all.len(),
+        "{participants} participants, {} answers in {:.1} s: round trip median {:.2} ms (90th percentile {:.2}, max {:.2}); answer to next question median {:.1} ms (90th percentile {:.1}, max {:.1})",
+        trips.len(),
         started.elapsed().as_secs_f64(),
-        at(0.5),
-        at(0.9),
-        at(1.0)
+        at(&trips, 0.5),
+        at(&trips, 0.9),
+        at(&trips, 1.0),
+        at(&nexts, 0.5),
+        at(&nexts, 0.9),
+        at(&nexts, 1.0)
     );
     Ok(())
 }

@@ -9,10 +9,13 @@
 //! * [`session`]: one participant's session (their blocks' runs, questionnaires, pause, end).
 //! * [`server`]: the HTTP server: start page, participants' sessions, experimenter's page.
 //! * [`simulate`]: simulated participants taking part over HTTP, with think times.
+//! * [`report`]: the report of a study's output: every log replayed, metrics per
+//!   participant and per condition, a CSV and SVG plots.
 
 pub mod assign;
 pub mod config;
 pub mod log;
+pub mod report;
 pub mod server;
 pub mod session;
 pub mod simulate;

@@ -66,6 +66,9 @@ pub struct SimOutcome {
     pub answers: usize,
     /// Each taken answer's round trip: from sending it to the server's "taken".
     pub round_trips: Vec<Duration>,
+    /// From an answer taken to the next question seen on the page, within an episode (the
+    /// robot's learning and moving, and up to 10 ms of polling).
+    pub next_question: Vec<Duration>,
     /// Questionnaires answered.
     pub questionnaires: usize,
     /// Whether its session is done (false: it stopped after the answers it was given).
@@ -244,6 +247,8 @@ pub fn take_part(url: &str, sim: &Simulated) -> Result<SimOutcome, SimError> {
     let mut taken_at = Instant::now();
     let mut last_goal = 0.0f64;
     let mut taken_hub: Option<String> = None;
+    // The answer last taken: its question's id, episode and when.
+    let mut last_taken: Option<(u64, u64, Instant)> = None;
     loop {
         if sim.stop_after.is_some_and(|n| out.answers >= n) {
             return Ok(out);
@@ -271,6 +276,17 @@ pub fn take_part(url: &str, sim: &Simulated) -> Result<SimOutcome, SimError> {
             }
             Some("episode" | "end") if sim.stop_at_questionnaire => return Ok(out),
             Some(kind @ ("episode" | "end")) => {
+                // How well the robot does now: the pendant's last episode record.
+                let env = http.request(
+                    "GET",
+                    &format!("/api/state?token={token}&client={client}"),
+                    None,
+                )?;
+                if let Ok(env) = serde_json::from_str::<Value>(&env.1)
+                    && let Some(rec) = env["state"]["history"].as_array().and_then(|h| h.last())
+                {
+                    last_goal = rec["goal_success"].as_f64().unwrap_or(last_goal);
+                }
                 std::thread::sleep(sim.think);
                 let mut answers = serde_json::Map::new();
                 for item in study["items"].as_array().into_iter().flatten() {
@@ -343,6 +359,14 @@ pub fn take_part(url: &str, sim: &Simulated) -> Result<SimOutcome, SimError> {
                     std::thread::sleep(Duration::from_millis(10));
                     continue;
                 };
+                let id = q["id"].as_u64().unwrap_or(0);
+                if let Some((prev, episode, at)) = last_taken.take() {
+                    if id != prev && q["episode"].as_u64() == Some(episode) {
+                        out.next_question.push(at.elapsed());
+                    } else if id == prev {
+                        last_taken = Some((prev, episode, at));
+                    }
+                }
                 if teacher.is_none() {
                     let grid = grid_of(&state["world"]).ok_or_else(|| SimError::Unexpected {
                         what: "the world".into(),
@@ -386,6 +410,7 @@ pub fn take_part(url: &str, sim: &Simulated) -> Result<SimOutcome, SimError> {
                     out.round_trips.push(sent.elapsed());
                     out.answers += 1;
                     taken_at = Instant::now();
+                    last_taken = Some((id, view.episode as u64, taken_at));
                 }
             }
         }
