@@ -5,15 +5,15 @@
 //! not).
 
 mod common;
+#[path = "common/study_server.rs"]
+mod study_server;
 
-use common::{BIN, Temp, fails_with, host_sim, stderr};
+use common::{Temp, fails_with, host_sim, stderr};
 use host_sim::study::simulate::{SimOutcome, Simulated, take_part};
 use serde_json::{Value, json};
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
+use study_server::Server;
 
 /// A study of two conditions, every participant teaching both (a Latin square), two short
 /// episodes each, a question after each episode and two at the end.
@@ -62,138 +62,6 @@ text = "Anything else?"
 kind = "text"
 optional = true
 "#;
-
-/// A `host-sim study` server; killed (SIGKILL) on drop.
-struct Server {
-    child: Child,
-    port: u16,
-    start: String,
-    experimenter: String,
-    said: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Server {
-    /// Serves `config` into `out` and waits for the URLs it prints.
-    fn start(config: &Path, out: &Path) -> Server {
-        let mut child = Command::new(BIN)
-            .args(["study", "--config"])
-            .arg(config)
-            .arg("--out")
-            .arg(out)
-            .args(["--listen", "127.0.0.1:0"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-        let (mut start, mut experimenter, mut said) = (None, None, String::new());
-        while start.is_none() || experimenter.is_none() {
-            let Some(Ok(line)) = lines.next() else {
-                let _ = child.kill();
-                panic!("the study server ended before printing its URLs: {said}");
-            };
-            said.push_str(&line);
-            said.push('\n');
-            if let Some(u) = line.strip_prefix("start page: open ") {
-                start = Some(u.to_string());
-            }
-            if let Some(u) = line.strip_prefix("experimenter page: open ") {
-                experimenter = Some(u.to_string());
-            }
-        }
-        // Keep reading, so that the server never blocks on a full pipe.
-        std::thread::spawn(move || for _ in lines.map_while(Result::ok) {});
-        let start = start.unwrap();
-        let port = start
-            .trim_start_matches("http://127.0.0.1:")
-            .split('/')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
-        Server {
-            child,
-            port,
-            start,
-            experimenter: experimenter.unwrap(),
-            said,
-        }
-    }
-
-    fn token(url: &str) -> &str {
-        url.rsplit("token=").next().unwrap()
-    }
-
-    /// A request; its status and body.
-    fn request(&self, method: &str, target: &str, body: Option<Value>) -> (u16, String) {
-        let mut s = TcpStream::connect(("127.0.0.1", self.port)).unwrap();
-        s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
-        let body = body.map(|b| b.to_string()).unwrap_or_default();
-        let req = format!(
-            "{method} {target} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-            self.port,
-            body.len()
-        );
-        s.write_all(req.as_bytes()).unwrap();
-        let mut raw = String::new();
-        s.read_to_string(&mut raw).unwrap();
-        let (head, rest) = raw.split_once("\r\n\r\n").unwrap();
-        let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-        let body = if head
-            .to_ascii_lowercase()
-            .contains("transfer-encoding: chunked")
-        {
-            let mut out = String::new();
-            let mut rest = rest;
-            while let Some((size, tail)) = rest.split_once("\r\n") {
-                let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
-                if n == 0 {
-                    break;
-                }
-                out.push_str(&tail[..n]);
-                rest = &tail[n + 2..];
-            }
-            out
-        } else {
-            rest.to_string()
-        };
-        (status, body)
-    }
-
-    fn get(&self, path: &str, token: &str) -> Value {
-        let (status, body) = self.request("GET", &format!("{path}?token={token}"), None);
-        assert_eq!(status, 200, "{body}");
-        serde_json::from_str(&body).unwrap()
-    }
-
-    fn post(&self, path: &str, token: &str, body: Value) -> (u16, String) {
-        self.request("POST", &format!("{path}?token={token}"), Some(body))
-    }
-
-    /// Joins participant `code`; their link.
-    fn join(&self, code: &str) -> String {
-        let (status, body) = self.post(
-            "/api/join",
-            Server::token(&self.start),
-            json!({ "code": code }),
-        );
-        assert_eq!(status, 200, "{body}");
-        let v: Value = serde_json::from_str(&body).unwrap();
-        format!(
-            "http://127.0.0.1:{}/?token={}",
-            self.port,
-            v["token"].as_str().unwrap()
-        )
-    }
-}
 
 /// How a simulated participant stops.
 #[derive(Clone, Copy)]
