@@ -63,7 +63,7 @@
           const input = document.createElement('input');
           input.type = 'radio';
           input.name = item.id;
-          input.value = String(v);
+          input.setAttribute('value', String(v));
           label.append(input, ` ${v}`);
           scale.append(label);
         }
