@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{BIN, Temp, fails_with, succeeds};
+use common::{BIN, Temp, fails_with, free_port, succeeds};
 use host_sim::link::Link;
 use host_sim::pendant::{PendantError, RemoteAgent, RobotLink, Start, Unsupported};
 use host_sim::robot::{HostSession, serve};
@@ -300,15 +300,6 @@ fn a_damaged_flash_file_is_refused_untouched() {
         "{:?}",
         reset.said
     );
-}
-
-/// A free loopback port (there is a small chance that another process takes it first).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// The robot dies in the middle of the run (a power cut after 60 frames, in an episode: its

@@ -18,12 +18,12 @@ mod common;
 mod study_server;
 
 use browser::{BROWSER, browser, runtime, wait_for};
-use common::{Temp, host_sim, stderr};
+use common::{Temp, free_port, host_sim, stderr};
 use fantoccini::Locator;
 use fantoccini::wd::WindowHandle;
 use serde_json::{Value, json};
-use std::path::{Path, PathBuf};
-use study_server::Server;
+use std::path::PathBuf;
+use study_server::{Server, lines};
 
 const STUDY: &str = r#"
 title = "browser study"
@@ -61,23 +61,6 @@ text = "Anything else?"
 kind = "text"
 optional = true
 "#;
-
-fn lines(path: &Path) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
-/// A free port on loopback (bound, then let go), for a server that must come back on it.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// One participant's tab.
 struct Tab {
@@ -237,7 +220,7 @@ fn three_participants_and_the_experimenter_in_chromium_through_a_restart() {
         for (i, t) in tabs.iter().enumerate() {
             c.switch_to_window(t.handle.clone()).await.unwrap();
             for block in 1..=2 {
-                while !at_questionnaire(&b).await {
+                while !at_questionnaire(&b, &format!("{}/0", block - 1)).await {
                     answer(&b, t, block, 'w').await;
                 }
                 let value = 2 + i as i64;
@@ -257,11 +240,15 @@ fn three_participants_and_the_experimenter_in_chromium_through_a_restart() {
                 .await;
                 assert_eq!(answered["answers"], json!([["understood", value]]), "{}", t.code);
             }
-            wait_for("the end questionnaire", || async {
-                let t = c.find(Locator::Id("questionnaire-title")).await.ok()?.text().await.ok()?;
-                (t == "Last questions").then_some(())
-            })
-            .await;
+            assert!(at_questionnaire(&b, "end").await);
+            let title = c
+                .find(Locator::Id("questionnaire-title"))
+                .await
+                .unwrap()
+                .text()
+                .await
+                .unwrap();
+            assert_eq!(title, "Last questions");
             c.find(Locator::Css("textarea[name=comments]"))
                 .await
                 .unwrap()
@@ -350,24 +337,30 @@ async fn asking(b: &browser::Browser) {
     .await;
 }
 
-/// Whether the tab shows a questionnaire (waiting until it shows that or the pendant asking).
-async fn at_questionnaire(b: &browser::Browser) -> bool {
-    wait_for("the pendant asking or a questionnaire", || async {
-        let p: Value = b
-            .c()
-            .execute(
-                "const q = document.getElementById('questionnaire'); \
+/// Whether the tab shows questionnaire `at` (`block/episode` from 0, or `end`), waiting
+/// until it shows that or the pendant asking. (A page that still shows the questionnaire
+/// before, while it loads the next one, is neither.)
+async fn at_questionnaire(b: &browser::Browser, at: &str) -> bool {
+    wait_for(
+        &format!("the pendant asking or questionnaire {at}"),
+        || async {
+            let p: Value = b
+                .c()
+                .execute(
+                    "const q = document.getElementById('questionnaire'); \
                  return [document.body.dataset.phase || '', document.body.dataset.role || '', \
-                 !!(q && !q.hidden && document.querySelector('#items fieldset'))];",
-                vec![],
-            )
-            .await
-            .ok()?;
-        if p[2] == true {
-            return Some(true);
-        }
-        (p[0] == "asking" && p[1] == "teacher").then_some(false)
-    })
+                 !!(q && !q.hidden && document.querySelector('#items fieldset')), \
+                 document.body.dataset.at || ''];",
+                    vec![],
+                )
+                .await
+                .ok()?;
+            if p[2] == true && p[3] == at {
+                return Some(true);
+            }
+            (p[0] == "asking" && p[1] == "teacher").then_some(false)
+        },
+    )
     .await
 }
 

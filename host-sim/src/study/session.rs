@@ -18,7 +18,7 @@ use crate::run::{self, EpisodeRecord, LocalAgent, Observe, RunError, RunOptions}
 use crate::teacher::human::{HumanError, Log, Replay};
 use crate::teacher::web::{Answer, Board, Input, Question, WebTeacher};
 use crate::teacher::{Reply, Teach, TeachError, View};
-use crate::web::hub::{End, Hub, HubBoard, Screen};
+use crate::web::hub::{Hub, HubBoard, Screen};
 use rand_xorshift::XorShiftRng;
 use serde::Serialize;
 use std::collections::BTreeSet;
@@ -485,18 +485,11 @@ impl Participant {
             },
         );
         let outcome = run::run_observed(opts, &mut agent, &mut teacher, &mut observer);
-        let end = match &outcome {
-            Ok(o) => End {
-                quit: o.quit,
-                episodes: o.episodes.len(),
-                error: None,
-            },
-            Err(e) => End {
-                quit: false,
-                episodes: 0,
-                error: Some(e.to_string()),
-            },
-        };
+        let end = crate::web::end_of(
+            outcome
+                .as_ref()
+                .map_err(|e| e as &(dyn std::error::Error + 'static)),
+        );
         hub.set_interlude(true);
         hub.finish(end);
         let outcome = outcome.map_err(|source| SessionError::Run {

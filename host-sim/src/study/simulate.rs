@@ -94,7 +94,7 @@ pub struct Simulated {
     pub patience: Duration,
 }
 
-/// The HTTP side: one request per connection, to `127.0.0.1:port` (or the host given).
+/// The HTTP side: one request per connection, to `host:port`.
 struct Http {
     host: String,
     port: u16,
@@ -107,33 +107,42 @@ impl Http {
         target: &str,
         body: Option<&Value>,
     ) -> Result<(u16, String), SimError> {
-        let unreachable = || SimError::Unreachable { port: self.port };
-        let mut s =
-            TcpStream::connect((self.host.as_str(), self.port)).map_err(|_| unreachable())?;
-        s.set_read_timeout(Some(Duration::from_secs(120)))
-            .map_err(|_| unreachable())?;
-        let body = body.map(Value::to_string).unwrap_or_default();
-        let req = format!(
-            "{method} {target} HTTP/1.1\r\nHost: {}:{}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-            self.host,
-            self.port,
-            body.len()
-        );
-        s.write_all(req.as_bytes()).map_err(|_| unreachable())?;
-        let mut raw = Vec::new();
-        s.read_to_end(&mut raw).map_err(|_| unreachable())?;
-        let text = String::from_utf8_lossy(&raw).into_owned();
-        let (head, rest) = text.split_once("\r\n\r\n").ok_or_else(unreachable)?;
-        let status = head
-            .split_whitespace()
-            .nth(1)
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(unreachable)?;
-        let chunked = head
-            .lines()
-            .any(|l| l.eq_ignore_ascii_case("transfer-encoding: chunked"));
-        Ok((status, if chunked { dechunk(rest) } else { rest.into() }))
+        request(&self.host, self.port, method, target, body)
     }
+}
+
+/// One HTTP/1.1 request to `host:port` as the study's pages send it (`Host` of that address,
+/// a JSON `body` if any, the connection closed after): the status and the body (de-chunked).
+pub fn request(
+    host: &str,
+    port: u16,
+    method: &str,
+    target: &str,
+    body: Option<&Value>,
+) -> Result<(u16, String), SimError> {
+    let unreachable = || SimError::Unreachable { port };
+    let mut s = TcpStream::connect((host, port)).map_err(|_| unreachable())?;
+    s.set_read_timeout(Some(Duration::from_secs(120)))
+        .map_err(|_| unreachable())?;
+    let body = body.map(Value::to_string).unwrap_or_default();
+    let req = format!(
+        "{method} {target} HTTP/1.1\r\nHost: {host}:{port}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    s.write_all(req.as_bytes()).map_err(|_| unreachable())?;
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).map_err(|_| unreachable())?;
+    let text = String::from_utf8_lossy(&raw).into_owned();
+    let (head, rest) = text.split_once("\r\n\r\n").ok_or_else(unreachable)?;
+    let status = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(unreachable)?;
+    let chunked = head
+        .lines()
+        .any(|l| l.eq_ignore_ascii_case("transfer-encoding: chunked"));
+    Ok((status, if chunked { dechunk(rest) } else { rest.into() }))
 }
 
 fn dechunk(mut rest: &str) -> String {

@@ -226,19 +226,24 @@ impl Web {
     /// as its sentence and its causes), and this returns once they have been sent it (a few
     /// seconds at most).
     pub fn finish(&self, outcome: Result<&Outcome, &(dyn std::error::Error + 'static)>) {
-        let end = match outcome {
-            Ok(o) => End {
-                quit: o.quit,
-                episodes: o.episodes.len(),
-                error: None,
-            },
-            Err(e) => End {
-                quit: false,
-                episodes: 0,
-                error: Some(with_causes(e)),
-            },
-        };
-        self.hub.finish(end);
+        self.hub.finish(end_of(outcome));
+    }
+}
+
+/// How a run that ended with `outcome` (or stopped with the error) ended, as the page says it
+/// (an error as its sentence and its causes).
+pub fn end_of(outcome: Result<&Outcome, &(dyn std::error::Error + 'static)>) -> End {
+    match outcome {
+        Ok(o) => End {
+            quit: o.quit,
+            episodes: o.episodes.len(),
+            error: None,
+        },
+        Err(e) => End {
+            quit: false,
+            episodes: 0,
+            error: Some(with_causes(e)),
+        },
     }
 }
 

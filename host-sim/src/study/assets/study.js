@@ -110,6 +110,8 @@
       $('instructions').textContent = info.texts.instructions;
     } else if (st.stage === 'episode' || st.stage === 'end') {
       const key = st.stage === 'end' ? 'end' : `${st.block}/${st.episode}`;
+      // Which questionnaire this is (block/episode from 0, or "end"), for the tests.
+      document.body.dataset.at = key;
       show('questionnaire');
       if (key !== shownKey) {
         shownKey = key;
