@@ -13,7 +13,7 @@ use host_sim::study::simulate::{SimOutcome, Simulated, take_part};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use study_server::Server;
+use study_server::{Server, lines};
 
 /// A study of two conditions, every participant teaching both (a Latin square), two short
 /// episodes each, a question after each episode and two at the end.
@@ -120,14 +120,6 @@ fn waiting(server: &Server, token: &str, client: &str) -> (Value, bool) {
 
 fn pdir(out: &Path, code: &str) -> PathBuf {
     out.join("participants").join(code)
-}
-
-fn lines(path: &Path) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 #[test]
@@ -508,4 +500,58 @@ fn participants_teach_at_once_and_a_killed_server_resumes_every_one() {
     let said = String::from_utf8_lossy(&o.stdout);
     assert!(said.contains("participant P3, block 2"), "{said}");
     assert!(!said.contains("participant P1,"), "{said}");
+}
+
+/// The experimenter ends a session in the middle of a block: the block's log ends with the
+/// quit line, the session is over for the participant, and the report still reproduces it.
+#[test]
+fn the_experimenter_ends_a_session_and_its_log_says_so() {
+    let config = Temp::new("end-study.toml", Some(STUDY));
+    let out = Temp::new("end-study-out", None);
+    let server = Server::start(&config.0, &out.0);
+    let link = server.join("E1");
+    let token = Server::token(&link).to_string();
+    let taught = take_part(&link, &sim("E1", Stop::After(2))).unwrap();
+    assert_eq!(taught.answers, 2);
+    let exp = Server::token(&server.experimenter).to_string();
+    let (status, body) = server.post(
+        "/api/control",
+        &exp,
+        json!({ "participant": "E1", "action": "end" }),
+    );
+    assert_eq!(status, 200, "{body}");
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while server.get("/api/study", &token)["status"]["stage"]["stage"] != "done" {
+        assert!(std::time::Instant::now() < deadline, "the session ends");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let dir = pdir(&out.0, "E1");
+    let log = lines(&dir.join("block-1.jsonl"));
+    assert_eq!(log.len(), 1 + 2 + 1, "header, two answers, the quit");
+    assert_eq!(log.last().unwrap()["feedback"], Value::Null);
+    assert!(!dir.join("block-2.jsonl").exists(), "no second block");
+    let responses = lines(&dir.join("responses.jsonl"));
+    assert!(responses.iter().any(|r| r["kind"] == "ended"));
+    assert!(
+        responses
+            .iter()
+            .any(|r| r["kind"] == "block_done" && r["ended"] == true)
+    );
+    // Over: an answer is refused.
+    let (status, body) = server.post("/api/consent", &token, json!({ "participant": "E1" }));
+    assert_eq!(status, 410, "{body}");
+    drop(server);
+    let o = host_sim(&["study", "report", out.arg()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let blocks = std::fs::read_to_string(out.0.join("report/blocks.csv")).unwrap();
+    let row: Vec<&str> = blocks.lines().nth(1).unwrap().split(',').collect();
+    // No episode completed; the two answers counted; the replay is the live run.
+    assert_eq!(
+        &row[..7],
+        ["E1", "0", "instruct", "1", "0", "NaN", "NaN"],
+        "{blocks}"
+    );
+    let given: usize = row[7..10].iter().map(|n| n.parse::<usize>().unwrap()).sum();
+    assert_eq!(given, 2, "{blocks}");
+    assert_eq!(row[11], "true", "{blocks}");
 }

@@ -119,11 +119,11 @@ pub struct BlockRow {
     pub goal_success: f32,
     /// The last episode's violations (NaN without one).
     pub violations: f32,
-    /// Instructions in the block.
+    /// Instructions in the block (an unfinished episode's included).
     pub instructions: usize,
-    /// Scores in the block.
+    /// Scores in the block (an unfinished episode's included).
     pub scores: usize,
-    /// No-feedback answers in the block.
+    /// No-feedback answers in the block (an unfinished episode's included).
     pub nothing: usize,
     /// Median think time of the block's timed answers, in milliseconds.
     pub median_think_ms: Option<u64>,
@@ -397,11 +397,18 @@ impl Report {
                         median_think_ms: median_ms(of.iter().filter_map(|e| e.think_ms).collect()),
                         answers: asked.remove(&(b, r.episode - 1)).unwrap_or_default(),
                     };
-                    block.instructions += row.instructions;
-                    block.scores += row.scores;
-                    block.nothing += row.nothing;
                     report.episodes.push(row);
                 }
+                // The block's feedback: every logged step, an unfinished episode's too.
+                let given = |f: fn(&Feedback) -> bool| {
+                    logged_steps
+                        .iter()
+                        .filter(|e| e.feedback.as_ref().is_some_and(f))
+                        .count()
+                };
+                block.instructions = given(|f| matches!(f, Feedback::Instruction { .. }));
+                block.scores = given(|f| matches!(f, Feedback::Score { .. }));
+                block.nothing = given(|f| matches!(f, Feedback::None));
                 report.blocks.push(block);
             }
             report.participants.push(ParticipantRow {
