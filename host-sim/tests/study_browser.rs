@@ -190,8 +190,21 @@ fn three_participants_and_the_experimenter_in_chromium_through_a_restart() {
             assert!(log.ends_with(&format!("participants/{}/block-1.jsonl", t.code)), "{log}");
         }
 
-        // Teaching, one answer per tab in turn. P1's first block takes instructions only: a
-        // score is refused on the page, nothing logged.
+        // Teaching, one answer per tab in turn. P1's first block takes instructions only: its
+        // page shows no score buttons (P2's, both kinds, does), and a score key is refused on
+        // the page, nothing logged.
+        let shown = async |t: &Tab| -> Value {
+            c.switch_to_window(t.handle.clone()).await.unwrap();
+            c.execute(
+                "return [document.getElementById('instruct-group').offsetParent !== null, \
+                 document.getElementById('score-group').offsetParent !== null];",
+                vec![],
+            )
+            .await
+            .unwrap()
+        };
+        assert_eq!(shown(&tabs[0]).await, json!([true, false]));
+        assert_eq!(shown(&tabs[1]).await, json!([true, true]));
         c.switch_to_window(tabs[0].handle.clone()).await.unwrap();
         let before = lines(&tabs[0].log(1)).len();
         b.key('4').await;
@@ -206,6 +219,38 @@ fn three_participants_and_the_experimenter_in_chromium_through_a_restart() {
             c.switch_to_window(t.handle.clone()).await.unwrap();
             answer(&b, t, 1, 'w').await;
         }
+
+        // The experimenter pauses P2 from their page: P2's key is refused with the reason,
+        // nothing logged; then lets P2 go on.
+        let control = async |action: &str| {
+            c.switch_to_window(experimenter.clone()).await.unwrap();
+            let script = format!(
+                "const b = document.querySelector('#participants tr[data-code=\"P2\"] button[data-action=\"{action}\"]'); \
+                 if (b) b.click(); return !!b;"
+            );
+            wait_for(&format!("the {action} button"), || async {
+                (c.execute(&script, vec![]).await.ok()? == json!(true)).then_some(())
+            })
+            .await;
+            wait_for(&format!("P2 {action}d"), || async {
+                let r = server.get("/api/participants", study_server::Server::token(&server.experimenter));
+                let paused = r["participants"][1]["paused"] == true;
+                (paused == (action == "pause")).then_some(())
+            })
+            .await;
+        };
+        control("pause").await;
+        c.switch_to_window(tabs[1].handle.clone()).await.unwrap();
+        let before = lines(&tabs[1].log(1)).len();
+        b.key('w').await;
+        let refused = wait_for("the refusal while paused", || async {
+            let m = b.page().await;
+            (m["kind"] == "refused").then(|| m["message"].as_str().unwrap().to_string())
+        })
+        .await;
+        assert!(refused.contains("the experimenter has paused this session"), "{refused}");
+        assert_eq!(lines(&tabs[1].log(1)).len(), before);
+        control("resume").await;
 
         // The server is killed and comes back on the same port and output.
         let held: Vec<Vec<Value>> = tabs.iter().map(|t| lines(&t.log(1))).collect();

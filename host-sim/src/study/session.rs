@@ -451,6 +451,7 @@ impl Participant {
             (None, Log::create(&path, &header)?)
         };
         let hub = Arc::new(Hub::new(opts, Some(path.display().to_string())));
+        hub.set_offered(offered);
         let (tx, rx) = mpsc::channel();
         hub.set_answers(tx.clone());
         let board = StudyBoard {

@@ -155,6 +155,10 @@ pub struct Page {
     /// next block). Absent from the JSON when false (always, outside a study).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub interlude: bool,
+    /// The feedback kinds the session takes, when not both (a study's condition); absent
+    /// from the JSON otherwise. The page hides the controls of a kind not taken.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub offered: Option<crate::teacher::web::Offered>,
 }
 
 impl Page {
@@ -188,6 +192,7 @@ impl Page {
             history: Vec::new(),
             end: None,
             interlude: false,
+            offered: None,
         }
     }
 
@@ -364,6 +369,13 @@ impl Hub {
     /// The episodes completed so far (their records).
     pub fn history(&self) -> Vec<EpisodeRecord> {
         self.lock().page.history.clone()
+    }
+
+    /// The session takes only the feedback `offered`: the page is told (when it is not
+    /// both kinds), and hides the other kind's controls.
+    pub fn set_offered(&self, offered: crate::teacher::web::Offered) {
+        let shown = (offered != crate::teacher::web::Offered::ALL).then_some(offered);
+        self.change(|st| st.page.offered = shown);
     }
 
     /// Whether the page should load again (a study shows another page now).

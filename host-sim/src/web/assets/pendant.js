@@ -276,6 +276,9 @@
   }
 
   function drawText() {
+    // A study's condition may take one kind of feedback only: the other's controls go.
+    $('instruct-group').hidden = !!state.offered && !state.offered.instructions;
+    $('score-group').hidden = !!state.offered && !state.offered.scores;
     const at = state.at;
     const run = state.run;
     const ep = at ? at.episode + 1 : run.first_episode + (state.history.length || 1);
