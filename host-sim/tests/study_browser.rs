@@ -264,6 +264,19 @@ fn three_participants_and_the_experimenter_in_chromium_through_a_restart() {
         // questionnaire, the end questionnaire.
         for (i, t) in tabs.iter().enumerate() {
             c.switch_to_window(t.handle.clone()).await.unwrap();
+            if i == 2 {
+                // P3 closes the page and opens its link again: the session is where it was.
+                let link = c.current_url().await.unwrap();
+                c.goto("about:blank").await.unwrap();
+                c.goto(link.as_str()).await.unwrap();
+                asking(&b).await;
+                let step: Value = c
+                    .execute("return document.getElementById('step-count').dataset.step;", vec![])
+                    .await
+                    .unwrap();
+                let logged = lines(&t.log(1)).len() - 1;
+                assert_eq!(step, json!(logged.to_string()), "P3 resumes at its next step");
+            }
             for block in 1..=2 {
                 while !at_questionnaire(&b, &format!("{}/0", block - 1)).await {
                     answer(&b, t, block, 'w').await;
