@@ -142,6 +142,39 @@ fn the_example_study_file_reads() {
     assert_eq!(study.questionnaire.end.len(), 2);
 }
 
+/// The example study runs: two simulated participants, one per condition in order of
+/// arrival, to the end; the report reproduces both.
+#[test]
+fn the_example_study_runs_to_its_report() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/examples/study.toml");
+    let out = Temp::new("example-study-out", None);
+    let server = Server::start(&path, &out.0);
+    let links: Vec<(String, String)> = ["A1", "A2"]
+        .iter()
+        .map(|c| (c.to_string(), server.join(c)))
+        .collect();
+    let done = teach_all(&links, &[Stop::End; 2]);
+    assert!(
+        done.iter().all(|o| o.done && o.questionnaires == 3 + 1),
+        "{done:?}"
+    );
+    for (code, condition) in [("A1", "announced"), ("A2", "follows")] {
+        let record: Value = serde_json::from_str(
+            &std::fs::read_to_string(pdir(&out.0, code).join("participant.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(record["blocks"], json!([condition]), "{code}");
+    }
+    drop(server);
+    let o = host_sim(&["study", "report", out.arg()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        text.contains("Every log replays to its learning curve bit for bit (2 blocks)"),
+        "{text}"
+    );
+}
+
 #[test]
 fn a_bad_study_file_is_refused_with_one_line_and_nothing_written() {
     let cases = [
