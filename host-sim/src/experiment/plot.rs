@@ -183,7 +183,9 @@ fn draw_chart(
     chart
         .configure_mesh()
         .x_desc("episode")
-        // Episodes are whole numbers.
+        // Episodes are whole numbers: at most one label each (plotters' 11 by default, which
+        // a study's few episodes repeated: 1 1 1 2 2 ...).
+        .x_labels(episodes.min(11))
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(y_desc)
         .light_line_style(WHITE.mix(0.0))
