@@ -151,6 +151,14 @@ pub struct Page {
     pub history: Vec<EpisodeRecord>,
     /// How the session ended, once it has.
     pub end: Option<End>,
+    /// The page should load again: a study shows another page now (a questionnaire, the
+    /// next block). Absent from the JSON when false (always, outside a study).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub interlude: bool,
+    /// The feedback kinds the session takes, when not both (a study's condition); absent
+    /// from the JSON otherwise. The page hides the controls of a kind not taken.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub offered: Option<crate::teacher::web::Offered>,
 }
 
 impl Page {
@@ -183,6 +191,8 @@ impl Page {
             last: None,
             history: Vec::new(),
             end: None,
+            interlude: false,
+            offered: None,
         }
     }
 
@@ -349,6 +359,33 @@ impl Hub {
     /// The state as `client` sees it: `{"role": ..., "state": {...}}`.
     pub fn envelope(&self, client: &str) -> String {
         self.lock().envelope(client)
+    }
+
+    /// The question being asked, if any.
+    pub fn question(&self) -> Option<Question> {
+        self.lock().page.question
+    }
+
+    /// The episodes completed so far (their records).
+    pub fn history(&self) -> Vec<EpisodeRecord> {
+        self.lock().page.history.clone()
+    }
+
+    /// The session takes only the feedback `offered`: the page is told (when it is not
+    /// both kinds), and hides the other kind's controls.
+    pub fn set_offered(&self, offered: crate::teacher::web::Offered) {
+        let shown = (offered != crate::teacher::web::Offered::ALL).then_some(offered);
+        self.change(|st| st.page.offered = shown);
+    }
+
+    /// Whether the page should load again (a study shows another page now).
+    pub fn interlude(&self) -> bool {
+        self.lock().page.interlude
+    }
+
+    /// Whether the page should load again (`interlude`: a study shows another page now).
+    pub fn set_interlude(&self, interlude: bool) {
+        self.change(|st| st.page.interlude = interlude);
     }
 
     /// Why `client` cannot answer `question` now, if it cannot.

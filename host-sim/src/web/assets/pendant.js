@@ -276,6 +276,9 @@
   }
 
   function drawText() {
+    // A study's condition may take one kind of feedback only: the other's controls go.
+    $('instruct-group').hidden = !!state.offered && !state.offered.instructions;
+    $('score-group').hidden = !!state.offered && !state.offered.scores;
     const at = state.at;
     const run = state.run;
     const ep = at ? at.episode + 1 : run.first_episode + (state.history.length || 1);
@@ -488,6 +491,12 @@
       role = m.role;
       teaching = m.teaching;
       state = m.state;
+      // A study shows another page now (a questionnaire, the next block): load it.
+      if (state.interlude) {
+        source.close();
+        location.reload();
+        return;
+      }
       render();
       if (state.phase === 'finished') source.close();
     };
