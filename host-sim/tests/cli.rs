@@ -65,7 +65,7 @@ fn bad_input_is_a_one_line_error() {
     );
     fails_with(
         &["experiment", "--panel", "d"],
-        "use a, b, c, all (Figure 1), follow, systematic, traces, disagree or size",
+        "use a, b, c, all (Figure 1), follow, systematic, traces, disagree, size or norms",
     );
     let e = fails_with(&["experiment", "--shard", "4/3", "--seeds", "1"], "K/N");
     assert!(e.contains("'--shard") && e.contains("got \"4/3\""), "{e}");

@@ -178,4 +178,14 @@ fn a_robot_carries_colour_worlds_only() {
         ],
         "colour worlds only",
     );
+    fails_with(
+        &[
+            "train",
+            "--teacher",
+            "web",
+            "--world",
+            ward.0.to_str().unwrap(),
+        ],
+        "colour worlds only",
+    );
 }

@@ -597,11 +597,9 @@ mod tests {
             matches!(&e, SweepError::UnknownPanel { panel } if panel == "d"),
             "{e}"
         );
-        assert!(
-            e.to_string().contains(
-                "use a, b, c, all (Figure 1), follow, systematic, traces, disagree or size"
-            )
-        );
+        assert!(e.to_string().contains(
+            "use a, b, c, all (Figure 1), follow, systematic, traces, disagree, size or norms"
+        ));
         let traces = panels("traces").unwrap();
         assert_eq!(traces.len(), 6);
         for c in &traces {

@@ -82,6 +82,14 @@ pub enum StudyError {
         #[source]
         source: WorldError,
     },
+    /// A condition's world declares features of its own: the page draws colour worlds only.
+    #[error(
+        "condition {condition:?}: the web page draws colour worlds only, not a world of declared features"
+    )]
+    DeclaredWorld {
+        /// The condition.
+        condition: String,
+    },
     /// A condition's run is not valid (no episodes, no steps).
     #[error("condition {condition:?}: {source}")]
     Run {
@@ -555,6 +563,10 @@ fn condition(c: ConditionFile) -> Result<Condition, StudyError> {
         condition: name.clone(),
         source,
     })?;
+    // The page draws colour worlds (see `crate::web::WebError::DeclaredWorld`).
+    if !grid.features().is_colours() {
+        return Err(StudyError::DeclaredWorld { condition: name });
+    }
     let mut run = RunOptions::paper(grid);
     run.episodes = c.episodes;
     run.max_steps = c.max_steps;

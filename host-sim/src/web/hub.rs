@@ -169,7 +169,7 @@ impl Page {
             world: World {
                 rows: grid.rows(),
                 cols: grid.cols(),
-                cells: grid.colours().map(|c| c.index()).collect(),
+                cells: grid.kinds().iter().map(|&k| usize::from(k)).collect(),
             },
             run: RunInfo {
                 first_episode: opts.first_episode,

@@ -66,6 +66,9 @@ pub const DEFAULT_LISTEN: &str = "127.0.0.1:8080";
 /// Why the server could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum WebError {
+    /// The world declares features of its own; the page draws colour worlds only.
+    #[error("the web page draws colour worlds only, not a world of declared features")]
+    DeclaredWorld,
     /// The address does not resolve.
     #[error("cannot listen on {listen:?}: not HOST:PORT")]
     Address {
@@ -169,6 +172,10 @@ impl Web {
     /// Serves the run of `opts` on `listen` (`HOST:PORT`; port 0 picks a free one), showing
     /// `log` as where the session is written.
     pub fn start(listen: &str, opts: &RunOptions, log: Option<&Path>) -> Result<Web, WebError> {
+        // The page draws colours: a world of declared features has no colours to draw.
+        if !opts.grid.features().is_colours() {
+            return Err(WebError::DeclaredWorld);
+        }
         let Bound {
             server,
             addr,
