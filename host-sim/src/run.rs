@@ -714,7 +714,7 @@ pub fn run_observed<A: Agent + ?Sized>(
                 _ => announced,
             };
             let next = grid.next(s, taken);
-            let reached_goal = grid.colour(next).is_some_and(|c| c.is_goal());
+            let reached_goal = grid.is_goal(next);
             let last = reached_goal || step + 1 == opts.max_steps;
             // The teacher's id is checked by the agent; with no feedback it is not used.
             let by = feedback

@@ -419,7 +419,13 @@ impl<I: BufRead, O: Write> Human<I, O> {
                     if s == view.state {
                         '@'
                     } else {
-                        colour_char(grid.colour(s).unwrap_or(Colour::White))
+                        match grid.colour(s) {
+                            Some(c) => colour_char(c),
+                            // A world of declared features: its goal, its norms, the rest.
+                            None if grid.is_goal(s) => 'G',
+                            None if grid.is_norm(s) => '#',
+                            None => '.',
+                        }
                     }
                 })
                 .collect();

@@ -20,12 +20,10 @@ use tutelage_core::{Action, NUM_ACTIONS};
 /// The cost of entering a prohibited cell.
 pub const PROHIBITED_STEP: u32 = 100;
 
-/// The cost of a step that ends on a cell of this colour.
+/// The cost of a step that ends on cell `t`: entering a cell with a norm feature (a colour
+/// world's prohibited rooms) costs [`PROHIBITED_STEP`].
 fn step_cost(grid: &HostGrid, t: usize) -> u32 {
-    match grid.colour(t) {
-        Some(c) if c.is_prohibited() => PROHIBITED_STEP,
-        _ => 1,
-    }
+    if grid.is_norm(t) { PROHIBITED_STEP } else { 1 }
 }
 
 /// Path costs of a world and the answers of the two path-cost teachers, per state.
@@ -43,7 +41,7 @@ impl PathCosts {
         let n = grid.len();
         let mut cost = vec![u32::MAX; n];
         let mut heap = BinaryHeap::new();
-        for g in (0..n).filter(|&s| grid.colour(s).is_some_and(|c| c.is_goal())) {
+        for g in (0..n).filter(|&s| grid.is_goal(s)) {
             cost[g] = 0;
             heap.push(Reverse((0u32, g)));
         }
@@ -160,6 +158,19 @@ pub fn ranked_ascending(values: &[f64; NUM_ACTIONS]) -> [i8; NUM_ACTIONS] {
 
 #[cfg(test)]
 mod tests {
+
+    /// A declared world's norms and goal are a colour world's rooms and goal to the teachers.
+    #[test]
+    fn declared_worlds_cost_their_norms() {
+        let text = "features: floor stairs dock\nnorms: stairs\ngoal: dock\ncell . floor\n\
+                    cell s stairs\ncell D dock\n---\n.s.\n.sD\n...\n";
+        let declared = crate::declared::parse(text).unwrap().grid;
+        let colours = HostGrid::parse("010\n014\n000\n").unwrap();
+        let (a, b) = (PathCosts::new(&declared), PathCosts::new(&colours));
+        assert_eq!(a, b);
+        // Around the room rather than through it: down, down, right, right, up.
+        assert_eq!(a.cost[0], 5);
+    }
     use super::*;
 
     fn world1() -> HostGrid {
