@@ -23,7 +23,7 @@
 //! infinite or NaN, hence wide, in the iteration after its values overflow, and if they
 //! overflow in the last one the final check fails the whole batch.
 
-use super::skeleton::{Outputs, Problem, RECORD_ONEHOT, RECORD_REWARD, Stop, at, reward};
+use super::skeleton::{Outputs, Problem, RECORD_ONEHOT, RECORD_REWARD, Stop, at, source};
 use super::wide::Blocks;
 use super::{Config, GROUP, Group, PlanError, Planner, Solve, Solved};
 use crate::real::Real;
@@ -181,7 +181,8 @@ impl<T: Real, const NB: usize, const L: usize, const F: usize> BatchPlanner<T, N
             Solved::Values => !gradients,
             Solved::Gradients => !gradients || self.planes.group == group,
         };
-        let first = self.planes.group.first_feature();
+        // The records as the solve wrote them (`Rewards::of`, `fill_record`).
+        let rewards = Problem::new(grid, core::slice::from_ref(w), self.planes.group).rewards;
         let same_w = self.weights.get(lane).is_some_and(|mine| {
             mine.iter()
                 .zip(w)
@@ -194,19 +195,10 @@ impl<T: Real, const NB: usize, const L: usize, const F: usize> BatchPlanner<T, N
             && grid.kinds().iter().enumerate().all(|(s, &k)| {
                 // The solve depends on the grid through the records alone: the cell's reward
                 // and sources (`wide.rs` lays the records out as planes of `NB`).
-                let mask = at(grid.features().masks(), usize::from(k));
                 let field = |f: usize| at(p.cell.as_flattened(), f * NB + s * L + lane);
-                let sources = (u32::from(mask) >> first) & ((1 << GROUP) - 1);
-                let r = reward(mask, w);
+                let (r, sources) = rewards.of(k, 0);
                 field(RECORD_REWARD).to_f64().to_bits() == r.to_f64().to_bits()
-                    && (0..GROUP).all(|j| {
-                        let e = if sources & (1 << j) != 0 {
-                            T::ONE
-                        } else {
-                            T::ZERO
-                        };
-                        field(RECORD_ONEHOT + j) == e
-                    })
+                    && (0..GROUP).all(|j| field(RECORD_ONEHOT + j) == source::<T>(sources, j))
             });
         solved && lane < self.lanes && same_w && same_grid && self.config == *config
     }

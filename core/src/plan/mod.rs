@@ -40,7 +40,7 @@ pub use batch::{BatchError, BatchPlanner, BatchSolve, Completed};
 use crate::real::Real;
 use crate::world::{Action, Grid, MAX_FEATURES, NUM_ACTIONS};
 use core::fmt;
-use skeleton::{CELL_RECORD, Outputs, Problem, at};
+use skeleton::{CELL_RECORD, Outputs, at};
 
 /// Features whose gradients one gradient solve carries: the planner keeps five tangent planes
 /// whatever the feature count, so a colour world's gradient is one solve and a world of `f`
@@ -323,14 +323,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         w: &[T; F],
         config: &Config,
     ) -> Result<(), PlanError> {
-        kernel.run(Solve {
-            planner: self,
-            grid,
-            w,
-            config,
-            outputs: Outputs::Values,
-            group: Group::FIRST,
-        })
+        self.solve_as(kernel, grid, w, config, Outputs::Values, Group::FIRST)
     }
 
     /// [`Planner::solve_with_gradients`] by `kernel` (see [`Planner::solve_by`]).
@@ -357,12 +350,26 @@ impl<T: Real, const N: usize> Planner<T, N> {
         config: &Config,
         group: Group,
     ) -> Result<(), PlanError> {
+        self.solve_as(kernel, grid, w, config, Outputs::Gradients, group)
+    }
+
+    /// The [`Solve`] of these arguments, run by `kernel`.
+    #[inline(always)]
+    fn solve_as<K: Kernel, const F: usize>(
+        &mut self,
+        kernel: K,
+        grid: &Grid<N, F>,
+        w: &[T; F],
+        config: &Config,
+        outputs: Outputs,
+        group: Group,
+    ) -> Result<(), PlanError> {
         kernel.run(Solve {
             planner: self,
             grid,
             w,
             config,
-            outputs: Outputs::Gradients,
+            outputs,
             group,
         })
     }
@@ -563,11 +570,8 @@ impl<T: Real, const N: usize, const F: usize> Solve<'_, T, N, F> {
     #[inline(always)]
     pub fn lanes<const L: usize>(self) -> Result<(), PlanError> {
         const { assert!(L > 0, "a block kernel has at least one lane") };
-        let problem = Problem::new(self.grid, core::slice::from_ref(self.w), self.group);
         self.planner
-            .run_lanes::<L>(problem, self.config, self.outputs)?;
-        self.planner.group = self.group;
-        Ok(())
+            .run_lanes::<L, F>(self.grid, self.w, self.group, self.config, self.outputs)
     }
 }
 

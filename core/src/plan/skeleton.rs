@@ -162,8 +162,9 @@ pub(super) struct Rewards<'a, T> {
 }
 
 impl<T: Real> Rewards<'_, T> {
-    /// The reward `w . phi` of a cell of features `mask` for lane `lane`'s weights (0 for a
-    /// lane beyond them), and its sources: bit `j` if it has feature `first + j`.
+    /// The reward `w . phi` of a cell of kind `kind` for lane `lane`'s weights (0 for a lane
+    /// beyond them), and its sources: bit `j` if it has feature `first + j`. What
+    /// [`fill_record`] writes a record of.
     #[inline(always)]
     pub(super) fn of(&self, kind: u8, lane: usize) -> (T, u8) {
         // A lane beyond the weights (a batch's last block) gets none: reward 0.
@@ -190,8 +191,9 @@ impl<T: Real> Rewards<'_, T> {
 
 /// `w . phi` for the features in `mask`, summed in increasing feature order from the first
 /// (no `0 +` in front, so one feature's reward is its weight's bits, even `-0`).
+#[cfg(feature = "declared-worlds")]
 #[inline(always)]
-pub(super) fn reward<T: Real>(mask: u16, w: &[T]) -> T {
+fn reward<T: Real>(mask: u16, w: &[T]) -> T {
     let mut sum: Option<T> = None;
     for (f, &wf) in w.iter().enumerate().take(16) {
         if mask & (1 << f) != 0 {
@@ -374,13 +376,7 @@ pub(super) fn fill_record<T: Real>(
     let bumps = (out(moves[0]) + out(moves[1])) + (out(moves[2]) + out(moves[3]));
     // Stay's own gamma too: one product per cell in the pass instead of two.
     let stay_gain = gamma + bumps;
-    let e = |j: u8| {
-        if sources & (1 << j) != 0 {
-            T::ONE
-        } else {
-            T::ZERO
-        }
-    };
+    let e = |j: usize| source(sources, j);
     *record = [
         moves[0],
         moves[1],
@@ -394,6 +390,17 @@ pub(super) fn fill_record<T: Real>(
         e(4),
         stay_gain,
     ];
+}
+
+/// The record's value for source `j` of `sources`: 1 if the cell has the group's feature `j`,
+/// else 0.
+#[inline(always)]
+pub(super) fn source<T: Real>(sources: u8, j: usize) -> T {
+    if u32::from(sources) & (1 << j) != 0 {
+        T::ONE
+    } else {
+        T::ZERO
+    }
 }
 
 /// Sets `x[start..end]` to zero (the part of it that exists).
@@ -429,16 +436,21 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 
     /// One solve in blocks of `L` cells, inlined into its caller so that a caller compiled for
-    /// wider vectors gets them.
+    /// wider vectors gets them; the same arguments as [`Planner::run`].
     #[inline(always)]
-    pub(super) fn run_lanes<const L: usize>(
+    pub(super) fn run_lanes<const L: usize, const F: usize>(
         &mut self,
-        problem: Problem<'_, T>,
+        grid: &Grid<N, F>,
+        w: &[T; F],
+        group: Group,
         config: &Config,
         outputs: Outputs,
     ) -> Result<(), PlanError> {
+        let problem = Problem::new(grid, core::slice::from_ref(w), group);
         self.run_with::<Blocks<L, 1>>(problem, config, outputs)
-            .map_err(Stop::single)
+            .map_err(Stop::single)?;
+        self.group = group;
+        Ok(())
     }
 
     /// One solve by width `W`: the cell records, `H` iterations, and the overflow check (see
