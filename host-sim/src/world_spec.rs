@@ -134,18 +134,6 @@ fn coloured(grid: HostGrid) -> World {
     }
 }
 
-/// The names of `grid`'s features: a colour world's colours, else `f0`, `f1`, ... (for a
-/// world whose names were not kept).
-pub fn names_of(grid: &HostGrid) -> Vec<String> {
-    if grid.features().is_colours() {
-        COLOUR_NAMES.map(String::from).to_vec()
-    } else {
-        (0..grid.features().count())
-            .map(|f| format!("f{f}"))
-            .collect()
-    }
-}
-
 /// Parses one comma-separated finite weight for each of the features `names` (in order); the
 /// features the host holds beyond them get 0.
 pub fn parse_weights(text: &str, names: &[String]) -> Result<Weights, WorldError> {

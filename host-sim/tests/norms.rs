@@ -6,22 +6,8 @@ mod common;
 
 use common::{Temp, fails_with, host_sim, stderr};
 
-const WARD: &str = "\
-# A ward: the kitchen is also a quiet zone.
-features: floor kitchen quiet stairs dock
-norms: quiet stairs
-goal: dock
-cell . floor
-cell k kitchen
-cell K kitchen quiet
-cell s stairs
-cell D dock
----
-..kkK.....
-..kkK....D
-ss........
-ss...KK...
-";
+/// The example world of docs/worlds.md.
+const WARD: &str = include_str!("../../docs/examples/ward.txt");
 
 fn stdout(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
